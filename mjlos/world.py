@@ -1,0 +1,301 @@
+"""Seeded procedural worlds (eq. 51, Table 3, SPEC §1 and §7) and JSON scenario files.
+
+A :class:`World` is a plain value: the obstacles, both vehicles' starts and goals, and the
+workspace box. ``sample_world(preset, seed)`` draws one from a single seeded generator; the same
+seed always gives the same world. ``World.save``/``World.load`` round-trip a JSON scenario a user
+can write, edit or freeze.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from mjlos.geometry import Cylinders, check_outside
+
+__all__ = ["PRESETS", "World", "WorldConfig", "sample_world"]
+
+FORMAT = "mjlos.world/1"
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Parameters of the procedural world generator. Lengths in m."""
+
+    n_obstacles: int = 45  # N, Table 3 (30 "sparse", 45 "dense")
+    r_min: float = 2.0  # Table 3
+    r_max: float = 8.0  # Table 3
+    h_min: float = 10.0  # Table 3
+    h_max: float = 30.0  # Table 3
+    field_size: float = 100.0  # obstacle centres drawn in [0, L]² (SPEC §7: ~100 m field)
+    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (SPEC §7)
+    keep_out: float = 8.0  # minimum edge distance from any start or goal
+    start_v: tuple[float, float] = (0.0, 0.0)  # UGV start (x, y), z = 0
+    goal_v: tuple[float, float] = (100.0, 100.0)  # UGV goal (x, y): a ~141 m mission
+    altitude: float = 20.0  # UAV start and goal altitude
+    uav_ahead: float = 5.0  # UAV start ahead of the UGV along the mission heading
+    n_elevated: int = 0  # extra elevated occluders (base z > 0) the rover drives under
+    elevated_base: tuple[float, float] = (4.0, 10.0)  # their base height range
+    elevated_height: tuple[float, float] = (4.0, 8.0)  # their height range
+    margin: float = 20.0  # workspace box = field grown by this much, z in [0, 2 h_max]
+    max_tries: int = 5000  # placement attempts per obstacle before giving up
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            vals = v if isinstance(v, tuple) else (v,)
+            if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals):
+                raise ValueError(f"WorldConfig.{f.name}: expected finite numbers, got {v!r}")
+        for name in ("n_obstacles", "n_elevated", "max_tries"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 0:
+                raise ValueError(f"WorldConfig.{name}: expected an integer >= 0, got {v!r}")
+        if not 0 < self.r_min <= self.r_max:
+            raise ValueError(f"WorldConfig.r_min: expected 0 < r_min <= r_max={self.r_max}, got {self.r_min!r}")
+        if not 0 < self.h_min <= self.h_max:
+            raise ValueError(f"WorldConfig.h_min: expected 0 < h_min <= h_max={self.h_max}, got {self.h_min!r}")
+        for name in ("field_size", "altitude"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"WorldConfig.{name}: expected > 0, got {getattr(self, name)!r}")
+        for name in ("min_gap", "keep_out", "uav_ahead", "margin"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"WorldConfig.{name}: expected >= 0, got {getattr(self, name)!r}")
+        for name in ("elevated_base", "elevated_height"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ValueError(f"WorldConfig.{name}: expected 0 < low <= high, got {(lo, hi)!r}")
+
+
+PRESETS: dict[str, WorldConfig] = {
+    "sparse": WorldConfig(n_obstacles=30),
+    "dense": WorldConfig(n_obstacles=45),
+}
+
+
+def _vec3(value, name: str) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected 3 numbers, got {value!r}") from None
+    if a.shape != (3,):
+        raise ValueError(f"{name}: expected 3 numbers, got {value!r}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: must be finite, got {a.tolist()}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """One scenario: obstacles, starts and goals (m), and the workspace box ``bounds``.
+
+    ``bounds = (x_min, x_max, y_min, y_max, z_min, z_max)``. The UGV's z is 0.
+    """
+
+    obstacles: Cylinders
+    start_u: np.ndarray
+    start_v: np.ndarray
+    goal_u: np.ndarray
+    goal_v: np.ndarray
+    bounds: tuple[float, float, float, float, float, float]
+    preset: str = "custom"
+    seed: int | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.obstacles, Cylinders):
+            raise ValueError(f"World.obstacles: expected Cylinders, got {type(self.obstacles).__name__}")
+        for name in ("start_u", "start_v", "goal_u", "goal_v"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), f"World.{name}"))
+        b = tuple(float(x) for x in self.bounds)
+        if len(b) != 6 or not all(math.isfinite(x) for x in b) or not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
+            raise ValueError(f"World.bounds: expected (x_min, x_max, y_min, y_max, z_min, z_max) increasing, got {self.bounds!r}")
+        object.__setattr__(self, "bounds", b)
+        for name in ("start_v", "goal_v"):
+            if getattr(self, name)[2] != 0.0:
+                raise ValueError(f"World.{name}: the rover lives on z = 0, got z = {getattr(self, name)[2]}")
+
+    def validate(self, buffer: float = 0.0) -> World:
+        """Raise ``ValueError`` if a start or goal lies outside the box or inside an obstacle."""
+        lo = np.array(self.bounds[0::2])
+        hi = np.array(self.bounds[1::2])
+        for name in ("start_u", "start_v", "goal_u", "goal_v"):
+            p = getattr(self, name)
+            if np.any(p < lo) or np.any(p > hi):
+                raise ValueError(f"World.{name}: {p.tolist()} lies outside the workspace bounds {self.bounds}")
+            check_outside(f"World.{name}", p, self.obstacles, buffer, planar=name.endswith("_v"))
+        return self
+
+    # --- JSON -----------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "format": FORMAT,
+            "preset": self.preset,
+            "seed": self.seed,
+            "bounds": list(self.bounds),
+            "start_u": self.start_u.tolist(),
+            "start_v": self.start_v.tolist(),
+            "goal_u": self.goal_u.tolist(),
+            "goal_v": self.goal_v.tolist(),
+            "obstacles": [
+                {"center": c.tolist(), "radius": float(r), "height": float(h)}
+                for c, r, h in zip(self.obstacles.centers, self.obstacles.radii, self.obstacles.heights)
+            ],
+            "meta": self.meta,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "scenario") -> World:
+        """Build from :meth:`to_dict` output; every missing or mistyped field is named."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
+        if data.get("format", FORMAT) != FORMAT:
+            raise ValueError(f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}")
+        for key in ("start_u", "start_v", "goal_u", "goal_v", "obstacles", "bounds"):
+            if key not in data:
+                raise ValueError(f"{source}: missing field {key!r}")
+        obs = data["obstacles"]
+        if not isinstance(obs, list):
+            raise ValueError(f"{source}: field 'obstacles' must be a list, got {type(obs).__name__}")
+        centers, radii, heights = [], [], []
+        for i, o in enumerate(obs):
+            if not isinstance(o, dict):
+                raise ValueError(f"{source}: obstacles[{i}] must be an object, got {o!r}")
+            for key in ("center", "radius", "height"):
+                if key not in o:
+                    raise ValueError(f"{source}: obstacles[{i}] is missing field {key!r}")
+            centers.append(_vec3(o["center"], f"{source}: obstacles[{i}].center"))
+            for key, out in (("radius", radii), ("height", heights)):
+                v = o[key]
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise ValueError(f"{source}: obstacles[{i}].{key} must be a number, got {v!r}")
+                out.append(float(v))
+        try:
+            cyl = Cylinders(np.array(centers).reshape(-1, 3), np.array(radii), np.array(heights))
+        except ValueError as e:
+            raise ValueError(f"{source}: {e}") from None
+        bounds = data["bounds"]
+        if not isinstance(bounds, list) or len(bounds) != 6:
+            raise ValueError(f"{source}: field 'bounds' must be 6 numbers, got {bounds!r}")
+        seed = data.get("seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+            raise ValueError(f"{source}: field 'seed' must be an integer or null, got {seed!r}")
+        try:
+            return cls(
+                obstacles=cyl,
+                start_u=data["start_u"],
+                start_v=data["start_v"],
+                goal_u=data["goal_u"],
+                goal_v=data["goal_v"],
+                bounds=tuple(bounds),
+                preset=str(data.get("preset", "custom")),
+                seed=seed,
+                meta=dict(data.get("meta", {})),
+            )
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"{source}: {e}") from None
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the scenario atomically (temporary file, then rename)."""
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(self.to_json())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> World:
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise ValueError(f"{path}: cannot read scenario ({e.strerror})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+        return cls.from_dict(data, source=str(path))
+
+
+def _mission(cfg: WorldConfig):
+    sv = np.array([cfg.start_v[0], cfg.start_v[1], 0.0])
+    gv = np.array([cfg.goal_v[0], cfg.goal_v[1], 0.0])
+    heading = gv - sv
+    heading /= max(np.linalg.norm(heading), 1e-12)
+    su = sv + cfg.uav_ahead * heading + [0.0, 0.0, cfg.altitude]
+    gu = gv + [0.0, 0.0, cfg.altitude]
+    return su, sv, gu, gv
+
+
+def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
+    """Draw a world: radii and heights by eq. 51 from one seeded stream, placed largest first.
+
+    Radii and heights are drawn first (so their distribution is exactly Table 3's uniform), then
+    each cylinder's centre is drawn until it keeps ``min_gap`` from the others and ``keep_out``
+    from every start and goal. Raises ``ValueError`` if ``max_tries`` draws cannot place one.
+    """
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {preset!r}")
+        name, cfg = preset, PRESETS[preset]
+    else:
+        name, cfg = "custom", preset
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(1)[0])
+    su, sv, gu, gv = _mission(cfg)
+    n, ne = cfg.n_obstacles, cfg.n_elevated
+    radii = cfg.r_min + (cfg.r_max - cfg.r_min) * rng.random(n + ne)  # eq. 51
+    heights = cfg.h_min + (cfg.h_max - cfg.h_min) * rng.random(n)  # eq. 51
+    e_base = rng.uniform(*cfg.elevated_base, ne)
+    e_height = rng.uniform(*cfg.elevated_height, ne)
+    bases = np.concatenate([np.zeros(n), e_base])
+    heights = np.concatenate([heights, e_height])
+    order = np.argsort(-radii, kind="stable")
+    keep_pts = np.array([su[:2], sv[:2], gu[:2], gv[:2]])
+    xy = np.zeros((n + ne, 2))
+    placed: list[int] = []
+    for i in order:
+        r = radii[i]
+        for _ in range(cfg.max_tries):
+            c = rng.random(2) * cfg.field_size
+            if np.min(np.hypot(*(keep_pts - c).T)) < r + cfg.keep_out:
+                continue
+            if placed:
+                d = np.hypot(*(xy[placed] - c).T) - radii[placed] - r
+                if np.min(d) < cfg.min_gap:
+                    continue
+            xy[i] = c
+            placed.append(i)
+            break
+        else:
+            raise ValueError(
+                f"sample_world: could not place obstacle {len(placed) + 1} of {n + ne} "
+                f"(radius {r:.2f} m) after max_tries={cfg.max_tries} draws with min_gap={cfg.min_gap} m "
+                f"in a {cfg.field_size} m field (seed {seed}); lower n_obstacles or min_gap"
+            )
+    cyl = Cylinders(np.column_stack([xy, bases]), radii, heights)
+    L, m = cfg.field_size, cfg.margin
+    bounds = (
+        min(0.0, sv[0], gv[0]) - m,
+        max(L, sv[0], gv[0]) + m,
+        min(0.0, sv[1], gv[1]) - m,
+        max(L, sv[1], gv[1]) + m,
+        0.0,
+        2.0 * max(cfg.h_max, cfg.altitude),
+    )
+    return World(cyl, su, sv, gu, gv, bounds, preset=name, seed=int(seed), meta={"config": asdict(cfg)})
