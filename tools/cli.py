@@ -1,0 +1,42 @@
+"""``mjlos`` command line: one subcommand per tool, each a module with ``main(argv) -> int``."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "rollout": ("mjlos.tools.rollout", "kinematic rollout(s) of a policy in seeded worlds, with metrics"),
+    "eigen": ("mjlos.tools.eigen", "interpolated eigenvalues at the Table 2 anchors beside the paper"),
+    "bench": ("mjlos.tools.bench", "controller step time: compiled vs numpy, and its scaling"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: mjlos COMMAND [options]   (mjlos COMMAND --help for a command's options)", "", "commands:"]
+    lines += [f"  {name:<9} {doc}" for name, (_, doc) in COMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"mjlos: unknown command {name!r}; expected one of {', '.join(COMMANDS)}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[name][0])
+    try:
+        return int(module.main(rest))
+    except ValueError as e:
+        print(f"mjlos {name}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"mjlos {name}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
