@@ -9,5 +9,13 @@ from mjlos.controller import Controller
 from mjlos.geometry import Cylinders
 from mjlos.world import PRESETS, World, WorldConfig, sample_world
 
-__all__ = ["PRESETS", "Controller", "ControllerConfig", "Cylinders", "World", "WorldConfig", "sample_world"]
+__all__ = [
+    "PRESETS",
+    "Controller",
+    "ControllerConfig",
+    "Cylinders",
+    "World",
+    "WorldConfig",
+    "sample_world",
+]
 __version__ = "0.1.0"

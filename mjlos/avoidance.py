@@ -14,7 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjlos.geometry import Cylinders, planar_signed_distance, signed_distance, signed_distance_gradient
+from mjlos.geometry import (
+    Cylinders,
+    planar_signed_distance,
+    signed_distance,
+    signed_distance_gradient,
+)
 
 __all__ = ["avoidance_weights", "modulate_obstacles"]
 
@@ -45,7 +50,9 @@ def _planar_normals(x: np.ndarray, obstacles: Cylinders) -> np.ndarray:
     rho = np.hypot(dx, dy)
     on_axis = rho <= 1e-12
     safe = np.where(on_axis, 1.0, rho)
-    return np.column_stack([np.where(on_axis, 1.0, dx / safe), np.where(on_axis, 0.0, dy / safe), np.zeros_like(rho)])
+    return np.column_stack(
+        [np.where(on_axis, 1.0, dx / safe), np.where(on_axis, 0.0, dy / safe), np.zeros_like(rho)]
+    )
 
 
 def modulate_obstacles(

@@ -89,17 +89,23 @@ class ControllerConfig:
                 continue
             elif isinstance(v, tuple):
                 if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in v):
-                    raise ValueError(f"ControllerConfig.{f.name}: expected finite numbers, got {v!r}")
+                    raise ValueError(
+                        f"ControllerConfig.{f.name}: expected finite numbers, got {v!r}"
+                    )
             elif isinstance(v, (int, float)):
                 if not math.isfinite(v):
-                    raise ValueError(f"ControllerConfig.{f.name}: expected a finite number, got {v!r}")
+                    raise ValueError(
+                        f"ControllerConfig.{f.name}: expected a finite number, got {v!r}"
+                    )
         positive = (
             "dt mu_u mu_v v_max_u v_max_v kappa kappa_c eps_c eps_los sigma_c eps_n eta "
             "delta_lambda delta_in delta_out gamma_scale away_taper beta gamma"
         ).split()
         for name in positive:
             if getattr(self, name) <= 0:
-                raise ValueError(f"ControllerConfig.{name}: expected > 0, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"ControllerConfig.{name}: expected > 0, got {getattr(self, name)!r}"
+                )
         for name in ("cruise_u", "cruise_v"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -107,16 +113,22 @@ class ControllerConfig:
         nonneg = "buffer d_d altitude handover_radius k_d tangent_bias k_l k_o".split()
         for name in nonneg:
             if getattr(self, name) < 0:
-                raise ValueError(f"ControllerConfig.{name}: expected >= 0, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"ControllerConfig.{name}: expected >= 0, got {getattr(self, name)!r}"
+                )
         if not isinstance(self.n_samples, int) or self.n_samples < 2:
-            raise ValueError(f"ControllerConfig.n_samples: expected an integer >= 2, got {self.n_samples!r}")
+            raise ValueError(
+                f"ControllerConfig.n_samples: expected an integer >= 2, got {self.n_samples!r}"
+            )
         if self.delta_in >= self.delta_out:
             raise ValueError(
                 f"ControllerConfig.delta_in: expected < delta_out={self.delta_out}, got {self.delta_in}"
             )
         a = self.anchors
         if len(a) < 1 or any(x < 0 or x >= 1 for x in a) or list(a) != sorted(set(a)):
-            raise ValueError(f"ControllerConfig.anchors: expected increasing values in [0, 1), got {a!r}")
+            raise ValueError(
+                f"ControllerConfig.anchors: expected increasing values in [0, 1), got {a!r}"
+            )
         if self.eigen_design == "table2" and tuple(a) != TABLE2_ANCHORS:
             raise ValueError(
                 f"ControllerConfig.anchors: eigen_design='table2' needs the Table 2 anchors "
@@ -124,7 +136,9 @@ class ControllerConfig:
             )
         for name in ("lambda0", "alpha"):
             if len(getattr(self, name)) != 5:
-                raise ValueError(f"ControllerConfig.{name}: expected 5 values (u1,u2,u3,v1,v2), got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"ControllerConfig.{name}: expected 5 values (u1,u2,u3,v1,v2), got {getattr(self, name)!r}"
+                )
         if any(x <= 0 for x in self.lambda0):
             raise ValueError(f"ControllerConfig.lambda0: expected > 0, got {self.lambda0!r}")
 

@@ -25,7 +25,13 @@ from mjlos.fields import (
 )
 from mjlos.geometry import Cylinders, check_outside
 from mjlos.los import assess_los
-from mjlos.modulation import anchor_designs, interpolate_eigenvalues, modulation_matrix, uav_basis, ugv_basis
+from mjlos.modulation import (
+    anchor_designs,
+    interpolate_eigenvalues,
+    modulation_matrix,
+    uav_basis,
+    ugv_basis,
+)
 
 __all__ = ["ControlOutput", "Controller", "Diagnostics", "step_reference"]
 
@@ -50,7 +56,9 @@ class Diagnostics:
 
     phi_los = property(lambda s: float(s._d[PHI_LOS]), doc="Φ_LOS, eq. 22")
     phi_bar = property(lambda s: float(s._d[PHI_BAR]), doc="Φ̄ = Φ/(1+Φ), eq. 36")
-    sigma_blk = property(lambda s: float(s._d[SIGMA_BLK]), doc="blockage indicator σ_blk, eq. 24 / SPEC §7")
+    sigma_blk = property(
+        lambda s: float(s._d[SIGMA_BLK]), doc="blockage indicator σ_blk, eq. 24 / SPEC §7"
+    )
     sigma_f = property(lambda s: float(s._d[SIGMA_F]), doc="ahead hinge σ_f, eq. 5")
     e_d = property(lambda s: float(s._d[E_D]), doc="distance error ‖x_u − x_v‖ − d_d [m], eq. 42")
     lyapunov = property(lambda s: float(s._d[LYAPUNOV]), doc="Lyapunov V, eq. 43")
@@ -91,7 +99,9 @@ def check_positions(x_u: np.ndarray, x_v: np.ndarray) -> None:
         if not np.all(np.isfinite(x)):
             raise ValueError(f"{name}: must be finite, got {x.tolist()}")
     if np.array_equal(x_u, x_v):
-        raise ValueError(f"x_u, x_v: UAV and UGV at the same point {x_u.tolist()}; the LOS segment is undefined")
+        raise ValueError(
+            f"x_u, x_v: UAV and UGV at the same point {x_u.tolist()}; the LOS segment is undefined"
+        )
 
 
 def step_reference(
@@ -110,7 +120,9 @@ def step_reference(
     x_v = np.array([x_v[0], x_v[1], 0.0], dtype=float)
     t_hat = ugv_forward(x_v, goal_v)  # eq. 3
     if cfg.uav_goal == "derived":
-        g_u = derived_uav_goal(x_v, goal_v, goal_u, t_hat, cfg.d_d, cfg.altitude, cfg.handover_radius)
+        g_u = derived_uav_goal(
+            x_v, goal_v, goal_u, t_hat, cfg.d_d, cfg.altitude, cfg.handover_radius
+        )
     else:
         g_u = np.asarray(goal_u, dtype=float)
     los = assess_los(x_u, x_v, obstacles, cfg)  # eqs. 10-24
@@ -142,7 +154,9 @@ def step_reference(
     v_v[2] = 0.0
     e_u_err = x_u - g_u
     e_v_err = x_v - goal_v
-    lyap = 0.5 * (e_u_err @ e_u_err + e_v_err @ e_v_err + cfg.k_l * e_d**2 + cfg.k_o * los.sigma_blk**2)
+    lyap = 0.5 * (
+        e_u_err @ e_u_err + e_v_err @ e_v_err + cfg.k_l * e_d**2 + cfg.k_o * los.sigma_blk**2
+    )
     diag = np.zeros(N_DIAG)
     diag[PHI_LOS] = los.phi_los
     diag[PHI_BAR] = los.phi_bar
@@ -183,7 +197,9 @@ class Controller:
         if backend not in ("numba", "numpy"):
             raise ValueError(f"backend: expected 'numba' or 'numpy', got {backend!r}")
         if not isinstance(obstacles, Cylinders):
-            raise ValueError(f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}")
+            raise ValueError(
+                f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
+            )
         self.config = config if config is not None else ControllerConfig()
         self.obstacles = obstacles
         self.goal_u = np.array(goal_u, dtype=float)
@@ -192,7 +208,9 @@ class Controller:
             if g.shape != (3,) or not np.all(np.isfinite(g)):
                 raise ValueError(f"{name}: expected 3 finite numbers, got {g.tolist()}")
         if self.goal_v[2] != 0.0:
-            raise ValueError(f"goal_v: the rover's goal must lie on z = 0, got z = {self.goal_v[2]}")
+            raise ValueError(
+                f"goal_v: the rover's goal must lie on z = 0, got z = {self.goal_v[2]}"
+            )
         check_outside("goal_u", self.goal_u, obstacles, self.config.buffer, planar=False)
         check_outside("goal_v", self.goal_v, obstacles, self.config.buffer, planar=True)
         self.backend = backend
@@ -201,10 +219,14 @@ class Controller:
         if backend == "numba":
             from mjlos import _kernel
 
-            self._kernel = _kernel.make_step(self.config, obstacles, self.goal_u, self.goal_v, self.designs)
+            self._kernel = _kernel.make_step(
+                self.config, obstacles, self.goal_u, self.goal_v, self.designs
+            )
 
     @classmethod
-    def from_world(cls, world, config: ControllerConfig | None = None, backend: str = "numba") -> Controller:
+    def from_world(
+        cls, world, config: ControllerConfig | None = None, backend: str = "numba"
+    ) -> Controller:
         return cls(world.obstacles, world.goal_u, world.goal_v, config, backend)
 
     def reset(self) -> None:
@@ -227,7 +249,14 @@ class Controller:
             x_v = np.asarray(x_v, dtype=float)
             check_positions(x_u, np.array([x_v[0], x_v[1], 0.0]) if x_v.shape == (3,) else x_v)
             v_u, v_v, diag, self._fallback = step_reference(
-                x_u, x_v, self.goal_u, self.goal_v, self.obstacles, self.config, self.designs, self._fallback
+                x_u,
+                x_v,
+                self.goal_u,
+                self.goal_v,
+                self.obstacles,
+                self.config,
+                self.designs,
+                self._fallback,
             )
         diag[COMPUTE_TIME] = time.perf_counter() - t0
         return ControlOutput(v_u, v_v, Diagnostics(diag))

@@ -67,7 +67,9 @@ def derived_uav_goal(
     return (1.0 - h) * g + h * np.asarray(goal_u, dtype=float)
 
 
-def distance_term(x_u: np.ndarray, x_v: np.ndarray, d_d: float, k_d: float) -> tuple[np.ndarray, float]:
+def distance_term(
+    x_u: np.ndarray, x_v: np.ndarray, d_d: float, k_d: float
+) -> tuple[np.ndarray, float]:
     """``−k_d e_d r̂`` with ``e_d = ‖x_u − x_v‖ − d_d`` and ``r̂ = (x_u − x_v)/‖·‖`` (eqs. 42, 46)."""
     r = np.asarray(x_u, dtype=float) - x_v
     dist = float(np.sqrt(r @ r))

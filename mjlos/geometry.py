@@ -20,8 +20,8 @@ __all__ = [
     "segment_samples",
     "signed_distance",
     "signed_distance_gradient",
-    "softmin",
     "softmax_neg",
+    "softmin",
 ]
 
 
@@ -57,12 +57,16 @@ class Cylinders:
         n = c.shape[0]
         for name, a in (("radii", r), ("heights", h)):
             if a.shape != (n,):
-                raise ValueError(f"Cylinders.{name}: expected shape ({n},) to match centers, got {a.shape}")
+                raise ValueError(
+                    f"Cylinders.{name}: expected shape ({n},) to match centers, got {a.shape}"
+                )
         for name, a in (("centers", c), ("radii", r), ("heights", h)):
             bad = ~np.isfinite(a)
             if bad.any():
                 idx = np.argwhere(bad)[0]
-                raise ValueError(f"Cylinders.{name}: must be finite, got {a[tuple(idx)]} at index {tuple(int(i) for i in idx)}")
+                raise ValueError(
+                    f"Cylinders.{name}: must be finite, got {a[tuple(idx)]} at index {tuple(int(i) for i in idx)}"
+                )
         for name, a in (("radii", r), ("heights", h)):
             if (a <= 0).any():
                 i = int(np.argmax(a <= 0))
@@ -101,9 +105,13 @@ def signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> 
     ``sdf = ‖(max(d_r, 0), max(d_z, 0))‖ + min(max(d_r, d_z), 0)``.
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (cyl.radii + buffer)
+    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (
+        cyl.radii + buffer
+    )
     d_z = np.maximum(cyl.centers[:, 2] - p[..., 2], p[..., 2] - cyl.tops)
-    return np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(np.maximum(d_r, d_z), 0.0)
+    return np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(
+        np.maximum(d_r, d_z), 0.0
+    )
 
 
 def planar_signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
@@ -113,7 +121,9 @@ def planar_signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0
     (``z_i <= 0``). Elevated occluders (``z_i > 0``), which it drives under, read ``+inf``.
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (cyl.radii + buffer)
+    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (
+        cyl.radii + buffer
+    )
     return np.where(cyl.centers[:, 2] <= 0.0, d_r, np.inf)
 
 
@@ -139,7 +149,9 @@ def printed_clearance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -
     Kept only to reproduce the paper: inside a cylinder it is not negative (SPEC §3 defect).
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (cyl.radii + buffer)
+    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (
+        cyl.radii + buffer
+    )
     d_z = np.maximum(np.maximum(cyl.centers[:, 2] - p[..., 2], p[..., 2] - cyl.tops), 0.0)
     return np.sqrt(d_r * d_r + d_z * d_z)
 
@@ -219,7 +231,9 @@ def _slab_interval(a: np.ndarray, b: np.ndarray, cyl: Cylinders, pad: float):
     return s0, s1
 
 
-def segment_intersects(a: np.ndarray, b: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
+def segment_intersects(
+    a: np.ndarray, b: np.ndarray, cyl: Cylinders, buffer: float = 0.0
+) -> np.ndarray:
     """Exact test: does the closed segment ``[a, b]`` meet the closed cylinder ``i``? ``-> (N,) bool``.
 
     Clip the segment to the cylinder's slab, then compare the horizontal distance from the axis

@@ -55,7 +55,9 @@ def assess_los(
     n = len(obstacles)
     if n == 0:
         empty = np.zeros(0)
-        return LOSAssessment(empty, np.inf, np.inf, np.inf, 0.0, 0.0, 0.5 * (x_u + x_v), empty, 0.0, 0.0, 0.0)
+        return LOSAssessment(
+            empty, np.inf, np.inf, np.inf, 0.0, 0.0, 0.5 * (x_u + x_v), empty, 0.0, 0.0, 0.0
+        )
     clr = clearance_fn(cfg)
     pts = segment_samples(x_u, x_v, cfg.n_samples)  # eq. 10
     delta = clr(pts, obstacles, cfg.buffer)  # (S, N), eqs. 11-13

@@ -6,7 +6,14 @@ import numpy as np
 
 from mjlos.geometry import Cylinders, planar_signed_distance, segment_intersects, signed_distance
 
-__all__ = ["episode_metrics", "failure_cause", "los_clear", "path_length", "smoothness_deg", "step_collisions"]
+__all__ = [
+    "episode_metrics",
+    "failure_cause",
+    "los_clear",
+    "path_length",
+    "smoothness_deg",
+    "step_collisions",
+]
 
 
 def path_length(x: np.ndarray) -> float:
@@ -87,7 +94,9 @@ def episode_metrics(traj, world, eps_los: float = 1e-3) -> dict:
     }
 
 
-def failure_cause(traj, world, metrics: dict, stall_window: int = 50, stall_speed: float = 0.05) -> str:
+def failure_cause(
+    traj, world, metrics: dict, stall_window: int = 50, stall_speed: float = 0.05
+) -> str:
     """A one-line cause for an episode that collided or did not reach both goals ('' if fine)."""
     obs = world.obstacles
     causes = []
@@ -97,7 +106,9 @@ def failure_cause(traj, world, metrics: dict, stall_window: int = 50, stall_spee
             if hits.any():
                 k = int(np.argmax(hits))
                 i = int(np.argmax(segment_intersects(x[k], x[k + 1], obs)))
-                causes.append(f"{who} entered obstacle {i} at step {k} (x = {np.round(x[k], 1).tolist()})")
+                causes.append(
+                    f"{who} entered obstacle {i} at step {k} (x = {np.round(x[k], 1).tolist()})"
+                )
     if not metrics["reached"]:
         for who, x, g in (("UAV", traj.x_u, world.goal_u), ("UGV", traj.x_v, world.goal_v)):
             dist = float(np.linalg.norm(x[-1] - g))
@@ -107,9 +118,15 @@ def failure_cause(traj, world, metrics: dict, stall_window: int = 50, stall_spee
             speed = path_length(tail) / max(len(tail) - 1, 1) / traj.dt
             where = ""
             if len(obs):
-                d = signed_distance(x[-1], obs) if who == "UAV" else planar_signed_distance(x[-1], obs)
+                d = (
+                    signed_distance(x[-1], obs)
+                    if who == "UAV"
+                    else planar_signed_distance(x[-1], obs)
+                )
                 i = int(np.argmin(d))
                 where = f", nearest obstacle {i} at {d[i]:.2f} m"
             state = "stalled" if speed < stall_speed else f"still moving ({speed:.2f} m/s)"
-            causes.append(f"{who} {state} {dist:.1f} m from its goal after {traj.steps} steps{where}")
+            causes.append(
+                f"{who} {state} {dist:.1f} m from its goal after {traj.steps} steps{where}"
+            )
     return "; ".join(causes)

@@ -49,7 +49,11 @@ def kernel_weights(phi_bar: float | np.ndarray, anchors: np.ndarray, eta: float)
 
 
 def interpolate_eigenvalues(
-    phi_bar: float | np.ndarray, anchors: np.ndarray, designs: np.ndarray, eta: float, delta_lambda: float
+    phi_bar: float | np.ndarray,
+    anchors: np.ndarray,
+    designs: np.ndarray,
+    eta: float,
+    delta_lambda: float,
 ) -> np.ndarray:
     """``λ(Φ̄) = max(Σ_m w_m(Φ̄) λ^(m), δ_λ)`` (eq. 38); designs ``(M, 5)`` -> ``(..., 5)``."""
     return np.maximum(kernel_weights(phi_bar, anchors, eta) @ designs, delta_lambda)

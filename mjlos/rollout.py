@@ -42,7 +42,9 @@ class Trajectory:
         return len(self.t) - 1
 
     def as_dict(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("reached", "dt")}
+        return {
+            k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("reached", "dt")
+        }
 
 
 def reached_goals(x_u, x_v, goal_u, goal_v, tol: float) -> bool:
@@ -90,7 +92,14 @@ def rollout(
         out = policy.step(x_u[k], x_v[k])
         d = out.diagnostics
         v_u[k], v_v[k] = out.v_u, out.v_v
-        scal[:, k] = (d.phi_bar, d.phi_los, d.delta_los_min, d.sigma_blk, d.lyapunov, d.compute_time)
+        scal[:, k] = (
+            d.phi_bar,
+            d.phi_los,
+            d.delta_los_min,
+            d.sigma_blk,
+            d.lyapunov,
+            d.compute_time,
+        )
         eig_u[k], eig_v[k] = d.eig_u, d.eig_v
         reached = reached_goals(x_u[k], x_v[k], world.goal_u, world.goal_v, goal_tol)
         if reached or k == max_steps:

@@ -57,9 +57,13 @@ class WorldConfig:
             if not isinstance(v, int) or v < 0:
                 raise ValueError(f"WorldConfig.{name}: expected an integer >= 0, got {v!r}")
         if not 0 < self.r_min <= self.r_max:
-            raise ValueError(f"WorldConfig.r_min: expected 0 < r_min <= r_max={self.r_max}, got {self.r_min!r}")
+            raise ValueError(
+                f"WorldConfig.r_min: expected 0 < r_min <= r_max={self.r_max}, got {self.r_min!r}"
+            )
         if not 0 < self.h_min <= self.h_max:
-            raise ValueError(f"WorldConfig.h_min: expected 0 < h_min <= h_max={self.h_max}, got {self.h_min!r}")
+            raise ValueError(
+                f"WorldConfig.h_min: expected 0 < h_min <= h_max={self.h_max}, got {self.h_min!r}"
+            )
         for name in ("field_size", "altitude"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"WorldConfig.{name}: expected > 0, got {getattr(self, name)!r}")
@@ -110,16 +114,26 @@ class World:
 
     def __post_init__(self) -> None:
         if not isinstance(self.obstacles, Cylinders):
-            raise ValueError(f"World.obstacles: expected Cylinders, got {type(self.obstacles).__name__}")
+            raise ValueError(
+                f"World.obstacles: expected Cylinders, got {type(self.obstacles).__name__}"
+            )
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
             object.__setattr__(self, name, _vec3(getattr(self, name), f"World.{name}"))
         b = tuple(float(x) for x in self.bounds)
-        if len(b) != 6 or not all(math.isfinite(x) for x in b) or not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
-            raise ValueError(f"World.bounds: expected (x_min, x_max, y_min, y_max, z_min, z_max) increasing, got {self.bounds!r}")
+        if (
+            len(b) != 6
+            or not all(math.isfinite(x) for x in b)
+            or not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5])
+        ):
+            raise ValueError(
+                f"World.bounds: expected (x_min, x_max, y_min, y_max, z_min, z_max) increasing, got {self.bounds!r}"
+            )
         object.__setattr__(self, "bounds", b)
         for name in ("start_v", "goal_v"):
             if getattr(self, name)[2] != 0.0:
-                raise ValueError(f"World.{name}: the rover lives on z = 0, got z = {getattr(self, name)[2]}")
+                raise ValueError(
+                    f"World.{name}: the rover lives on z = 0, got z = {getattr(self, name)[2]}"
+                )
 
     def validate(self, buffer: float = 0.0) -> World:
         """Raise ``ValueError`` if a start or goal lies outside the box or inside an obstacle."""
@@ -128,7 +142,9 @@ class World:
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
             p = getattr(self, name)
             if np.any(p < lo) or np.any(p > hi):
-                raise ValueError(f"World.{name}: {p.tolist()} lies outside the workspace bounds {self.bounds}")
+                raise ValueError(
+                    f"World.{name}: {p.tolist()} lies outside the workspace bounds {self.bounds}"
+                )
             check_outside(f"World.{name}", p, self.obstacles, buffer, planar=name.endswith("_v"))
         return self
 
@@ -145,7 +161,9 @@ class World:
             "goal_v": self.goal_v.tolist(),
             "obstacles": [
                 {"center": c.tolist(), "radius": float(r), "height": float(h)}
-                for c, r, h in zip(self.obstacles.centers, self.obstacles.radii, self.obstacles.heights)
+                for c, r, h in zip(
+                    self.obstacles.centers, self.obstacles.radii, self.obstacles.heights
+                )
             ],
             "meta": self.meta,
         }
@@ -156,13 +174,17 @@ class World:
         if not isinstance(data, dict):
             raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
         if data.get("format", FORMAT) != FORMAT:
-            raise ValueError(f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}")
+            raise ValueError(
+                f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}"
+            )
         for key in ("start_u", "start_v", "goal_u", "goal_v", "obstacles", "bounds"):
             if key not in data:
                 raise ValueError(f"{source}: missing field {key!r}")
         obs = data["obstacles"]
         if not isinstance(obs, list):
-            raise ValueError(f"{source}: field 'obstacles' must be a list, got {type(obs).__name__}")
+            raise ValueError(
+                f"{source}: field 'obstacles' must be a list, got {type(obs).__name__}"
+            )
         centers, radii, heights = [], [], []
         for i, o in enumerate(obs):
             if not isinstance(o, dict):
@@ -298,4 +320,6 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
         0.0,
         2.0 * max(cfg.h_max, cfg.altitude),
     )
-    return World(cyl, su, sv, gu, gv, bounds, preset=name, seed=int(seed), meta={"config": asdict(cfg)})
+    return World(
+        cyl, su, sv, gu, gv, bounds, preset=name, seed=int(seed), meta={"config": asdict(cfg)}
+    )

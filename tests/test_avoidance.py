@@ -73,7 +73,9 @@ def test_head_on_escapes_tangentially():
     x = np.array([3.0, 0.0, 5.0])
     v = modulate_obstacles(x, np.array([-2.0, 0.0, 0.0]), ONE, planar=False, **ARGS)
     assert v[1] > 0.1  # ẑ × n = +y at n = +x
-    no_bias = modulate_obstacles(x, np.array([-2.0, 0.0, 0.0]), ONE, planar=False, **{**ARGS, "tangent_bias": 0.0})
+    no_bias = modulate_obstacles(
+        x, np.array([-2.0, 0.0, 0.0]), ONE, planar=False, **{**ARGS, "tangent_bias": 0.0}
+    )
     assert abs(no_bias[1]) < 1e-12
 
 

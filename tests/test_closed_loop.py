@@ -45,8 +45,10 @@ def test_paper_mode_collides_as_spec_predicts():
     """Algorithm 1 as printed cannot steer (SPEC §7): it drives through cylinders on these seeds."""
     rows = _study(ControllerConfig.paper(), range(10))
     for r in rows:
-        print(f"paper seed {r['seed']}: steps {r['steps']} reached {r['reached']} collisions {r['collisions']} "
-              f"LOS {r['los_fraction_exact']:.3f}")
+        print(
+            f"paper seed {r['seed']}: steps {r['steps']} reached {r['reached']} collisions {r['collisions']} "
+            f"LOS {r['los_fraction_exact']:.3f}"
+        )
     assert sum(r["collisions"] > 0 for r in rows) >= 8
 
 
@@ -71,7 +73,9 @@ def test_never_enters_an_inflated_cylinder_from_200_random_starts():
         w = sample_world("dense", s)
         for _ in range(20):
             xu, xv = _random_start(w, rng, cfg.buffer)
-            tr = rollout(dataclasses.replace(w, start_u=xu, start_v=xv), cfg, backend=BACKEND, max_steps=250)
+            tr = rollout(
+                dataclasses.replace(w, start_u=xu, start_v=xv), cfg, backend=BACKEND, max_steps=250
+            )
             starts += 1
             assert signed_distance(tr.x_u, w.obstacles, cfg.buffer).min() >= 0.0, (s, xu, xv)
             assert planar_signed_distance(tr.x_v, w.obstacles, cfg.buffer).min() >= 0.0, (s, xu, xv)

@@ -99,7 +99,10 @@ def test_same_inputs_same_outputs_bit_for_bit(dense0, dense_traj, backend):
     a = Controller.from_world(dense0, backend=backend)
     b = Controller.from_world(dense0, backend=backend)
     for k in range(0, dense_traj.steps, 11):
-        oa, ob = a.step(dense_traj.x_u[k], dense_traj.x_v[k]), b.step(dense_traj.x_u[k], dense_traj.x_v[k])
+        oa, ob = (
+            a.step(dense_traj.x_u[k], dense_traj.x_v[k]),
+            b.step(dense_traj.x_u[k], dense_traj.x_v[k]),
+        )
         assert np.array_equal(oa.v_u, ob.v_u) and np.array_equal(oa.v_v, ob.v_v)
         da, db = oa.diagnostics.as_array(), ob.diagnostics.as_array()
         assert np.array_equal(da[:-1], db[:-1])  # all but the measured compute time
@@ -123,9 +126,9 @@ def test_bad_positions(dense0, backend, x_u, x_v, match):
 
 def test_goal_inside_obstacle_is_rejected():
     obs = Cylinders([[10.0, 0.0, 0.0]], [3.0], [25.0])
-    with pytest.raises(ValueError, match="goal_v.*inside obstacle 0"):
+    with pytest.raises(ValueError, match=r"goal_v.*inside obstacle 0"):
         Controller(obs, [60.0, 0.0, 20.0], [10.0, 1.0, 0.0], backend="numpy")
-    with pytest.raises(ValueError, match="goal_u.*inside obstacle 0"):
+    with pytest.raises(ValueError, match=r"goal_u.*inside obstacle 0"):
         Controller(obs, [10.0, 0.0, 20.0], [50.0, 1.0, 0.0], backend="numpy")
     with pytest.raises(ValueError, match="goal_v: the rover's goal must lie on z = 0"):
         Controller(obs, [60.0, 0.0, 20.0], [50.0, 1.0, 2.0], backend="numpy")
@@ -151,5 +154,11 @@ def test_bad_config(kw, match):
 
 def test_paper_config_is_algorithm_1():
     p = ControllerConfig.paper()
-    assert (p.clearance, p.blockage, p.uav_goal, p.k_d, p.avoidance) == ("printed", "softmin", "independent", 0.0, False)
+    assert (p.clearance, p.blockage, p.uav_goal, p.k_d, p.avoidance) == (
+        "printed",
+        "softmin",
+        "independent",
+        0.0,
+        False,
+    )
     assert dataclasses.replace(p, k_d=0.3).k_d == 0.3

@@ -6,6 +6,7 @@ inputs picked so the numbers are easy (3-4-5 triangles and the like).
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -153,7 +154,7 @@ def test_derived_goal_oblique_and_overhead_spec7():
 
 
 def test_derived_goal_handover_endpoints_spec7():
-    """SPEC §7 handover: UGV at its goal -> the final UAV goal; beyond the radius -> pure derived."""
+    """SPEC §7 handover: UGV at its goal -> final UAV goal; beyond the radius -> pure derived."""
     goal_v = np.array([100.0, 0.0, 0.0])
     at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0)
     np.testing.assert_allclose(at, GOAL_U, atol=1e-12)
@@ -162,6 +163,21 @@ def test_derived_goal_handover_endpoints_spec7():
         x_v = np.array([100.0 - dist, 0.0, 0.0])
         g = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0)
         np.testing.assert_allclose(g, [100.0 - dist + ell, 0.0, 20.0], atol=1e-12)
+
+
+def test_derived_goal_zero_handover_radius_spec7():
+    """SPEC §7 / config: "hands over to the final goal within handover_radius". With radius 0
+    (allowed, ≥ 0) the UGV is "within" only at its goal, so 50 m away the goal is the pure
+    derived one — the limit of radius → 0⁺, which a tiny positive radius gives."""
+    goal_v = np.array([100.0, 0.0, 0.0])
+    x_v = np.array([50.0, 0.0, 0.0])
+    expected = [50.0 + math.sqrt(500.0), 0.0, 20.0]
+    tiny = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, 30.0, 20.0, 1e-9)
+    np.testing.assert_allclose(tiny, expected, atol=1e-12)
+    zero = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, 30.0, 20.0, 0.0)
+    np.testing.assert_allclose(zero, expected, atol=1e-12)
+    at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, 30.0, 20.0, 0.0)
+    np.testing.assert_allclose(at, GOAL_U, atol=1e-12)
 
 
 def test_derived_goal_handover_blend_continuous_spec7():
@@ -174,7 +190,7 @@ def test_derived_goal_handover_blend_continuous_spec7():
           for x in xs]
     # Lipschitz bound: the derived part moves 1:1 with x_v, the blend moves at most
     # ‖g_derived − g_final‖/radius per metre (≤ (|100+ℓ−120| + 40 + 5)/10 + 1 < 10 per metre).
-    jumps = [float(np.linalg.norm(b - a)) for a, b in zip(gs, gs[1:], strict=False)]
+    jumps = [float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(gs)]
     assert max(jumps) < 10.0 * 0.01 + 1e-9
     mid = gs[1500]  # x = 95: 5 m from the goal
     derived_mid = np.array([95.0 + ell, 0.0, 20.0])

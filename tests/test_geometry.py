@@ -160,14 +160,17 @@ def scenes(draw, max_n=4, max_points=8):
 
 @st.composite
 def segment_scenes(draw, max_n=4):
-    """(rows, buffer, a, b): segments anywhere, or with endpoints near the cylinders."""
+    """(rows, buffer, a, b): segments anywhere, near the cylinders, or across one cylinder."""
     rows = draw(cyl_rows(max_n=max_n))
     buf = draw(BUFFER)
-    a = np.array(_point(draw, rows, buf), dtype=float)
-    if draw(st.integers(0, 9)) == 0:
-        b = a.copy()
+    kind = draw(st.sampled_from(["any", "across", "across", "degenerate"]))
+    if kind == "across":  # both ends near the same cylinder: many hits and near misses
+        i = draw(st.integers(0, len(rows) - 1))
+        a = np.array(_near(draw, rows[i], buf), dtype=float)
+        b = np.array(_near(draw, rows[i], buf), dtype=float)
     else:
-        b = np.array(_point(draw, rows, buf), dtype=float)
+        a = np.array(_point(draw, rows, buf), dtype=float)
+        b = a.copy() if kind == "degenerate" else np.array(_point(draw, rows, buf), dtype=float)
     return rows, buf, a, b
 
 

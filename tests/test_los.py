@@ -7,6 +7,7 @@ that every clearance Δ can be read off on paper.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -287,4 +288,4 @@ def test_phi_decreases_moving_away_sweep():
     for y in np.linspace(2.5, 30.0, 40):
         a = assess_los(np.array([-10.0, y, 20.0]), np.array([10.0, y, 0.0]), CYL1, cfg)
         phis.append(a.phi_los)
-    assert all(p1 > p2 for p1, p2 in zip(phis, phis[1:], strict=False))
+    assert all(p1 > p2 for p1, p2 in itertools.pairwise(phis))

@@ -66,7 +66,10 @@ def test_json_round_trip(tmp_path):
     [
         (lambda d: d.pop("goal_v"), "missing field 'goal_v'"),
         (lambda d: d["obstacles"][0].pop("radius"), r"obstacles\[0\] is missing field 'radius'"),
-        (lambda d: d["obstacles"][1].update(radius="big"), r"obstacles\[1\].radius must be a number"),
+        (
+            lambda d: d["obstacles"][1].update(radius="big"),
+            r"obstacles\[1\].radius must be a number",
+        ),
         (lambda d: d["obstacles"][2].update(radius=-1.0), "radii: must be > 0"),
         (lambda d: d.update(start_u=[0, 0, float("nan")]), "start_u: must be finite"),
         (lambda d: d.update(start_u=[0, 0]), "start_u: expected 3 numbers"),
@@ -86,11 +89,11 @@ def test_start_inside_obstacle_or_outside_box_is_rejected():
     w = sample_world("sparse", 0)
     d = w.to_dict()
     d["start_v"] = [*w.obstacles.centers[0, :2].tolist(), 0.0]
-    with pytest.raises(ValueError, match="start_v.*inside obstacle 0"):
+    with pytest.raises(ValueError, match=r"start_v.*inside obstacle 0"):
         World.from_dict(d).validate()
     d = w.to_dict()
     d["goal_u"] = [1e4, 0.0, 20.0]
-    with pytest.raises(ValueError, match="goal_u.*outside the workspace"):
+    with pytest.raises(ValueError, match=r"goal_u.*outside the workspace"):
         World.from_dict(d).validate()
 
 

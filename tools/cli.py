@@ -6,14 +6,24 @@ import importlib
 import sys
 
 COMMANDS = {
-    "rollout": ("mjlos.tools.rollout", "kinematic rollout(s) of a policy in seeded worlds, with metrics"),
-    "eigen": ("mjlos.tools.eigen", "interpolated eigenvalues at the Table 2 anchors beside the paper"),
+    "rollout": (
+        "mjlos.tools.rollout",
+        "kinematic rollout(s) of a policy in seeded worlds, with metrics",
+    ),
+    "eigen": (
+        "mjlos.tools.eigen",
+        "interpolated eigenvalues at the Table 2 anchors beside the paper",
+    ),
     "bench": ("mjlos.tools.bench", "controller step time: compiled vs numpy, and its scaling"),
 }
 
 
 def _usage() -> str:
-    lines = ["usage: mjlos COMMAND [options]   (mjlos COMMAND --help for a command's options)", "", "commands:"]
+    lines = [
+        "usage: mjlos COMMAND [options]   (mjlos COMMAND --help for a command's options)",
+        "",
+        "commands:",
+    ]
     lines += [f"  {name:<9} {doc}" for name, (_, doc) in COMMANDS.items()]
     return "\n".join(lines)
 
@@ -25,7 +35,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:
-        print(f"mjlos: unknown command {name!r}; expected one of {', '.join(COMMANDS)}", file=sys.stderr)
+        print(
+            f"mjlos: unknown command {name!r}; expected one of {', '.join(COMMANDS)}",
+            file=sys.stderr,
+        )
         return 2
     module = importlib.import_module(COMMANDS[name][0])
     try:

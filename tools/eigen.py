@@ -15,18 +15,34 @@ NAMES = ("lambda_u1", "lambda_u2", "lambda_u3", "lambda_v1", "lambda_v2")
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="mjlos eigen", description=__doc__)
-    p.add_argument("--design", choices=("table2", "eq35"), default="table2", help="anchor design (default table2)")
+    p.add_argument(
+        "--design",
+        choices=("table2", "eq35"),
+        default="table2",
+        help="anchor design (default table2)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     args = p.parse_args(argv)
     cfg = ControllerConfig(eigen_design=args.design)
-    lam = interpolate_eigenvalues(np.array(TABLE2_ANCHORS), cfg.anchors, anchor_designs(cfg), cfg.eta, cfg.delta_lambda)
+    lam = interpolate_eigenvalues(
+        np.array(TABLE2_ANCHORS), cfg.anchors, anchor_designs(cfg), cfg.eta, cfg.delta_lambda
+    )
     diff = lam - TABLE2_EIGENVALUES
     if args.json:
         rows = [
-            {"phi_bar": a, "mjlos": dict(zip(NAMES, map(float, m))), "table2": dict(zip(NAMES, map(float, t)))}
+            {
+                "phi_bar": a,
+                "mjlos": dict(zip(NAMES, map(float, m))),
+                "table2": dict(zip(NAMES, map(float, t))),
+            }
             for a, m, t in zip(TABLE2_ANCHORS, lam, TABLE2_EIGENVALUES)
         ]
-        print(json.dumps({"design": args.design, "rows": rows, "max_abs_diff": float(np.abs(diff).max())}, indent=1))
+        print(
+            json.dumps(
+                {"design": args.design, "rows": rows, "max_abs_diff": float(np.abs(diff).max())},
+                indent=1,
+            )
+        )
         return 0
     print(f"eigenvalues at the Table 2 anchors, design={args.design}  (mjlos | paper Table 2)")
     print("Φ̄      " + "  ".join(f"{n[7:]:>13}" for n in NAMES))

@@ -73,19 +73,33 @@ def _row(m: dict) -> str:
     )
 
 
-HEADER = f"{'seed':>5} {'steps':>6} {'reached':>7} {'coll':>5} {'LOS':>7} {'clr_u':>7} {'clr_v':>7} {'L [m]':>8} {'step µs':>8}"
+HEADER = (
+    f"{'seed':>5} {'steps':>6} {'reached':>7} {'coll':>5} {'LOS':>7} {'clr_u':>7} {'clr_v':>7} "
+    f"{'L [m]':>8} {'step µs':>8}"
+)
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="mjlos rollout", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--preset", choices=sorted(PRESETS), default="dense", help="world preset (default dense)")
+    p = argparse.ArgumentParser(
+        prog="mjlos rollout",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--preset", choices=sorted(PRESETS), default="dense", help="world preset (default dense)"
+    )
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     p.add_argument("--seeds", help="a study over seeds: N, A-B or a comma list (overrides --seed)")
     p.add_argument("--scenario", help="a World JSON file instead of a preset")
     p.add_argument("--method", choices=METHODS, default="proposed")
     p.add_argument("--backend", choices=("numba", "numpy"), default="numba")
-    p.add_argument("--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)")
-    p.add_argument("--out", help="write metrics.json, trajectory.npz, scenario.json (or results.jsonl for --seeds)")
+    p.add_argument(
+        "--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)"
+    )
+    p.add_argument(
+        "--out",
+        help="write metrics.json, trajectory.npz, scenario.json (or results.jsonl for --seeds)",
+    )
     p.add_argument("--json", action="store_true", help="print metrics as JSON")
     args = p.parse_args(argv)
     out = Path(args.out) if args.out else None
@@ -110,10 +124,25 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(json.dumps(m, indent=1))
         else:
-            print(f"{m['method']} on {m['preset']} seed {m['seed']}: " + ("reached both goals" if m["reached"] else "did NOT reach both goals"))
-            for k in ("steps", "collisions", "los_fraction_exact", "los_fraction_analytic", "path_length_m",
-                      "smoothness_deg_uav", "smoothness_deg_ugv", "exec_time_s", "step_time_ms_mean",
-                      "step_time_ms_p95", "cost_per_meter_ms_per_m", "min_clearance_m_uav", "min_clearance_m_ugv"):
+            print(
+                f"{m['method']} on {m['preset']} seed {m['seed']}: "
+                + ("reached both goals" if m["reached"] else "did NOT reach both goals")
+            )
+            for k in (
+                "steps",
+                "collisions",
+                "los_fraction_exact",
+                "los_fraction_analytic",
+                "path_length_m",
+                "smoothness_deg_uav",
+                "smoothness_deg_ugv",
+                "exec_time_s",
+                "step_time_ms_mean",
+                "step_time_ms_p95",
+                "cost_per_meter_ms_per_m",
+                "min_clearance_m_uav",
+                "min_clearance_m_ugv",
+            ):
                 v = m[k]
                 print(f"  {k:<26} {v:.4g}" if isinstance(v, float) else f"  {k:<26} {v}")
             if m["failure"]:
@@ -134,11 +163,16 @@ def main(argv: list[str] | None = None) -> int:
                 if r.get("preset") == args.preset and r.get("method") == args.method:
                     results[r["seed"]] = r
         log = path.open("a")
-    print(f"{args.method} on {args.preset}, seeds {args.seeds}" + (f" (resuming: {len(results)} done)" if results else ""))
+    print(
+        f"{args.method} on {args.preset}, seeds {args.seeds}"
+        + (f" (resuming: {len(results)} done)" if results else "")
+    )
     print(HEADER)
     for s in seeds:
         if s not in results:
-            m, _ = run_episode(sample_world(args.preset, s), args.method, args.max_steps, args.backend)
+            m, _ = run_episode(
+                sample_world(args.preset, s), args.method, args.max_steps, args.backend
+            )
             results[s] = m
             if log is not None:
                 log.write(json.dumps(m) + "\n")
@@ -152,7 +186,9 @@ def main(argv: list[str] | None = None) -> int:
         "reached": sum(r["reached"] for r in rs),
         "episodes_with_collision": sum(r["collisions"] > 0 for r in rs),
         "los_fraction_exact_mean": float(np.mean([r["los_fraction_exact"] for r in rs])),
-        "steps_mean_reached": float(np.mean([r["steps"] for r in rs if r["reached"]])) if any(r["reached"] for r in rs) else None,
+        "steps_mean_reached": float(np.mean([r["steps"] for r in rs if r["reached"]]))
+        if any(r["reached"] for r in rs)
+        else None,
         "step_time_ms_mean": float(np.mean([r["step_time_ms_mean"] for r in rs])),
     }
     print(
