@@ -63,7 +63,10 @@ def derived_uav_goal(
     ahead = np.sqrt(max(d_d * d_d - altitude * altitude, 0.0))
     g = np.array([x_v[0], x_v[1], altitude]) + ahead * t_hat
     dist = float(np.hypot(goal_v[0] - x_v[0], goal_v[1] - x_v[1]))
-    h = 1.0 if handover_radius <= 0 else min(max(1.0 - dist / handover_radius, 0.0), 1.0)
+    if handover_radius > 0:
+        h = min(max(1.0 - dist / handover_radius, 0.0), 1.0)
+    else:
+        h = 1.0 if dist == 0.0 else 0.0
     return (1.0 - h) * g + h * np.asarray(goal_u, dtype=float)
 
 
@@ -73,6 +76,8 @@ def distance_term(
     """``−k_d e_d r̂`` with ``e_d = ‖x_u − x_v‖ − d_d`` and ``r̂ = (x_u − x_v)/‖·‖`` (eqs. 42, 46)."""
     r = np.asarray(x_u, dtype=float) - x_v
     dist = float(np.sqrt(r @ r))
+    if dist == 0.0:
+        raise ValueError(f"x_u, x_v: UAV and UGV at the same point {np.asarray(x_u).tolist()}")
     e_d = dist - d_d
     return (-k_d * e_d / dist) * r, e_d
 

@@ -122,7 +122,10 @@ def uav_basis(
     gn = float(np.sqrt(g @ g))
     e1 = g / gn if gn > 1e-12 else np.array([1.0, 0.0, 0.0])
     d = np.asarray(x_v, dtype=float) - x_u
-    d = d / float(np.sqrt(d @ d))
+    dn = float(np.sqrt(d @ d))
+    if dn == 0.0:
+        raise ValueError(f"x_u, x_v: UAV and UGV at the same point {np.asarray(x_u).tolist()}")
+    d = d / dn
     p = d - (d @ e1) * e1
     pn = float(np.sqrt(p @ p))
     fallback = _hysteresis(pn, fallback, delta_in, delta_out)
