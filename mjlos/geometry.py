@@ -49,9 +49,9 @@ class Cylinders:
     def __post_init__(self) -> None:
         c = np.array(self.centers, dtype=float)
         if c.size == 0:
-            c = c.reshape(0, 3)
-        r = np.array(self.radii, dtype=float).reshape(-1)
-        h = np.array(self.heights, dtype=float).reshape(-1)
+            c = np.zeros((0, 3))
+        r = np.array(self.radii, dtype=float).reshape(-1).copy()
+        h = np.array(self.heights, dtype=float).reshape(-1).copy()
         if c.ndim != 2 or c.shape[1] != 3:
             raise ValueError(f"Cylinders.centers: expected shape (N, 3), got {c.shape}")
         n = c.shape[0]
@@ -190,8 +190,7 @@ def segment_samples(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
     if n < 2:
         raise ValueError(f"n_samples: expected an integer >= 2, got {n}")
     s = np.linspace(0.0, 1.0, n)[:, None]
-    a = np.asarray(a, dtype=float)
-    return a + s * (np.asarray(b, dtype=float) - a)
+    return (1.0 - s) * np.asarray(a, dtype=float) + s * np.asarray(b, dtype=float)
 
 
 def softmin(values: np.ndarray, kappa: float, axis: int = -1) -> np.ndarray:
