@@ -254,13 +254,23 @@ def segment_intersects(
 
 
 def segment_clearance(
-    a: np.ndarray, b: np.ndarray, cyl: Cylinders, buffer: float = 0.0, iters: int = 200
+    a: np.ndarray,
+    b: np.ndarray,
+    cyl: Cylinders,
+    buffer: float = 0.0,
+    iters: int = 200,
+    interior: bool = False,
 ) -> np.ndarray:
     """Exact minimum of the signed distance along the segment, ``-> (N,)`` m.
 
     Negative values are penetration depths. The signed distance of a convex set is convex, so
     its restriction to a line is convex and golden-section search converges to the minimum
     (to machine precision after ``iters`` contractions).
+
+    ``interior=True`` returns the minimum relative to the deeper endpoint,
+    ``min_s sdf(p(s)) − min(sdf(a), sdf(b), 0)``: a vehicle standing inside the buffer of a
+    cylinder does not by itself make the segment read as blocked; the segment must pass deeper
+    into the cylinder than either vehicle is (SPEC §7).
     """
     a = _as_points(a, "a")
     b = _as_points(b, "b")
@@ -291,5 +301,6 @@ def segment_clearance(
         x1, x2 = x1n, x2n
         if np.all(hi - lo < 1e-13):
             break
-    ends = signed_distance(np.stack([a, b]), cyl, buffer)
-    return np.minimum(np.minimum(f1, f2), ends.min(axis=0))
+    ends = signed_distance(np.stack([a, b]), cyl, buffer)  # (2, N)
+    d = np.minimum(np.minimum(f1, f2), ends.min(axis=0))
+    return d - np.minimum(ends.min(axis=0), 0.0) if interior else d

@@ -95,7 +95,7 @@ def assess_los(
 def blockage_exact(
     x_u: np.ndarray, x_v: np.ndarray, obstacles: Cylinders, buffer: float, eps_los: float
 ) -> float:
-    """``max(0, ε_LOS − D)``, D the exact minimum clearance of the segment (SPEC §7).
+    """``max(0, ε_LOS − D)``, D the exact minimum clearance of the segment's interior (SPEC §7).
 
     Only cylinders that the segment meets after inflating them by ``ε_LOS`` can give σ_blk > 0,
     so D is resolved for those alone; elsewhere σ_blk = 0 exactly.
@@ -104,5 +104,5 @@ def blockage_exact(
     if not hit.any():
         return 0.0
     sub = Cylinders(obstacles.centers[hit], obstacles.radii[hit], obstacles.heights[hit])
-    d = float(segment_clearance(x_u, x_v, sub, buffer).min())
+    d = float(segment_clearance(x_u, x_v, sub, buffer, interior=True).min())
     return max(0.0, eps_los - d)

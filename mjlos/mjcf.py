@@ -1,0 +1,136 @@
+"""``World`` → MJCF through ``mujoco.MjSpec`` (the MuJoCo edge; no string templates).
+
+The scene (``assets/scene.xml``) supplies options, visuals and materials; the vehicles come from
+``assets/{uav,rover}_{kinematic,dynamic}.xml`` and are attached at their start poses; the
+cylinders are added as named geoms in their own geom group, so a ray cast can see them alone.
+Every element name used from code is a constant here.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+from mjlos.world import World
+
+__all__ = [
+    "FIDELITIES",
+    "OBSTACLE_GROUP",
+    "build_spec",
+    "obstacle_name",
+    "to_xml",
+]
+
+FIDELITIES = ("kinematic", "dynamic")
+OBSTACLE_GROUP = 3  # geom group of the cylinders (rays are cast against this group only)
+OBSTACLE_PREFIX = "obstacle_"
+UAV_PREFIX, ROVER_PREFIX = "uav/", "rover/"  # vehicle element names are namespaced
+UAV_BODY, ROVER_BODY = "uav/base", "rover/base"
+UAV_SITE, ROVER_SITE = "uav/center", "rover/center"
+GROUND = "ground"
+CAMERAS = ("overview", "chase", "uav_view")
+PHYSICS_TIMESTEP = {"kinematic": 0.02, "dynamic": 0.01}  # s; control period Δt = 0.1 s
+
+
+def obstacle_name(i: int) -> str:
+    return f"{OBSTACLE_PREFIX}{i:03d}"
+
+
+def _asset(name: str) -> str:
+    return resources.files("mjlos.assets").joinpath(name).read_text()
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
+    """The complete scene for ``world``: ground, cylinders, both vehicles, goal markers, cameras."""
+    if fidelity not in FIDELITIES:
+        raise ValueError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
+    spec = mujoco.MjSpec.from_string(_asset("scene.xml"))
+    spec.modelname = (
+        f"mjlos_{world.preset}_{world.seed if world.seed is not None else 'scenario'}_{fidelity}"
+    )
+    spec.option.timestep = PHYSICS_TIMESTEP[fidelity]
+    x0, x1, y0, y1, _, z1 = world.bounds
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    half = 0.5 * max(x1 - x0, y1 - y0)
+    wb = spec.worldbody
+    wb.add_geom(
+        name=GROUND,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[half, half, 1.0],
+        pos=[cx, cy, 0.0],
+        material="ground",
+        contype=1,
+        conaffinity=4 | 2,
+        group=0,
+    )
+    spec.material("ground").texrepeat = [half / 5.0, half / 5.0]
+    obs = world.obstacles
+    for i, (c, r, h) in enumerate(zip(obs.centers, obs.radii, obs.heights)):
+        wb.add_geom(
+            name=obstacle_name(i),
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[float(r), float(h) / 2.0, 0.0],
+            pos=[float(c[0]), float(c[1]), float(c[2] + h / 2.0)],
+            material="obstacle" if c[2] <= 0 else "elevated",
+            contype=1,
+            conaffinity=2,
+            group=OBSTACLE_GROUP,
+        )
+    for name, goal, mat in (
+        ("goal_uav", world.goal_u, "goal_uav"),
+        ("goal_ugv", world.goal_v, "goal_ugv"),
+    ):
+        wb.add_site(name=name, pos=goal.tolist(), size=[0.8, 0, 0], material=mat, group=2)
+
+    heading = world.goal_v[:2] - world.start_v[:2]
+    yaw = math.atan2(heading[1], heading[0]) if np.any(heading) else 0.0
+    for prefix, start, fname in (
+        (UAV_PREFIX, world.start_u, f"uav_{fidelity}.xml"),
+        (ROVER_PREFIX, world.start_v, f"rover_{fidelity}.xml"),
+    ):
+        child = mujoco.MjSpec.from_string(_asset(fname))
+        # The dynamic rover's free body starts facing its goal; the kinematic rover's slides must
+        # stay world-aligned, so LOSPhysics.reset_to_start turns its yaw joint instead.
+        turn = prefix == ROVER_PREFIX and fidelity == "dynamic"
+        quat = _yaw_quat(yaw) if turn else [1.0, 0.0, 0.0, 0.0]
+        frame = wb.add_frame(pos=start.tolist(), quat=quat)
+        spec.attach(child, prefix=prefix, frame=frame)
+
+    span = max(x1 - x0, y1 - y0)
+    wb.add_camera(
+        name="overview",
+        pos=[cx - 0.55 * span, cy - 0.55 * span, 0.75 * span],
+        xyaxes=[0.7071, -0.7071, 0.0, 0.45, 0.45, 0.77],
+        fovy=50.0,
+    )
+    rover = spec.body(ROVER_BODY)
+    rover.add_camera(
+        name="chase",
+        mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+        pos=[-22.0, -22.0, 26.0],
+        xyaxes=[0.7071, -0.7071, 0.0, 0.5, 0.5, 0.71],
+        fovy=60.0,
+    )
+    spec.body(UAV_BODY).add_camera(
+        name="uav_view",
+        mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+        pos=[0.0, 0.0, -0.2],
+        xyaxes=[1.0, 0.0, 0.0, 0.0, 0.6, 0.8],
+        fovy=75.0,
+    )
+    spec.stat.extent = float(span)
+    spec.stat.center = [cx, cy, 0.0]
+    spec.visual.map.zfar = float(4.0 * span + z1)
+    return spec
+
+
+def to_xml(world: World, fidelity: str = "kinematic") -> str:
+    """The exact MJCF text that :mod:`mjlos.sim` compiles for ``world``."""
+    return build_spec(world, fidelity).to_xml()

@@ -1,0 +1,153 @@
+"""Forward reconnaissance: the UAV scouts ahead of the rover to both goals while keeping LOS.
+
+One world per task instance, fixed by its seed: ``initialize_episode`` restores the start state
+of the compiled model instead of recompiling (a reset costs a ``mj_forward``, not a compile).
+Different worlds are different tasks: ``mjlos.tasks.load(name, seed=s)``.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+from dm_control.suite import base
+from dm_env import specs
+
+from mjlos.config import ControllerConfig
+from mjlos.controller import Controller
+from mjlos.geometry import planar_signed_distance, signed_distance
+from mjlos.sim import LOSPhysics
+from mjlos.world import World
+
+__all__ = ["Reconnaissance"]
+
+
+class Reconnaissance(base.Task):
+    """Action: velocity commands ``[v_u (3), v_v planar (2)]`` m/s, bounded per axis by the speed
+    limits. Observations (an ``OrderedDict`` of float64 arrays): both vehicles' positions and
+    velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min), the ray's
+    verdict, and the ``k_nearest`` obstacles relative to each vehicle. Reward in [0, 1]: the mean
+    progress of the two vehicles towards their goals, given only while the ray sees LOS.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        config: ControllerConfig | None = None,
+        goal_tol: float = 1.0,
+        stop_on_collision: bool = False,
+        k_nearest: int = 5,
+        random=None,
+    ):
+        if not goal_tol > 0:
+            raise ValueError(f"goal_tol: expected > 0, got {goal_tol!r}")
+        if not isinstance(k_nearest, int) or k_nearest < 0:
+            raise ValueError(f"k_nearest: expected an integer >= 0, got {k_nearest!r}")
+        super().__init__(random=random)
+        self.world = world
+        self.config = config if config is not None else ControllerConfig()
+        self.goal_tol = goal_tol
+        self.stop_on_collision = stop_on_collision
+        self.k_nearest = k_nearest
+        self._assessor = Controller.from_world(world, self.config)
+        self._d0 = (
+            max(float(np.linalg.norm(world.start_u - world.goal_u)), 1e-9),
+            max(float(np.linalg.norm(world.start_v - world.goal_v)), 1e-9),
+        )
+        self._obs_table = world.obstacles.as_array()
+        self.collided = False
+
+    # --- dm_control.rl.control.Task ----------------------------------------------------------
+    def action_spec(self, physics: LOSPhysics) -> specs.BoundedArray:
+        vu, vv = self.config.v_max_u, self.config.v_max_v
+        return specs.BoundedArray(
+            shape=(5,),
+            dtype=np.float64,
+            minimum=[-vu, -vu, -vu, -vv, -vv],
+            maximum=[vu, vu, vu, vv, vv],
+            name="velocity_command",
+        )
+
+    def initialize_episode(self, physics: LOSPhysics) -> None:
+        physics.reset_to_start()
+        self._assessor.reset()
+        self.collided = False
+        self._assess(physics)
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics: LOSPhysics) -> None:
+        a = np.asarray(action, dtype=float)
+        if a.shape != (5,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action: expected 5 finite numbers, got {a.tolist()}")
+        physics.set_command(a[:3], a[3:5])
+
+    def after_step(self, physics: LOSPhysics) -> None:
+        if physics.contact_steps:
+            self.collided = True
+        self._assess(physics)
+
+    def _assess(self, physics: LOSPhysics) -> None:
+        x_u, x_v = physics.uav_position(), physics.rover_position()
+        self._x = (x_u, x_v)
+        self._los = self._assessor.step(x_u, x_v).diagnostics
+        self._ray_clear = physics.los_ray()[0]
+
+    def _nearest(self, x: np.ndarray, planar: bool) -> np.ndarray:
+        """``(k, 5)``: rows ``[dx, dy, dz_base, radius, height]`` of the k closest obstacles, padded
+        with zero rows (radius 0) when the world has fewer."""
+        out = np.zeros((self.k_nearest, 5))
+        n = len(self.world.obstacles)
+        if n == 0 or self.k_nearest == 0:
+            return out
+        d = (
+            planar_signed_distance(x, self.world.obstacles)
+            if planar
+            else signed_distance(x, self.world.obstacles)
+        )
+        order = np.argsort(d, kind="stable")[: self.k_nearest]
+        rows = self._obs_table[order].copy()
+        rows[:, :3] -= x
+        out[: len(order)] = rows
+        return out
+
+    def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
+        x_u, x_v = self._x
+        obs = collections.OrderedDict()
+        obs["uav_position"] = x_u
+        obs["uav_velocity"] = physics.uav_velocity()
+        obs["rover_position"] = x_v
+        obs["rover_velocity"] = physics.rover_velocity()
+        obs["rover_heading"] = np.array([physics.rover_yaw()])
+        obs["goal_uav"] = self.world.goal_u.copy()
+        obs["goal_ugv"] = self.world.goal_v.copy()
+        obs["los_phi_bar"] = np.array([self._los.phi_bar])
+        obs["los_delta_min"] = np.array([min(self._los.delta_los_min, 1e3)])
+        obs["los_ray_clear"] = np.array([float(self._ray_clear)])
+        if self.k_nearest:
+            obs["obstacles_near_uav"] = self._nearest(x_u, planar=False)
+            obs["obstacles_near_rover"] = self._nearest(x_v, planar=True)
+        return obs
+
+    def distances_to_goals(self) -> tuple[float, float]:
+        x_u, x_v = self._x
+        return float(np.linalg.norm(x_u - self.world.goal_u)), float(
+            np.linalg.norm(x_v - self.world.goal_v)
+        )
+
+    def reached(self) -> bool:
+        du, dv = self.distances_to_goals()
+        return du <= self.goal_tol and dv <= self.goal_tol
+
+    def get_reward(self, physics: LOSPhysics) -> float:
+        if not self._ray_clear:
+            return 0.0
+        du, dv = self.distances_to_goals()
+        progress = 1.0 - 0.5 * (du / self._d0[0] + dv / self._d0[1])
+        return float(min(max(progress, 0.0), 1.0))
+
+    def get_termination(self, physics: LOSPhysics):
+        if self.reached():
+            return 0.0
+        if self.stop_on_collision and self.collided:
+            return 0.0
+        return None
