@@ -11,11 +11,11 @@ import functools
 
 from dm_control.rl import control
 from dm_control.utils import containers
+from mjlos.tasks.reconnaissance import Reconnaissance
 
 from mjlos.config import ControllerConfig
 from mjlos.sim import LOSPhysics
 from mjlos.world import World, sample_world
-from mjlos.tasks.reconnaissance import Reconnaissance
 
 __all__ = ["ALL_TASKS", "SUITE", "load", "make_environment"]
 

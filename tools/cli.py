@@ -6,6 +6,10 @@ import importlib
 import sys
 
 COMMANDS = {
+    "run": (
+        "mjlos.tools.run",
+        "an episode in MuJoCo (dm_control task), LOS by mj_ray; writes world.xml etc.",
+    ),
     "rollout": (
         "mjlos.tools.rollout",
         "kinematic rollout(s) of a policy in seeded worlds, with metrics",
