@@ -79,13 +79,16 @@ R_CX, R_CY, R_CZ, R_TOP, R_RB, R_RBE, N_OBS_ROWS = range(7)
 (
     S_MIN, S_ACC, S_CV, S_TMP,
     S_AD, S_ANX, S_ANY, S_ANZ, S_AGAM, S_AW, S_AH, S_AORD, S_AG, S_AGI,
-    S_HIDX, S_LO, S_HI, S_X1, S_X2, S_F1, S_F2, S_DEN,
+    S_HIDX, S_LO, S_HI, S_X1, S_X2, S_F1, S_F2, S_DEN, S_ARHO, S_ANORM,
     N_SCR_ROWS,
-) = range(23)  # fmt: skip
+) = range(25)  # fmt: skip
 
 _ST_OK, _ST_SHAPE, _ST_FINITE, _ST_SAME = 0, 1, 2, 3
 
-_JIT = {"cache": True, "fastmath": False, "nogil": True}
+# error_model="numpy": no zero-divisor checks (every division here has a nonzero divisor,
+# or its lane is discarded by a select), so the loops vectorise.
+_JIT = {"cache": True, "fastmath": False, "nogil": True, "error_model": "numpy"}
+_H_NEGLIGIBLE = 2.0**-60  # an obstacle-modulation gain too small to change v (see _modulate)
 # Unsigned indices: numba wraps negative signed indices around, which keeps LLVM from
 # vectorising loops over ``w[offset + i]``; every offset here is >= 0.
 _U = np.uint64
@@ -420,40 +423,64 @@ def _avoidance_weights(w, st, oscr, nf):
             w[_U(ow + k)] = 1.0 if w[_U(og + k)] <= 0.0 else 0.0
         return
     # w_k = Π_{j≠k} g_j/(g_k + g_j) = 2 Π_j g_j/(g_k + g_j) (the j = k factor is exactly 1/2).
-    # One division per block of 8 factors: the block's numerators (the same for every k) and
-    # denominators are multiplied separately, so rounding differs from the reference's
-    # ratio-by-ratio product by a few ulp; the k loops vectorise. A block whose partial
-    # products leave [1e-290, 1e290] (absurd distances) is redone ratio by ratio instead.
+    # One division per block of 8 factors: the block's numerator (the same for every k) and
+    # each denominator are multiplied out separately, so rounding differs from the reference's
+    # ratio-by-ratio product by a few ulp; the k loops run over whole vectors (lanes past nf
+    # are padding). A block whose products leave [1e-290, 1e290] (absurd distances) and the
+    # last partial block are multiplied ratio by ratio, as the reference does.
     oden = oscr + S_DEN * st
-    for k in range(nf):
+    nfp = -(-nf // 8) * 8
+    for k in range(nf, nfp):
+        w[_U(og + k)] = 1.0
+    for k in range(nfp):
         w[_U(ow + k)] = 2.0
-    for j0 in range(0, nf, 8):
-        j1 = min(j0 + 8, nf)
-        num = 1.0
-        for k in range(nf):
-            w[_U(oden + k)] = 1.0
-        for j in range(j0, j1):
-            gj = w[_U(og + j)]
-            num *= gj
-            for k in range(nf):
-                w[_U(oden + k)] *= w[_U(og + k)] + gj
+    nfull = nf - nf % 8
+    for j0 in range(0, nfull, 8):
+        g0 = w[_U(og + j0)]
+        g1 = w[_U(og + j0 + 1)]
+        g2 = w[_U(og + j0 + 2)]
+        g3 = w[_U(og + j0 + 3)]
+        g4 = w[_U(og + j0 + 4)]
+        g5 = w[_U(og + j0 + 5)]
+        g6 = w[_U(og + j0 + 6)]
+        g7 = w[_U(og + j0 + 7)]
+        num = ((((((g0 * g1) * g2) * g3) * g4) * g5) * g6) * g7
         bad = not (num > 1e-290)
-        for k in range(nf):
-            bad |= not (w[_U(oden + k)] < 1e290)
-        if bad:
-            for k in range(nf):
-                gk = w[_U(og + k)]
-                for j in range(j0, j1):
-                    gj = w[_U(og + j)]
-                    w[_U(ow + k)] *= gj / (gk + gj)
-        else:
-            for k in range(nf):
+        for k in range(nfp):
+            gk = w[_U(og + k)]
+            den = (gk + g0) * (gk + g1)
+            den = den * (gk + g2)
+            den = den * (gk + g3)
+            den = den * (gk + g4)
+            den = den * (gk + g5)
+            den = den * (gk + g6)
+            den = den * (gk + g7)
+            w[_U(oden + k)] = den
+            bad |= not (den < 1e290)
+        if not bad:
+            for k in range(nfp):
                 w[_U(ow + k)] *= num / w[_U(oden + k)]
+        else:
+            _weights_by_ratio(w, og, ow, nfp, j0, j0 + 8)
+    _weights_by_ratio(w, og, ow, nfp, nfull, nf)
+
+
+@numba.njit(**_JIT)
+def _weights_by_ratio(w, og, ow, nk, j0, j1):
+    """``w_k *= Π_{j0 <= j < j1} g_j/(g_k + g_j)`` for ``k < nk``, ratio by ratio."""
+    for j in range(j0, j1):
+        gj = w[_U(og + j)]
+        for k in range(nk):
+            w[_U(ow + k)] *= gj / (w[_U(og + k)] + gj)
 
 
 @numba.njit(**_JIT)
 def _modulate(w, o, n, st, oscr, planar, x0, x1, x2, f0, f1, f2, gscale, tbias, taper_rng):
-    """``modulate_obstacles``: ``M^obs(x) f`` for the UAV (3D) or the rover (``planar``)."""
+    """``modulate_obstacles``: ``M^obs(x) f`` for the UAV (3D) or the rover (``planar``).
+
+    Obstacles whose modulation gain ``h`` is below 2^-60 are left out of the product and the
+    tangent bias: each would change ``v`` by less than 2^-59 ‖v‖ (under a quarter ulp).
+    """
     fn = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     if n == 0 or fn == 0.0:
         return f0, f1, f2
@@ -472,51 +499,62 @@ def _modulate(w, o, n, st, oscr, planar, x0, x1, x2, f0, f1, f2, gscale, tbias, 
     oord = oscr + S_AORD * st
     og = oscr + S_AG * st
     ogi = oscr + S_AGI * st
-    nf = 0
+    orho = oscr + S_ARHO * st
+    onorm = oscr + S_ANORM * st
+    # the hypot calls (bit-identical to numpy's), then everything else in vector loops
     for i in range(n):
-        dx = x0 - w[_U(ocx + i)]
-        dy = x1 - w[_U(ocy + i)]
-        rho = math.hypot(dx, dy)
-        on_axis = rho <= 1e-12
-        ux = 1.0 if on_axis else dx / rho
-        uy = 0.0 if on_axis else dy / rho
-        d_r = rho - w[_U(orb + i)]
-        if planar:
-            d = d_r if w[_U(ocz + i)] <= 0.0 else np.inf
-            nx = ux
-            ny = uy
-            nz = 0.0
-        else:
+        rho = math.hypot(x0 - w[_U(ocx + i)], x1 - w[_U(ocy + i)])
+        w[_U(orho + i)] = rho
+        if not planar:
+            d_r = rho - w[_U(orb + i)]
+            a = max(d_r, 0.0)
+            b = max(max(w[_U(ocz + i)] - x2, x2 - w[_U(otop + i)]), 0.0)
+            # hypot(a, 0) == a and hypot(0, b) == b exactly
+            w[_U(onorm + i)] = math.hypot(a, b) if (a > 0.0 and b > 0.0) else a + b
+    if planar:
+        for i in range(n):
+            dx = x0 - w[_U(ocx + i)]
+            dy = x1 - w[_U(ocy + i)]
+            rho = w[_U(orho + i)]
+            on_axis = rho <= 1e-12
+            w[_U(onx + i)] = 1.0 if on_axis else dx / rho
+            w[_U(ony + i)] = 0.0 if on_axis else dy / rho
+            w[_U(onz + i)] = 0.0
+            d = rho - w[_U(orb + i)] if w[_U(ocz + i)] <= 0.0 else np.inf
+            w[_U(oad + i)] = d
+            w[_U(ogam + i)] = 1.0 + max(d, 0.0) / gscale
+    else:
+        for i in range(n):
+            dx = x0 - w[_U(ocx + i)]
+            dy = x1 - w[_U(ocy + i)]
+            rho = w[_U(orho + i)]
+            on_axis = rho <= 1e-12
+            ux = 1.0 if on_axis else dx / rho
+            uy = 0.0 if on_axis else dy / rho
+            d_r = rho - w[_U(orb + i)]
             below = w[_U(ocz + i)] - x2
             above = x2 - w[_U(otop + i)]
             d_z = max(below, above)
             sz = 1.0 if above >= below else -1.0
             a = max(d_r, 0.0)
             b = max(d_z, 0.0)
-            norm = math.hypot(a, b)
+            norm = w[_U(onorm + i)]
             d = norm + min(max(d_r, d_z), 0.0)
-            if a > 0 or b > 0:
-                nn = norm if norm > 0 else 1.0
-                gr = a / nn
-                gz = (b / nn) * sz
-            elif d_r >= d_z:
-                gr = 1.0
-                gz = 0.0 * sz
-            else:
-                gr = 0.0
-                gz = 1.0 * sz
-            nx = gr * ux
-            ny = gr * uy
-            nz = gz
-        w[_U(oad + i)] = d
-        w[_U(onx + i)] = nx
-        w[_U(ony + i)] = ny
-        w[_U(onz + i)] = nz
-        gam = 1.0 + max(d, 0.0) / gscale
-        w[_U(ogam + i)] = gam
+            outside = (a > 0.0) | (b > 0.0)
+            radial_in = d_r >= d_z
+            nn = norm if norm > 0.0 else 1.0
+            gr = a / nn if outside else (1.0 if radial_in else 0.0)
+            gz = (b / nn if outside else (0.0 if radial_in else 1.0)) * sz
+            w[_U(onx + i)] = gr * ux
+            w[_U(ony + i)] = gr * uy
+            w[_U(onz + i)] = gz
+            w[_U(oad + i)] = d
+            w[_U(ogam + i)] = 1.0 + max(d, 0.0) / gscale
+    nf = 0
+    for i in range(n):
         w[_U(oaw + i)] = 0.0
-        if math.isfinite(d):
-            w[_U(og + nf)] = gam - 1.0
+        if math.isfinite(w[_U(oad + i)]):
+            w[_U(og + nf)] = w[_U(ogam + i)] - 1.0
             w[_U(ogi + nf)] = i
             nf += 1
     if nf > 0:
@@ -528,53 +566,51 @@ def _modulate(w, o, n, st, oscr, planar, x0, x1, x2, f0, f1, f2, gscale, tbias, 
             if k != i:
                 w[_U(oaw + k)] = 0.0
             w[_U(oaw + i)] = wk
-    # taper, h, tangent bias (v = f + Σ bias_i bias_dir_i)
-    v0 = f0
-    v1 = f1
-    v2 = f2
+    # taper and h (eigenvalues 1 -+ h)
+    for i in range(n):
+        cos = (w[_U(onx + i)] * f0 + w[_U(ony + i)] * f1 + w[_U(onz + i)] * f2) / fn
+        tp = 1.0 if cos <= 0.0 else min(max(1.0 - cos / taper_rng, 0.0), 1.0)
+        hi = (w[_U(oaw + i)] * tp) / w[_U(ogam + i)]
+        w[_U(oh + i)] = hi if math.isfinite(w[_U(oad + i)]) else 0.0
+    # tangent bias (v = f + Σ bias_i bias_dir_i) over the obstacles that modulate, which are
+    # then put in the order of decreasing Γ (np.argsort(-Γ, kind="stable"): insertion sort
+    # of indices taken in increasing order)
     b0 = 0.0
     b1 = 0.0
     b2 = 0.0
+    nord = 0
     for i in range(n):
+        h = w[_U(oh + i)]
+        if not h >= _H_NEGLIGIBLE:
+            continue
         nx = w[_U(onx + i)]
         ny = w[_U(ony + i)]
         nz = w[_U(onz + i)]
         nf_ = nx * f0 + ny * f1 + nz * f2
         cos = nf_ / fn
-        if cos <= 0.0:
-            tp = 1.0
-        else:
-            tp = min(max(1.0 - cos / taper_rng, 0.0), 1.0)
-        h = (w[_U(oaw + i)] * tp) / w[_U(ogam + i)] if math.isfinite(w[_U(oad + i)]) else 0.0
-        w[_U(oh + i)] = h
-        bd0 = (f0 - nf_ * nx) + (0.1 * fn) * (-ny)
-        bd1 = (f1 - nf_ * ny) + (0.1 * fn) * nx
-        bd2 = (f2 - nf_ * nz) + (0.1 * fn) * 0.0
-        bn = math.sqrt(bd0 * bd0 + bd1 * bd1 + bd2 * bd2)
-        if bn > 1e-12:
-            bias = (((tbias * h) * max(-cos, 0.0)) * fn) / bn
-        else:
-            bias = 0.0
-        b0 += bias * bd0
-        b1 += bias * bd1
-        b2 += bias * bd2
-    # np.argsort(-Γ, kind="stable") by counting: rank_i = #{j: Γ_j > Γ_i, or Γ_j = Γ_i, j < i}
-    for i in range(n):
-        gi = w[_U(ogam + i)]
-        rank = 0
-        for j in range(i):
-            rank += w[_U(ogam + j)] >= gi
-        for j in range(i + 1, n):
-            rank += w[_U(ogam + j)] > gi
-        w[_U(oord + rank)] = i
-    v0 = v0 + b0
-    v1 = v1 + b1
-    v2 = v2 + b2
-    for k in range(n):  # farthest first, nearest applied last
+        if cos < 0.0:
+            bd0 = (f0 - nf_ * nx) + (0.1 * fn) * (-ny)
+            bd1 = (f1 - nf_ * ny) + (0.1 * fn) * nx
+            bd2 = (f2 - nf_ * nz) + (0.1 * fn) * 0.0
+            bn = math.sqrt(bd0 * bd0 + bd1 * bd1 + bd2 * bd2)
+            if bn > 1e-12:
+                bias = (((tbias * h) * (-cos)) * fn) / bn
+                b0 += bias * bd0
+                b1 += bias * bd1
+                b2 += bias * bd2
+        g = w[_U(ogam + i)]
+        k = nord
+        while k > 0 and w[_U(ogam + int(w[_U(oord + k - 1)]))] < g:
+            w[_U(oord + k)] = w[_U(oord + k - 1)]
+            k -= 1
+        w[_U(oord + k)] = i
+        nord += 1
+    v0 = f0 + b0
+    v1 = f1 + b1
+    v2 = f2 + b2
+    for k in range(nord):  # farthest first, nearest applied last
         i = int(w[_U(oord + k)])
         h = w[_U(oh + i)]
-        if h == 0.0:
-            continue
         nx = w[_U(onx + i)]
         ny = w[_U(ony + i)]
         nz = w[_U(onz + i)]

@@ -18,6 +18,10 @@ COMMANDS = {
         "mjlos.tools.eigen",
         "interpolated eigenvalues at the Table 2 anchors beside the paper",
     ),
+    "raycheck": (
+        "mjlos.tools.raycheck",
+        "mj_ray vs the exact segment test; the soft-min metric's confusion matrix",
+    ),
     "bench": ("mjlos.tools.bench", "controller step time: compiled vs numpy, and its scaling"),
 }
 

@@ -1,0 +1,151 @@
+"""The MuJoCo layer: MJCF from a World, vehicles, the LOS ray, determinism."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from mjlos.tools.raycheck import check
+
+from mjlos.mjcf import FIDELITIES, OBSTACLE_GROUP, build_spec, obstacle_name, to_xml
+from mjlos.sim import LOSPhysics
+from mjlos.world import WorldConfig, sample_world
+
+
+def test_world_xml_same_seed_identical_different_seed_differs():
+    for fidelity in FIDELITIES:
+        a = to_xml(sample_world("dense", 7), fidelity)
+        assert a == to_xml(sample_world("dense", 7), fidelity)
+        assert a != to_xml(sample_world("dense", 8), fidelity)
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_every_model_element_named_and_obstacles_grouped(fidelity):
+    w = sample_world(WorldConfig(n_obstacles=20, n_elevated=3), 2)
+    m = build_spec(w, fidelity).compile()
+    for kind, n in (("body", m.nbody), ("geom", m.ngeom), ("joint", m.njnt), ("actuator", m.nu),
+                    ("site", m.nsite), ("camera", m.ncam)):  # fmt: skip
+        names = [getattr(m, kind)(i).name for i in range(n)]
+        assert all(names), (kind, names)
+        assert len(set(names)) == len(names), kind
+    for i in range(len(w.obstacles)):
+        g = m.geom(obstacle_name(i))
+        assert g.group[0] == OBSTACLE_GROUP
+        assert np.allclose(g.size[:2], [w.obstacles.radii[i], w.obstacles.heights[i] / 2])
+        assert np.allclose(g.pos, w.obstacles.centers[i] + [0, 0, w.obstacles.heights[i] / 2])
+    vehicle_groups = {
+        int(m.geom_group[i])
+        for i in range(m.ngeom)
+        if m.geom(i).name.startswith(("uav/", "rover/"))
+    }
+    assert OBSTACLE_GROUP not in vehicle_groups
+    assert {"overview", "chase", "uav_view"} <= {m.camera(i).name for i in range(m.ncam)}
+    assert m.vis.global_.offwidth >= 1280
+
+
+def test_mj_ray_agrees_with_the_exact_segment_test():
+    """>= 99.99 % agreement on 10 000 random LOS segments; any disagreement must be grazing."""
+    r = check(10, 1000, seed=3, metric=False)
+    assert r["segments"] == 10000
+    assert r["ray_vs_exact_agreement"] >= 0.9999
+    assert r["max_disagreement_clearance_m"] <= 1e-6
+
+
+def test_soft_min_metric_never_misses_a_ray_blockage():
+    """The soft-min metric errs only on the safe side, within the band of SPEC §3 (plus b)."""
+    r = check(3, 300, seed=5)
+    c = r["metric_confusion"]
+    print(c)
+    assert c["ray_blocked_metric_clear"] == 0
+    assert r["metric_disagreements_outside_band"] == 0
+    assert c["ray_clear_metric_blocked"] > 0  # conservative: it does flag near misses
+
+
+def test_ray_ignores_the_vehicles():
+    """A ray from the UAV to the rover never hits their own geoms (they are outside the group)."""
+    w = sample_world("dense", 0)
+    ph = LOSPhysics.from_world(w, "kinematic")
+    ph.reset_to_start()
+    clear, x = ph.los_ray()
+    assert clear and x == -1.0
+
+
+def _hover_and_step():
+    w = sample_world("sparse", 0)
+    ph = LOSPhysics.from_world(w, "dynamic")
+    ph.reset_to_start()
+    p0 = ph.uav_position()
+    for _ in range(30):
+        ph.set_command(np.zeros(3), np.zeros(2))
+        ph.step(10)
+    drift = np.linalg.norm(ph.uav_position() - p0)
+    vx = []
+    for _ in range(40):
+        ph.set_command(np.array([2.0, 0.0, 0.0]), np.zeros(2))
+        for _ in range(10):
+            ph.step(1)
+            vx.append(ph.uav_velocity()[0])
+    return ph, drift, np.array(vx)
+
+
+def test_dynamic_quadrotor_holds_hover_and_follows_a_velocity_step():
+    ph, drift, vx = _hover_and_step()
+    dt = ph.model.opt.timestep
+    rise = (np.argmax(vx >= 1.8) - np.argmax(vx >= 0.2)) * dt
+    overshoot = (vx.max() - 2.0) / 2.0
+    print(
+        f"hover drift {drift:.4f} m, 10-90 % rise {rise:.3f} s, overshoot {100 * overshoot:.1f} %"
+    )
+    assert drift < 0.01
+    assert 0.1 < rise < 1.0
+    assert overshoot < 0.15
+    assert abs(vx[-1] - 2.0) < 0.02
+    assert ph.uav_tilt() < 0.2
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_rover_follows_planar_commands(fidelity):
+    w = sample_world("sparse", 0)
+    ph = LOSPhysics.from_world(w, fidelity)
+    ph.reset_to_start()
+    n = round(0.1 / ph.model.opt.timestep)
+    for cmd in (np.array([1.06, 1.06]), np.array([-0.5, 1.4])):
+        xs = []
+        for _ in range(40):
+            ph.set_command(np.zeros(3), cmd)
+            ph.step(n)
+            xs.append(ph.rover_position()[:2])
+        v = (xs[-1] - xs[-11]) / 1.0  # mean velocity over the last second
+        assert np.linalg.norm(v - cmd) < 0.05 * np.linalg.norm(cmd), (fidelity, v, cmd)
+        assert ph.rover_position()[2] == 0.0
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_long_run_is_stable(fidelity):
+    """2000 control periods of varying commands in an open field: finite state, no MuJoCo
+    warnings, the quadrotor upright."""
+    w = sample_world(WorldConfig(n_obstacles=0), 1)
+    ph = LOSPhysics.from_world(w, fidelity)
+    ph.reset_to_start()
+    n = round(0.1 / ph.model.opt.timestep)
+    for k in range(2000):
+        t = 0.1 * k
+        ph.set_command(np.array([2 * math.sin(0.1 * t), 2 * math.cos(0.13 * t), 0.5 * math.sin(0.3 * t)]),
+                       np.array([1.5 * math.cos(0.07 * t), 1.5 * math.sin(0.07 * t)]))  # fmt: skip
+        ph.step(n)
+    assert np.all(np.isfinite(ph.data.qpos)) and np.all(np.isfinite(ph.data.qvel))
+    assert sum(int(ph.data.warning[i].number) for i in range(len(ph.data.warning))) == 0
+    assert ph.uav_tilt() < 0.7
+
+
+def test_kinematic_vehicles_track_commands_exactly():
+    w = sample_world("sparse", 0)
+    ph = LOSPhysics.from_world(w, "kinematic")
+    ph.reset_to_start()
+    p0, r0 = ph.uav_position(), ph.rover_position()
+    ph.set_command(np.array([1.0, -2.0, 0.5]), np.array([0.7, 0.3]))
+    ph.step(5)
+    assert np.allclose(ph.uav_position() - p0, [0.1, -0.2, 0.05], atol=2e-3)
+    assert np.allclose(ph.rover_position() - r0, [0.07, 0.03, 0.0], atol=2e-3)
+    mujoco.mj_forward(ph.model.ptr, ph.data.ptr)
+    assert np.allclose(ph.uav_velocity(), [1.0, -2.0, 0.5], atol=1e-3)
