@@ -4,6 +4,12 @@ The numerical core (this package's top-level modules except ``mjcf`` and ``sim``
 and never imports MuJoCo.
 """
 
+import os
+
+# Headless rendering by default (EGL, Mesa works without a GPU); dm_control reads this when it is
+# first imported, so it is set before anything can import it. An explicit MUJOCO_GL wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
 from mjlos.geometry import Cylinders

@@ -1,20 +1,26 @@
 """The compiled backend of :class:`mjlos.controller.Controller`: one fused numba kernel per step.
 
 ``make_step(config, obstacles, goal_u, goal_v, designs)`` packs everything that is constant for a
-controller (config scalars, the obstacles as rows of derived per-cylinder constants, the anchors,
-the designs and the segment parameters ``s_ℓ``) into one float64 buffer together with the
-preallocated scratch and the basis hysteresis state, so a step passes four arrays to the kernel.
+controller (config scalars, per-cylinder constants as rows, the anchors, the designs, the segment
+parameters ``s_ℓ``) into one float64 buffer together with the preallocated scratch and the basis
+hysteresis state, so a step passes four arrays to the kernel and allocates one output vector.
 
-The kernel computes exactly what :func:`mjlos.controller.step_reference` computes, operation for
-operation, with three deliberate differences of rounding only (each well below 1e-12 relative):
+The kernel computes what :func:`mjlos.controller.step_reference` computes, branch for branch and
+mostly operation for operation. Where it departs, it is for speed and changes rounding only:
 
-- the S × N sample clearances use ``sqrt(dx² + dy²)`` where numpy uses ``hypot`` (≤ 1 ulp);
-  every quantity that feeds a branch (the exact blockage search, the avoidance distances and
-  normals, the UGV heading) uses ``hypot`` and is bit-identical to numpy;
-- ``exp`` is an inlined polynomial (≤ 1 ulp from numpy's) so the sample loop vectorises;
+- the S × N sample clearances use ``sqrt(dx² + dy²)`` where numpy uses ``hypot`` (≤ 1 ulp), run
+  over the obstacles sorted by top height so that the second square root is skipped where the
+  sample lies within the cylinder's slab (the value is then exactly the same);
+- ``exp`` is an inlined polynomial (≤ 1 ulp from numpy's; 0 below 2.2e-308) so loops vectorise;
+- the obstacle weights ``Π g_j/(g_k + g_j)`` are multiplied out in blocks of 8 (a few ulp), and
+  obstacles whose modulation gain is below 2^-60 are skipped (each would move ``v`` by less than
+  2^-59 ‖v‖);
 - dot products are summed in index order where numpy may call BLAS.
 
-Sums that numpy reduces pairwise (over a contiguous axis) are reduced in numpy's pairwise order.
+Everything that feeds a branch (the exact blockage search, the avoidance distances, normals and
+their order, the headings, the hysteresis) is computed with numpy's operations, ``hypot``
+included, and sums numpy reduces pairwise are reduced in its pairwise order.
+tests/test_kernel.py checks every output against the reference to rtol 1e-9.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from mjlos.controller import (
     SIGMA_BLK,
     SIGMA_F,
     check_positions,
+    step_reference,
 )
 from mjlos.geometry import Cylinders
 
@@ -67,23 +74,29 @@ _EIG_U, _EIG_V, _M_U, _M_V, _GOAL_U = EIG_U.start, EIG_V.start, M_U.start, M_V.s
     I_ETA, I_DLAM, I_DIN, I_DOUT,
     I_DD, I_ALT, I_AHEAD, I_HR, I_KD,
     I_GSCALE, I_TBIAS, I_TAPER, I_KL, I_KO, I_GOLD,
-    I_GU0, I_GU1, I_GU2, I_GV0, I_GV1, I_GV2,
+    I_GU0, I_GU1, I_GU2, I_GV0, I_GV1, I_GV2, I_MAXCZ,
     I_FB_U, I_FB_V,
     I_O_ANCH, I_O_DES, I_O_SAMP, I_O_OBS, I_O_SCR,
     N_HEADER,
-) = range(52)  # fmt: skip
+) = range(53)  # fmt: skip
 
-# Obstacle rows (each N long, from I_O_OBS): centre x, y, base z, top z, R + b, R + (b + ε_LOS).
-R_CX, R_CY, R_CZ, R_TOP, R_RB, R_RBE, N_OBS_ROWS = range(7)
+# Obstacle rows (each N long, from I_O_OBS): centre x, y, base z, top z, R + b, R + (b + ε_LOS);
+# then x, y, base, top, R + b again in the order of increasing top (for the sample loop), and
+# that permutation.
+(
+    R_CX, R_CY, R_CZ, R_TOP, R_RB, R_RBE,
+    R_PCX, R_PCY, R_PCZ, R_PTOP, R_PRB, R_PERM,
+    N_OBS_ROWS,
+) = range(13)  # fmt: skip
 # Scratch rows (each N long, from I_O_SCR), then the S × N sample block, then M for eq. 37.
 (
     S_MIN, S_ACC, S_CV, S_TMP,
     S_AD, S_ANX, S_ANY, S_ANZ, S_AGAM, S_AW, S_AH, S_AORD, S_AG, S_AGI,
-    S_HIDX, S_LO, S_HI, S_X1, S_X2, S_F1, S_F2, S_DEN, S_ARHO, S_ANORM,
+    S_HIDX, S_LO, S_HI, S_X1, S_X2, S_F1, S_F2, S_DEN, S_ARHO, S_ANORM, S_DMIN, S_XU,
     N_SCR_ROWS,
-) = range(25)  # fmt: skip
+) = range(27)  # fmt: skip
 
-_ST_OK, _ST_SHAPE, _ST_FINITE, _ST_SAME = 0, 1, 2, 3
+_ST_OK, _ST_SHAPE, _ST_FINITE, _ST_SAME, _ST_DEGENERATE = 0, 1, 2, 3, 4
 
 # error_model="numpy": no zero-divisor checks (every division here has a nonzero divisor,
 # or its lane is discarded by a select), so the loops vectorise.
@@ -115,41 +128,63 @@ def _fma(typingctx, a, b, c):
     return sig, codegen
 
 
+@intrinsic
+def _bits_of_f64(typingctx, x):
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
 _LOG2E = 1.4426950408889634
-_LN2_HI = 6.93147180369123816490e-01  # fdlibm's split of ln 2: k·LN2_HI is exact for |k| < 2^20
+_LN2_HI = 6.93147180369123816490e-01  # fdlibm's split of ln 2
 _LN2_LO = 1.90821492927058770002e-10
-_C2, _C3, _C4, _C5, _C6, _C7, _C8, _C9, _C10, _C11, _C12, _C13 = (
-    1.0 / math.factorial(k) for k in range(2, 14)
+_SHIFT = 6755399441055744.0  # 1.5 * 2^52: t log2(e) + SHIFT holds round(t log2(e)) in its low bits
+_SCALE_ADD = 1023 - int(np.float64(_SHIFT).view(np.int64))
+_T_MIN = -708.39  # exp(-708.39) ~ 2.2e-308, the smallest normal; below it exp is taken as 0
+# exp(r) on |r| <= ln2/2: the degree-11 interpolant at the Chebyshev nodes (computed in long
+# double; relative error 1.7e-17 with these double coefficients). c0 = c1 = 1.
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11 = (
+    0.5000000000000019,
+    0.16666666666666688,
+    0.04166666666648848,
+    0.008333333333316305,
+    0.0013888888952223396,
+    0.00019841269896033603,
+    2.480148556552001e-05,
+    2.7557235967896475e-06,
+    2.7632613796920517e-07,
+    2.5111549891861688e-08,
 )
 
 
 @numba.njit(**_JIT)
 def _exp(t):
-    """``exp(t)`` for ``t <= 709`` within 1 ulp of numpy's (Taylor 13 on |r| <= ln2/2, FMA Horner).
+    """``exp(t)`` for ``t <= 709``, within 1 ulp of numpy's (< 0.95 ulp from the exact value).
 
-    Branch-free so loops over it vectorise; 2^k is applied in two halves so results down to the
-    subnormal range are right, and ``t < -746`` gives 0 (as exp does).
+    Branch-free so loops over it vectorise. Results below the smallest normal number
+    (``t < -708.39``) are 0 rather than subnormal.
     """
-    t = max(t, -746.0)
-    k = math.floor(t * _LOG2E + 0.5)
-    r = (t - k * _LN2_HI) - k * _LN2_LO
-    p = _fma(r, _C13, _C12)
-    p = _fma(r, p, _C11)
-    p = _fma(r, p, _C10)
-    p = _fma(r, p, _C9)
-    p = _fma(r, p, _C8)
-    p = _fma(r, p, _C7)
-    p = _fma(r, p, _C6)
-    p = _fma(r, p, _C5)
-    p = _fma(r, p, _C4)
-    p = _fma(r, p, _C3)
-    p = _fma(r, p, _C2)
+    tc = min(max(t, _T_MIN), 709.0)
+    kf = _fma(tc, _LOG2E, _SHIFT)
+    k = kf - _SHIFT
+    r = _fma(k, -_LN2_HI, tc)
+    r = _fma(k, -_LN2_LO, r)
+    p = _fma(r, _E11, _E10)
+    p = _fma(r, p, _E9)
+    p = _fma(r, p, _E8)
+    p = _fma(r, p, _E7)
+    p = _fma(r, p, _E6)
+    p = _fma(r, p, _E5)
+    p = _fma(r, p, _E4)
+    p = _fma(r, p, _E3)
+    p = _fma(r, p, _E2)
     p = _fma(r, p, 1.0)
     p = _fma(r, p, 1.0)
-    ki = np.int64(k)
-    k1 = ki >> 1
-    k2 = ki - k1
-    return p * _f64_from_bits((k1 + 1023) << 52) * _f64_from_bits((k2 + 1023) << 52)
+    y = p * _f64_from_bits((_bits_of_f64(kf) + _SCALE_ADD) << 52)
+    return 0.0 if t < _T_MIN else y
 
 
 @numba.njit(**_JIT)
@@ -208,23 +243,40 @@ def _sdf(w, o, st, i, px, py, pz):
 
 # --- LOS assessment -------------------------------------------------------------------------
 @numba.njit(**_JIT)
-def _sample_clearances(w, o, n, osamp, ns, od, omin, printed, ax, ay, az, sx, sy, sz):
-    """The S × N clearances of the segment samples (eqs. 10–13) and their per-obstacle minimum."""
-    ocx = o + R_CX * n
-    ocy = o + R_CY * n
-    ocz = o + R_CZ * n
-    otop = o + R_TOP * n
-    orb = o + R_RB * n
-    for i in range(n):
+def _sample_clearances(w, o, n, st, osamp, ns, od, omin, printed, maxcz, ax, ay, az, bx, by, bz):
+    """The S × N clearances of the segment samples (eqs. 10–13) and their per-obstacle minimum.
+
+    Obstacles are taken in the order of increasing top (rows R_P*), so at each sample the ones
+    whose top lies below it (d_z > 0) are a prefix; past it, when the sample is also above
+    every base, d_z <= 0 and the clearance needs no second square root: ``max(d_r, d_z)``
+    (sdf) or ``|d_r|`` (printed), which equal the full formulas there exactly.
+    """
+    ocx = o + R_PCX * st
+    ocy = o + R_PCY * st
+    ocz = o + R_PCZ * st
+    otop = o + R_PTOP * st
+    orb = o + R_PRB * st
+    for i in range(st):
         w[_U(omin + i)] = np.inf
     for ll in range(ns):
         s = w[_U(osamp + ll)]
-        px = ax + s * sx
-        py = ay + s * sy
-        pz = az + s * sz
-        row = od + ll * n
+        t = 1.0 - s
+        px = t * ax + s * bx  # geometry.segment_samples: (1 - s) a + s b
+        py = t * ay + s * by
+        pz = t * az + s * bz
+        row = od + ll * st
+        lo = 0
+        hi = n
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if w[_U(otop + mid)] < pz:
+                lo = mid + 1
+            else:
+                hi = mid
+        # [0, nc): the full formula; [nc, st): d_z <= 0 (lanes past n are padding)
+        nc = lo if pz >= maxcz else st
         if printed:
-            for i in range(n):
+            for i in range(nc):
                 dx = px - w[_U(ocx + i)]
                 dy = py - w[_U(ocy + i)]
                 d_r = math.sqrt(dx * dx + dy * dy) - w[_U(orb + i)]
@@ -232,8 +284,14 @@ def _sample_clearances(w, o, n, osamp, ns, od, omin, printed, ax, ay, az, sx, sy
                 v = math.sqrt(d_r * d_r + d_z * d_z)
                 w[_U(row + i)] = v
                 w[_U(omin + i)] = min(w[_U(omin + i)], v)
+            for i in range(nc, st):
+                dx = px - w[_U(ocx + i)]
+                dy = py - w[_U(ocy + i)]
+                v = abs(math.sqrt(dx * dx + dy * dy) - w[_U(orb + i)])
+                w[_U(row + i)] = v
+                w[_U(omin + i)] = min(w[_U(omin + i)], v)
         else:
-            for i in range(n):
+            for i in range(nc):
                 dx = px - w[_U(ocx + i)]
                 dy = py - w[_U(ocy + i)]
                 d_r = math.sqrt(dx * dx + dy * dy) - w[_U(orb + i)]
@@ -243,32 +301,13 @@ def _sample_clearances(w, o, n, osamp, ns, od, omin, printed, ax, ay, az, sx, sy
                 v = math.sqrt(a * a + b * b) + min(max(d_r, d_z), 0.0)
                 w[_U(row + i)] = v
                 w[_U(omin + i)] = min(w[_U(omin + i)], v)
-
-
-@numba.njit(**_JIT)
-def _point_clearances(w, o, st, printed, px, py, pz, orow):
-    """The clearances of one point to every cylinder, as the sample loop computes them."""
-    ocx = o + R_CX * st
-    ocy = o + R_CY * st
-    ocz = o + R_CZ * st
-    otop = o + R_TOP * st
-    orb = o + R_RB * st
-    if printed:
-        for i in range(st):
-            dx = px - w[_U(ocx + i)]
-            dy = py - w[_U(ocy + i)]
-            d_r = math.sqrt(dx * dx + dy * dy) - w[_U(orb + i)]
-            d_z = max(max(w[_U(ocz + i)] - pz, pz - w[_U(otop + i)]), 0.0)
-            w[_U(orow + i)] = math.sqrt(d_r * d_r + d_z * d_z)
-    else:
-        for i in range(st):
-            dx = px - w[_U(ocx + i)]
-            dy = py - w[_U(ocy + i)]
-            d_r = math.sqrt(dx * dx + dy * dy) - w[_U(orb + i)]
-            d_z = max(w[_U(ocz + i)] - pz, pz - w[_U(otop + i)])
-            a = max(d_r, 0.0)
-            b = max(d_z, 0.0)
-            w[_U(orow + i)] = math.sqrt(a * a + b * b) + min(max(d_r, d_z), 0.0)
+            for i in range(nc, st):
+                dx = px - w[_U(ocx + i)]
+                dy = py - w[_U(ocy + i)]
+                d_r = math.sqrt(dx * dx + dy * dy) - w[_U(orb + i)]
+                v = max(d_r, max(w[_U(ocz + i)] - pz, pz - w[_U(otop + i)]))
+                w[_U(row + i)] = v
+                w[_U(omin + i)] = min(w[_U(omin + i)], v)
 
 
 @numba.njit(**_JIT)
@@ -401,7 +440,8 @@ def _blockage_exact(w, o, n, st, oscr, ax, ay, az, bx, by, bz, eps_los, gold):
     for j in range(nh):
         i = int(w[ohidx + j])
         ends = min(_sdf(w, o, st, i, ax, ay, az), _sdf(w, o, st, i, bx, by, bz))
-        d = min(d, min(min(w[of1 + j], w[of2 + j]), ends))
+        # segment_clearance(..., interior=True): relative to the deeper endpoint
+        d = min(d, min(min(w[of1 + j], w[of2 + j]), ends) - min(ends, 0.0))
     return max(0.0, eps_los - d)
 
 
@@ -664,6 +704,8 @@ def _step(x_u, x_v, w, out):
     oscr = int(w[I_O_SCR])
     od = oscr + N_SCR_ROWS * st
     omin = oscr + S_MIN * st
+    odm = oscr + S_DMIN * st
+    oxu = oscr + S_XU * st
     oacc = oscr + S_ACC * st
     ocv = oscr + S_CV * st
     otmp = oscr + S_TMP * st
@@ -697,7 +739,10 @@ def _step(x_u, x_v, w, out):
         q0 = bx + ahead * t0
         q1 = by + ahead * t1
         q2 = w[I_ALT] + ahead * 0.0
-        hh = 1.0 if hr <= 0 else min(max(1.0 - tn / hr, 0.0), 1.0)
+        if hr > 0:
+            hh = min(max(1.0 - tn / hr, 0.0), 1.0)
+        else:
+            hh = 1.0 if tn == 0.0 else 0.0
         g0 = (1.0 - hh) * q0 + hh * gu0
         g1 = (1.0 - hh) * q1 + hh * gu1
         g2 = (1.0 - hh) * q2 + hh * gu2
@@ -716,17 +761,25 @@ def _step(x_u, x_v, w, out):
     else:
         printed = w[I_PRINTED] != 0.0
         _sample_clearances(
-            w, o, st, int(w[I_O_SAMP]), ns, od, omin, printed, ax, ay, az, sx, sy, sz
-        )
-        _segment_softmin(w, st, ns, od, omin, oacc, kappa)  # row S_MIN now holds Δ^min
+            w, o, n, st, int(w[I_O_SAMP]), ns, od, omin, printed, w[I_MAXCZ],
+            ax, ay, az, bx, by, bz,
+        )  # fmt: skip
+        _segment_softmin(w, st, ns, od, omin, oacc, kappa)  # Δ^min, in the top order
+        # back to the obstacles' order: Δ^min (row S_DMIN), and the clearances of x_u and x_v,
+        # which are samples 0 and S - 1 exactly
+        operm = o + R_PERM * st
+        olast = od + (ns - 1) * st
+        for j in range(n):
+            i = int(w[_U(operm + j)])
+            w[_U(odm + i)] = w[_U(omin + j)]
+            w[_U(oxu + i)] = w[_U(od + j)]
+            w[_U(ocv + i)] = w[_U(olast + j)]
         if w[I_CENTROID] != 0.0:
             c_u = 1.0
             c_v = 1.0
         else:
-            # agents' clearances: x_u is sample 0 exactly; x_v is evaluated at x_v itself
             kc = w[I_KAPPA_C]
-            _point_clearances(w, o, st, printed, bx, by, bz, ocv)
-            d_u = _softmin_row(w, od, n, kc, otmp)
+            d_u = _softmin_row(w, oxu, n, kc, otmp)
             d_v = _softmin_row(w, ocv, n, kc, otmp)
             c_u = 1.0 / (max(d_u, 0.0) + w[I_EPS_C])
             c_v = 1.0 / (max(d_v, 0.0) + w[I_EPS_C])
@@ -740,9 +793,9 @@ def _step(x_u, x_v, w, out):
             e1 = w[_U(o + R_CY * st + i)] - xc1
             e2 = w[_U(o + R_CZ * st + i)] - xc2
             r2 = ((0.0 + e0 * e0) + e1 * e1) + e2 * e2
-            w[_U(otmp + i)] = _exp(-r2 / two_sig2) / (max(w[_U(omin + i)], 0.0) + eps_los)
+            w[_U(otmp + i)] = _exp(-r2 / two_sig2) / (max(w[_U(odm + i)], 0.0) + eps_los)
         phi = _sum(w, otmp, n)  # eq. 22
-        delta_los_min = _softmin_row(w, omin, n, kappa, otmp)  # eq. 23
+        delta_los_min = _softmin_row(w, odm, n, kappa, otmp)  # eq. 23
         if w[I_SOFTBLK] != 0.0:
             sigma = max(0.0, eps_los - delta_los_min)  # eq. 24
         else:
@@ -770,6 +823,8 @@ def _step(x_u, x_v, w, out):
     r1 = ay - by
     r2_ = az - bz
     dist = math.sqrt(r0 * r0 + r1 * r1 + r2_ * r2_)
+    if dist == 0.0:  # distinct points closer than ~1e-162 m: fields.distance_term refuses them
+        return _ST_DEGENERATE
     e_d = dist - w[I_DD]
     kd = (-w[I_KD] * e_d) / dist
     fu0 = (fu0 + sigma_f * t0) + kd * r0
@@ -793,10 +848,10 @@ def _step(x_u, x_v, w, out):
     if sigma > 0.0 and n > 0:
         dm = np.inf
         for i in range(n):
-            dm = min(dm, w[omin + i])
+            dm = min(dm, w[odm + i])
         nk = -kappa
         for i in range(n):
-            w[otmp + i] = _exp(nk * (w[omin + i] - dm))
+            w[otmp + i] = _exp(nk * (w[odm + i] - dm))
         es = _sum(w, otmp, n)
         ob0 = 0.0
         ob1 = 0.0
@@ -1035,29 +1090,22 @@ def _kernel_fn():
     return _step
 
 
-def _raise_bad_input(x_u, x_v) -> None:
-    """Raise the ``ValueError`` of :func:`mjlos.controller.check_positions` for this input."""
-    x_u = np.asarray(x_u, dtype=float)
-    x_v = np.asarray(x_v, dtype=float)
-    check_positions(x_u, np.array([x_v[0], x_v[1], 0.0]) if x_v.shape == (3,) else x_v)
-    raise AssertionError(f"kernel rejected x_u={x_u.tolist()}, x_v={x_v.tolist()}")  # unreachable
-
-
 class StepKernel:
     """One controller's compiled step: constants, scratch and hysteresis state in one buffer."""
 
-    __slots__ = ("_fn", "_w", "n_obstacles", "n_samples")
+    __slots__ = ("_fn", "_reference_args", "_w", "n_obstacles", "n_samples")
 
-    def __init__(self, work: np.ndarray, n_obstacles: int, n_samples: int):
+    def __init__(self, work: np.ndarray, n_obstacles: int, n_samples: int, reference_args: tuple):
         self._w = work
         self._fn = _kernel_fn()
+        self._reference_args = reference_args  # (goal_u, goal_v, obstacles, config, designs)
         self.n_obstacles = n_obstacles
         self.n_samples = n_samples
 
     def step(self, x_u, x_v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(v_u (3,), v_v (3,), diagnostics (N_DIAG,))``, new arrays (views of one new buffer).
 
-        ``x_v`` is projected to z = 0; raises ``ValueError`` as ``check_positions`` does.
+        ``x_v`` is projected to z = 0; raises ``ValueError`` as the numpy backend does.
         """
         out = np.empty(N_OUT)
         try:
@@ -1066,11 +1114,19 @@ class StepKernel:
             x_u = np.array(x_u, dtype=float)
             x_v = np.array(x_v, dtype=float)
             if x_u.shape != (3,) or x_v.shape != (3,):
-                _raise_bad_input(x_u, x_v)
+                self._raise_bad_input(x_u, x_v)
             status = self._fn(x_u, x_v, self._w, out)
         if status:
-            _raise_bad_input(x_u, x_v)
+            self._raise_bad_input(x_u, x_v)
         return out[:3], out[3:6], out[_D:]
+
+    def _raise_bad_input(self, x_u, x_v) -> None:
+        """Raise the reference's ``ValueError`` for input the kernel refused (slow path only)."""
+        x_u = np.asarray(x_u, dtype=float)
+        x_v = np.asarray(x_v, dtype=float)
+        check_positions(x_u, np.array([x_v[0], x_v[1], 0.0]) if x_v.shape == (3,) else x_v)
+        step_reference(x_u, x_v, *self._reference_args, (False, False))
+        raise AssertionError(f"kernel refused x_u={x_u.tolist()}, x_v={x_v.tolist()}")
 
     def reset(self) -> None:
         """Both bases back in their primary branch (hysteresis state ``(False, False)``)."""
@@ -1155,6 +1211,7 @@ def make_step(
         I_GV0: g_v[0],
         I_GV1: g_v[1],
         I_GV2: g_v[2],
+        I_MAXCZ: obstacles.centers[:, 2].max() if n else 0.0,
         I_FB_U: 0.0,
         I_FB_V: 0.0,
         I_O_ANCH: o_anch,
@@ -1179,4 +1236,9 @@ def make_step(
     rows[R_TOP, :n] = obstacles.tops
     rows[R_RB, :n] = obstacles.radii + cfg.buffer
     rows[R_RBE, :n] = obstacles.radii + (cfg.buffer + cfg.eps_los)
-    return StepKernel(w, n, ns)
+    perm = np.argsort(obstacles.tops, kind="stable")
+    for r_p, r in ((R_PCX, R_CX), (R_PCY, R_CY), (R_PCZ, R_CZ), (R_PTOP, R_TOP), (R_PRB, R_RB)):
+        rows[r_p] = rows[r]
+        rows[r_p, :n] = rows[r, perm]
+    rows[R_PERM, :n] = perm
+    return StepKernel(w, n, ns, (g_u, g_v, obstacles, cfg, des))

@@ -9,10 +9,7 @@ readouts are named (``uav_position()``, never ``qpos[3]``).
 from __future__ import annotations
 
 import math
-import os
 import time
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless by default; dm_control reads it at import
 
 import mujoco
 import numpy as np
