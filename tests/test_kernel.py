@@ -55,6 +55,8 @@ CASES = [
         60,
     ),
     ("wide-hysteresis", "dense", {"delta_in": 0.05, "delta_out": 0.3}, 60),
+    # Γ − 1 ~ 1e39: the weight products overflow and are redone ratio by ratio
+    ("tiny-gamma-scale", "dense", {"gamma_scale": 1e-38}, 20),
     ("empty", "empty", {}, 60),
     ("empty-paper", "empty", "paper", 40),
     ("elevated", "elevated", {}, 100),

@@ -107,6 +107,8 @@ def run_study(
                 if all(r.get(k) == v for k, v in match.items()):
                     done[r["seed"]] = r
         log = path.open("a")
+        if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+            log.write("\n")  # close a line cut short by an interruption
     print(title + (f" (resuming: {len(set(done) & set(seeds))} done)" if done else ""))
     print(header(keys))
     try:
