@@ -340,7 +340,7 @@ def _softmin_row(w, off, n, kappa, otmp):
 def _blockage_exact(w, o, n, st, oscr, ax, ay, az, bx, by, bz, eps_los, gold):
     """``los.blockage_exact``: the exact segment test, then golden-section search in lockstep."""
     ohidx = oscr + S_HIDX * st
-    # segment_intersects(a, b, obstacles, buffer + eps_los), with the slab of pad 0
+    # segment_intersects(a, b, obstacles, buffer + eps_los, height_pad=eps_los)
     dz = bz - az
     d0 = bx - ax
     d1 = by - ay
@@ -358,8 +358,8 @@ def _blockage_exact(w, o, n, st, oscr, ax, ay, az, bx, by, bz, eps_los, gold):
         r_hit = w[o + R_RBE * st + i] + 1e-9
         if ex * ex + ey * ey > r_hit * r_hit:
             continue
-        lo = w[o + R_CZ * st + i] - 0.0
-        hi = w[o + R_TOP * st + i] + 0.0
+        lo = w[o + R_CZ * st + i] - eps_los
+        hi = w[o + R_TOP * st + i] + eps_los
         if abs(dz) < 1e-15:
             inside = az >= lo and az <= hi
             s0 = 0.0 if inside else 1.0
@@ -873,9 +873,11 @@ def _step(x_u, x_v, w, out):
         fu1 = fu1 + sc * u1
         fu2 = fu2 + sc * u2
         rho = math.tanh(kappa * sigma)
-        fv0 = (1.0 - rho) * fv0
-        fv1 = (1.0 - rho) * fv1
-        fv2 = (1.0 - rho) * fv2
+        x2 = 2.0 * kappa * sigma
+        keep = 0.0 if x2 > 700.0 else 2.0 / (1.0 + math.exp(x2))  # 1 - rho, fields.brake_keep
+        fv0 = keep * fv0
+        fv1 = keep * fv1
+        fv2 = keep * fv2
 
     # eqs. 37-38: anchor interpolation
     oan = int(w[I_O_ANCH])

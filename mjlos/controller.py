@@ -17,6 +17,7 @@ from mjlos.avoidance import modulate_obstacles
 from mjlos.config import ControllerConfig
 from mjlos.fields import (
     ahead_push,
+    brake_keep,
     derived_uav_goal,
     distance_term,
     nominal_field,
@@ -135,7 +136,7 @@ def step_reference(
         los.delta_min, los.x_c, obstacles, los.sigma_blk, cfg.kappa, cfg.mu_u, cfg.eps_n
     )  # eqs. 25-29
     f_u = f_u + f_rec
-    f_v = (1.0 - rho) * f_v
+    f_v = brake_keep(cfg.kappa * los.sigma_blk) * f_v  # (1 − ρ) f_v, eq. 29
     lam = interpolate_eigenvalues(los.phi_bar, cfg.anchors, designs, cfg.eta, cfg.delta_lambda)
     e_u, fb_u = uav_basis(x_u, x_v, g_u, fallback[0], cfg.delta_in, cfg.delta_out)
     e_v, fb_v = ugv_basis(x_u, x_v, t_hat, fallback[1], cfg.delta_in, cfg.delta_out)

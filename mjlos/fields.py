@@ -11,6 +11,7 @@ from mjlos.geometry import Cylinders
 
 __all__ = [
     "ahead_push",
+    "brake_keep",
     "derived_uav_goal",
     "distance_term",
     "nominal_field",
@@ -106,3 +107,10 @@ def recovery_terms(
     u = n_hat + _Z
     f_add = (mu_u * sigma_blk / float(np.sqrt(u @ u))) * u  # eq. 28
     return f_add, float(np.tanh(kappa * sigma_blk))  # eq. 29
+
+
+def brake_keep(kappa_sigma: float) -> float:
+    """``1 − tanh(κ σ_blk)``, the share of the UGV field that eq. 29 keeps, as ``2/(1 + e^{2κσ})``
+    (no cancellation when the brake is nearly full)."""
+    x = 2.0 * kappa_sigma
+    return 0.0 if x > 700.0 else 2.0 / (1.0 + float(np.exp(x)))

@@ -214,42 +214,45 @@ def softmax_neg(values: np.ndarray, kappa: float) -> np.ndarray:
 
 
 def _slab_interval(a: np.ndarray, b: np.ndarray, cyl: Cylinders, pad: float):
-    """Parameter interval ``[s0, s1]`` of the segment inside each slab ``[z_i − pad, top_i + pad]``."""
-    az, dz = a[2], b[2] - a[2]
+    """Parameter interval ``[s0, s1]`` of each segment inside each slab ``[z_i − pad, top_i + pad]``.
+
+    ``a, b (..., 3) -> s0, s1 (..., N)``; an empty interval has ``s0 > s1``.
+    """
+    az = a[..., 2, None]
+    dz = b[..., 2, None] - az
     lo = cyl.centers[:, 2] - pad
     hi = cyl.tops + pad
-    if abs(dz) < 1e-15:
-        inside = (az >= lo) & (az <= hi)
-        s0 = np.where(inside, 0.0, 1.0)
-        s1 = np.where(inside, 1.0, 0.0)
-        return s0, s1
-    t_lo = (lo - az) / dz
-    t_hi = (hi - az) / dz
-    s0 = np.maximum(np.minimum(t_lo, t_hi), 0.0)
-    s1 = np.minimum(np.maximum(t_lo, t_hi), 1.0)
+    flat = np.abs(dz) < 1e-15
+    safe = np.where(flat, 1.0, dz)
+    t_lo = (lo - az) / safe
+    t_hi = (hi - az) / safe
+    inside = (az >= lo) & (az <= hi)
+    s0 = np.where(flat, np.where(inside, 0.0, 1.0), np.maximum(np.minimum(t_lo, t_hi), 0.0))
+    s1 = np.where(flat, np.where(inside, 1.0, 0.0), np.minimum(np.maximum(t_lo, t_hi), 1.0))
     return s0, s1
 
 
 def segment_intersects(
-    a: np.ndarray, b: np.ndarray, cyl: Cylinders, buffer: float = 0.0
+    a: np.ndarray, b: np.ndarray, cyl: Cylinders, buffer: float = 0.0, height_pad: float = 0.0
 ) -> np.ndarray:
-    """Exact test: does the closed segment ``[a, b]`` meet the closed cylinder ``i``? ``-> (N,) bool``.
+    """Exact test: does the closed segment ``[a, b]`` meet the closed cylinder ``i``?
 
-    Clip the segment to the cylinder's slab, then compare the horizontal distance from the axis
-    to the clipped piece with ``R + buffer``.
+    ``a, b (..., 3) -> (..., N) bool`` (one segment per leading index). Clip the segment to the
+    cylinder's slab (grown by ``height_pad`` at both ends), then compare the horizontal distance
+    from the axis to the clipped piece with ``R + buffer``.
     """
     a = _as_points(a, "a")
     b = _as_points(b, "b")
     if len(cyl) == 0:
-        return np.zeros(0, dtype=bool)
-    s0, s1 = _slab_interval(a, b, cyl, 0.0)
-    d = b[:2] - a[:2]
-    w = cyl.centers[:, :2] - a[:2]
-    dd = float(d @ d)
-    s_star = (w @ d) / dd if dd > 0 else np.zeros(len(cyl))
+        return np.zeros(np.broadcast_shapes(a.shape, b.shape)[:-1] + (0,), dtype=bool)
+    s0, s1 = _slab_interval(a, b, cyl, height_pad)
+    d = (b - a)[..., None, :2]  # (..., 1, 2)
+    w = cyl.centers[:, :2] - a[..., None, :2]  # (..., N, 2)
+    dd = np.sum(d * d, axis=-1)  # (..., 1)
+    s_star = np.sum(w * d, axis=-1) / np.where(dd > 0, dd, 1.0)
     s = np.clip(s_star, s0, s1)
-    q = a[:2] + s[:, None] * d
-    dist = np.hypot(q[:, 0] - cyl.centers[:, 0], q[:, 1] - cyl.centers[:, 1])
+    q = a[..., None, :2] + s[..., None] * d - cyl.centers[:, :2]
+    dist = np.hypot(q[..., 0], q[..., 1])
     return (s0 <= s1) & (dist <= cyl.radii + buffer)
 
 

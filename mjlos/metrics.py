@@ -37,7 +37,7 @@ def smoothness_deg(x: np.ndarray, min_step: float = 1e-6) -> float:
 
 def los_clear(x_u: np.ndarray, x_v: np.ndarray, obstacles: Cylinders) -> np.ndarray:
     """Exact LOS per row: the segment meets no (true, uninflated) cylinder. ``(T,) bool``."""
-    return np.array([not segment_intersects(a, b, obstacles).any() for a, b in zip(x_u, x_v)])
+    return ~segment_intersects(x_u, x_v, obstacles).any(axis=-1)
 
 
 def step_collisions(x: np.ndarray, obstacles: Cylinders) -> np.ndarray:
@@ -45,9 +45,7 @@ def step_collisions(x: np.ndarray, obstacles: Cylinders) -> np.ndarray:
 
     Tests the whole swept segment, so a step that tunnels through a thin obstacle counts.
     """
-    if len(obstacles) == 0:
-        return np.zeros(max(len(x) - 1, 0), dtype=bool)
-    return np.array([segment_intersects(a, b, obstacles).any() for a, b in zip(x[:-1], x[1:])])
+    return segment_intersects(x[:-1], x[1:], obstacles).any(axis=-1)
 
 
 def episode_metrics(traj, world, eps_los: float = 1e-3) -> dict:

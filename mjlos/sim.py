@@ -187,17 +187,25 @@ class LOSPhysics(Physics):
         d.ctrl[4:6] = self.diff.wheel_speeds(self._command_v, self.rover_yaw())
 
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps; count the substeps with a vehicle–obstacle contact."""
+        """Advance ``nstep`` physics steps; count the substeps with a vehicle–obstacle contact.
+
+        Keeps dm_control's contract (``mj_step1`` has run for the current state): each substep is
+        ``mj_step2`` then ``mj_step1``, so positions and contacts are current after every one.
+        """
         t0 = time.perf_counter()
+        m, d = self.model.ptr, self.data.ptr
         self.contact_steps = 0
-        for _ in range(nstep):
-            if self.fidelity == "dynamic":
-                self._onboard()
-            super().step(1)
-            if self.data.ncon and self._touches_obstacle():
-                hits = self.obstacle_contacts()
-                if hits:
+        dynamic = self.fidelity == "dynamic"
+        with self.check_invalid_state():
+            for _ in range(nstep):
+                if dynamic:
+                    self._onboard()
+                mujoco.mj_step2(m, d)
+                mujoco.mj_step1(m, d)
+                if d.ncon and self._touches_obstacle():
                     self.contact_steps += 1
                     if len(self.contact_log) < 1000:
-                        self.contact_log.extend((float(self.data.time), who, i) for who, i in hits)
+                        self.contact_log.extend(
+                            (float(d.time), who, i) for who, i in self.obstacle_contacts()
+                        )
         self.physics_time += time.perf_counter() - t0

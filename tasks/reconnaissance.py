@@ -8,6 +8,7 @@ Different worlds are different tasks: ``mjlos.tasks.load(name, seed=s)``.
 from __future__ import annotations
 
 import collections
+import math
 
 import numpy as np
 from dm_control.suite import base
@@ -15,7 +16,6 @@ from dm_env import specs
 
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
-from mjlos.geometry import planar_signed_distance, signed_distance
 from mjlos.sim import LOSPhysics
 from mjlos.world import World
 
@@ -54,7 +54,15 @@ class Reconnaissance(base.Task):
             max(float(np.linalg.norm(world.start_u - world.goal_u)), 1e-9),
             max(float(np.linalg.norm(world.start_v - world.goal_v)), 1e-9),
         )
-        self._obs_table = world.obstacles.as_array()
+        obs = world.obstacles
+        self._obs_table = obs.as_array()
+        self._cxy = obs.centers[:, :2].copy()
+        self._zlo, self._ztop, self._rad = (
+            obs.centers[:, 2].copy(),
+            obs.tops.copy(),
+            obs.radii.copy(),
+        )
+        self._ground = self._zlo <= 0.0
         self.collided = False
 
     # --- dm_control.rl.control.Task ----------------------------------------------------------
@@ -87,23 +95,27 @@ class Reconnaissance(base.Task):
         self._assess(physics)
 
     def _assess(self, physics: LOSPhysics) -> None:
+        """Everything the observation, reward and termination need, once per step."""
         x_u, x_v = physics.uav_position(), physics.rover_position()
         self._x = (x_u, x_v)
         self._los = self._assessor.step(x_u, x_v).diagnostics
         self._ray_clear = physics.los_ray()[0]
+        self._dist = (math.dist(x_u, self.world.goal_u), math.dist(x_v, self.world.goal_v))
 
     def _nearest(self, x: np.ndarray, planar: bool) -> np.ndarray:
         """``(k, 5)``: rows ``[dx, dy, dz_base, radius, height]`` of the k closest obstacles, padded
         with zero rows (radius 0) when the world has fewer."""
         out = np.zeros((self.k_nearest, 5))
-        n = len(self.world.obstacles)
-        if n == 0 or self.k_nearest == 0:
+        if len(self._rad) == 0 or self.k_nearest == 0:
             return out
-        d = (
-            planar_signed_distance(x, self.world.obstacles)
-            if planar
-            else signed_distance(x, self.world.obstacles)
-        )
+        d_r = np.hypot(self._cxy[:, 0] - x[0], self._cxy[:, 1] - x[1]) - self._rad
+        if planar:  # the rover's view, geometry.planar_signed_distance
+            d = np.where(self._ground, d_r, np.inf)
+        else:  # geometry.signed_distance, written out for one point
+            d_z = np.maximum(self._zlo - x[2], x[2] - self._ztop)
+            d = np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(
+                np.maximum(d_r, d_z), 0.0
+            )
         order = np.argsort(d, kind="stable")[: self.k_nearest]
         rows = self._obs_table[order].copy()
         rows[:, :3] -= x
@@ -129,10 +141,8 @@ class Reconnaissance(base.Task):
         return obs
 
     def distances_to_goals(self) -> tuple[float, float]:
-        x_u, x_v = self._x
-        return float(np.linalg.norm(x_u - self.world.goal_u)), float(
-            np.linalg.norm(x_v - self.world.goal_v)
-        )
+        """UAV and UGV distances to their final goals [m] at the current step."""
+        return self._dist
 
     def reached(self) -> bool:
         du, dv = self.distances_to_goals()

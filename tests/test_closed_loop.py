@@ -16,7 +16,7 @@ from mjlos.rollout import rollout
 from mjlos.world import sample_world
 
 pytestmark = pytest.mark.slow
-BACKEND = "numpy"
+BACKEND = "numba"
 
 
 def _study(config, seeds):

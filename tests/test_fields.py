@@ -186,8 +186,9 @@ def test_derived_goal_handover_blend_continuous_spec7():
     goal_v = np.array([100.0, 0.0, 0.0])
     ell = math.sqrt(500.0)
     xs = np.linspace(80.0, 100.0, 2001)  # step 0.01 m across the handover zone [90, 100]
-    gs = [derived_uav_goal(np.array([x, 0.0, 0.0]), goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0)
-          for x in xs]
+    gs = [
+        derived_uav_goal(np.array([x, 0.0, 0.0]), goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0) for x in xs
+    ]
     # Lipschitz bound: the derived part moves 1:1 with x_v, the blend moves at most
     # ‖g_derived − g_final‖/radius per metre (≤ (|100+ℓ−120| + 40 + 5)/10 + 1 < 10 per metre).
     jumps = [float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(gs)]
@@ -236,8 +237,9 @@ def test_recovery_terms_single_obstacle_direction_eqs26_28():
     """Eqs. 26–28 with one obstacle: ō = o, n̂ = (0.6, 0.8, 0) for x_c − o = (3, 4, ·),
     direction (0.6, 0.8, 1)/sqrt(2)."""
     obs = Cylinders(np.array([[0.0, 0.0, 0.0]]), np.array([1.0]), np.array([10.0]))
-    f_add, rho = recovery_terms(np.array([-1.0]), np.array([3.0, 4.0, 7.0]), obs, 1.0, 10.0,
-                                2.0, 0.0)
+    f_add, rho = recovery_terms(
+        np.array([-1.0]), np.array([3.0, 4.0, 7.0]), obs, 1.0, 10.0, 2.0, 0.0
+    )
     s = math.sqrt(0.36 + 0.64 + 1.0)
     np.testing.assert_allclose(f_add, [2.0 * 0.6 / s, 2.0 * 0.8 / s, 2.0 / s], rtol=1e-12)
     assert rho == pytest.approx(math.tanh(10.0), rel=1e-14)
@@ -245,7 +247,8 @@ def test_recovery_terms_single_obstacle_direction_eqs26_28():
 
 def test_recovery_terms_zero_when_clear_eq29():
     """Eqs. 28–29: σ_blk = 0 -> no escape term and ρ = 0 (the UGV is not braked)."""
-    f_add, rho = recovery_terms(np.array([0.4, 3.0]), np.array([3.0, 4.0, 5.0]), OBS, 0.0,
-                                10.0, 1.2, 1e-6)
+    f_add, rho = recovery_terms(
+        np.array([0.4, 3.0]), np.array([3.0, 4.0, 5.0]), OBS, 0.0, 10.0, 1.2, 1e-6
+    )
     assert f_add.tolist() == [0.0, 0.0, 0.0]
     assert rho == 0.0

@@ -75,8 +75,9 @@ def test_table2_designs_reproduce_table2_eq37():
         got = _blend(phi, designs)
         for i in range(5):
             assert got[i] == pytest.approx(PAPER_TABLE2[m][i], abs=0.005)
-        lib = interpolate_eigenvalues(phi, np.array(ANCHORS), np.asarray(designs), ETA,
-                                      DELTA_LAMBDA)
+        lib = interpolate_eigenvalues(
+            phi, np.array(ANCHORS), np.asarray(designs), ETA, DELTA_LAMBDA
+        )
         np.testing.assert_allclose(lib, PAPER_TABLE2[m], atol=0.005)
 
 
@@ -100,8 +101,9 @@ def test_kernel_weights_at_zero_hand_eq37():
     """Eq. 37 at Φ̄ = 0: weights ∝ exp(−30·[0, 0.04, 0.25, 0.64, 0.9801])."""
     e = [1.0, math.exp(-1.2), math.exp(-7.5), math.exp(-19.2), math.exp(-29.403)]
     s = sum(e)
-    np.testing.assert_allclose(kernel_weights(0.0, np.array(ANCHORS), ETA), [x / s for x in e],
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        kernel_weights(0.0, np.array(ANCHORS), ETA), [x / s for x in e], rtol=1e-12
+    )
 
 
 @settings(deadline=None, max_examples=100)
@@ -148,8 +150,9 @@ def test_eq35_lambda_one_at_zero_but_blend_is_not_eq35_38():
     """Eq. 35 with λ⁰ = 1 gives λ = 1 at Φ̄ = 0, yet the eq. 37 blend at Φ̄ = 0 is not 1
     (the kernel mixes in the Φ̄* = 0.2 anchor): the documented SPEC §6 fact."""
     cfg = ControllerConfig(eigen_design="eq35")
-    d = eq35_designs(np.array(cfg.anchors), np.array(cfg.lambda0), np.array(cfg.alpha),
-                     cfg.beta, cfg.gamma)
+    d = eq35_designs(
+        np.array(cfg.anchors), np.array(cfg.lambda0), np.array(cfg.alpha), cfg.beta, cfg.gamma
+    )
     np.testing.assert_allclose(d[0], [1.0] * 5, atol=0.0)
     lam0 = interpolate_eigenvalues(0.0, np.array(cfg.anchors), d, cfg.eta, cfg.delta_lambda)
     hand = _blend(0.0, d.tolist())
@@ -168,8 +171,9 @@ def test_delta_lambda_floor_eq38():
 
 @settings(deadline=None, max_examples=60)
 @given(
-    designs=st.lists(st.lists(st.floats(-2.0, 2.0), min_size=5, max_size=5), min_size=5,
-                     max_size=5),
+    designs=st.lists(
+        st.lists(st.floats(-2.0, 2.0), min_size=5, max_size=5), min_size=5, max_size=5
+    ),
     phi=st.floats(0.0, 0.999),
 )
 def test_delta_lambda_floor_random_eq38(designs, phi):
@@ -213,8 +217,12 @@ def test_uav_basis_orthonormal_right_handed_eqs32_33(x_u, x_v, goal, fallback):
 
 
 @settings(deadline=None, max_examples=80)
-@given(x_u=_pt, x_v=st.tuples(_c, _c, st.just(0.0)), goal=st.tuples(_c, _c, st.just(0.0)),
-       fallback=st.booleans())
+@given(
+    x_u=_pt,
+    x_v=st.tuples(_c, _c, st.just(0.0)),
+    goal=st.tuples(_c, _c, st.just(0.0)),
+    fallback=st.booleans(),
+)
 def test_ugv_basis_orthonormal(x_u, x_v, goal, fallback):
     """SPEC §5: E_v orthonormal, e_v1 = t̂_v (eq. 3), e_v2 = the normalised part of P d̂
     orthogonal to e_v1 (or ẑ × e_v1), e_v3 = ẑ.
@@ -245,8 +253,9 @@ def test_ugv_basis_orthonormal(x_u, x_v, goal, fallback):
 
 def test_uav_basis_fallback_parallel_eq33():
     """Eq. 33 fallback: d̂ ∥ e_u1 = x̂ -> e_u2 = (e_u1 × ẑ)/‖·‖ = −ŷ, e_u3 = e_u1 × e_u2 = −ẑ."""
-    e, fb = uav_basis(np.zeros(3), np.array([5.0, 0.0, 0.0]), np.array([10.0, 0.0, 0.0]),
-                      False, 1e-3, 1e-2)
+    e, fb = uav_basis(
+        np.zeros(3), np.array([5.0, 0.0, 0.0]), np.array([10.0, 0.0, 0.0]), False, 1e-3, 1e-2
+    )
     assert fb is True
     np.testing.assert_allclose(e[:, 0], [1.0, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(e[:, 1], [0.0, -1.0, 0.0], atol=1e-15)
@@ -268,10 +277,17 @@ def test_uav_basis_fallback_oblique_eq33():
 def test_uav_basis_vertical_e1_fallback_spec5():
     """SPEC §5: vertical e_u1 with d̂ ∥ e_u1 (e_u1 × ẑ = 0) -> a fixed horizontal e_u2,
     still an orthonormal right-handed basis, the same axis for up and down."""
-    e_up, fb1 = uav_basis(np.zeros(3), np.array([0.0, 0.0, -5.0]), np.array([0.0, 0.0, 10.0]),
-                          False, 1e-3, 1e-2)
-    e_dn, fb2 = uav_basis(np.array([1.0, 2.0, 30.0]), np.array([1.0, 2.0, 0.0]),
-                          np.array([1.0, 2.0, 20.0]), False, 1e-3, 1e-2)
+    e_up, fb1 = uav_basis(
+        np.zeros(3), np.array([0.0, 0.0, -5.0]), np.array([0.0, 0.0, 10.0]), False, 1e-3, 1e-2
+    )
+    e_dn, fb2 = uav_basis(
+        np.array([1.0, 2.0, 30.0]),
+        np.array([1.0, 2.0, 0.0]),
+        np.array([1.0, 2.0, 20.0]),
+        False,
+        1e-3,
+        1e-2,
+    )
     for e, fb, s in ((e_up, fb1, 1.0), (e_dn, fb2, -1.0)):
         assert fb is True
         np.testing.assert_allclose(e[:, 0], [0.0, 0.0, s], atol=1e-15)
@@ -341,8 +357,7 @@ def _random_basis(rng):
 
 
 @settings(deadline=None, max_examples=50)
-@given(seed=st.integers(0, 2**31 - 1),
-       lam=st.lists(st.floats(1e-3, 3.0), min_size=3, max_size=3))
+@given(seed=st.integers(0, 2**31 - 1), lam=st.lists(st.floats(1e-3, 3.0), min_size=3, max_size=3))
 def test_modulation_matrix_eigen_eq31(seed, lam):
     """Eq. 31: M = E Λ Eᵀ is symmetric, eigvalsh(M) = sorted Λ and M e_i = λ_i e_i."""
     e = _random_basis(np.random.default_rng(seed))
@@ -354,8 +369,14 @@ def test_modulation_matrix_eigen_eq31(seed, lam):
 
 
 @settings(deadline=None, max_examples=50)
-@given(x_u=_pt, x_v=st.tuples(_c, _c, st.just(0.0)), goal=st.tuples(_c, _c, st.just(0.0)),
-       fx=_c, fy=_c, lam=st.lists(st.floats(1e-3, 3.0), min_size=2, max_size=2))
+@given(
+    x_u=_pt,
+    x_v=st.tuples(_c, _c, st.just(0.0)),
+    goal=st.tuples(_c, _c, st.just(0.0)),
+    fx=_c,
+    fy=_c,
+    lam=st.lists(st.floats(1e-3, 3.0), min_size=2, max_size=2),
+)
 def test_ugv_modulation_keeps_ground_plane(x_u, x_v, goal, fx, fy, lam):
     """SPEC §5: λ_v3 = 1 with e_v3 = ẑ -> for horizontal f, (M_v f)_z == 0 exactly."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
@@ -387,8 +408,12 @@ def test_paper_defect_modulation_only_rescales_uav_spec7(x_u, x_v, goal, phi):
 
 
 @settings(deadline=None, max_examples=40)
-@given(x_u=_pt, x_v=st.tuples(_c, _c, st.just(0.0)), goal=st.tuples(_c, _c, st.just(0.0)),
-       phi=st.floats(0.0, 0.999))
+@given(
+    x_u=_pt,
+    x_v=st.tuples(_c, _c, st.just(0.0)),
+    goal=st.tuples(_c, _c, st.just(0.0)),
+    phi=st.floats(0.0, 0.999),
+)
 def test_paper_defect_modulation_only_rescales_ugv_spec7(x_u, x_v, goal, phi):
     """SPEC §7: the same for the UGV: f_v ∥ e_v1 = t̂_v, so M_v f_v = λ_v1 f_v."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)

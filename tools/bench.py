@@ -58,14 +58,74 @@ def _stats(us: np.ndarray) -> dict:
 
 
 def _agreement(world, x_u, x_v, config) -> float:
+    """Largest ``|numba − numpy| / (|numpy| + 1e-3 m/s)`` over the velocity components."""
     a = Controller.from_world(world, config, backend="numba")
     b = Controller.from_world(world, config, backend="numpy")
     worst = 0.0
     for p, q in zip(x_u, x_v):
         oa, ob = a.step(p, q), b.step(p, q)
         for u, v in ((oa.v_u, ob.v_u), (oa.v_v, ob.v_v)):
-            worst = max(worst, float(np.max(np.abs(u - v) / np.maximum(np.abs(v), 1e-12))))
+            worst = max(worst, float(np.max(np.abs(u - v) / (np.abs(v) + 1e-3))))
     return worst
+
+
+def bare_loop(world, fidelity: str, steps: int) -> dict:
+    """Controller + physics + one ``mj_ray`` per step, nothing else: the floor under the task."""
+    from mjlos.sim import LOSPhysics
+
+    ph = LOSPhysics.from_world(world, fidelity)
+    ctl = Controller.from_world(world)
+    n_sub = round(ctl.config.dt / ph.model.opt.timestep)
+    ph.reset_to_start()
+    ctl.step(ph.uav_position(), ph.rover_position())  # warm-up
+    ctl.reset()
+    ctrl = 0.0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        out = ctl.step(ph.uav_position(), ph.rover_position())
+        ctrl += out.diagnostics.compute_time
+        ph.los_ray()
+        ph.set_command(out.v_u, out.v_v)
+        ph.step(n_sub)
+    wall = time.perf_counter() - t0
+    return {"steps": steps, "wall_ms": 1e3 * wall, "controller_ms": 1e3 * ctrl,
+            "physics_ms": 1e3 * ph.physics_time, "ray_ms": 1e3 * ph.ray_time}  # fmt: skip
+
+
+def task_loop(world, fidelity: str, steps: int) -> dict:
+    """The same episode through the dm_control task and :func:`mjlos.tasks.episode.run_episode`
+    (observations, reward, recording and the metrics included)."""
+    from mjlos.tasks import make_environment
+    from mjlos.tasks.episode import ControllerPolicy, run_episode
+
+    env = make_environment(world, fidelity, max_steps=steps)
+    policy = ControllerPolicy(Controller.from_world(world))
+    t0 = time.perf_counter()
+    env.reset()
+    reset_ms = 1e3 * (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    rec = run_episode(env, policy)
+    wall = time.perf_counter() - t0
+    m = rec.metrics
+    return {"steps": m["steps"], "wall_ms": 1e3 * wall, "reset_ms": reset_ms,
+            "controller_ms": 1e3 * m["exec_time_s"], "physics_ms": 1e3 * m["physics_time_s"],
+            "ray_ms": 1e3 * m["ray_time_s"], "steps_per_s": m["steps"] / wall}  # fmt: skip
+
+
+def episode_report(steps: int) -> dict:
+    world = sample_world("dense", 0)
+    res = {}
+    for fidelity in ("kinematic", "dynamic"):
+        bare_loop(world, fidelity, 5)  # compile caches, first-call costs
+        task_loop(world, fidelity, 5)
+        res[fidelity] = {
+            "bare": bare_loop(world, fidelity, steps),
+            "task": task_loop(world, fidelity, steps),
+        }
+        res[fidelity]["task_over_bare"] = (
+            res[fidelity]["task"]["wall_ms"] / res[fidelity]["bare"]["wall_ms"]
+        )
+    return res
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -84,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         help="states for the slower numpy backend (default 500)",
     )
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
+    p.add_argument(
+        "--episode", type=int, default=462, metavar="STEPS",
+        help="also time a STEPS-step MuJoCo episode, bare loop vs task loop (default 462; 0: skip)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     args = p.parse_args(argv)
     if args.steps < 10 or args.numpy_steps < 10:
@@ -131,6 +195,9 @@ def main(argv: list[str] | None = None) -> int:
                 _time_steps(Controller.from_world(world, c), sub_u, sub_v)
             )
 
+    if args.episode:
+        res["episode"] = episode_report(args.episode)
+
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
@@ -157,4 +224,12 @@ def main(argv: list[str] | None = None) -> int:
                 for k, v in res[key].items()
             )
             print(f"numba median by {label:<12} {row}")
+    for fidelity, r in res.get("episode", {}).items():
+        b, t = r["bare"], r["task"]
+        print(
+            f"{b['steps']}-step {fidelity} episode, dense seed 0: bare loop {b['wall_ms']:.1f} ms "
+            f"(controller {b['controller_ms']:.1f}, physics {b['physics_ms']:.1f}, ray {b['ray_ms']:.2f}); "
+            f"through the task {t['wall_ms']:.1f} ms ({r['task_over_bare']:.2f}x the bare loop, "
+            f"{t['steps_per_s']:.0f} steps/s, reset {t['reset_ms']:.2f} ms)"
+        )
     return 0
