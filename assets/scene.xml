@@ -12,7 +12,7 @@
   <asset>
     <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.1 0.15 0.25" width="512" height="512"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.32 0.36 0.30" rgb2="0.28 0.32 0.26" width="512" height="512" mark="edge" markrgb="0.4 0.44 0.38"/>
-    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.05"/>
+    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0"/>
     <material name="obstacle" rgba="0.62 0.60 0.56 1"/>
     <material name="elevated" rgba="0.75 0.45 0.35 1"/>
     <material name="goal_uav" rgba="0.2 0.5 1.0 0.5"/>

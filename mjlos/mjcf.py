@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 FIDELITIES = ("kinematic", "dynamic")
-OBSTACLE_GROUP = 3  # geom group of the cylinders (rays are cast against this group only)
+OBSTACLE_GROUP = 2  # geom group of the cylinders: rays are cast against it alone (and it is drawn by default)
 OBSTACLE_PREFIX = "obstacle_"
 UAV_PREFIX, ROVER_PREFIX = "uav/", "rover/"  # vehicle element names are namespaced
 UAV_BODY, ROVER_BODY = "uav/base", "rover/base"
@@ -114,9 +114,9 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     rover.add_camera(
         name="chase",
         mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
-        pos=[-22.0, -22.0, 26.0],
+        pos=[-7.0, -7.0, 9.0],
         xyaxes=[0.7071, -0.7071, 0.0, 0.5, 0.5, 0.71],
-        fovy=60.0,
+        fovy=55.0,
     )
     spec.body(UAV_BODY).add_camera(
         name="uav_view",
