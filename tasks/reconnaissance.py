@@ -76,6 +76,30 @@ class Reconnaissance(base.Task):
             name="velocity_command",
         )
 
+    def observation_spec(self, physics: LOSPhysics) -> collections.OrderedDict:
+        """Names, shapes and dtypes of :meth:`get_observation` (all float64)."""
+        shapes = dict(self._OBS_SHAPES)
+        if self.k_nearest:
+            shapes.update(
+                obstacles_near_uav=(self.k_nearest, 5), obstacles_near_rover=(self.k_nearest, 5)
+            )
+        return collections.OrderedDict(
+            (k, specs.Array(shape=v, dtype=np.float64, name=k)) for k, v in shapes.items()
+        )
+
+    _OBS_SHAPES = (
+        ("uav_position", (3,)),
+        ("uav_velocity", (3,)),
+        ("rover_position", (3,)),
+        ("rover_velocity", (3,)),
+        ("rover_heading", (1,)),
+        ("goal_uav", (3,)),
+        ("goal_ugv", (3,)),
+        ("los_phi_bar", (1,)),
+        ("los_delta_min", (1,)),
+        ("los_ray_clear", (1,)),
+    )
+
     def initialize_episode(self, physics: LOSPhysics) -> None:
         physics.reset_to_start()
         self._assessor.reset()

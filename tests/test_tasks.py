@@ -1,0 +1,126 @@
+"""The dm_control tasks, parameterised over the registry: conformance, specs, determinism."""
+
+import unittest
+
+import gymnasium
+import numpy as np
+import pytest
+from dm_env import test_utils
+from gymnasium.utils.env_checker import check_env
+from mjlos.tasks import gym as mjlos_gym
+from mjlos.tasks.episode import ControllerPolicy, run_episode
+
+from mjlos import tasks
+from mjlos.controller import Controller
+
+SHORT = 25  # steps per episode in the conformance runs, so that episodes also end
+
+
+def _conformance_case(name):
+    class Case(test_utils.EnvironmentTestMixin, unittest.TestCase):
+        def make_object_under_test(self):
+            return tasks.load(name, seed=1, max_steps=SHORT)
+
+        def make_action_sequence(self):
+            rng = np.random.default_rng(0)
+            spec = self.environment.action_spec()
+            for _ in range(3 * SHORT):  # long enough to cross two episode ends
+                yield rng.uniform(spec.minimum, spec.maximum)
+
+    Case.__name__ = Case.__qualname__ = f"TestConformance_{name}"
+    return Case
+
+
+for _name in tasks.ALL_TASKS:
+    globals()[f"TestConformance_{_name}"] = _conformance_case(_name)
+
+
+def test_registry_names_and_tags():
+    assert set(tasks.ALL_TASKS) == {
+        f"recon_{p}_{f}" for p in ("sparse", "dense") for f in ("kinematic", "dynamic")
+    }
+    assert set(tasks.SUITE.tagged("dense")) == {"recon_dense_kinematic", "recon_dense_dynamic"}
+    assert set(tasks.SUITE.tagged("dynamic")) == {"recon_sparse_dynamic", "recon_dense_dynamic"}
+
+
+def test_bad_name_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="recon_dense_kinematic"):
+        tasks.load("recon_dense_flying")
+
+
+@pytest.mark.parametrize("name", tasks.ALL_TASKS)
+def test_observations_match_specs_and_rewards_in_unit_interval(name):
+    env = tasks.load(name, seed=2, max_steps=40)
+    spec = env.observation_spec()
+    rng = np.random.default_rng(1)
+    ts = env.reset()
+    a_spec = env.action_spec()
+    while True:
+        assert set(ts.observation) == set(spec)
+        for k, v in ts.observation.items():
+            spec[k].validate(v)
+            assert np.all(np.isfinite(v)), k
+        if ts.reward is not None:
+            assert 0.0 <= ts.reward <= 1.0
+        if ts.last():
+            break
+        ts = env.step(rng.uniform(a_spec.minimum, a_spec.maximum))
+    obs = ts.observation
+    assert obs["obstacles_near_uav"].shape == (5, 5)
+    assert 0.0 <= obs["los_phi_bar"][0] < 1.0
+
+
+@pytest.mark.parametrize("name", tasks.ALL_TASKS)
+def test_same_seed_same_episode(name):
+    def episode():
+        env = tasks.load(name, seed=3, max_steps=30)
+        rec = run_episode(env, ControllerPolicy(Controller.from_world(env.task.world)))
+        return rec.arrays()
+
+    a, b = episode(), episode()
+    for k in a:
+        if k != "compute_time":
+            assert np.array_equal(a[k], b[k]), k
+
+
+def test_different_seeds_are_different_worlds():
+    a, b = tasks.load("recon_dense_kinematic", seed=0), tasks.load("recon_dense_kinematic", seed=1)
+    assert not np.array_equal(a.task.world.obstacles.centers, b.task.world.obstacles.centers)
+
+
+def test_action_outside_the_spec_is_rejected_clearly():
+    env = tasks.load("recon_sparse_kinematic", seed=0, max_steps=5)
+    env.reset()
+    with pytest.raises(ValueError, match="action: expected 5 finite numbers"):
+        env.step(np.array([np.nan, 0, 0, 0, 0]))
+
+
+def test_reset_keeps_the_world_and_restores_the_start():
+    env = tasks.load("recon_dense_dynamic", seed=0, max_steps=20)
+    first = env.reset().observation
+    for _ in range(10):
+        env.step(np.array([1.0, 0.5, 0.0, 1.0, 0.0]))
+    again = env.reset().observation
+    for k in first:
+        assert np.array_equal(first[k], again[k]), k
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["recon_dense_kinematic", "recon_dense_dynamic"])
+def test_controller_policy_reaches_both_goals_without_collision(name):
+    env = tasks.load(name, seed=0)
+    rec = run_episode(env, ControllerPolicy(Controller.from_world(env.task.world)))
+    m = rec.metrics
+    assert m["reached"], m["failure"]
+    assert m["collisions"] == 0 and m["collisions_contact"] == 0
+    assert m["los_fraction_ray"] >= 0.99
+
+
+@pytest.mark.parametrize("gym_id", mjlos_gym.GYM_IDS)
+def test_gymnasium_view_passes_the_checker(gym_id):
+    env = gymnasium.make(gym_id, seed=0, max_steps=SHORT)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert set(obs) >= {"uav_position", "rover_position", "los_phi_bar"}
+    _, reward, _, _, _ = env.step(env.action_space.sample())
+    assert 0.0 <= reward <= 1.0

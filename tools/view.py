@@ -1,0 +1,67 @@
+"""``mjlos view``: the dm_control viewer on a task, driven by the controller policy.
+
+Opens a window (GLFW, so it needs a display); the viewer starts paused: press space to run,
+``]``/``[`` to cycle the model's cameras (overview, chase, uav_view), backspace to restart, F1
+for help. Without a display: ``xvfb-run -s "-screen 0 1280x720x24" mjlos view``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from mjlos.tools.common import METHODS, method_config
+
+DEFAULT_TASK = "recon_dense_kinematic"
+XVFB_HINT = 'xvfb-run -s "-screen 0 1280x720x24" mjlos view'
+
+
+def _use_glfw() -> None:
+    """Select dm_control's GLFW backend (the viewer's only one) before dm_control is imported.
+
+    ``import mjlos`` defaults MUJOCO_GL to egl, but dm_control reads it only on its own first
+    import, which under ``mjlos view`` happens below, so overriding it here is enough.
+    """
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ValueError(f"no display: DISPLAY is not set; without a screen run {XVFB_HINT}")
+    render = sys.modules.get("dm_control._render")
+    if render is not None and render.BACKEND != "glfw":
+        raise ValueError(
+            f"dm_control was already imported with MUJOCO_GL={render.BACKEND}; the viewer needs "
+            "glfw: run `mjlos view` in a fresh process"
+        )
+    os.environ["MUJOCO_GL"] = "glfw"
+    import glfw
+
+    glfw.ERROR_REPORTING = "ignore"  # a failed init is reported below, in one line
+    ok = glfw.init()
+    glfw.ERROR_REPORTING = "warn"
+    if not ok:
+        display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        raise ValueError(
+            f"cannot open display {display!r} (DISPLAY); without a screen run {XVFB_HINT}"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="mjlos view", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--task", default=DEFAULT_TASK, help=f"task name (default {DEFAULT_TASK})")
+    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    p.add_argument("--method", choices=METHODS, default="proposed")
+    args = p.parse_args(argv)
+
+    _use_glfw()
+    from dm_control import viewer
+    from mjlos.tasks import load
+    from mjlos.tasks.episode import ControllerPolicy
+
+    from mjlos.controller import Controller
+
+    cfg = method_config(args.method)
+    env = load(args.task, seed=args.seed, config=cfg)
+    policy = ControllerPolicy(Controller.from_world(env.task.world, cfg))
+    viewer.launch(env, policy, title=f"mjlos: {args.task} seed {args.seed} ({args.method})")
+    return 0
