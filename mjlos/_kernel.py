@@ -1244,3 +1244,30 @@ def make_step(
         rows[r_p, :n] = rows[r, perm]
     rows[R_PERM, :n] = perm
     return StepKernel(w, n, ns, (g_u, g_v, obstacles, cfg, des))
+
+
+@numba.njit(cache=True)
+def nearest_rows(table, x, planar, out):
+    """The ``k = len(out)`` cylinders nearest to ``x`` into ``out (k, 5)``, rows
+    ``[dx, dy, dz_base, R, H]`` relative to ``x``, zero rows as padding.
+
+    "Nearest" by :func:`mjlos.geometry.signed_distance` (UAV) or by
+    :func:`mjlos.geometry.planar_signed_distance` (``planar``, the rover); ties keep index order.
+    """
+    n = table.shape[0]
+    d = np.empty(n)
+    for i in range(n):
+        d_r = math.sqrt((table[i, 0] - x[0]) ** 2 + (table[i, 1] - x[1]) ** 2) - table[i, 3]
+        if planar:
+            d[i] = d_r if table[i, 2] <= 0.0 else np.inf
+        else:
+            d_z = max(table[i, 2] - x[2], x[2] - (table[i, 2] + table[i, 4]))
+            d[i] = math.hypot(max(d_r, 0.0), max(d_z, 0.0)) + min(max(d_r, d_z), 0.0)
+    order = np.argsort(d, kind="mergesort")
+    out[:] = 0.0
+    for j in range(min(out.shape[0], n)):
+        i = order[j]
+        for c in range(3):
+            out[j, c] = table[i, c] - x[c]
+        out[j, 3] = table[i, 3]
+        out[j, 4] = table[i, 4]

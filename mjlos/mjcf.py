@@ -25,7 +25,9 @@ __all__ = [
 ]
 
 FIDELITIES = ("kinematic", "dynamic")
-OBSTACLE_GROUP = 2  # geom group of the cylinders: rays are cast against it alone (and it is drawn by default)
+OBSTACLE_GROUP = (
+    2  # geom group of the cylinders: rays are cast against it alone (and it is drawn by default)
+)
 OBSTACLE_PREFIX = "obstacle_"
 UAV_PREFIX, ROVER_PREFIX = "uav/", "rover/"  # vehicle element names are namespaced
 UAV_BODY, ROVER_BODY = "uav/base", "rover/base"

@@ -14,6 +14,7 @@ import numpy as np
 from dm_control.suite import base
 from dm_env import specs
 
+from mjlos._kernel import nearest_rows
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
 from mjlos.sim import LOSPhysics
@@ -127,23 +128,10 @@ class Reconnaissance(base.Task):
         self._dist = (math.dist(x_u, self.world.goal_u), math.dist(x_v, self.world.goal_v))
 
     def _nearest(self, x: np.ndarray, planar: bool) -> np.ndarray:
-        """``(k, 5)``: rows ``[dx, dy, dz_base, radius, height]`` of the k closest obstacles, padded
-        with zero rows (radius 0) when the world has fewer."""
+        """``(k, 5)``: rows ``[dx, dy, dz_base, radius, height]`` of the k closest obstacles (by the
+        UAV's signed distance, or the rover's horizontal one), zero rows when the world has fewer."""
         out = np.zeros((self.k_nearest, 5))
-        if len(self._rad) == 0 or self.k_nearest == 0:
-            return out
-        d_r = np.hypot(self._cxy[:, 0] - x[0], self._cxy[:, 1] - x[1]) - self._rad
-        if planar:  # the rover's view, geometry.planar_signed_distance
-            d = np.where(self._ground, d_r, np.inf)
-        else:  # geometry.signed_distance, written out for one point
-            d_z = np.maximum(self._zlo - x[2], x[2] - self._ztop)
-            d = np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(
-                np.maximum(d_r, d_z), 0.0
-            )
-        order = np.argsort(d, kind="stable")[: self.k_nearest]
-        rows = self._obs_table[order].copy()
-        rows[:, :3] -= x
-        out[: len(order)] = rows
+        nearest_rows(self._obs_table, x, planar, out)
         return out
 
     def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:

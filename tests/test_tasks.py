@@ -124,3 +124,22 @@ def test_gymnasium_view_passes_the_checker(gym_id):
     assert set(obs) >= {"uav_position", "rover_position", "los_phi_bar"}
     _, reward, _, _, _ = env.step(env.action_space.sample())
     assert 0.0 <= reward <= 1.0
+
+
+def test_nearest_obstacles_observation_matches_geometry():
+    """The k-nearest rows equal a brute-force sort by mjlos.geometry's distances."""
+    from mjlos.geometry import planar_signed_distance, signed_distance
+    from mjlos.world import WorldConfig, sample_world
+
+    w = sample_world(WorldConfig(n_obstacles=30, n_elevated=4), 0)
+    env = tasks.make_environment(w, "kinematic")
+    env.reset()
+    rng = np.random.default_rng(0)
+    table = w.obstacles.as_array()
+    for _ in range(100):
+        x = np.array([*rng.uniform(0, 100, 2), rng.uniform(0, 30)])
+        for planar, fn in ((False, signed_distance), (True, planar_signed_distance)):
+            order = np.argsort(fn(x, w.obstacles), kind="stable")[:5]
+            expected = table[order].copy()
+            expected[:, :3] -= x
+            assert np.allclose(env.task._nearest(x, planar), expected)

@@ -10,7 +10,10 @@ COMMANDS = {
         "mjlos.tools.run",
         "an episode in MuJoCo (dm_control task), LOS by mj_ray; writes world.xml etc.",
     ),
-    "view": ("mjlos.tools.view", "the dm_control viewer on a task, driven by the controller policy"),
+    "view": (
+        "mjlos.tools.view",
+        "the dm_control viewer on a task, driven by the controller policy",
+    ),
     "rollout": (
         "mjlos.tools.rollout",
         "kinematic rollout(s) of a policy in seeded worlds, with metrics",
