@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -10,8 +11,27 @@ import numpy as np
 
 from mjlos.config import ControllerConfig
 from mjlos.io import atomic_savez, atomic_write_text
+from mjlos.world import PRESETS
 
 METHODS = ("proposed", "paper")
+
+
+def add_episode_args(p: argparse.ArgumentParser) -> None:
+    """The options ``mjlos run`` and ``mjlos rollout`` share."""
+    p.add_argument(
+        "--preset", choices=sorted(PRESETS), default="dense", help="world preset (default dense)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    p.add_argument("--seeds", help="a study over seeds: N, A-B or a comma list (overrides --seed)")
+    p.add_argument("--scenario", help="a World JSON file instead of a preset")
+    p.add_argument("--method", choices=METHODS, default="proposed")
+    p.add_argument(
+        "--backend", choices=("numba", "numpy"), default="numba", help="controller backend"
+    )
+    p.add_argument(
+        "--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)"
+    )
+    p.add_argument("--json", action="store_true", help="print metrics as JSON")
 
 
 def method_config(method: str) -> ControllerConfig:

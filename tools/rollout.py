@@ -12,7 +12,7 @@ import argparse
 import json
 
 from mjlos.tools.common import (
-    METHODS,
+    add_episode_args,
     method_config,
     parse_seeds,
     print_metrics,
@@ -23,7 +23,7 @@ from mjlos.tools.common import (
 from mjlos.io import ensure_writable_dir
 from mjlos.metrics import episode_metrics, failure_cause
 from mjlos.rollout import rollout
-from mjlos.world import PRESETS, World, sample_world
+from mjlos.world import World, sample_world
 
 KEYS = (
     "steps", "collisions", "los_fraction_exact", "los_fraction_analytic", "path_length_m",
@@ -50,22 +50,11 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--preset", choices=sorted(PRESETS), default="dense", help="world preset (default dense)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
-    p.add_argument("--seeds", help="a study over seeds: N, A-B or a comma list (overrides --seed)")
-    p.add_argument("--scenario", help="a World JSON file instead of a preset")
-    p.add_argument("--method", choices=METHODS, default="proposed")
-    p.add_argument("--backend", choices=("numba", "numpy"), default="numba")
-    p.add_argument(
-        "--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)"
-    )
+    add_episode_args(p)
     p.add_argument(
         "--out",
         help="write metrics.json, trajectory.npz, scenario.json (results.jsonl for --seeds)",
     )
-    p.add_argument("--json", action="store_true", help="print metrics as JSON")
     args = p.parse_args(argv)
     out = ensure_writable_dir(args.out) if args.out else None
 

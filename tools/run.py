@@ -15,7 +15,7 @@ from pathlib import Path
 from mjlos.tasks import make_environment
 from mjlos.tasks.episode import ControllerPolicy, run_episode
 from mjlos.tools.common import (
-    METHODS,
+    add_episode_args,
     method_config,
     parse_seeds,
     print_metrics,
@@ -26,7 +26,7 @@ from mjlos.tools.common import (
 from mjlos.controller import Controller
 from mjlos.io import ensure_writable_dir
 from mjlos.mjcf import FIDELITIES
-from mjlos.world import PRESETS, World, sample_world
+from mjlos.world import World, sample_world
 
 KEYS = (
     "steps", "reached", "collisions", "collisions_contact", "los_fraction_ray", "los_fraction_exact",
@@ -54,27 +54,14 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="mjlos run", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument(
-        "--preset", choices=sorted(PRESETS), default="dense", help="world preset (default dense)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
-    p.add_argument("--seeds", help="a study over seeds: N, A-B or a comma list (overrides --seed)")
-    p.add_argument("--scenario", help="a World JSON file instead of a preset")
-    p.add_argument("--method", choices=METHODS, default="proposed")
+    add_episode_args(p)
     p.add_argument("--fidelity", choices=FIDELITIES, default="kinematic")
-    p.add_argument(
-        "--backend", choices=("numba", "numpy"), default="numba", help="controller backend"
-    )
-    p.add_argument(
-        "--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)"
-    )
     p.add_argument(
         "--stop-on-collision", action="store_true", help="end the episode at the first contact"
     )
     p.add_argument(
         "--out", help="output folder (default runs/<preset>_s<seed>_<method>_<fidelity>)"
     )
-    p.add_argument("--json", action="store_true", help="print metrics as JSON")
     args = p.parse_args(argv)
     opts = (args.method, args.fidelity, args.max_steps, args.backend, args.stop_on_collision)
 
