@@ -63,5 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = method_config(args.method)
     env = load(args.task, seed=args.seed, config=cfg)
     policy = ControllerPolicy(Controller.from_world(env.task.world, cfg))
-    viewer.launch(env, policy, title=f"mjlos: {args.task} seed {args.seed} ({args.method})")
+    policy(env.reset())  # compile the kernel now (seconds on a cold numba cache), not in frame 1
+    policy.reset()
+    title = f"mjlos: {args.task} seed {args.seed} ({args.method})"
+    viewer.launch(env, policy, title=title, width=1280, height=720)
     return 0
