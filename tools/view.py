@@ -1,8 +1,8 @@
 """``mjlos view``: the dm_control viewer on a task, driven by the controller policy.
 
 Opens a window (GLFW, so it needs a display); the viewer starts paused: press space to run,
-``]``/``[`` to cycle the model's cameras (overview, chase, uav_view), backspace to restart, F1
-for help. Without a display: ``xvfb-run -s "-screen 0 1280x720x24" mjlos view``.
+``]``/``[`` to cycle the cameras (free, overview, uav_view, chase), backspace to restart, F1 for
+help. Without a display: ``xvfb-run -s "-screen 0 1280x720x24" mjlos view``.
 """
 
 from __future__ import annotations
