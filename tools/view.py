@@ -32,6 +32,10 @@ def _use_glfw() -> None:
             "glfw: run `mjlos view` in a fresh process"
         )
     os.environ["MUJOCO_GL"] = "glfw"
+    # A headless backend imported earlier in a parent process (dm_control's EGL one sets it)
+    # leaves PYOPENGL_PLATFORM=egl behind, and the viewer's GLFW window then gets no GL context.
+    if os.environ.get("PYOPENGL_PLATFORM") in ("egl", "osmesa"):
+        del os.environ["PYOPENGL_PLATFORM"]
     import glfw
 
     glfw.ERROR_REPORTING = "ignore"  # a failed init is reported below, in one line
