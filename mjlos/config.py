@@ -7,7 +7,7 @@ or wrong (see ``../shared/SPEC.md`` and ``docs/method.md``). Vary with ``datacla
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 __all__ = ["ControllerConfig"]
 
@@ -157,6 +157,3 @@ class ControllerConfig:
         )
         base.update(overrides)
         return cls(**base)
-
-    def with_(self, **changes) -> ControllerConfig:
-        return replace(self, **changes)

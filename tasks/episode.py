@@ -84,7 +84,7 @@ def run_episode(env, policy: ControllerPolicy) -> EpisodeRecord:
     while True:
         action = policy(ts)
         d = policy.last.diagnostics if policy.last is not None else None
-        los = task._los
+        los = task.assessment
         cols["x_u"].append(ts.observation["uav_position"])
         cols["x_v"].append(ts.observation["rover_position"])
         cols["v_u"].append(action[:3])

@@ -152,6 +152,11 @@ class Reconnaissance(base.Task):
             obs["obstacles_near_rover"] = self._nearest(x_v, planar=True)
         return obs
 
+    @property
+    def assessment(self):
+        """The LOS assessment (:class:`mjlos.controller.Diagnostics`) of the current state."""
+        return self._los
+
     def distances_to_goals(self) -> tuple[float, float]:
         """UAV and UGV distances to their final goals [m] at the current step."""
         return self._dist
