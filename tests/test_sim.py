@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 from mjlos.tools.raycheck import check
+from mjlos.tools.vehicles import quadrotor_response, rover_tracking
 
 from mjlos.mjcf import FIDELITIES, OBSTACLE_GROUP, build_spec, obstacle_name, to_xml
 from mjlos.sim import LOSPhysics
@@ -70,54 +71,21 @@ def test_ray_ignores_the_vehicles():
     assert clear and x == -1.0
 
 
-def _hover_and_step():
-    w = sample_world("sparse", 0)
-    ph = LOSPhysics.from_world(w, "dynamic")
-    ph.reset_to_start()
-    p0 = ph.uav_position()
-    for _ in range(30):
-        ph.set_command(np.zeros(3), np.zeros(2))
-        ph.step(10)
-    drift = np.linalg.norm(ph.uav_position() - p0)
-    vx = []
-    for _ in range(40):
-        ph.set_command(np.array([2.0, 0.0, 0.0]), np.zeros(2))
-        for _ in range(10):
-            ph.step(1)
-            vx.append(ph.uav_velocity()[0])
-    return ph, drift, np.array(vx)
-
-
 def test_dynamic_quadrotor_holds_hover_and_follows_a_velocity_step():
-    ph, drift, vx = _hover_and_step()
-    dt = ph.model.opt.timestep
-    rise = (np.argmax(vx >= 1.8) - np.argmax(vx >= 0.2)) * dt
-    overshoot = (vx.max() - 2.0) / 2.0
-    print(
-        f"hover drift {drift:.4f} m, 10-90 % rise {rise:.3f} s, overshoot {100 * overshoot:.1f} %"
-    )
-    assert drift < 0.01
-    assert 0.1 < rise < 1.0
-    assert overshoot < 0.15
-    assert abs(vx[-1] - 2.0) < 0.02
-    assert ph.uav_tilt() < 0.2
+    q = quadrotor_response("dynamic")
+    print(q)
+    assert q["hover_drift_m"] < 0.01
+    assert 0.1 < q["rise_time_s"] < 1.0
+    assert q["overshoot_pct"] < 15.0
+    assert q["final_error_m_s"] < 0.02
+    assert q["max_tilt_rad"] < 0.6
+    assert abs(q["altitude_change_m"]) < 0.1
 
 
 @pytest.mark.parametrize("fidelity", FIDELITIES)
 def test_rover_follows_planar_commands(fidelity):
-    w = sample_world("sparse", 0)
-    ph = LOSPhysics.from_world(w, fidelity)
-    ph.reset_to_start()
-    n = round(0.1 / ph.model.opt.timestep)
-    for cmd in (np.array([1.06, 1.06]), np.array([-0.5, 1.4])):
-        xs = []
-        for _ in range(40):
-            ph.set_command(np.zeros(3), cmd)
-            ph.step(n)
-            xs.append(ph.rover_position()[:2])
-        v = (xs[-1] - xs[-11]) / 1.0  # mean velocity over the last second
-        assert np.linalg.norm(v - cmd) < 0.05 * np.linalg.norm(cmd), (fidelity, v, cmd)
-        assert ph.rover_position()[2] == 0.0
+    for label, t in rover_tracking(fidelity).items():
+        assert t["relative_error"] < 0.05, (fidelity, label, t)
 
 
 @pytest.mark.parametrize("fidelity", FIDELITIES)

@@ -22,6 +22,10 @@ COMMANDS = {
         "mjlos.tools.eigen",
         "interpolated eigenvalues at the Table 2 anchors beside the paper",
     ),
+    "vehicles": (
+        "mjlos.tools.vehicles",
+        "how both vehicles follow velocity commands, both fidelities",
+    ),
     "raycheck": (
         "mjlos.tools.raycheck",
         "mj_ray vs the exact segment test; the soft-min metric's confusion matrix",
