@@ -8,8 +8,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 __all__ = ["DiffDriveOnboard", "QuadrotorOnboard", "QuadrotorParams", "RoverParams"]
@@ -47,33 +49,95 @@ class QuadrotorOnboard:
         xy = np.array([[a, a], [-a, a], [-a, -a], [a, -a]])
         yaw = np.array([-c, c, -c, c])
         self._mix_inv = np.linalg.inv(np.vstack([np.ones(4), xy[:, 1], -xy[:, 0], yaw]))
+        self._gains = np.array(
+            [
+                p.mass,
+                p.k_vel,
+                p.acc_max,
+                np.tan(p.tilt_max),
+                p.thrust_max,
+                *self._k_r,
+                *self._k_w,
+                *j,
+            ]
+        )
 
     def thrusts(
         self, v_cmd: np.ndarray, vel: np.ndarray, rot: np.ndarray, omega: np.ndarray
     ) -> np.ndarray:
         """Rotor thrusts (4,) N from the commanded and measured world velocity (3,), the body
         rotation matrix (3, 3) and the body angular velocity (3,)."""
-        p = self.params
-        acc = p.k_vel * (np.asarray(v_cmd) - vel)
-        h = float(np.hypot(acc[0], acc[1]))
-        if h > p.acc_max:
-            acc[:2] *= p.acc_max / h
-        force = p.mass * (acc + [0.0, 0.0, GRAVITY])
-        force[2] = max(force[2], 0.2 * p.mass * GRAVITY)
-        fh = float(np.hypot(force[0], force[1]))
-        lim = force[2] * np.tan(p.tilt_max)
-        if fh > lim:
-            force[:2] *= lim / fh
-        b3 = force / np.linalg.norm(force)
-        b2 = np.cross(b3, [1.0, 0.0, 0.0])
-        b2 /= np.linalg.norm(b2)
-        r_d = np.column_stack([np.cross(b2, b3), b2, b3])
-        thrust = float(force @ rot[:, 2])
-        e = 0.5 * (r_d.T @ rot - rot.T @ r_d)
-        e_r = np.array([e[2, 1], e[0, 2], e[1, 0]])
-        torque = -self._k_r * e_r - self._k_w * omega + np.cross(omega, self._j * omega)
-        f = self._mix_inv @ np.array([thrust, *torque])
-        return np.clip(f, 0.0, p.thrust_max)
+        out = np.empty(4)
+        _quad_thrusts(
+            self._gains, self._mix_inv, np.asarray(v_cmd, float), np.asarray(vel, float),
+            np.ascontiguousarray(rot, float), np.asarray(omega, float), out,
+        )  # fmt: skip
+        return out
+
+
+@numba.njit(cache=True)
+def _quad_thrusts(g, mix_inv, v_cmd, vel, rot, omega, out):
+    """The cascade of :class:`QuadrotorOnboard`, compiled (it runs at every physics substep).
+
+    ``g = [mass, k_vel, acc_max, tan(tilt_max), thrust_max, K_R (3), K_ω (3), J (3)]``.
+    Velocity error → acceleration (horizontal part capped) → thrust vector ``m(a + g ẑ)``
+    (vertical part ≥ 0.2 m g, tilt capped) → desired attitude with yaw 0 → SO(3) attitude error
+    ``e_R = ½ vee(R_dᵀR − RᵀR_d)`` → torque ``−K_R e_R − K_ω ω + ω × Jω`` → mixer, clipped.
+    """
+    mass, k_vel, acc_max, tan_tilt, f_max = g[0], g[1], g[2], g[3], g[4]
+    ax = k_vel * (v_cmd[0] - vel[0])
+    ay = k_vel * (v_cmd[1] - vel[1])
+    az = k_vel * (v_cmd[2] - vel[2])
+    h = math.hypot(ax, ay)
+    if h > acc_max:
+        ax *= acc_max / h
+        ay *= acc_max / h
+    fx, fy, fz = mass * ax, mass * ay, max(mass * (az + GRAVITY), 0.2 * mass * GRAVITY)
+    fh = math.hypot(fx, fy)
+    lim = fz * tan_tilt
+    if fh > lim:
+        fx *= lim / fh
+        fy *= lim / fh
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    b3 = np.array([fx / fn, fy / fn, fz / fn])
+    b2 = np.array([0.0, b3[2], -b3[1]])  # b3 × x̂
+    b2 /= math.sqrt(b2[1] * b2[1] + b2[2] * b2[2])
+    b1 = np.array(
+        [
+            b2[1] * b3[2] - b2[2] * b3[1],
+            b2[2] * b3[0] - b2[0] * b3[2],
+            b2[0] * b3[1] - b2[1] * b3[0],
+        ]
+    )
+    r_d = np.empty((3, 3))
+    for i in range(3):
+        r_d[i, 0], r_d[i, 1], r_d[i, 2] = b1[i], b2[i], b3[i]
+    thrust = fx * rot[0, 2] + fy * rot[1, 2] + fz * rot[2, 2]
+    e = np.zeros((3, 3))  # R_dᵀR − RᵀR_d
+    for i in range(3):
+        for k in range(3):
+            acc = 0.0
+            for m in range(3):
+                acc += r_d[m, i] * rot[m, k] - rot[m, i] * r_d[m, k]
+            e[i, k] = 0.5 * acc
+    e_r = (e[2, 1], e[0, 2], e[1, 0])
+    jw = (g[11] * omega[0], g[12] * omega[1], g[13] * omega[2])
+    cross = (
+        omega[1] * jw[2] - omega[2] * jw[1],
+        omega[2] * jw[0] - omega[0] * jw[2],
+        omega[0] * jw[1] - omega[1] * jw[0],
+    )
+    wrench = (
+        thrust,
+        -g[5] * e_r[0] - g[8] * omega[0] + cross[0],
+        -g[6] * e_r[1] - g[9] * omega[1] + cross[1],
+        -g[7] * e_r[2] - g[10] * omega[2] + cross[2],
+    )
+    for r in range(4):
+        f = 0.0
+        for c in range(4):
+            f += mix_inv[r, c] * wrench[c]
+        out[r] = min(max(f, 0.0), f_max)
 
 
 @dataclass(frozen=True)
