@@ -218,7 +218,7 @@ class Controller:
         self.designs = np.ascontiguousarray(anchor_designs(self.config), dtype=float)
         self._fallback = (False, False)
         if backend == "numba":
-            from mjlos import _kernel
+            from mjlos import _kernel  # imported here: _kernel itself imports this module
 
             self._kernel = _kernel.make_step(
                 self.config, obstacles, self.goal_u, self.goal_v, self.designs
