@@ -151,3 +151,12 @@ def test_rollout_default_prints_metrics(capsys):
     assert main(["rollout", "--max-steps", "50", "--backend", "numpy"]) == 0
     out = capsys.readouterr().out
     assert "proposed on dense seed 0" in out and "los_fraction_exact" in out
+
+
+def test_view_without_a_display_is_one_line_error(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no display" in err and "xvfb-run" in err
+    assert len(err.splitlines()) == 1
