@@ -16,6 +16,7 @@ import numpy as np
 
 from mjlos.geometry import (
     Cylinders,
+    horizontal_normals,
     planar_signed_distance,
     signed_distance,
     signed_distance_gradient,
@@ -24,6 +25,9 @@ from mjlos.geometry import (
 __all__ = ["avoidance_weights", "modulate_obstacles"]
 
 _Z = np.array([0.0, 0.0, 1.0])
+# Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
+# when the flow's own tangential part is smaller than that (a near head-on approach).
+_CCW_PREFERENCE = 0.1
 
 
 def avoidance_weights(gamma: np.ndarray) -> np.ndarray:
@@ -43,18 +47,6 @@ def avoidance_weights(gamma: np.ndarray) -> np.ndarray:
     return np.prod(ratio, axis=1)
 
 
-def _planar_normals(x: np.ndarray, obstacles: Cylinders) -> np.ndarray:
-    """Horizontal outward unit normals of the cylinders at the rover, ``(N, 3)`` (+x on the axis)."""
-    dx = x[0] - obstacles.centers[:, 0]
-    dy = x[1] - obstacles.centers[:, 1]
-    rho = np.hypot(dx, dy)
-    on_axis = rho <= 1e-12
-    safe = np.where(on_axis, 1.0, rho)
-    return np.column_stack(
-        [np.where(on_axis, 1.0, dx / safe), np.where(on_axis, 0.0, dy / safe), np.zeros_like(rho)]
-    )
-
-
 def modulate_obstacles(
     x: np.ndarray,
     f: np.ndarray,
@@ -72,7 +64,7 @@ def modulate_obstacles(
         return f.copy()
     if planar:
         d = planar_signed_distance(x, obstacles, buffer)
-        n = _planar_normals(x, obstacles)
+        n = horizontal_normals(x, obstacles)
     else:
         d = signed_distance(x, obstacles, buffer)
         n = signed_distance_gradient(x, obstacles, buffer)
@@ -88,7 +80,7 @@ def modulate_obstacles(
     # exactly head-on), in proportion to how head-on the approach is.
     ft = f - (n @ f)[:, None] * n
     ccw = np.cross(_Z, n)
-    bias_dir = ft + 0.1 * fn * ccw
+    bias_dir = ft + _CCW_PREFERENCE * fn * ccw
     bn = np.linalg.norm(bias_dir, axis=1)
     ok = bn > 1e-12
     bias = np.where(ok, tangent_bias * h * np.maximum(-cos, 0.0) * fn / np.where(ok, bn, 1.0), 0.0)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjlos.geometry import Cylinders
+from mjlos.geometry import Cylinders, softmax_neg
 
 __all__ = [
     "ahead_push",
@@ -99,8 +99,7 @@ def recovery_terms(
     """
     if sigma_blk <= 0.0 or len(obstacles) == 0:
         return np.zeros(3), 0.0
-    e = np.exp(-kappa * (delta_min - np.min(delta_min)))
-    pi = e / np.sum(e)  # eq. 25
+    pi = softmax_neg(delta_min, kappa)  # eq. 25
     o_bar = pi @ obstacles.centers  # eq. 26
     d = np.array([x_c[0] - o_bar[0], x_c[1] - o_bar[1], 0.0])
     n_hat = d / (float(np.hypot(d[0], d[1])) + eps_n)  # eq. 27

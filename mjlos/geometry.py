@@ -13,6 +13,7 @@ import numpy as np
 __all__ = [
     "Cylinders",
     "check_outside",
+    "horizontal_normals",
     "planar_signed_distance",
     "printed_clearance",
     "segment_clearance",
@@ -97,6 +98,19 @@ class Cylinders:
         return self.centers[:, 2] + self.heights
 
 
+def _gaps(p: np.ndarray, centers: np.ndarray, tops: np.ndarray, radii: np.ndarray):
+    """Radial and axial gaps ``d_r = ‖P(p − o)‖ − R``, ``d_z = max(z − p_z, p_z − top)``, broadcast."""
+    d_r = np.hypot(p[..., 0] - centers[..., 0], p[..., 1] - centers[..., 1]) - radii
+    d_z = np.maximum(centers[..., 2] - p[..., 2], p[..., 2] - tops)
+    return d_r, d_z
+
+
+def _sdf(d_r: np.ndarray, d_z: np.ndarray) -> np.ndarray:
+    return np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(
+        np.maximum(d_r, d_z), 0.0
+    )
+
+
 def signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
     """Exact signed distance from points to finite cylinders of radius ``R + buffer``.
 
@@ -105,13 +119,7 @@ def signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> 
     ``sdf = ‖(max(d_r, 0), max(d_z, 0))‖ + min(max(d_r, d_z), 0)``.
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (
-        cyl.radii + buffer
-    )
-    d_z = np.maximum(cyl.centers[:, 2] - p[..., 2], p[..., 2] - cyl.tops)
-    return np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(
-        np.maximum(d_r, d_z), 0.0
-    )
+    return _sdf(*_gaps(p, cyl.centers, cyl.tops, cyl.radii + buffer))
 
 
 def planar_signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
@@ -121,9 +129,7 @@ def planar_signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0
     (``z_i <= 0``). Elevated occluders (``z_i > 0``), which it drives under, read ``+inf``.
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (
-        cyl.radii + buffer
-    )
+    d_r, _ = _gaps(p, cyl.centers, cyl.tops, cyl.radii + buffer)
     return np.where(cyl.centers[:, 2] <= 0.0, d_r, np.inf)
 
 
@@ -149,11 +155,25 @@ def printed_clearance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -
     Kept only to reproduce the paper: inside a cylinder it is not negative (SPEC §3 defect).
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    d_r = np.hypot(p[..., 0] - cyl.centers[:, 0], p[..., 1] - cyl.centers[:, 1]) - (
-        cyl.radii + buffer
-    )
-    d_z = np.maximum(np.maximum(cyl.centers[:, 2] - p[..., 2], p[..., 2] - cyl.tops), 0.0)
+    d_r, d_z = _gaps(p, cyl.centers, cyl.tops, cyl.radii + buffer)
+    d_z = np.maximum(d_z, 0.0)
     return np.sqrt(d_r * d_r + d_z * d_z)
+
+
+def _radial_unit(p: np.ndarray, cyl: Cylinders):
+    """Horizontal unit vector from each axis to ``p (..., 1, 3)`` (+x on the axis) and its length."""
+    dx = p[..., 0] - cyl.centers[:, 0]
+    dy = p[..., 1] - cyl.centers[:, 1]
+    rho = np.hypot(dx, dy)
+    on_axis = rho <= 1e-12
+    safe = np.where(on_axis, 1.0, rho)
+    return np.where(on_axis, 1.0, dx / safe), np.where(on_axis, 0.0, dy / safe), rho
+
+
+def horizontal_normals(points: np.ndarray, cyl: Cylinders) -> np.ndarray:
+    """Horizontal outward unit normals of the cylinder sides, ``(..., 3) -> (..., N, 3)``."""
+    ux, uy, _ = _radial_unit(np.asarray(points, dtype=float)[..., None, :], cyl)
+    return np.stack([ux, uy, np.zeros_like(ux)], axis=-1)
 
 
 def signed_distance_gradient(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
@@ -162,13 +182,7 @@ def signed_distance_gradient(points: np.ndarray, cyl: Cylinders, buffer: float =
     On the axis, where the radial direction is undefined, +x is used.
     """
     p = np.asarray(points, dtype=float)[..., None, :]
-    dx = p[..., 0] - cyl.centers[:, 0]
-    dy = p[..., 1] - cyl.centers[:, 1]
-    rho = np.hypot(dx, dy)
-    on_axis = rho <= 1e-12
-    safe = np.where(on_axis, 1.0, rho)
-    ux = np.where(on_axis, 1.0, dx / safe)
-    uy = np.where(on_axis, 0.0, dy / safe)
+    ux, uy, rho = _radial_unit(p, cyl)
     d_r = rho - (cyl.radii + buffer)
     below = cyl.centers[:, 2] - p[..., 2]
     above = p[..., 2] - cyl.tops
@@ -283,12 +297,11 @@ def segment_clearance(
     g = (np.sqrt(5.0) - 1.0) / 2.0
     lo = np.zeros(n)
     hi = np.ones(n)
-    idx = np.arange(n)
     seg = b - a
+    radii = cyl.radii + buffer
 
-    def f(s: np.ndarray) -> np.ndarray:
-        pts = a + s[:, None] * seg
-        return signed_distance(pts, cyl, buffer)[idx, idx]
+    def f(s: np.ndarray) -> np.ndarray:  # sdf of cylinder i at the point s_i, for every i
+        return _sdf(*_gaps(a + s[:, None] * seg, cyl.centers, cyl.tops, radii))
 
     x1 = hi - g * (hi - lo)
     x2 = lo + g * (hi - lo)

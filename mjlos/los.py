@@ -98,8 +98,7 @@ def blockage_exact(
     """``max(0, ε_LOS − D)``, D the exact minimum clearance of the segment's interior (SPEC §7).
 
     Only cylinders that the segment meets after growing them by ``ε_LOS`` (radius and both ends)
-    can give σ_blk > 0,
-    so D is resolved for those alone; elsewhere σ_blk = 0 exactly.
+    can give σ_blk > 0, so D is resolved for those alone; elsewhere σ_blk = 0 exactly.
     """
     hit = segment_intersects(x_u, x_v, obstacles, buffer + eps_los, height_pad=eps_los)
     if not hit.any():

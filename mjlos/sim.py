@@ -58,8 +58,9 @@ class LOSPhysics(Physics):
         self._command_v = np.zeros(2)
         self.physics_time = 0.0
         self.ray_time = 0.0
-        self.contact_steps = 0
-        self.contact_log: list[tuple[float, str, int]] = []
+        self.contact_steps = 0  # substeps with a contact in the last control step
+        self.contact_control_steps = 0  # control steps with a contact since the reset
+        self.contact_log: list[tuple[float, str, int]] = []  # the first contacts (at most 1000)
         if fidelity == "dynamic":
             self.quad = QuadrotorOnboard()
             self.diff = DiffDriveOnboard()
@@ -90,6 +91,7 @@ class LOSPhysics(Physics):
         self.physics_time = 0.0
         self.ray_time = 0.0
         self.contact_steps = 0
+        self.contact_control_steps = 0
         self.contact_log = []
 
     # --- readouts --------------------------------------------------------------------------
@@ -208,4 +210,6 @@ class LOSPhysics(Physics):
                         self.contact_log.extend(
                             (float(d.time), who, i) for who, i in self.obstacle_contacts()
                         )
+        if self.contact_steps:
+            self.contact_control_steps += 1
         self.physics_time += time.perf_counter() - t0

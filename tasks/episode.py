@@ -17,6 +17,10 @@ from mjlos.rollout import Trajectory
 
 __all__ = ["ControllerPolicy", "EpisodeRecord", "run_episode"]
 
+# The per-step columns of a Trajectory (t, reached and dt are set once per episode).
+_TRAJECTORY_COLUMNS = ("x_u", "x_v", "v_u", "v_v", "phi_bar", "phi_los", "delta_los_min", "sigma_blk",
+                       "eig_u", "eig_v", "lyapunov", "compute_time")  # fmt: skip
+
 
 class ControllerPolicy:
     """``policy(time_step) -> action`` around a controller; keeps the last output for logging."""
@@ -61,72 +65,47 @@ def run_episode(env, policy: ControllerPolicy) -> EpisodeRecord:
     physics, task = env.physics, env.task
     policy.reset()
     ts = env.reset()
-    cols: dict[str, list] = {
-        k: []
-        for k in (
-            "x_u",
-            "x_v",
-            "v_u",
-            "v_v",
-            "phi_bar",
-            "phi_los",
-            "dmin",
-            "sigma",
-            "eig_u",
-            "eig_v",
-            "lyap",
-            "ct",
-            "ray",
-            "reward",
-        )
-    }
+    rows: dict[str, list] = {k: [] for k in (*_TRAJECTORY_COLUMNS, "los_ray", "reward")}
     nan3 = np.full(3, np.nan)
     while True:
         action = policy(ts)
         d = policy.last.diagnostics if policy.last is not None else None
         los = task.assessment
-        cols["x_u"].append(ts.observation["uav_position"])
-        cols["x_v"].append(ts.observation["rover_position"])
-        cols["v_u"].append(action[:3])
-        cols["v_v"].append(np.array([action[3], action[4], 0.0]))
-        cols["phi_bar"].append(los.phi_bar)
-        cols["phi_los"].append(los.phi_los)
-        cols["dmin"].append(los.delta_los_min)
-        cols["sigma"].append(los.sigma_blk)
-        cols["eig_u"].append(d.eig_u if d is not None else nan3)
-        cols["eig_v"].append(d.eig_v if d is not None else nan3)
-        cols["lyap"].append(d.lyapunov if d is not None else np.nan)
-        cols["ct"].append(d.compute_time if d is not None else np.nan)
-        cols["ray"].append(bool(ts.observation["los_ray_clear"][0]))
-        cols["reward"].append(0.0 if ts.reward is None else float(ts.reward))
+        obs = ts.observation
+        for key, value in (
+            ("x_u", obs["uav_position"]),
+            ("x_v", obs["rover_position"]),
+            ("v_u", action[:3]),
+            ("v_v", np.array([action[3], action[4], 0.0])),
+            ("phi_bar", los.phi_bar),
+            ("phi_los", los.phi_los),
+            ("delta_los_min", los.delta_los_min),
+            ("sigma_blk", los.sigma_blk),
+            ("eig_u", nan3 if d is None else d.eig_u),
+            ("eig_v", nan3 if d is None else d.eig_v),
+            ("lyapunov", np.nan if d is None else d.lyapunov),
+            ("compute_time", np.nan if d is None else d.compute_time),
+            ("los_ray", bool(obs["los_ray_clear"][0])),
+            ("reward", 0.0 if ts.reward is None else float(ts.reward)),
+        ):
+            rows[key].append(value)
         if ts.last():
             break
         ts = env.step(action)
-    a = {k: np.array(v) for k, v in cols.items()}
+    a = {k: np.array(v) for k, v in rows.items()}
     dt = task.config.dt
     traj = Trajectory(
         t=dt * np.arange(len(a["x_u"])),
-        x_u=a["x_u"],
-        x_v=a["x_v"],
-        v_u=a["v_u"],
-        v_v=a["v_v"],
-        phi_bar=a["phi_bar"],
-        phi_los=a["phi_los"],
-        delta_los_min=a["dmin"],
-        sigma_blk=a["sigma"],
-        eig_u=a["eig_u"],
-        eig_v=a["eig_v"],
-        lyapunov=a["lyap"],
-        compute_time=a["ct"],
         reached=task.reached(),
         dt=dt,
+        **{k: a[k] for k in _TRAJECTORY_COLUMNS},
     )
     world = task.world
     m = episode_metrics(traj, world, task.config.eps_los)
     contacts = physics.contact_log
     m.update(
-        los_fraction_ray=float(np.mean(a["ray"])),
-        collisions_contact=len({(round(t / dt), who) for t, who, _ in contacts}),
+        los_fraction_ray=float(np.mean(a["los_ray"])),
+        collisions_contact=physics.contact_control_steps,
         contact_first=(
             None
             if not contacts
@@ -136,5 +115,5 @@ def run_episode(env, policy: ControllerPolicy) -> EpisodeRecord:
         ray_time_s=physics.ray_time,
     )
     m["failure"] = failure_cause(traj, world, m)
-    los_analytic = a["dmin"] >= task.config.eps_los
-    return EpisodeRecord(traj, a["ray"], los_analytic, a["reward"], m)
+    los_analytic = a["delta_los_min"] >= task.config.eps_los
+    return EpisodeRecord(traj, a["los_ray"], los_analytic, a["reward"], m)

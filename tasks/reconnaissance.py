@@ -55,15 +55,7 @@ class Reconnaissance(base.Task):
             max(float(np.linalg.norm(world.start_u - world.goal_u)), 1e-9),
             max(float(np.linalg.norm(world.start_v - world.goal_v)), 1e-9),
         )
-        obs = world.obstacles
-        self._obs_table = obs.as_array()
-        self._cxy = obs.centers[:, :2].copy()
-        self._zlo, self._ztop, self._rad = (
-            obs.centers[:, 2].copy(),
-            obs.tops.copy(),
-            obs.radii.copy(),
-        )
-        self._ground = self._zlo <= 0.0
+        self._obs_table = np.ascontiguousarray(world.obstacles.as_array())  # rows for nearest_rows
         self.collided = False
 
     # --- dm_control.rl.control.Task ----------------------------------------------------------

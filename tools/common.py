@@ -57,39 +57,33 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+# (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
 COLUMNS = (
-    ("seed", "{!s:>5}", "seed"),
-    ("steps", "{:>6}", "steps"),
-    ("reached", "{:>7}", "reached"),
-    ("collisions", "{:>5}", "coll"),
-    ("los_fraction_exact", "{:>7.4f}", "LOS"),
-    ("los_fraction_ray", "{:>7.4f}", "LOSray"),
-    ("min_clearance_m_uav", "{:>7.2f}", "clr_u"),
-    ("min_clearance_m_ugv", "{:>7.2f}", "clr_v"),
-    ("path_length_m", "{:>8.1f}", "L [m]"),
-    ("step_time_ms_mean", "{:>8.1f}", "step µs"),
+    ("seed", 5, "", "seed"),
+    ("steps", 6, "", "steps"),
+    ("reached", 7, "", "reached"),
+    ("collisions", 5, "", "coll"),
+    ("collisions_contact", 7, "", "contact"),
+    ("los_fraction_exact", 7, ".4f", "LOS"),
+    ("los_fraction_ray", 7, ".4f", "LOSray"),
+    ("min_clearance_m_uav", 7, ".2f", "clr_u"),
+    ("min_clearance_m_ugv", 7, ".2f", "clr_v"),
+    ("path_length_m", 8, ".1f", "L [m]"),
+    ("step_time_ms_mean", 8, ".1f", "step µs"),
 )
 
 
 def header(keys: tuple[str, ...]) -> str:
-    widths = {
-        k: f"{{:>{len(fmt.format(0) if 'f' in fmt else fmt.format('x'))}}}" for k, fmt, _ in COLUMNS
-    }
-    return " ".join(widths[k].format(label) for k, _, label in COLUMNS if k in keys)
+    return " ".join(f"{label:>{w}}" for k, w, _, label in COLUMNS if k in keys)
 
 
 def row(m: dict, keys: tuple[str, ...]) -> str:
-    out = []
-    for k, fmt, _ in COLUMNS:
-        if k not in keys:
-            continue
-        v = m[k]
+    def cell(k, v):
         if k == "reached":
-            v = "yes" if v else "no"
-        elif k == "step_time_ms_mean":
-            v = v * 1e3
-        out.append(fmt.format(v))
-    return " ".join(out)
+            return "yes" if v else "no"
+        return v * 1e3 if k == "step_time_ms_mean" else v
+
+    return " ".join(f"{cell(k, m[k]):>{w}{spec}}" for k, w, spec, _ in COLUMNS if k in keys)
 
 
 def write_episode(

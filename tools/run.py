@@ -34,7 +34,7 @@ KEYS = (
     "step_time_ms_mean", "step_time_ms_p95", "cost_per_meter_ms_per_m", "min_clearance_m_uav",
     "min_clearance_m_ugv", "physics_time_s", "ray_time_s",
 )  # fmt: skip
-ROW = ("seed", "steps", "reached", "collisions", "los_fraction_exact", "los_fraction_ray",
+ROW = ("seed", "steps", "reached", "collisions", "collisions_contact", "los_fraction_exact", "los_fraction_ray",
        "min_clearance_m_uav", "min_clearance_m_ugv", "path_length_m", "step_time_ms_mean")  # fmt: skip
 
 
