@@ -1,4 +1,4 @@
-"""Obstacle-avoidance modulation ``M^obs`` (SPEC §7; Khansari-Zadeh & Billard 2012).
+"""Obstacle-avoidance modulation ``M^obs`` (spec §7; Khansari-Zadeh & Billard 2012).
 
 Per cylinder ``i``: the outward normal ``n_i = ∇sdf_i``, the distance function
 ``Γ_i = 1 + max(sdf_i, 0)/ℓ_Γ`` and the eigenvalues ``1 − h_i`` (normal), ``1 + h_i`` (tangents),
@@ -12,44 +12,144 @@ Discrete impenetrability: for a single convex obstacle a step ``x + Δt v`` stay
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from mjlos.geometry import (
     Cylinders,
-    horizontal_normals,
-    planar_signed_distance,
-    signed_distance,
-    signed_distance_gradient,
+    cylinder_normal,
+    cylinder_planar_sdf,
+    cylinder_sdf,
+    horizontal_normal,
 )
+from mjlos.jit import njit
+from mjlos.vec3 import dot, norm
 
 __all__ = ["avoidance_weights", "modulate_obstacles"]
 
-_Z = np.array([0.0, 0.0, 1.0])
 # Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
 # when the flow's own tangential part is smaller than that (a near head-on approach).
 _CCW_PREFERENCE = 0.1
+# A factor whose gain h is below this changes v by less than h‖v‖ and is not applied.
+_H_NEGLIGIBLE = 1e-15
+
+
+@njit
+def avoidance_weights_into(g, out) -> None:
+    """Khansari-Zadeh & Billard weights from ``g_i = Γ_i − 1 >= 0`` into ``out (N,)``.
+
+    ``w_i = Π_{j≠i} g_j/(g_i + g_j) = 1/Π_{j≠i} (1 + g_i/g_j)``. Obstacles on their boundary
+    (``g = 0``) take weight 1 each and the others 0.
+    """
+    n = g.shape[0]
+    on = 0
+    for i in range(n):
+        if g[i] <= 0.0:
+            on += 1
+    if on:
+        for i in range(n):
+            out[i] = 1.0 if g[i] <= 0.0 else 0.0
+        return
+    inv = 1.0 / g
+    for i in range(n):
+        out[i] = 1.0
+    for j in range(n):  # i innermost: independent products, so the loop vectorises
+        for i in range(n):
+            out[i] *= 1.0 + g[i] * inv[j]
+    for i in range(n):
+        out[i] = 2.0 / out[i]  # 2 cancels the j = i factor, 1 + g_i/g_i; overflow gives 0
 
 
 def avoidance_weights(gamma: np.ndarray) -> np.ndarray:
-    """Khansari-Zadeh & Billard weights from ``Γ_i >= 1``, ``(N,) -> (N,)``.
+    """The weights for ``Γ_i >= 1``, ``(N,) -> (N,)``."""
+    g = np.ascontiguousarray(np.asarray(gamma, dtype=float) - 1.0)
+    out = np.empty_like(g)
+    avoidance_weights_into(g, out)
+    return out
 
-    Obstacles on their boundary (``Γ = 1``) share the weight; the others get 0 there.
+
+@njit
+def obstacle_modulation(
+    x,
+    f,
+    tab,
+    inflate: float,
+    gamma_scale: float,
+    tangent_bias: float,
+    away_taper: float,
+    planar: bool,
+):
+    """``M^obs(x) f`` (spec §7) for the UAV (3D) or the rover (``planar``: horizontal, ground-
+    standing cylinders only, vertical velocity 0), cylinders grown by ``inflate``.
+
+    Distances and weights are computed for every cylinder; normals, taper and bias only for the
+    ones whose gain ``w_i/Γ_i`` can exceed :data:`_H_NEGLIGIBLE` (the taper is at most 1).
     """
-    g = np.asarray(gamma, dtype=float) - 1.0
-    n = g.shape[0]
-    if n == 1:
-        return np.ones(1)
-    on = g <= 0.0
-    if on.any():
-        return on.astype(float)
-    ratio = g[None, :] / (g[:, None] + g[None, :])
-    np.fill_diagonal(ratio, 1.0)
-    return np.prod(ratio, axis=1)
+    n = tab.shape[1]
+    fn = norm(f)
+    if n == 0 or fn == 0.0:
+        return (f[0], f[1], 0.0 if planar else f[2])
+    g = np.empty(n)
+    for i in range(n):
+        d = cylinder_planar_sdf(x, tab, i, inflate) if planar else cylinder_sdf(x, tab, i, inflate)
+        g[i] = max(d, 0.0) / gamma_scale  # Γ − 1 (inf for an elevated one in planar mode)
+    w = np.empty(n)
+    avoidance_weights_into(g, w)
+    act = np.empty(n, dtype=np.int64)  # the acting cylinders, farthest first (insertion sort)
+    h = np.empty(n)
+    nrm = np.empty((n, 3))
+    m = 0
+    vx, vy, vz = f[0], f[1], f[2]
+    for i in range(n):
+        if not (math.isfinite(g[i]) and w[i] / (1.0 + g[i]) > _H_NEGLIGIBLE):
+            continue
+        ni = horizontal_normal(x, tab, i) if planar else cylinder_normal(x, tab, i, inflate)
+        fnorm = dot(ni, f)
+        cos = fnorm / fn
+        taper = 1.0 if cos <= 0.0 else min(max(1.0 - cos / away_taper, 0.0), 1.0)
+        hi = w[i] * taper / (1.0 + g[i])
+        if hi <= _H_NEGLIGIBLE:
+            continue
+        if cos < 0.0:
+            # tangent bias: along the tangent the flow already leans to (ẑ × n when head-on),
+            # in proportion to how head-on the approach is
+            bx = f[0] - fnorm * ni[0] - _CCW_PREFERENCE * fn * ni[1]
+            by = f[1] - fnorm * ni[1] + _CCW_PREFERENCE * fn * ni[0]
+            bz = f[2] - fnorm * ni[2]
+            bn = math.sqrt(bx * bx + by * by + bz * bz)
+            if bn > 1e-12:
+                k = tangent_bias * hi * (-cos) * fn / bn
+                vx += k * bx
+                vy += k * by
+                vz += k * bz
+        h[i] = hi
+        nrm[i, 0], nrm[i, 1], nrm[i, 2] = ni
+        j = m
+        while j > 0 and g[act[j - 1]] < g[i]:
+            act[j] = act[j - 1]
+            j -= 1
+        act[j] = i
+        m += 1
+    for k in range(m):
+        i = act[k]
+        hi = h[i]
+        vn = vx * nrm[i, 0] + vy * nrm[i, 1] + vz * nrm[i, 2]
+        if planar:  # Λ = diag(1 − h, 1 + h, 1) on (n, ẑ × n, ẑ)
+            tx = vx - vn * nrm[i, 0]
+            ty = vy - vn * nrm[i, 1]
+            vx += hi * (tx - vn * nrm[i, 0])
+            vy += hi * (ty - vn * nrm[i, 1])
+        else:  # Λ = diag(1 − h, 1 + h, 1 + h) on (n, two tangents)
+            vx = (1.0 + hi) * vx - 2.0 * hi * vn * nrm[i, 0]
+            vy = (1.0 + hi) * vy - 2.0 * hi * vn * nrm[i, 1]
+            vz = (1.0 + hi) * vz - 2.0 * hi * vn * nrm[i, 2]
+    return (vx, vy, 0.0 if planar else vz)
 
 
 def modulate_obstacles(
-    x: np.ndarray,
-    f: np.ndarray,
+    x,
+    f,
     obstacles: Cylinders,
     buffer: float,
     gamma_scale: float,
@@ -57,45 +157,11 @@ def modulate_obstacles(
     away_taper: float,
     planar: bool,
 ) -> np.ndarray:
-    """``M^obs(x) f`` (SPEC §7) for the UAV (3D) or the rover (``planar``: horizontal only)."""
-    f = np.asarray(f, dtype=float)
-    fn = float(np.sqrt(f @ f))
-    if len(obstacles) == 0 or fn == 0.0:
-        return f.copy()
-    if planar:
-        d = planar_signed_distance(x, obstacles, buffer)
-        n = horizontal_normals(x, obstacles)
-    else:
-        d = signed_distance(x, obstacles, buffer)
-        n = signed_distance_gradient(x, obstacles, buffer)
-    finite = np.isfinite(d)
-    gamma = 1.0 + np.maximum(d, 0.0) / gamma_scale
-    w = np.zeros(len(d))
-    if finite.any():
-        w[finite] = avoidance_weights(gamma[finite])
-    cos = (n @ f) / fn
-    taper = np.where(cos <= 0.0, 1.0, np.clip(1.0 - cos / away_taper, 0.0, 1.0))
-    h = np.where(finite, w * taper / gamma, 0.0)
-    # Tangent bias: push along the tangent the flow already leans to (counter-clockwise when
-    # exactly head-on), in proportion to how head-on the approach is.
-    ft = f - (n @ f)[:, None] * n
-    ccw = np.cross(_Z, n)
-    bias_dir = ft + _CCW_PREFERENCE * fn * ccw
-    bn = np.linalg.norm(bias_dir, axis=1)
-    ok = bn > 1e-12
-    bias = np.where(ok, tangent_bias * h * np.maximum(-cos, 0.0) * fn / np.where(ok, bn, 1.0), 0.0)
-    v = f + bias @ bias_dir
-    for i in np.argsort(-gamma, kind="stable"):  # farthest first, nearest applied last
-        if h[i] == 0.0:
-            continue
-        ni = n[i]
-        vn = float(ni @ v)
-        if planar:
-            # Λ = diag(1 − h, 1 + h, 1) on (n, ẑ × n, ẑ): tangent = horizontal part minus normal
-            tangential = np.array([v[0], v[1], 0.0]) - vn * ni
-            v = v + h[i] * (tangential - vn * ni)
-        else:
-            v = (1.0 + h[i]) * v - 2.0 * h[i] * vn * ni
-    if planar:
-        v[2] = 0.0
-    return v
+    """:func:`obstacle_modulation` for Python callers: arrays in, a ``(3,)`` array out."""
+    xs = tuple(float(c) for c in np.asarray(x, dtype=float).reshape(3))
+    fs = tuple(float(c) for c in np.asarray(f, dtype=float).reshape(3))
+    v = obstacle_modulation(
+        xs, fs, obstacles.table(), float(buffer), float(gamma_scale), float(tangent_bias),
+        float(away_taper), bool(planar),
+    )  # fmt: skip
+    return np.array(v)

@@ -1,13 +1,16 @@
-"""Nominal vector fields and their additive terms (eqs. 1, 3–7, 25–29; SPEC §7 additions).
+"""Nominal vector fields and their additive terms (eqs. 1, 3–7, 25–29; spec §7 additions).
 
-Every function takes and returns (3,) arrays in metres and m/s.
+Compiled scalar functions of 3-tuples (metres, m/s); Python may call them with tuples or
+length-3 arrays.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from mjlos.geometry import Cylinders, softmax_neg
+from mjlos.geometry import CX, CY, softmax_neg_into
+from mjlos.jit import njit
+from mjlos.vec3 import add, norm, scale, sub
 
 __all__ = [
     "ahead_push",
@@ -16,100 +19,106 @@ __all__ = [
     "distance_term",
     "nominal_field",
     "recovery_terms",
+    "saturate",
     "ugv_forward",
 ]
 
-_Z = np.array([0.0, 0.0, 1.0])
-_X = np.array([1.0, 0.0, 0.0])
+
+@njit
+def saturate(v, v_max: float):
+    """``v`` scaled down to ``‖v‖ = v_max`` when longer (``v_max = inf``: unchanged)."""
+    n = norm(v)
+    if n > v_max:
+        return scale(v, v_max / n)
+    return (v[0], v[1], v[2])
 
 
-def nominal_field(x: np.ndarray, goal: np.ndarray, mu: float, cruise: float | None) -> np.ndarray:
-    """``f = −μ (x − x^g)`` (eq. 1), saturated at ``cruise`` m/s before modulation (SPEC §7)."""
-    f = -mu * (np.asarray(x, dtype=float) - goal)
-    if cruise is not None:
-        n = float(np.sqrt(f @ f))
-        if n > cruise:
-            f = f * (cruise / n)
-    return f
+@njit
+def nominal_field(x, goal, mu: float, cruise: float):
+    """``f = −μ (x − x^g)`` (eq. 1), saturated at ``cruise`` m/s before modulation (spec §7)."""
+    return saturate(scale(sub(x, goal), -mu), cruise)
 
 
-def ugv_forward(x_v: np.ndarray, goal_v: np.ndarray) -> np.ndarray:
+@njit
+def ugv_forward(x_v, goal_v):
     """UGV forward unit vector ``t̂_v = P(x_v^g − x_v)/‖·‖``, ``[1, 0, 0]`` at the goal (eq. 3)."""
-    d = np.array([goal_v[0] - x_v[0], goal_v[1] - x_v[1], 0.0])
-    n = float(np.hypot(d[0], d[1]))
-    return d / n if n > 0 else _X.copy()
+    dx = goal_v[0] - x_v[0]
+    dy = goal_v[1] - x_v[1]
+    n = math.sqrt(dx * dx + dy * dy)
+    if n > 0.0:
+        return (dx / n, dy / n, 0.0)
+    return (1.0, 0.0, 0.0)
 
 
-def ahead_push(x_u: np.ndarray, x_v: np.ndarray, t_hat: np.ndarray) -> tuple[np.ndarray, float]:
-    """Push-forward ``σ_f t̂_v`` with ``σ_f = max(0, −t̂_v·P(x_u − x_v))`` (eqs. 4–6)."""
-    s_f = t_hat[0] * (x_u[0] - x_v[0]) + t_hat[1] * (x_u[1] - x_v[1])
-    sigma_f = max(0.0, -float(s_f))
-    return sigma_f * t_hat, sigma_f
+@njit
+def ahead_score(x_u, x_v, t_hat) -> float:
+    """``s_f = t̂_v · P(x_u − x_v)`` (eq. 4): the UAV's horizontal lead along the UGV's heading."""
+    return t_hat[0] * (x_u[0] - x_v[0]) + t_hat[1] * (x_u[1] - x_v[1])
 
 
-def derived_uav_goal(
-    x_v: np.ndarray,
-    goal_v: np.ndarray,
-    goal_u: np.ndarray,
-    t_hat: np.ndarray,
-    d_d: float,
-    altitude: float,
-    handover_radius: float,
-) -> np.ndarray:
-    """Forward-reconnaissance UAV goal ``P x_v + ℓ t̂_v + z_alt ẑ``, ``ℓ = sqrt(max(d_d² − z_alt², 0))``.
-
-    Blends linearly into the final UAV goal as the UGV comes within ``handover_radius`` of its
-    own goal (SPEC §7), so the goal is continuous in the UGV's position.
-    """
-    ahead = np.sqrt(max(d_d * d_d - altitude * altitude, 0.0))
-    g = np.array([x_v[0], x_v[1], altitude]) + ahead * t_hat
-    dist = float(np.hypot(goal_v[0] - x_v[0], goal_v[1] - x_v[1]))
-    if handover_radius > 0:
-        h = min(max(1.0 - dist / handover_radius, 0.0), 1.0)
-    else:
-        h = 1.0 if dist == 0.0 else 0.0
-    return (1.0 - h) * g + h * np.asarray(goal_u, dtype=float)
+@njit
+def ahead_push(x_u, x_v, t_hat):
+    """Push-forward ``σ_f t̂_v`` with ``σ_f = max(0, −s_f)`` (eqs. 5–6): ``(push, σ_f)``."""
+    sigma_f = max(0.0, -ahead_score(x_u, x_v, t_hat))
+    return scale(t_hat, sigma_f), sigma_f
 
 
-def distance_term(
-    x_u: np.ndarray, x_v: np.ndarray, d_d: float, k_d: float
-) -> tuple[np.ndarray, float]:
-    """``−k_d e_d r̂`` with ``e_d = ‖x_u − x_v‖ − d_d`` and ``r̂ = (x_u − x_v)/‖·‖`` (eqs. 42, 46)."""
-    r = np.asarray(x_u, dtype=float) - x_v
-    dist = float(np.sqrt(r @ r))
-    if dist == 0.0:
-        raise ValueError(f"x_u, x_v: UAV and UGV at the same point {np.asarray(x_u).tolist()}")
+@njit
+def handover_weight(x_v, goal_v, radius: float) -> float:
+    """Share of the final UAV goal in the derived goal: 0 beyond ``radius`` of the UGV goal,
+    rising linearly to 1 at it (spec §7), so the goal is continuous in the UGV's position."""
+    dist = math.sqrt((goal_v[0] - x_v[0]) ** 2 + (goal_v[1] - x_v[1]) ** 2)
+    if radius > 0.0:
+        return min(max(1.0 - dist / radius, 0.0), 1.0)
+    return 1.0 if dist == 0.0 else 0.0
+
+
+@njit
+def derived_uav_goal(x_v, goal_v, goal_u, t_hat, lead: float, altitude: float, radius: float):
+    """Forward-reconnaissance UAV goal ``P x_v + ℓ t̂_v + z_alt ẑ`` (spec §7), blended into the
+    final UAV goal within ``radius`` of the UGV goal."""
+    g = (x_v[0] + lead * t_hat[0], x_v[1] + lead * t_hat[1], altitude)
+    h = handover_weight(x_v, goal_v, radius)
+    return add(scale(g, 1.0 - h), scale(goal_u, h))
+
+
+@njit
+def distance_term(x_u, x_v, d_d: float, k_d: float):
+    """``−k_d e_d r̂`` with ``e_d = ‖x_u − x_v‖ − d_d``, ``r̂ = (x_u − x_v)/‖·‖`` (eqs. 42, 46):
+    ``(term, e_d)``. The vehicles must not coincide."""
+    r = sub(x_u, x_v)
+    dist = norm(r)
     e_d = dist - d_d
-    return (-k_d * e_d / dist) * r, e_d
+    return scale(r, -k_d * e_d / dist), e_d
 
 
-def recovery_terms(
-    delta_min: np.ndarray,
-    x_c: np.ndarray,
-    obstacles: Cylinders,
-    sigma_blk: float,
-    kappa: float,
-    mu_u: float,
-    eps_n: float,
-) -> tuple[np.ndarray, float]:
-    """Blockage recovery (eqs. 25–29): the UAV's escape term and the UGV's brake ``ρ``.
+@njit
+def recovery_terms(delta_min, x_c, tab, sigma_blk: float, kappa: float, mu_u: float, eps_n: float):
+    """Blockage recovery (eqs. 25–29): the UAV's escape term and the UGV brake ``ρ``.
 
     ``π = softmax(−κ Δ^min)``, ``ō = Σ π_i o_i``, ``n̂ = P(x_c − ō)/(‖P(x_c − ō)‖ + ε_n)``;
     returns ``(μ_u σ_blk (n̂ + ẑ)/‖n̂ + ẑ‖, tanh(κ σ_blk))``, zeros when ``σ_blk = 0``.
     """
-    if sigma_blk <= 0.0 or len(obstacles) == 0:
-        return np.zeros(3), 0.0
-    pi = softmax_neg(delta_min, kappa)  # eq. 25
-    o_bar = pi @ obstacles.centers  # eq. 26
-    d = np.array([x_c[0] - o_bar[0], x_c[1] - o_bar[1], 0.0])
-    n_hat = d / (float(np.hypot(d[0], d[1])) + eps_n)  # eq. 27
-    u = n_hat + _Z
-    f_add = (mu_u * sigma_blk / float(np.sqrt(u @ u))) * u  # eq. 28
-    return f_add, float(np.tanh(kappa * sigma_blk))  # eq. 29
+    n = delta_min.shape[0]
+    if sigma_blk <= 0.0 or n == 0:
+        return (0.0, 0.0, 0.0), 0.0
+    pi = delta_min.copy()
+    softmax_neg_into(delta_min, kappa, pi)  # eq. 25
+    ox = 0.0
+    oy = 0.0
+    for i in range(n):  # eq. 26, horizontally (only P(x_c − ō) is used)
+        ox += pi[i] * tab[CX, i]
+        oy += pi[i] * tab[CY, i]
+    dx = x_c[0] - ox
+    dy = x_c[1] - oy
+    den = math.sqrt(dx * dx + dy * dy) + eps_n
+    u = (dx / den, dy / den, 1.0)  # n̂ + ẑ, eq. 27
+    return scale(u, mu_u * sigma_blk / norm(u)), math.tanh(kappa * sigma_blk)  # eqs. 28-29
 
 
+@njit
 def brake_keep(kappa_sigma: float) -> float:
-    """``1 − tanh(κ σ_blk)``, the share of the UGV field that eq. 29 keeps, as ``2/(1 + e^{2κσ})``
+    """``1 − tanh(κ σ_blk)``, the share of the UGV field eq. 29 keeps, as ``2/(1 + e^{2κσ})``
     (no cancellation when the brake is nearly full)."""
     x = 2.0 * kappa_sigma
-    return 0.0 if x > 700.0 else 2.0 / (1.0 + float(np.exp(x)))
+    return 0.0 if x > 700.0 else 2.0 / (1.0 + math.exp(x))

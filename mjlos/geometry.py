@@ -1,19 +1,33 @@
-"""Vertical finite cylinders and the exact geometry the LOS metric is built on (SPEC §1, §3).
+"""Vertical finite cylinders and the exact geometry the LOS metric is built on (spec §1, §3).
 
-Pure numpy, vectorised over points and obstacles. Shapes in the docstrings: ``S`` points,
-``N`` obstacles. Lengths in metres.
+Each formula is one small compiled function of one point (or segment) and one cylinder; the
+batch functions below (``signed_distance(points, cylinders)`` and so on) are loops over them,
+for analysis, metrics and tests. The compiled code reads cylinders from a *table*: a C-contiguous
+``(5, N)`` float64 array whose rows are :data:`CX`, :data:`CY` (axis), :data:`Z0`, :data:`Z1`
+(base and top height) and :data:`R` (true radius); an inflation (buffer, vehicle radius) is an
+argument, added to ``R``. Lengths in metres.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from mjlos.errors import InputError
+from mjlos.jit import exp_fast, njit
+
 __all__ = [
+    "CX",
+    "CY",
+    "Z0",
+    "Z1",
     "Cylinders",
+    "R",
     "check_outside",
     "horizontal_normals",
+    "nearest_rows",
     "planar_signed_distance",
     "printed_clearance",
     "segment_clearance",
@@ -25,19 +39,13 @@ __all__ = [
     "softmin",
 ]
 
-
-def _as_points(points: np.ndarray, name: str = "points") -> np.ndarray:
-    p = np.asarray(points, dtype=float)
-    if p.shape[-1:] != (3,):
-        raise ValueError(f"{name}: expected shape (..., 3), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise ValueError(f"{name}: must be finite, got {p.tolist()}")
-    return p
+CX, CY, Z0, Z1, R = 0, 1, 2, 3, 4  # rows of a cylinder table
 
 
+# --- the value type ---------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class Cylinders:
-    """N vertical cylinders: base centres ``(N, 3)``, radii ``(N,)``, heights ``(N,)`` (SPEC §1).
+    """N vertical cylinders: base centres ``(N, 3)``, radii ``(N,)``, heights ``(N,)`` (spec §1).
 
     The axial interval of cylinder ``i`` is ``[z_i, z_i + H_i]``; ``z_i > 0`` is an elevated
     occluder. Arrays are copied and made read-only, so a value never changes under you.
@@ -48,30 +56,31 @@ class Cylinders:
     heights: np.ndarray
 
     def __post_init__(self) -> None:
-        c = np.array(self.centers, dtype=float)
+        try:
+            c = np.array(self.centers, dtype=float)
+            r = np.array(self.radii, dtype=float).reshape(-1)
+            h = np.array(self.heights, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as e:
+            raise InputError(f"Cylinders: expected numeric arrays ({e})") from None
         if c.size == 0:
             c = np.zeros((0, 3))
-        r = np.array(self.radii, dtype=float).reshape(-1).copy()
-        h = np.array(self.heights, dtype=float).reshape(-1).copy()
         if c.ndim != 2 or c.shape[1] != 3:
-            raise ValueError(f"Cylinders.centers: expected shape (N, 3), got {c.shape}")
+            raise InputError(f"Cylinders.centers: expected shape (N, 3), got {c.shape}")
         n = c.shape[0]
         for name, a in (("radii", r), ("heights", h)):
             if a.shape != (n,):
-                raise ValueError(
+                raise InputError(
                     f"Cylinders.{name}: expected shape ({n},) to match centers, got {a.shape}"
                 )
         for name, a in (("centers", c), ("radii", r), ("heights", h)):
             bad = ~np.isfinite(a)
             if bad.any():
-                idx = np.argwhere(bad)[0]
-                raise ValueError(
-                    f"Cylinders.{name}: must be finite, got {a[tuple(idx)]} at index {tuple(int(i) for i in idx)}"
-                )
+                idx = tuple(int(i) for i in np.argwhere(bad)[0])
+                raise InputError(f"Cylinders.{name}: must be finite, got {a[idx]} at index {idx}")
         for name, a in (("radii", r), ("heights", h)):
             if (a <= 0).any():
                 i = int(np.argmax(a <= 0))
-                raise ValueError(f"Cylinders.{name}: must be > 0, got {a[i]} at index {i}")
+                raise InputError(f"Cylinders.{name}: must be > 0, got {a[i]} at index {i}")
         for name, a in (("centers", c), ("radii", r), ("heights", h)):
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -90,6 +99,11 @@ class Cylinders:
         """Rows ``[x, y, z_base, R, H]``, shape (N, 5)."""
         return np.column_stack([self.centers, self.radii, self.heights]).reshape(-1, 5)
 
+    def table(self) -> np.ndarray:
+        """The compiled code's ``(5, N)`` table: rows CX, CY, Z0, Z1, R (a new array)."""
+        c = self.centers
+        return np.ascontiguousarray(np.vstack([c[:, 0], c[:, 1], c[:, 2], self.tops, self.radii]))
+
     def __len__(self) -> int:
         return self.centers.shape[0]
 
@@ -98,176 +112,329 @@ class Cylinders:
         return self.centers[:, 2] + self.heights
 
 
-def _gaps(p: np.ndarray, centers: np.ndarray, tops: np.ndarray, radii: np.ndarray):
-    """Radial and axial gaps ``d_r = ‖P(p − o)‖ − R``, ``d_z = max(z − p_z, p_z − top)``, broadcast."""
-    d_r = np.hypot(p[..., 0] - centers[..., 0], p[..., 1] - centers[..., 1]) - radii
-    d_z = np.maximum(centers[..., 2] - p[..., 2], p[..., 2] - tops)
-    return d_r, d_z
+# --- one point, one cylinder --------------------------------------------------------------------
+@njit
+def xy_gap(px: float, py: float, cx: float, cy: float, radius: float) -> float:
+    """``d_r = ‖P(p − o)‖ − R̃``: horizontal distance to the axis less the radius (eqs. 9, 11)."""
+    dx = px - cx
+    dy = py - cy
+    return math.sqrt(dx * dx + dy * dy) - radius
 
 
-def _sdf(d_r: np.ndarray, d_z: np.ndarray) -> np.ndarray:
-    return np.hypot(np.maximum(d_r, 0.0), np.maximum(d_z, 0.0)) + np.minimum(
-        np.maximum(d_r, d_z), 0.0
-    )
+@njit
+def radial_gap(px: float, py: float, tab, i: int, inflate: float) -> float:
+    """:func:`xy_gap` to cylinder ``i`` of the table, its radius grown by ``inflate``."""
+    return xy_gap(px, py, tab[CX, i], tab[CY, i], tab[R, i] + inflate)
+
+
+@njit
+def axial_gap(pz: float, tab, i: int) -> float:
+    """Signed ``d_z = max(z_i − p_z, p_z − (z_i + H_i))``, negative inside the slab (spec §3).
+
+    A cylinder standing on the ground (base ``z_i <= 0``) has no bottom face: the ground is the
+    floor, so its gap is ``p_z − (z_i + H_i)`` alone. Above the ground this changes only depths
+    inside it: a rover standing in a cylinder is as deep in it as its horizontal gap says.
+    """
+    if tab[Z0, i] <= 0.0:
+        return pz - tab[Z1, i]
+    return max(tab[Z0, i] - pz, pz - tab[Z1, i])
+
+
+@njit
+def sdf_from_gaps(d_r: float, d_z: float) -> float:
+    """Exact signed distance to a finite cylinder from its gaps (spec §3):
+    ``‖(max(d_r, 0), max(d_z, 0))‖ + min(max(d_r, d_z), 0)``."""
+    a = max(d_r, 0.0)
+    b = max(d_z, 0.0)
+    return math.sqrt(a * a + b * b) + min(max(d_r, d_z), 0.0)
+
+
+@njit
+def printed_from_gaps(d_r: float, d_z: float) -> float:
+    """The paper's clearance as printed, ``sqrt(Δ_r² + max(d_z, 0)²)`` (eqs. 11–12): never
+    negative, so a point inside a cylinder reads as clear (the defect spec §3 describes)."""
+    b = max(d_z, 0.0)
+    return math.sqrt(d_r * d_r + b * b)
+
+
+@njit
+def cylinder_sdf(p, tab, i: int, inflate: float) -> float:
+    """Signed distance from ``p`` to cylinder ``i`` of radius ``R_i + inflate`` (negative inside)."""
+    return sdf_from_gaps(radial_gap(p[0], p[1], tab, i, inflate), axial_gap(p[2], tab, i))
+
+
+@njit
+def cylinder_planar_sdf(p, tab, i: int, inflate: float) -> float:
+    """The rover's view: signed horizontal distance to a ground-standing cylinder (base ``z_i <= 0``);
+    an elevated occluder, which the rover drives under, reads ``+inf``."""
+    if tab[Z0, i] > 0.0:
+        return math.inf
+    return radial_gap(p[0], p[1], tab, i, inflate)
+
+
+@njit
+def horizontal_normal(p, tab, i: int):
+    """Horizontal outward unit normal of the side of cylinder ``i`` at ``p`` (``+x`` on the axis)."""
+    dx = p[0] - tab[CX, i]
+    dy = p[1] - tab[CY, i]
+    rho = math.sqrt(dx * dx + dy * dy)
+    if rho <= 1e-12:
+        return (1.0, 0.0, 0.0)
+    return (dx / rho, dy / rho, 0.0)
+
+
+@njit
+def cylinder_normal(p, tab, i: int, inflate: float):
+    """Unit outward normal ``∇sdf`` of cylinder ``i`` at ``p`` (``+x`` radially on the axis)."""
+    nx, ny, _ = horizontal_normal(p, tab, i)
+    d_r = radial_gap(p[0], p[1], tab, i, inflate)
+    above = p[2] - tab[Z1, i]
+    d_z = axial_gap(p[2], tab, i)
+    sz = 1.0 if d_z == above else -1.0
+    a = max(d_r, 0.0)
+    b = max(d_z, 0.0)
+    if a > 0.0 or b > 0.0:
+        n = math.hypot(a, b)  # no underflow for tiny gaps
+        gr, gz = a / n, b / n
+    elif d_r >= d_z:
+        gr, gz = 1.0, 0.0
+    else:
+        gr, gz = 0.0, 1.0
+    return (gr * nx, gr * ny, gz * sz)
+
+
+# --- one segment, one cylinder ------------------------------------------------------------------
+@njit
+def slab_interval(a, b, tab, i: int, pad: float):
+    """Parameter interval ``[s0, s1]`` of the segment ``a + s (b − a)`` inside the slab
+    ``[z_i − pad, z_i + H_i + pad]`` (unbounded below for a ground-standing cylinder, as in
+    :func:`axial_gap`); empty when ``s0 > s1``."""
+    lo = -math.inf if tab[Z0, i] <= 0.0 else tab[Z0, i] - pad
+    hi = tab[Z1, i] + pad
+    dz = b[2] - a[2]
+    if abs(dz) < 1e-15:
+        inside = lo <= a[2] <= hi
+        return (0.0, 1.0) if inside else (1.0, 0.0)
+    t_lo = (lo - a[2]) / dz
+    t_hi = (hi - a[2]) / dz
+    return max(min(t_lo, t_hi), 0.0), min(max(t_lo, t_hi), 1.0)
+
+
+@njit
+def segment_meets(a, b, tab, i: int, inflate: float, pad: float) -> bool:
+    """Exact test: does the closed segment ``[a, b]`` meet cylinder ``i`` (radius ``R_i + inflate``,
+    slab grown by ``pad`` at both ends)? Clip the segment to the slab, then compare the horizontal
+    distance from the axis to the clipped piece with the radius."""
+    s0, s1 = slab_interval(a, b, tab, i, pad)
+    if s0 > s1:
+        return False
+    dx = b[0] - a[0]
+    dy = b[1] - a[1]
+    wx = tab[CX, i] - a[0]
+    wy = tab[CY, i] - a[1]
+    dd = dx * dx + dy * dy
+    s = (wx * dx + wy * dy) / dd if dd > 0.0 else 0.0
+    s = min(max(s, s0), s1)
+    qx = a[0] + s * dx - tab[CX, i]
+    qy = a[1] + s * dy - tab[CY, i]
+    r = tab[R, i] + inflate
+    return qx * qx + qy * qy <= r * r
+
+
+_GOLD = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+@njit
+def segment_min_sdf(a, b, tab, i: int, inflate: float, iters: int = 200) -> float:
+    """Exact minimum of the signed distance to cylinder ``i`` along the segment ``[a, b]``.
+
+    The signed distance of a convex set is convex, so its restriction to the segment is too, and
+    golden-section search converges to the minimum (to ~1e-13 of the parameter); the end points
+    are compared as well. Negative values are penetration depths.
+    """
+    sx, sy, sz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    lo, hi = 0.0, 1.0
+    x1 = hi - _GOLD * (hi - lo)
+    x2 = lo + _GOLD * (hi - lo)
+    f1 = cylinder_sdf((a[0] + x1 * sx, a[1] + x1 * sy, a[2] + x1 * sz), tab, i, inflate)
+    f2 = cylinder_sdf((a[0] + x2 * sx, a[1] + x2 * sy, a[2] + x2 * sz), tab, i, inflate)
+    for _ in range(iters):
+        if hi - lo < 1e-13:
+            break
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - _GOLD * (hi - lo)
+            f1 = cylinder_sdf((a[0] + x1 * sx, a[1] + x1 * sy, a[2] + x1 * sz), tab, i, inflate)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + _GOLD * (hi - lo)
+            f2 = cylinder_sdf((a[0] + x2 * sx, a[1] + x2 * sy, a[2] + x2 * sz), tab, i, inflate)
+    ends = min(cylinder_sdf(a, tab, i, inflate), cylinder_sdf(b, tab, i, inflate))
+    return min(f1, f2, ends)
+
+
+# --- reductions ---------------------------------------------------------------------------------
+@njit
+def softmin_of(values, kappa: float) -> float:
+    """``softmin_κ(a) = −(1/κ) log Σ exp(−κ a_j)``, stably (eq. 14); ``+inf`` for no values.
+
+    Lies in ``[min − log n/κ, min]``.
+    """
+    n = values.shape[0]
+    if n == 0:
+        return math.inf
+    m = math.inf
+    for j in range(n):
+        m = min(m, values[j])
+    if m == math.inf:
+        return math.inf
+    acc = 0.0
+    for j in range(n):
+        acc += exp_fast(-kappa * (values[j] - m))
+    return m - math.log(acc) / kappa
+
+
+@njit
+def softmax_neg_into(values, kappa: float, out) -> None:
+    """``out = softmax(−κ a)`` (eq. 25), stably."""
+    n = values.shape[0]
+    m = math.inf
+    for j in range(n):
+        m = min(m, values[j])
+    acc = 0.0
+    for j in range(n):
+        out[j] = exp_fast(-kappa * (values[j] - m))
+        acc += out[j]
+    for j in range(n):
+        out[j] /= acc
+
+
+# --- batches: loops over the scalar functions ----------------------------------------------------
+@njit
+def _point_table(points, tab, inflate: float, kind: int, out) -> None:
+    for k in range(points.shape[0]):
+        p = (points[k, 0], points[k, 1], points[k, 2])
+        for i in range(tab.shape[1]):
+            if kind == 0:
+                out[k, i] = cylinder_sdf(p, tab, i, inflate)
+            elif kind == 1:
+                out[k, i] = cylinder_planar_sdf(p, tab, i, inflate)
+            else:
+                d_r = radial_gap(p[0], p[1], tab, i, inflate)
+                out[k, i] = printed_from_gaps(d_r, axial_gap(p[2], tab, i))
+
+
+@njit
+def _point_normals(points, tab, inflate: float, horizontal: bool, out) -> None:
+    for k in range(points.shape[0]):
+        p = (points[k, 0], points[k, 1], points[k, 2])
+        for i in range(tab.shape[1]):
+            n = horizontal_normal(p, tab, i) if horizontal else cylinder_normal(p, tab, i, inflate)
+            out[k, i, 0], out[k, i, 1], out[k, i, 2] = n
+
+
+@njit
+def _segments_meet(a, b, tab, inflate: float, pad: float, out) -> None:
+    for k in range(a.shape[0]):
+        pa = (a[k, 0], a[k, 1], a[k, 2])
+        pb = (b[k, 0], b[k, 1], b[k, 2])
+        for i in range(tab.shape[1]):
+            out[k, i] = segment_meets(pa, pb, tab, i, inflate, pad)
+
+
+@njit
+def _segment_min_sdf_all(a, b, tab, inflate: float, iters: int, out) -> None:
+    pa = (a[0], a[1], a[2])
+    pb = (b[0], b[1], b[2])
+    for i in range(tab.shape[1]):
+        out[i] = segment_min_sdf(pa, pb, tab, i, inflate, iters)
+
+
+def _points(points: np.ndarray, name: str = "points") -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.shape[-1:] != (3,):
+        raise InputError(f"{name}: expected shape (..., 3), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{name}: must be finite, got {p.tolist()}")
+    return p
+
+
+def _per_point(points, cyl: Cylinders, inflate: float, kind: int) -> np.ndarray:
+    p = _points(points)
+    flat = np.ascontiguousarray(p.reshape(-1, 3))
+    out = np.empty((flat.shape[0], len(cyl)))
+    _point_table(flat, cyl.table(), float(inflate), kind, out)
+    return out.reshape(p.shape[:-1] + (len(cyl),))
 
 
 def signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
-    """Exact signed distance from points to finite cylinders of radius ``R + buffer``.
-
-    ``points (..., 3) -> (..., N)`` m; negative inside. SPEC §3 (replaces eqs. 11–12):
-    ``d_r = ‖P(p − o)‖ − R̃``, ``d_z = max(z_i − p_z, p_z − z_i − H_i)``,
-    ``sdf = ‖(max(d_r, 0), max(d_z, 0))‖ + min(max(d_r, d_z), 0)``.
-    """
-    p = np.asarray(points, dtype=float)[..., None, :]
-    return _sdf(*_gaps(p, cyl.centers, cyl.tops, cyl.radii + buffer))
+    """Exact signed distance to cylinders of radius ``R + buffer``, ``(..., 3) -> (..., N)`` m."""
+    return _per_point(points, cyl, buffer, 0)
 
 
 def planar_signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
-    """The rover's view: signed horizontal distance to ground-standing cylinders, ``(..., N)`` m.
+    """The rover's signed horizontal distance, ``(..., 3) -> (..., N)``; elevated ones ``+inf``."""
+    return _per_point(points, cyl, buffer, 1)
 
-    The rover moves on z = 0; a cylinder obstructs it only if its base is at or below the ground
-    (``z_i <= 0``). Elevated occluders (``z_i > 0``), which it drives under, read ``+inf``.
-    """
-    p = np.asarray(points, dtype=float)[..., None, :]
-    d_r, _ = _gaps(p, cyl.centers, cyl.tops, cyl.radii + buffer)
-    return np.where(cyl.centers[:, 2] <= 0.0, d_r, np.inf)
+
+def printed_clearance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
+    """The paper's clearance as printed (eqs. 11–12), ``(..., 3) -> (..., N)``, never negative."""
+    return _per_point(points, cyl, buffer, 2)
+
+
+def _normals(points, cyl: Cylinders, buffer: float, horizontal: bool) -> np.ndarray:
+    p = _points(points)
+    flat = np.ascontiguousarray(p.reshape(-1, 3))
+    out = np.empty((flat.shape[0], len(cyl), 3))
+    _point_normals(flat, cyl.table(), float(buffer), horizontal, out)
+    return out.reshape(p.shape[:-1] + (len(cyl), 3))
+
+
+def signed_distance_gradient(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
+    """Unit outward normal ``∇sdf``, ``(..., 3) -> (..., N, 3)`` (``+x`` radially on the axis)."""
+    return _normals(points, cyl, buffer, False)
+
+
+def horizontal_normals(points: np.ndarray, cyl: Cylinders) -> np.ndarray:
+    """Horizontal outward unit normals of the cylinder sides, ``(..., 3) -> (..., N, 3)``."""
+    return _normals(points, cyl, 0.0, True)
 
 
 def check_outside(name: str, p: np.ndarray, cyl: Cylinders, buffer: float, planar: bool) -> None:
-    """Raise ``ValueError`` naming ``name`` if ``p`` lies inside a cylinder inflated by ``buffer``.
+    """Raise :class:`InputError` naming ``name`` if ``p`` lies inside a cylinder grown by ``buffer``.
 
-    ``planar`` judges a rover position by :func:`planar_signed_distance`.
+    ``planar`` judges a rover position by its horizontal distance to ground-standing cylinders.
     """
     if len(cyl) == 0:
         return
     d = (planar_signed_distance if planar else signed_distance)(p, cyl, buffer)
     if np.min(d) <= 0.0:
         i = int(np.argmin(d))
-        raise ValueError(
+        raise InputError(
             f"{name}: {np.asarray(p).tolist()} lies inside obstacle {i} (centre "
-            f"{cyl.centers[i].tolist()}, radius {cyl.radii[i]} + buffer {buffer})"
+            f"{cyl.centers[i].tolist()}, radius {cyl.radii[i]} + margin {buffer})"
         )
-
-
-def printed_clearance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
-    """The paper's clearance as printed (eqs. 11–12), ``(..., 3) -> (..., N)``, never negative.
-
-    Kept only to reproduce the paper: inside a cylinder it is not negative (SPEC §3 defect).
-    """
-    p = np.asarray(points, dtype=float)[..., None, :]
-    d_r, d_z = _gaps(p, cyl.centers, cyl.tops, cyl.radii + buffer)
-    d_z = np.maximum(d_z, 0.0)
-    return np.sqrt(d_r * d_r + d_z * d_z)
-
-
-def _radial_unit(p: np.ndarray, cyl: Cylinders):
-    """Horizontal unit vector from each axis to ``p (..., 1, 3)`` (+x on the axis) and its length."""
-    dx = p[..., 0] - cyl.centers[:, 0]
-    dy = p[..., 1] - cyl.centers[:, 1]
-    rho = np.hypot(dx, dy)
-    on_axis = rho <= 1e-12
-    safe = np.where(on_axis, 1.0, rho)
-    return np.where(on_axis, 1.0, dx / safe), np.where(on_axis, 0.0, dy / safe), rho
-
-
-def horizontal_normals(points: np.ndarray, cyl: Cylinders) -> np.ndarray:
-    """Horizontal outward unit normals of the cylinder sides, ``(..., 3) -> (..., N, 3)``."""
-    ux, uy, _ = _radial_unit(np.asarray(points, dtype=float)[..., None, :], cyl)
-    return np.stack([ux, uy, np.zeros_like(ux)], axis=-1)
-
-
-def signed_distance_gradient(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
-    """Unit outward normal ``∇sdf``, ``points (..., 3) -> (..., N, 3)``.
-
-    On the axis, where the radial direction is undefined, +x is used.
-    """
-    p = np.asarray(points, dtype=float)[..., None, :]
-    ux, uy, rho = _radial_unit(p, cyl)
-    d_r = rho - (cyl.radii + buffer)
-    below = cyl.centers[:, 2] - p[..., 2]
-    above = p[..., 2] - cyl.tops
-    d_z = np.maximum(below, above)
-    sz = np.where(above >= below, 1.0, -1.0)
-    a = np.maximum(d_r, 0.0)
-    b = np.maximum(d_z, 0.0)
-    outside = (a > 0) | (b > 0)
-    norm = np.hypot(a, b)
-    norm = np.where(norm > 0, norm, 1.0)
-    radial_in = d_r >= d_z
-    gr = np.where(outside, a / norm, np.where(radial_in, 1.0, 0.0))
-    gz = np.where(outside, b / norm, np.where(radial_in, 0.0, 1.0)) * sz
-    return np.stack([gr * ux, gr * uy, gz], axis=-1)
 
 
 def segment_samples(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
     """``p_ℓ = a + s_ℓ (b − a)``, ``s_ℓ = (ℓ − 1)/(S − 1)``, ℓ = 1..S (eq. 10). ``-> (S, 3)``."""
-    if n < 2:
-        raise ValueError(f"n_samples: expected an integer >= 2, got {n}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise InputError(f"n_samples: expected an integer >= 2, got {n!r}")
     s = np.linspace(0.0, 1.0, n)[:, None]
     return (1.0 - s) * np.asarray(a, dtype=float) + s * np.asarray(b, dtype=float)
-
-
-def softmin(values: np.ndarray, kappa: float, axis: int = -1) -> np.ndarray:
-    """``−(1/κ) log Σ exp(−κ a_j)``, computed stably (eq. 14). Lies in ``[min − log n/κ, min]``.
-
-    An empty reduction gives ``+inf`` (the soft-min of nothing is "infinitely clear").
-    """
-    a = np.asarray(values, dtype=float)
-    if a.shape[axis] == 0:
-        return np.full(np.delete(a.shape, axis if axis >= 0 else a.ndim + axis), np.inf)
-    m = np.min(a, axis=axis, keepdims=True)
-    s = np.sum(np.exp(-kappa * (a - m)), axis=axis, keepdims=True)
-    return np.squeeze(m - np.log(s) / kappa, axis=axis)
-
-
-def softmax_neg(values: np.ndarray, kappa: float) -> np.ndarray:
-    """``softmax(−κ a)`` over the last axis (eq. 25), stably."""
-    a = np.asarray(values, dtype=float)
-    e = np.exp(-kappa * (a - np.min(a, axis=-1, keepdims=True)))
-    return e / np.sum(e, axis=-1, keepdims=True)
-
-
-def _slab_interval(a: np.ndarray, b: np.ndarray, cyl: Cylinders, pad: float):
-    """Parameter interval ``[s0, s1]`` of each segment inside each slab ``[z_i − pad, top_i + pad]``.
-
-    ``a, b (..., 3) -> s0, s1 (..., N)``; an empty interval has ``s0 > s1``.
-    """
-    az = a[..., 2, None]
-    dz = b[..., 2, None] - az
-    lo = cyl.centers[:, 2] - pad
-    hi = cyl.tops + pad
-    flat = np.abs(dz) < 1e-15
-    safe = np.where(flat, 1.0, dz)
-    t_lo = (lo - az) / safe
-    t_hi = (hi - az) / safe
-    inside = (az >= lo) & (az <= hi)
-    s0 = np.where(flat, np.where(inside, 0.0, 1.0), np.maximum(np.minimum(t_lo, t_hi), 0.0))
-    s1 = np.where(flat, np.where(inside, 1.0, 0.0), np.minimum(np.maximum(t_lo, t_hi), 1.0))
-    return s0, s1
 
 
 def segment_intersects(
     a: np.ndarray, b: np.ndarray, cyl: Cylinders, buffer: float = 0.0, height_pad: float = 0.0
 ) -> np.ndarray:
-    """Exact test: does the closed segment ``[a, b]`` meet the closed cylinder ``i``?
-
-    ``a, b (..., 3) -> (..., N) bool`` (one segment per leading index). Clip the segment to the
-    cylinder's slab (grown by ``height_pad`` at both ends), then compare the horizontal distance
-    from the axis to the clipped piece with ``R + buffer``.
-    """
-    a = _as_points(a, "a")
-    b = _as_points(b, "b")
-    if len(cyl) == 0:
-        return np.zeros(np.broadcast_shapes(a.shape, b.shape)[:-1] + (0,), dtype=bool)
-    s0, s1 = _slab_interval(a, b, cyl, height_pad)
-    d = (b - a)[..., None, :2]  # (..., 1, 2)
-    w = cyl.centers[:, :2] - a[..., None, :2]  # (..., N, 2)
-    dd = np.sum(d * d, axis=-1)  # (..., 1)
-    s_star = np.sum(w * d, axis=-1) / np.where(dd > 0, dd, 1.0)
-    s = np.clip(s_star, s0, s1)
-    q = a[..., None, :2] + s[..., None] * d - cyl.centers[:, :2]
-    dist = np.hypot(q[..., 0], q[..., 1])
-    return (s0 <= s1) & (dist <= cyl.radii + buffer)
+    """Exact test per segment and cylinder, ``a, b (..., 3) -> (..., N) bool``
+    (see :func:`segment_meets`; radius ``R + buffer``, slab grown by ``height_pad``)."""
+    a, b = np.broadcast_arrays(_points(a, "a"), _points(b, "b"))
+    fa = np.ascontiguousarray(a.reshape(-1, 3))
+    fb = np.ascontiguousarray(b.reshape(-1, 3))
+    out = np.empty((fa.shape[0], len(cyl)), dtype=bool)
+    _segments_meet(fa, fb, cyl.table(), float(buffer), float(height_pad), out)
+    return out.reshape(a.shape[:-1] + (len(cyl),))
 
 
 def segment_clearance(
@@ -278,45 +445,63 @@ def segment_clearance(
     iters: int = 200,
     interior: bool = False,
 ) -> np.ndarray:
-    """Exact minimum of the signed distance along the segment, ``-> (N,)`` m.
+    """Exact minimum signed distance along the segment ``[a, b]`` to each cylinder, ``(N,)`` m.
 
-    Negative values are penetration depths. The signed distance of a convex set is convex, so
-    its restriction to a line is convex and golden-section search converges to the minimum
-    (to machine precision after ``iters`` contractions).
-
-    ``interior=True`` returns the minimum relative to the deeper endpoint,
-    ``min_s sdf(p(s)) − min(sdf(a), sdf(b), 0)``: a vehicle standing inside the buffer of a
-    cylinder does not by itself make the segment read as blocked; the segment must pass deeper
-    into the cylinder than either vehicle is (SPEC §7).
+    ``interior=True`` subtracts the deeper endpoint's own penetration, ``min(sdf(a), sdf(b), 0)``.
     """
-    a = _as_points(a, "a")
-    b = _as_points(b, "b")
-    n = len(cyl)
-    if n == 0:
-        return np.zeros(0)
-    g = (np.sqrt(5.0) - 1.0) / 2.0
-    lo = np.zeros(n)
-    hi = np.ones(n)
-    seg = b - a
-    radii = cyl.radii + buffer
+    a = _points(a, "a").reshape(3)
+    b = _points(b, "b").reshape(3)
+    out = np.empty(len(cyl))
+    _segment_min_sdf_all(a, b, cyl.table(), float(buffer), int(iters), out)
+    if interior and len(cyl):
+        ends = signed_distance(np.stack([a, b]), cyl, buffer).min(axis=0)
+        out -= np.minimum(ends, 0.0)
+    return out
 
-    def f(s: np.ndarray) -> np.ndarray:  # sdf of cylinder i at the point s_i, for every i
-        return _sdf(*_gaps(a + s[:, None] * seg, cyl.centers, cyl.tops, radii))
 
-    x1 = hi - g * (hi - lo)
-    x2 = lo + g * (hi - lo)
-    f1, f2 = f(x1), f(x2)
-    for _ in range(iters):
-        left = f1 <= f2
-        hi = np.where(left, x2, hi)
-        lo = np.where(left, lo, x1)
-        x2n = np.where(left, x1, lo + g * (hi - lo))
-        x1n = np.where(left, hi - g * (hi - lo), x2)
-        fn = f(np.where(left, x1n, x2n))
-        f1, f2 = np.where(left, fn, f2), np.where(left, f1, fn)
-        x1, x2 = x1n, x2n
-        if np.all(hi - lo < 1e-13):
-            break
-    ends = signed_distance(np.stack([a, b]), cyl, buffer)  # (2, N)
-    d = np.minimum(np.minimum(f1, f2), ends.min(axis=0))
-    return d - np.minimum(ends.min(axis=0), 0.0) if interior else d
+@njit
+def _softmin_rows(a, kappa: float, out) -> None:
+    for k in range(a.shape[0]):
+        out[k] = softmin_of(a[k], kappa)
+
+
+def softmin(values: np.ndarray, kappa: float, axis: int = -1) -> np.ndarray:
+    """``−(1/κ) log Σ exp(−κ a_j)`` along ``axis`` (eq. 14), stably; ``+inf`` over nothing."""
+    a = np.moveaxis(np.asarray(values, dtype=float), axis, -1)
+    if a.shape[-1] == 0:
+        return np.full(a.shape[:-1], np.inf)[()]
+    flat = np.ascontiguousarray(a.reshape(-1, a.shape[-1]))
+    out = np.empty(flat.shape[0])
+    _softmin_rows(flat, float(kappa), out)
+    return out.reshape(a.shape[:-1])[()]
+
+
+def softmax_neg(values: np.ndarray, kappa: float) -> np.ndarray:
+    """``softmax(−κ a)`` over the last axis (eq. 25), stably."""
+    a = np.asarray(values, dtype=float)
+    flat = np.ascontiguousarray(a.reshape(-1, a.shape[-1]))
+    out = np.empty_like(flat)
+    for k in range(flat.shape[0]):
+        softmax_neg_into(flat[k], float(kappa), out[k])
+    return out.reshape(a.shape)
+
+
+@njit
+def nearest_rows(tab, x, planar: bool, out) -> None:
+    """The ``k = len(out)`` cylinders nearest to ``x`` into ``out (k, 5)``: rows
+    ``[dx, dy, dz_base, R, H]`` relative to ``x``, zero rows as padding. "Nearest" by the signed
+    distance (UAV) or the horizontal one (``planar``, the rover); ties keep index order."""
+    n = tab.shape[1]
+    d = np.empty(n)
+    p = (x[0], x[1], x[2])
+    for i in range(n):
+        d[i] = cylinder_planar_sdf(p, tab, i, 0.0) if planar else cylinder_sdf(p, tab, i, 0.0)
+    order = np.argsort(d, kind="mergesort")
+    out[:] = 0.0
+    for j in range(min(out.shape[0], n)):
+        i = order[j]
+        out[j, 0] = tab[CX, i] - x[0]
+        out[j, 1] = tab[CY, i] - x[1]
+        out[j, 2] = tab[Z0, i] - x[2]
+        out[j, 3] = tab[R, i]
+        out[j, 4] = tab[Z1, i] - tab[Z0, i]

@@ -5,13 +5,22 @@ An interrupted run leaves either the previous file or the complete new one, neve
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_savez", "atomic_write_text", "ensure_writable_dir"]
+from mjlos.errors import InputError
+
+__all__ = [
+    "atomic_savez",
+    "atomic_write_json",
+    "atomic_write_text",
+    "ensure_writable_dir",
+    "to_json",
+]
 
 
 def _replace(path: Path, write) -> Path:
@@ -44,5 +53,30 @@ def ensure_writable_dir(path: str | os.PathLike, option: str = "--out") -> Path:
         with tempfile.NamedTemporaryFile(dir=p):
             pass
     except OSError as e:
-        raise ValueError(f"{option}: cannot write to {str(p)!r} ({e.strerror or e})") from None
+        raise InputError(f"{option}: cannot write to {str(p)!r} ({e.strerror or e})") from None
     return p
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer, int)):
+        return int(v)
+    if isinstance(v, (np.floating, float)):
+        return float(v) if np.isfinite(v) else None
+    return v
+
+
+def to_json(obj, indent: int | None = 1) -> str:
+    """Strict JSON: numpy values become Python ones, NaN and ±inf become ``null``."""
+    return json.dumps(_jsonable(obj), indent=indent, allow_nan=False)
+
+
+def atomic_write_json(path: str | os.PathLike, obj) -> Path:
+    return atomic_write_text(path, to_json(obj) + "\n")

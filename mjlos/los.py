@@ -1,108 +1,285 @@
-"""LOS assessment (eqs. 8–24, 36): the differentiable metric Φ_LOS and the blockage indicator."""
+"""LOS assessment (eqs. 10–24, 36): the differentiable metric Φ_LOS and the blockage indicator.
+
+The compiled pieces take the controller's cylinder table (see :mod:`mjlos.geometry`) sorted by
+top height, which lets :func:`sample_clearances` skip a square root exactly where a sample lies
+inside a cylinder's slab. :func:`assess_los` is the Python entry point for analysis and tests.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import uint64
 
-from mjlos.config import ControllerConfig
+from mjlos.errors import InputError
 from mjlos.geometry import (
+    CX,
+    CY,
+    Z0,
+    Z1,
     Cylinders,
-    printed_clearance,
-    segment_clearance,
-    segment_intersects,
-    segment_samples,
-    signed_distance,
-    softmin,
+    R,
+    axial_gap,
+    cylinder_sdf,
+    printed_from_gaps,
+    sdf_from_gaps,
+    segment_meets,
+    segment_min_sdf,
+    softmin_of,
+    xy_gap,
 )
+from mjlos.jit import exp_fast, njit, pin, records
+from mjlos.params import pack_params
 
-__all__ = ["LOSAssessment", "assess_los", "blockage_exact", "clearance_fn"]
+__all__ = ["LOS_RECORD", "Assessor", "LOSAssessment", "assess_los", "controller_table"]
 
 
-@dataclass(frozen=True, eq=False)
-class LOSAssessment:
-    """Everything eqs. 8–24 and 36 compute for one configuration. Lengths in m."""
+def controller_table(cyl: Cylinders) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled controller's cylinder table, sorted by top: ``(table (5, N), order (N,))``.
 
-    delta_min: np.ndarray  # (N,) Δ_i^min, per-obstacle soft-min clearance of the segment, eq. 14
+    ``table[:, j]`` is cylinder ``order[j]``; the sort lets :func:`sample_clearances` skip a
+    square root wherever a sample lies inside a cylinder's slab.
+    """
+    tab = cyl.table()
+    order = np.argsort(tab[Z1], kind="stable")
+    return np.ascontiguousarray(tab[:, order]), order
+
+
+@njit
+def sample_clearances(a, b, tab, inflate: float, printed: bool, out) -> None:
+    """Clearance of every segment sample to every cylinder, ``out (S, N)`` (eqs. 10–13).
+
+    ``p_ℓ = (1 − s_ℓ) a + s_ℓ b``, ``s_ℓ = (ℓ − 1)/(S − 1)`` (eq. 10, exact at both ends);
+    the exact signed distance (spec §3) or, with ``printed``, eqs. 11–12. ``tab`` is sorted by
+    top. A sample at or above the ground and every base has ``d_z = p_z − top`` for every
+    cylinder, and for those whose top is above it (a suffix of ``tab``) ``d_z <= 0``, where both
+    clearances reduce exactly to ``max(d_r, d_z)`` and ``|d_r|``: one square root, not two.
+    """
+    n_s, n = out.shape
+    cx, cy, z0, z1, rr = tab[CX], tab[CY], tab[Z0], tab[Z1], tab[R]
+    z_base = 0.0  # the highest base (ground-standing cylinders have no bottom face)
+    for i in range(n):
+        z_base = max(z_base, z0[i])
+    for ll in range(n_s):
+        s = ll / (n_s - 1)
+        px = (1.0 - s) * a[0] + s * b[0]
+        py = (1.0 - s) * a[1] + s * b[1]
+        pz = (1.0 - s) * a[2] + s * b[2]
+        row = out[ll]
+        if pz < z_base:  # below an elevated base: the full formula everywhere
+            for i in range(n):
+                d_r = xy_gap(px, py, cx[i], cy[i], rr[i] + inflate)
+                d_z = axial_gap(pz, tab, i)
+                row[i] = printed_from_gaps(d_r, d_z) if printed else sdf_from_gaps(d_r, d_z)
+            continue
+        lo, hi = 0, n
+        while lo < hi:  # k = the first cylinder whose top is at or above the sample
+            mid = (lo + hi) // 2
+            if z1[mid] < pz:
+                lo = mid + 1
+            else:
+                hi = mid
+        # unsigned indices: numba then emits no negative-index wraparound, and LLVM vectorises
+        k, nu = uint64(lo), uint64(n)
+        if printed:
+            for i in range(uint64(0), k):
+                row[i] = printed_from_gaps(
+                    xy_gap(px, py, cx[i], cy[i], rr[i] + inflate), pz - z1[i]
+                )
+            for i in range(k, nu):
+                row[i] = abs(xy_gap(px, py, cx[i], cy[i], rr[i] + inflate))
+        else:
+            for i in range(uint64(0), k):
+                row[i] = sdf_from_gaps(xy_gap(px, py, cx[i], cy[i], rr[i] + inflate), pz - z1[i])
+            for i in range(k, nu):
+                row[i] = max(xy_gap(px, py, cx[i], cy[i], rr[i] + inflate), pz - z1[i])
+
+
+@njit
+def segment_softmin(clr, kappa: float, out) -> None:
+    """``Δ_i^min = softmin_κ over ℓ of Δ_i(p_ℓ)`` for every cylinder at once (eq. 14),
+    ``clr (S, N) -> out (N,)``."""
+    n_s, n = clr.shape
+    nu = uint64(n)
+    acc = np.zeros(n)
+    for i in range(nu):
+        out[i] = math.inf
+    for ll in range(n_s):
+        row = clr[ll]
+        for i in range(nu):
+            out[i] = min(out[i], row[i])
+    for ll in range(n_s):
+        row = clr[ll]
+        for i in range(nu):
+            acc[i] += exp_fast(-kappa * (row[i] - out[i]))
+    for i in range(nu):
+        out[i] -= math.log(acc[i]) / kappa
+
+
+@njit
+def blockage_exact(a, b, tab, inflate: float, eps_los: float) -> float:
+    """``σ_blk = max(0, e − D)``: how far the link's closest approach to a cylinder falls short of
+    the margin (spec §7, replacing eq. 24's soft-min).
+
+    ``D = min_s sdf(p(s)) − min(sdf(a), sdf(b), 0)`` is the exact minimum clearance of the
+    segment, less the deeper endpoint's own penetration, and ``e = clip(min(sdf(a), sdf(b)), 0,
+    ε_LOS)``: a vehicle standing in a cylinder does not by itself make the link read as blocked,
+    and σ_blk = 0 whenever the segment comes no closer than its ends. Only cylinders that the
+    segment meets when grown by ``ε_LOS`` are searched; σ_blk = 0 exactly elsewhere.
+    """
+    worst = 0.0
+    for i in range(tab.shape[1]):
+        if not segment_meets(a, b, tab, i, inflate + eps_los, eps_los):
+            continue
+        ends = min(cylinder_sdf(a, tab, i, inflate), cylinder_sdf(b, tab, i, inflate))
+        d = segment_min_sdf(a, b, tab, i, inflate) - min(ends, 0.0)
+        worst = max(worst, min(max(ends, 0.0), eps_los) - d)
+    return worst
+
+
+class LOSValues(NamedTuple):
+    """The scalars of one assessment (compiled code passes them as this tuple)."""
+
+    phi_los: float  # Φ_LOS, eq. 22
+    phi_bar: float  # Φ̄ = Φ/(1 + Φ), eq. 36
     delta_los_min: float  # Δ_LOS^min, eq. 23 (+inf with no obstacles)
+    sigma_blk: float  # blockage indicator (eq. 24 or spec §7's exact one)
     d_min_u: float  # d_u^min, eq. 19
     d_min_v: float  # d_v^min, eq. 19
     c_u: float  # eq. 20
     c_v: float  # eq. 20
-    x_c: np.ndarray  # (3,) reference point, eq. 15
-    weights: np.ndarray  # (N,) w_i, eq. 21
-    phi_los: float  # Φ_LOS, eq. 22
-    phi_bar: float  # Φ̄ = Φ/(1+Φ), eq. 36
-    sigma_blk: float  # blockage indicator, eq. 24 (or its exact variant, SPEC §7)
+    x_c: tuple  # reference point, eq. 15
 
 
-def clearance_fn(config: ControllerConfig):
-    """The point-to-cylinder clearance selected by ``config.clearance`` (SPEC §3)."""
-    return signed_distance if config.clearance == "sdf" else printed_clearance
+@njit
+def assess(x_u, x_v, tab, p, clr, delta_min, weights) -> LOSValues:
+    """Eqs. 10–24 and 36 for the UAV at ``x_u`` and the UGV at ``x_v`` (3-tuples, m).
 
-
-def assess_los(
-    x_u: np.ndarray, x_v: np.ndarray, obstacles: Cylinders, config: ControllerConfig
-) -> LOSAssessment:
-    """Evaluate eqs. 10–24 and 36 for UAV at ``x_u`` and UGV at ``x_v`` (both (3,), m).
-
-    With no obstacles Φ_LOS = 0, Δ's are +inf, σ_blk = 0 and x_c is the centroid.
+    ``p`` is the controller's parameter record; ``clr (S, N)``, ``delta_min (N,)`` and
+    ``weights (N,)`` are filled with the sample clearances, Δ_i^min and w_i. With no obstacles
+    Φ = 0, Δ = +inf and σ_blk = 0.
     """
-    cfg = config
-    x_u = np.asarray(x_u, dtype=float)
-    x_v = np.asarray(x_v, dtype=float)
-    n = len(obstacles)
-    if n == 0:
-        empty = np.zeros(0)
-        return LOSAssessment(
-            empty, np.inf, np.inf, np.inf, 0.0, 0.0, 0.5 * (x_u + x_v), empty, 0.0, 0.0, 0.0
-        )
-    clr = clearance_fn(cfg)
-    pts = segment_samples(x_u, x_v, cfg.n_samples)  # eq. 10
-    delta = clr(pts, obstacles, cfg.buffer)  # (S, N), eqs. 11-13
-    delta_min = softmin(delta, cfg.kappa, axis=0)  # eq. 14
-    agents = clr(np.stack([x_u, x_v]), obstacles, cfg.buffer)  # (2, N), eqs. 16-18
-    d_min = softmin(agents, cfg.kappa_c, axis=1)  # eq. 19
-    if cfg.reference == "centroid":
+    n = tab.shape[1]
+    n_s = clr.shape[0]
+    sample_clearances(x_u, x_v, tab, p.buffer, p.printed_clearance, clr)  # eqs. 10-13
+    segment_softmin(clr, p.kappa, delta_min)  # eq. 14
+    d_u = softmin_of(clr[0], p.kappa_c)  # eqs. 16-19: the end samples are the vehicles
+    d_v = softmin_of(clr[n_s - 1], p.kappa_c)
+    if p.centroid_reference:
         c_u = c_v = 1.0
+    else:  # eq. 20, clamped at 0 (spec §3)
+        c_u = 1.0 / (max(d_u, 0.0) + p.eps_c)
+        c_v = 1.0 / (max(d_v, 0.0) + p.eps_c)
+    w = c_u + c_v
+    x_c = (
+        (c_u * x_u[0] + c_v * x_v[0]) / w,
+        (c_u * x_u[1] + c_v * x_v[1]) / w,
+        (c_u * x_u[2] + c_v * x_v[2]) / w,
+    )  # eq. 15
+    phi = 0.0
+    two_s2 = 2.0 * p.sigma_c * p.sigma_c
+    for i in range(n):
+        r2 = (tab[CX, i] - x_c[0]) ** 2 + (tab[CY, i] - x_c[1]) ** 2 + (tab[Z0, i] - x_c[2]) ** 2
+        weights[i] = exp_fast(-r2 / two_s2)  # eq. 21
+        phi += weights[i] / (max(delta_min[i], 0.0) + p.eps_los)  # eq. 22
+    dlos = softmin_of(delta_min, p.kappa)  # eq. 23
+    if p.softmin_blockage:
+        sigma = max(0.0, p.eps_los - dlos)  # eq. 24
     else:
-        c_u, c_v = 1.0 / (np.maximum(d_min, 0.0) + cfg.eps_c)  # eq. 20, clamped (SPEC §3)
-    x_c = (c_u * x_u + c_v * x_v) / (c_u + c_v)  # eq. 15
-    r2 = np.sum((obstacles.centers - x_c) ** 2, axis=1)
-    w = np.exp(-r2 / (2.0 * cfg.sigma_c**2))  # eq. 21
-    phi = float(np.sum(w / (np.maximum(delta_min, 0.0) + cfg.eps_los)))  # eq. 22, clamped
-    delta_los_min = float(softmin(delta_min, cfg.kappa))  # eq. 23
-    if cfg.blockage == "softmin":
-        sigma = max(0.0, cfg.eps_los - delta_los_min)  # eq. 24
-    else:
-        sigma = blockage_exact(x_u, x_v, obstacles, cfg.buffer, cfg.eps_los)
-    return LOSAssessment(
-        delta_min=delta_min,
-        delta_los_min=delta_los_min,
-        d_min_u=float(d_min[0]),
-        d_min_v=float(d_min[1]),
-        c_u=float(c_u),
-        c_v=float(c_v),
-        x_c=x_c,
-        weights=w,
-        phi_los=phi,
-        phi_bar=phi / (1.0 + phi),  # eq. 36
-        sigma_blk=sigma,
+        sigma = blockage_exact(x_u, x_v, tab, p.blockage_buffer, p.eps_los)
+    return LOSValues(phi, phi / (1.0 + phi), dlos, sigma, d_u, d_v, c_u, c_v, x_c)
+
+
+# The LOS fields of one assessment, as the task's observation reads them.
+LOS_RECORD = np.dtype(
+    [(name, np.float64) for name in LOSValues._fields if name != "x_c"]
+    + [("x_c", np.float64, (3,))]
+)
+
+
+@njit
+def assess_into(x_u_in, x_v_in, tab, params, out, delta_min, weights) -> int:
+    """:func:`assess` into the :data:`LOS_RECORD` ``out[0]`` (and ``delta_min``, ``weights``); 1 if
+    a position is not finite, else 0. Any segment: ``x_v`` is not projected to the ground."""
+    x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
+    x_v = (x_v_in[0], x_v_in[1], x_v_in[2])
+    for c in range(3):
+        if not (math.isfinite(x_u[c]) and math.isfinite(x_v[c])):
+            return 1
+    p = params[0]
+    v = assess(x_u, x_v, tab, p, np.empty((p.n_samples, tab.shape[1])), delta_min, weights)
+    r = out[0]
+    r.phi_los, r.phi_bar, r.delta_los_min = v.phi_los, v.phi_bar, v.delta_los_min
+    r.sigma_blk, r.d_min_u, r.d_min_v, r.c_u, r.c_v = (
+        v.sigma_blk,
+        v.d_min_u,
+        v.d_min_v,
+        v.c_u,
+        v.c_v,
     )
+    r.x_c[0], r.x_c[1], r.x_c[2] = v.x_c
+    return 0
 
 
-def blockage_exact(
-    x_u: np.ndarray, x_v: np.ndarray, obstacles: Cylinders, buffer: float, eps_los: float
-) -> float:
-    """``max(0, ε_LOS − D)``, D the exact minimum clearance of the segment's interior (SPEC §7).
+class LOSAssessment(NamedTuple):
+    """One configuration's assessment (eqs. 8–24, 36), as :func:`assess_los` returns it."""
 
-    Only cylinders that the segment meets after growing them by ``ε_LOS`` (radius and both ends)
-    can give σ_blk > 0, so D is resolved for those alone; elsewhere σ_blk = 0 exactly.
-    """
-    hit = segment_intersects(x_u, x_v, obstacles, buffer + eps_los, height_pad=eps_los)
-    if not hit.any():
-        return 0.0
-    sub = Cylinders(obstacles.centers[hit], obstacles.radii[hit], obstacles.heights[hit])
-    d = float(segment_clearance(x_u, x_v, sub, buffer, interior=True).min())
-    return max(0.0, eps_los - d)
+    phi_los: float
+    phi_bar: float
+    delta_los_min: float
+    sigma_blk: float
+    d_min_u: float
+    d_min_v: float
+    c_u: float
+    c_v: float
+    x_c: np.ndarray  # (3,)
+    delta_min: np.ndarray  # (N,) Δ_i^min, in the obstacles' own order
+    weights: np.ndarray  # (N,) w_i, eq. 21, in the obstacles' own order
+
+
+class Assessor:
+    """The LOS assessment alone (eqs. 10–24, 36) for one obstacle set and configuration: the
+    compiled functions of the controller's step, without a controller."""
+
+    def __init__(self, obstacles: Cylinders, config):
+        self.obstacles = obstacles
+        self._table, self._order = controller_table(obstacles)
+        self._params = pack_params(config)
+        self._dmin = np.empty(len(obstacles))
+        self._w = np.empty(len(obstacles))
+        pin(assess_into, np.zeros(3), np.zeros(3), self._table, self._params,
+            records(1, LOS_RECORD), self._dmin, self._w)  # fmt: skip
+
+    def record(self, x_u, x_v) -> np.void:
+        """The :data:`LOS_RECORD` of the UAV at ``x_u`` and the UGV at ``x_v`` (a new record)."""
+        out = records(1, LOS_RECORD)
+        a, b = _vec(x_u, "x_u"), _vec(x_v, "x_v")
+        assess_into(np.array(a), np.array(b), self._table, self._params, out, self._dmin, self._w)
+        return out[0]
+
+    def __call__(self, x_u, x_v) -> LOSAssessment:
+        r = self.record(x_u, x_v)
+        dmin = np.empty(len(self.obstacles))
+        dmin[self._order] = self._dmin
+        w = np.empty(len(self.obstacles))
+        w[self._order] = self._w
+        return LOSAssessment(
+            *(r[k].item() for k in LOSValues._fields[:-1]), r["x_c"].copy(), dmin, w
+        )
+
+
+def assess_los(x_u, x_v, obstacles: Cylinders, config) -> LOSAssessment:
+    """Evaluate eqs. 10–24 and 36 for one configuration (``config`` a ControllerConfig)."""
+    return Assessor(obstacles, config)(x_u, x_v)
+
+
+def _vec(x, name: str) -> tuple:
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected 3 finite numbers, got {x!r}") from None
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
+    return (float(a[0]), float(a[1]), float(a[2]))

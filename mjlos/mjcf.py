@@ -9,30 +9,36 @@ Every element name used from code is a constant here.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from importlib import resources
 
 import mujoco
 import numpy as np
 
+from mjlos.errors import InputError
 from mjlos.world import World
 
 __all__ = [
     "FIDELITIES",
     "OBSTACLE_GROUP",
+    "START_KEY",
+    "USERDATA",
     "build_spec",
     "obstacle_name",
     "to_xml",
+    "vehicle_radii",
 ]
 
 FIDELITIES = ("kinematic", "dynamic")
-OBSTACLE_GROUP = (
-    2  # geom group of the cylinders: rays are cast against it alone (and it is drawn by default)
-)
+OBSTACLE_GROUP = 2  # geom group of the cylinders: rays are cast against it alone (drawn by default)
 OBSTACLE_PREFIX = "obstacle_"
 UAV_PREFIX, ROVER_PREFIX = "uav/", "rover/"  # vehicle element names are namespaced
 UAV_BODY, ROVER_BODY = "uav/base", "rover/base"
 UAV_SITE, ROVER_SITE = "uav/center", "rover/center"
 GROUND = "ground"
+ROVER_YAW_JOINT = "rover/yaw"  # the kinematic rover's heading joint
+START_KEY = "start"  # keyframe of the start state
+USERDATA = 6  # mjData.userdata slots: the held velocity command (5) and a contact count (mjlos.sim)
 CAMERAS = ("overview", "chase", "uav_view")
 PHYSICS_TIMESTEP = {"kinematic": 0.02, "dynamic": 0.01}  # s; control period Δt = 0.1 s
 
@@ -52,7 +58,7 @@ def _yaw_quat(yaw: float) -> list[float]:
 def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     """The complete scene for ``world``: ground, cylinders, both vehicles, goal markers, cameras."""
     if fidelity not in FIDELITIES:
-        raise ValueError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
+        raise InputError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
     spec = mujoco.MjSpec.from_string(_asset("scene.xml"))
     spec.modelname = (
         f"mjlos_{world.preset}_{world.seed if world.seed is not None else 'scenario'}_{fidelity}"
@@ -99,11 +105,12 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     ):
         child = mujoco.MjSpec.from_string(_asset(fname))
         # The dynamic rover's free body starts facing its goal; the kinematic rover's slides must
-        # stay world-aligned, so LOSPhysics.reset_to_start turns its yaw joint instead.
+        # stay world-aligned, so its yaw joint's reference (its qpos0) is the start heading.
         turn = prefix == ROVER_PREFIX and fidelity == "dynamic"
         quat = _yaw_quat(yaw) if turn else [1.0, 0.0, 0.0, 0.0]
         frame = wb.add_frame(pos=start.tolist(), quat=quat)
         spec.attach(child, prefix=prefix, frame=frame)
+    spec.nuserdata = USERDATA
 
     span = max(x1 - x0, y1 - y0)
     wb.add_camera(
@@ -130,7 +137,63 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     spec.stat.extent = float(span)
     spec.stat.center = [cx, cy, 0.0]
     spec.visual.map.zfar = float(4.0 * span + z1)
+    _add_start_key(spec, fidelity, yaw)
     return spec
+
+
+def _add_start_key(spec: mujoco.MjSpec, fidelity: str, yaw: float) -> None:
+    """The keyframe :data:`START_KEY`: both vehicles at rest at their starts, the kinematic rover
+    turned towards its goal (its slides stay world-aligned) and the dynamic quadrotor's rotors
+    at hover thrust (its weight shared by the four)."""
+    m = spec.compile()
+    qpos = m.qpos0.copy()
+    act = np.zeros(m.na)
+    ctrl = np.zeros(m.nu)
+    if fidelity == "kinematic":
+        qpos[m.jnt_qposadr[m.joint(ROVER_YAW_JOINT).id]] = yaw
+    else:
+        hover = m.body_subtreemass[m.body(UAV_BODY).id] * np.linalg.norm(m.opt.gravity) / 4.0
+        for k in range(1, 5):
+            a = m.actuator(f"{UAV_PREFIX}thrust_{k}")
+            ctrl[a.id] = hover
+            act[m.actuator_actadr[a.id]] = hover
+    spec.add_key(name=START_KEY, qpos=qpos.tolist(), act=act.tolist(), ctrl=ctrl.tolist())
+
+
+@lru_cache(maxsize=4)
+def vehicle_radii(fidelity: str = "kinematic") -> tuple[float, float]:
+    """``(r_u, r_v)``: how far each vehicle's collision geoms reach from its reference site [m].
+
+    The UAV's is a sphere radius about its centre (it moves in 3D); the rover's a horizontal
+    radius about its ground point (it moves in the plane). Read from the compiled vehicle models,
+    so a changed asset changes the margins the controller keeps (spec §7, vehicles have size).
+    """
+    if fidelity not in FIDELITIES:
+        raise InputError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
+    out = []
+    for name, planar in ((f"uav_{fidelity}.xml", False), (f"rover_{fidelity}.xml", True)):
+        m = mujoco.MjModel.from_xml_string(_asset(name))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        c = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "center")]
+        reach = 0.0
+        for g in range(m.ngeom):
+            if not (m.geom_contype[g] or m.geom_conaffinity[g]):
+                continue  # visual only
+            off = d.geom_xpos[g] - c
+            if planar:
+                reach = max(reach, float(np.hypot(off[0], off[1]) + _planar_bound(m, g)))
+            else:
+                reach = max(reach, float(np.linalg.norm(off) + m.geom_rbound[g]))
+        out.append(reach)
+    return out[0], out[1]
+
+
+def _planar_bound(m: mujoco.MjModel, g: int) -> float:
+    """Horizontal bounding radius of an upright geom (a box's half-diagonal, else rbound)."""
+    if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+        return float(np.hypot(m.geom_size[g, 0], m.geom_size[g, 1]))
+    return float(m.geom_rbound[g])
 
 
 def to_xml(world: World, fidelity: str = "kinematic") -> str:

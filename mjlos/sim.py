@@ -1,31 +1,46 @@
 """The MuJoCo edge: a dm_control ``Physics`` for one world, velocity actuation and the LOS ray.
 
 ``LOSPhysics.from_world(world, fidelity)`` compiles the MJCF of :mod:`mjlos.mjcf`. Velocity
-commands are set with :meth:`LOSPhysics.set_command` and held over the control period; the dynamic
-fidelity runs the onboard controllers of :mod:`mjlos.vehicles` at every physics substep. All
-readouts are named (``uav_position()``, never ``qpos[3]``).
+commands are set with :meth:`LOSPhysics.set_command` and held over the control period; the
+dynamic fidelity runs the onboard controllers of :mod:`mjlos.vehicles` at every physics substep.
+Readouts are named (``uav_position()``, never ``qpos[3]``), actuators and joints are found by
+name, and everything that changes is kept in ``mjData`` (the held command and the last step's
+contact count live in ``userdata``), so ``copy()`` and pickling keep the whole state; what is
+derived from the model is rebuilt in :meth:`LOSPhysics._reload_from_data`.
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 import mujoco
 import numpy as np
 from dm_control.mujoco import Physics
 
 from mjlos import mjcf
-from mjlos.vehicles import DiffDriveOnboard, QuadrotorOnboard
+from mjlos.vehicles import ROVER_WHEELS, UAV_ROTORS, DiffDriveOnboard, QuadrotorOnboard
 from mjlos.world import World
 
 __all__ = ["LOSPhysics"]
 
-_SITE = mujoco.mjtObj.mjOBJ_SITE
+_OBJ = mujoco.mjtObj
+_SITE = _OBJ.mjOBJ_SITE
+# mjData.userdata slots (mjcf.USERDATA of them): the held command [v_u (3), v_v (2)] and the
+# number of substeps of the last control step with a vehicle-obstacle contact.
+CMD_U, CMD_V, CONTACT_SUBSTEPS = slice(0, 3), slice(3, 5), 5
+KINEMATIC_ACTUATORS = ("uav/vx", "uav/vy", "uav/vz", "rover/vx", "rover/vy", "rover/wz")
 
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _ids(model, kind, names) -> np.ndarray:
+    out = np.array([mujoco.mj_name2id(model, kind, n) for n in names])
+    if (out < 0).any():
+        missing = [n for n, i in zip(names, out) if i < 0]
+        raise ValueError(f"model: missing {kind.name[6:].lower()} {missing}")
+    return out
 
 
 class LOSPhysics(Physics):
@@ -33,66 +48,47 @@ class LOSPhysics(Physics):
 
     @classmethod
     def from_world(cls, world: World, fidelity: str = "kinematic") -> LOSPhysics:
-        xml = mjcf.to_xml(world, fidelity)
-        physics = cls.from_xml_string(xml)
-        physics._configure(world, fidelity, xml)
-        return physics
+        return cls.from_xml_string(mjcf.to_xml(world, fidelity))
 
-    def _configure(self, world: World, fidelity: str, xml: str) -> None:
+    def _reload_from_data(self, data) -> None:
+        super()._reload_from_data(data)
         m = self.model.ptr
-        self.world = world
-        self.fidelity = fidelity
-        self.xml = xml
-        self._uav_site = mujoco.mj_name2id(m, _SITE, mjcf.UAV_SITE)
-        self._rover_site = mujoco.mj_name2id(m, _SITE, mjcf.ROVER_SITE)
-        self._uav_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.UAV_BODY)
-        self._rover_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, mjcf.ROVER_BODY)
-        n = len(world.obstacles)
-        first = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, mjcf.obstacle_name(0)) if n else 0
+        self._uav_site, self._rover_site = _ids(m, _SITE, (mjcf.UAV_SITE, mjcf.ROVER_SITE))
+        self._uav_body, self._rover_body = _ids(
+            m, _OBJ.mjOBJ_BODY, (mjcf.UAV_BODY, mjcf.ROVER_BODY)
+        )
+        n = sum(1 for i in range(m.ngeom) if m.geom(i).name.startswith(mjcf.OBSTACLE_PREFIX))
+        first = mujoco.mj_name2id(m, _OBJ.mjOBJ_GEOM, mjcf.obstacle_name(0)) if n else 0
         self._obstacle_geoms = (first, first + n)
         self._ray_groups = np.zeros(6, dtype=np.uint8)
         self._ray_groups[mjcf.OBSTACLE_GROUP] = 1
         self._ray_geom = np.zeros(1, dtype=np.int32)
         self._vel6 = np.zeros(6)
-        self._command_u = np.zeros(3)
-        self._command_v = np.zeros(2)
-        self.physics_time = 0.0
-        self.ray_time = 0.0
-        self.contact_steps = 0  # substeps with a contact in the last control step
-        self.contact_control_steps = 0  # control steps with a contact since the reset
-        self.contact_log: list[tuple[float, str, int]] = []  # the first contacts (at most 1000)
-        if fidelity == "dynamic":
-            self.quad = QuadrotorOnboard()
-            self.diff = DiffDriveOnboard()
-            self._uav_dof = m.jnt_dofadr[
-                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "uav/free")
-            ]
-        self.hover_thrust = QuadrotorOnboard().params.mass * 9.81 / 4.0
-        h = world.goal_v[:2] - world.start_v[:2]
-        self.start_heading = math.atan2(h[1], h[0]) if np.any(h) else 0.0
-        if fidelity == "kinematic":
-            yaw_joint = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "rover/yaw")
-            self._rover_yaw_adr = m.jnt_qposadr[yaw_joint]
+        self._start_key = _ids(m, _OBJ.mjOBJ_KEY, (mjcf.START_KEY,))[0]
+        self.fidelity = (
+            "dynamic" if mujoco.mj_name2id(m, _OBJ.mjOBJ_JOINT, "uav/free") >= 0 else "kinematic"
+        )
+        if self.fidelity == "dynamic":
+            self.quad = QuadrotorOnboard.from_model(m)
+            self.diff = DiffDriveOnboard.from_model(m)
+            self._rotors = _ids(m, _OBJ.mjOBJ_ACTUATOR, UAV_ROTORS)
+            self._wheels = _ids(m, _OBJ.mjOBJ_ACTUATOR, ROVER_WHEELS)
+            self._uav_dof = int(m.jnt_dofadr[_ids(m, _OBJ.mjOBJ_JOINT, ("uav/free",))[0]])
+            self._thrusts = np.empty(4)
+        else:
+            self._act = _ids(m, _OBJ.mjOBJ_ACTUATOR, KINEMATIC_ACTUATORS)
+
+    def after_reset(self) -> None:
+        """``mj_forward`` with the actuators on (dm_control's turns them off): the velocity
+        servos' derivatives then enter the next implicit step, and a ``copy()`` steps exactly
+        as the original does."""
+        self.forward()
 
     # --- episode ---------------------------------------------------------------------------
     def reset_to_start(self) -> None:
-        """Both vehicles at rest at the world's starts (the model's reference pose)."""
+        """Both vehicles at rest at the world's starts: the model's start keyframe."""
         with self.reset_context():
-            self.data.qpos[:] = self.model.qpos0
-            self.data.qvel[:] = 0.0
-            self.data.ctrl[:] = 0.0
-            if self.fidelity == "dynamic":
-                self.data.act[:4] = self.hover_thrust  # rotors spinning at hover
-                self.data.ctrl[:4] = self.hover_thrust
-            else:
-                self.data.qpos[self._rover_yaw_adr] = self.start_heading
-        self._command_u[:] = 0.0
-        self._command_v[:] = 0.0
-        self.physics_time = 0.0
-        self.ray_time = 0.0
-        self.contact_steps = 0
-        self.contact_control_steps = 0
-        self.contact_log = []
+            mujoco.mj_resetDataKeyframe(self.model.ptr, self.data.ptr, self._start_key)
 
     # --- readouts --------------------------------------------------------------------------
     def uav_position(self) -> np.ndarray:
@@ -124,20 +120,34 @@ class LOSPhysics(Physics):
         """Angle between the UAV's body z axis and the vertical [rad]."""
         return math.acos(min(1.0, max(-1.0, float(self.data.xmat[self._uav_body][8]))))
 
-    def los_ray(self) -> tuple[bool, float]:
-        """One ``mj_ray`` from the UAV to the rover's ground point against the obstacle group only.
+    def command(self) -> tuple[np.ndarray, np.ndarray]:
+        """The held velocity command ``(v_u (3,), v_v (2,))``."""
+        u = self.data.userdata
+        return u[CMD_U].copy(), u[CMD_V].copy()
 
-        Returns ``(clear, fraction)``: ``fraction`` ∈ [0, 1] of the segment at the first hit, or
-        −1 when nothing is hit. Vehicle geoms are outside the obstacle group, so they never block.
-        """
-        t0 = time.perf_counter()
-        a = self.data.site_xpos[self._uav_site]
-        b = self.rover_position()
+    def ray_fraction(self, a, b) -> float:
+        """One ``mj_ray`` from ``a`` towards ``b`` against the obstacle geom group only: the
+        fraction of the segment at the first hit, or −1 when nothing is hit. Vehicle geoms are
+        outside the group, so they never block. Positions are those of the last ``mj_kinematics``."""
+        a = np.asarray(a, dtype=float)
         x = mujoco.mj_ray(
-            self.model.ptr, self.data.ptr, a, b - a, self._ray_groups, 1, -1, self._ray_geom
-        )
-        self.ray_time += time.perf_counter() - t0
-        return not (0.0 <= x <= 1.0), x
+            self.model.ptr, self.data.ptr, a, np.asarray(b, dtype=float) - a,
+            self._ray_groups, 1, -1, self._ray_geom,
+        )  # fmt: skip
+        return float(x)
+
+    def ray_clear(self, a, b) -> bool:
+        """Is the segment ``[a, b]`` free of obstacles, by ``mj_ray``?"""
+        x = self.ray_fraction(a, b)
+        return not (0.0 <= x <= 1.0)
+
+    def los_ray(self) -> bool:
+        """The ray's LOS verdict between the UAV and the rover's ground point."""
+        return self.ray_clear(self.data.site_xpos[self._uav_site], self.rover_position())
+
+    def contact_substeps(self) -> int:
+        """Substeps of the last :meth:`step` with a contact between a vehicle and an obstacle."""
+        return int(self.data.userdata[CONTACT_SUBSTEPS])
 
     def _touches_obstacle(self) -> bool:
         lo, hi = self._obstacle_geoms
@@ -165,28 +175,29 @@ class LOSPhysics(Physics):
         return out
 
     # --- actuation -------------------------------------------------------------------------
-    def set_command(self, v_u: np.ndarray, v_v: np.ndarray) -> None:
+    def set_command(self, v_u, v_v) -> None:
         """Hold these velocity commands (UAV (3,), rover planar (≥ 2,)) until the next call."""
-        self._command_u[:] = v_u[:3]
-        self._command_v[:] = v_v[:2]
+        u = self.data.userdata
+        u[0], u[1], u[2] = v_u[0], v_u[1], v_u[2]
+        u[3], u[4] = v_v[0], v_v[1]
         if self.fidelity == "kinematic":
             c = self.data.ctrl
-            c[0:3] = self._command_u
-            c[3:5] = self._command_v
-            speed = math.hypot(*self._command_v)
-            heading_err = _wrap(
-                math.atan2(self._command_v[1], self._command_v[0]) - self.rover_yaw()
-            )
-            c[5] = max(-6.0, min(6.0, 4.0 * heading_err)) if speed > 0.05 else 0.0
+            a = self._act
+            c[a[0]], c[a[1]], c[a[2]], c[a[3]], c[a[4]] = u[0], u[1], u[2], u[3], u[4]
+            speed = math.hypot(u[3], u[4])
+            heading_err = _wrap(math.atan2(u[4], u[3]) - self.rover_yaw())
+            c[a[5]] = max(-6.0, min(6.0, 4.0 * heading_err)) if speed > 0.05 else 0.0
 
     def _onboard(self) -> None:
         d = self.data
+        u = d.userdata
         rot = d.xmat[self._uav_body].reshape(3, 3)
         dof = self._uav_dof
-        d.ctrl[0:4] = self.quad.thrusts(
-            self._command_u, d.qvel[dof : dof + 3], rot, d.qvel[dof + 3 : dof + 6]
+        self.quad.thrusts(
+            u[CMD_U], d.qvel[dof : dof + 3], rot, d.qvel[dof + 3 : dof + 6], self._thrusts
         )
-        d.ctrl[4:6] = self.diff.wheel_speeds(self._command_v, self.rover_yaw())
+        d.ctrl[self._rotors] = self._thrusts
+        d.ctrl[self._wheels] = self.diff.wheel_speeds(u[CMD_V], self.rover_yaw())
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics steps; count the substeps with a vehicle–obstacle contact.
@@ -194,9 +205,8 @@ class LOSPhysics(Physics):
         Keeps dm_control's contract (``mj_step1`` has run for the current state): each substep is
         ``mj_step2`` then ``mj_step1``, so positions and contacts are current after every one.
         """
-        t0 = time.perf_counter()
         m, d = self.model.ptr, self.data.ptr
-        self.contact_steps = 0
+        contacts = 0
         dynamic = self.fidelity == "dynamic"
         with self.check_invalid_state():
             for _ in range(nstep):
@@ -205,11 +215,5 @@ class LOSPhysics(Physics):
                 mujoco.mj_step2(m, d)
                 mujoco.mj_step1(m, d)
                 if d.ncon and self._touches_obstacle():
-                    self.contact_steps += 1
-                    if len(self.contact_log) < 1000:
-                        self.contact_log.extend(
-                            (float(d.time), who, i) for who, i in self.obstacle_contacts()
-                        )
-        if self.contact_steps:
-            self.contact_control_steps += 1
-        self.physics_time += time.perf_counter() - t0
+                    contacts += 1
+        self.data.userdata[CONTACT_SUBSTEPS] = contacts

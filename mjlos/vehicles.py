@@ -1,9 +1,14 @@
-"""Onboard controllers of the dynamic vehicles, pure numpy (the MuJoCo edge feeds them state).
+"""Onboard controllers of the dynamic vehicles (the MuJoCo edge feeds them state).
 
 - :class:`QuadrotorOnboard`: velocity command → desired acceleration → thrust vector and
   attitude (geometric SO(3) tracking, Lee, Leok & McClamroch 2010) → four rotor thrusts.
 - :class:`DiffDriveOnboard`: planar velocity command of a reference point ahead of the axle →
   (v, ω) by feedback linearisation → wheel speeds.
+
+The airframes (mass, inertia, rotor positions, drag torque, thrust range, wheel radius, track)
+are read from the compiled MuJoCo model by :meth:`QuadrotorOnboard.from_model` and
+:meth:`DiffDriveOnboard.from_model`; only the controllers' gains live here. Both controllers are
+stateless: the command they follow is kept in ``mjData.userdata`` (:mod:`mjlos.sim`).
 """
 
 from __future__ import annotations
@@ -11,23 +16,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
+import mujoco
 import numpy as np
 
-__all__ = ["DiffDriveOnboard", "QuadrotorOnboard", "QuadrotorParams", "RoverParams"]
+from mjlos.jit import njit
+
+__all__ = ["DiffDriveOnboard", "QuadrotorGains", "QuadrotorOnboard", "RoverGains"]
 
 GRAVITY = 9.81
+UAV_ROTORS = tuple(f"uav/thrust_{k}" for k in (1, 2, 3, 4))  # actuator names, rotors 1..4
+UAV_BODY = "uav/base"
+ROVER_WHEELS = ("rover/wheel_l", "rover/wheel_r")  # actuators (and the wheels' bodies, geoms)
+
+
+def _id(model, kind, name: str) -> int:
+    i = mujoco.mj_name2id(model, kind, name)
+    if i < 0:
+        raise ValueError(f"model: no {kind.name[6:].lower()} named {name!r}")
+    return i
 
 
 @dataclass(frozen=True)
-class QuadrotorParams:
-    """Airframe of ``assets/uav_dynamic.xml`` and the onboard gains."""
+class QuadrotorGains:
+    """Gains of the cascade (not properties of the airframe, which come from the model)."""
 
-    mass: float = 1.5  # kg
-    inertia: tuple[float, float, float] = (0.0347, 0.0347, 0.0577)  # kg m²
-    arm: float = 0.16  # rotor x/y offset [m] (X configuration)
-    yaw_coeff: float = 0.016  # rotor drag torque per newton of thrust [m]
-    thrust_max: float = 8.0  # per rotor [N]
     k_vel: float = 4.0  # velocity loop gain [1/s]
     acc_max: float = 6.0  # horizontal acceleration limit [m/s²]
     tilt_max: float = 0.6  # rad
@@ -38,46 +50,61 @@ class QuadrotorParams:
 class QuadrotorOnboard:
     """Cascaded velocity → attitude → rotor-thrust controller, yaw held at 0."""
 
-    def __init__(self, params: QuadrotorParams | None = None):
-        p = self.params = params or QuadrotorParams()
-        j = np.array(p.inertia)
-        self._j = j
-        self._k_r = j * p.att_wn**2
-        self._k_w = j * 2.0 * p.att_zeta * p.att_wn
-        a, c = p.arm, p.yaw_coeff
-        # rows: collective thrust, roll, pitch, yaw torque; columns: rotors 1..4 of the asset
-        xy = np.array([[a, a], [-a, a], [-a, -a], [a, -a]])
-        yaw = np.array([-c, c, -c, c])
-        self._mix_inv = np.linalg.inv(np.vstack([np.ones(4), xy[:, 1], -xy[:, 0], yaw]))
-        self._gains = np.array(
-            [
-                p.mass,
-                p.k_vel,
-                p.acc_max,
-                np.tan(p.tilt_max),
-                p.thrust_max,
-                *self._k_r,
-                *self._k_w,
-                *j,
-            ]
+    def __init__(
+        self,
+        mass: float,
+        inertia: np.ndarray,
+        rotor_xy: np.ndarray,
+        yaw_coeff: np.ndarray,
+        thrust_max: float,
+        gains: QuadrotorGains | None = None,
+    ):
+        g = self.gains = gains or QuadrotorGains()
+        j = np.asarray(inertia, dtype=float)
+        self.mass = float(mass)
+        self.thrust_max = float(thrust_max)
+        # rows: collective thrust, roll, pitch, yaw torque; columns: the four rotors
+        xy = np.asarray(rotor_xy, dtype=float)
+        mix = np.vstack([np.ones(4), xy[:, 1], -xy[:, 0], np.asarray(yaw_coeff, dtype=float)])
+        self._mix_inv = np.linalg.inv(mix)
+        k_r = j * g.att_wn**2
+        k_w = j * 2.0 * g.att_zeta * g.att_wn
+        self._g = np.array(
+            [self.mass, g.k_vel, g.acc_max, math.tan(g.tilt_max), self.thrust_max, *k_r, *k_w, *j]
         )
 
-    def thrusts(
-        self, v_cmd: np.ndarray, vel: np.ndarray, rot: np.ndarray, omega: np.ndarray
-    ) -> np.ndarray:
+    @classmethod
+    def from_model(cls, model, gains: QuadrotorGains | None = None) -> QuadrotorOnboard:
+        """The airframe of the compiled model's ``uav/`` subtree: its mass and inertia, the rotor
+        sites' positions, each thrust actuator's drag-torque gear and upper thrust limit."""
+        body = _id(model, mujoco.mjtObj.mjOBJ_BODY, UAV_BODY)
+        acts = [_id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in UAV_ROTORS]
+        sites = model.actuator_trnid[acts, 0]
+        return cls(
+            mass=float(model.body_subtreemass[body]),
+            inertia=model.body_inertia[body].copy(),
+            rotor_xy=model.site_pos[sites, :2].copy(),
+            yaw_coeff=model.actuator_gear[acts, 5].copy(),
+            thrust_max=float(model.actuator_ctrlrange[acts, 1].min()),
+            gains=gains,
+        )
+
+    @property
+    def hover_thrust(self) -> float:
+        """Per-rotor thrust that balances gravity [N]."""
+        return self.mass * GRAVITY / 4.0
+
+    def thrusts(self, v_cmd, vel, rot, omega, out: np.ndarray | None = None) -> np.ndarray:
         """Rotor thrusts (4,) N from the commanded and measured world velocity (3,), the body
         rotation matrix (3, 3) and the body angular velocity (3,)."""
-        out = np.empty(4)
-        _quad_thrusts(
-            self._gains, self._mix_inv, np.asarray(v_cmd, float), np.asarray(vel, float),
-            np.ascontiguousarray(rot, float), np.asarray(omega, float), out,
-        )  # fmt: skip
+        out = np.empty(4) if out is None else out
+        _quad_thrusts(self._g, self._mix_inv, v_cmd, vel, rot, omega, out)
         return out
 
 
-@numba.njit(cache=True)
-def _quad_thrusts(g, mix_inv, v_cmd, vel, rot, omega, out):
-    """The cascade of :class:`QuadrotorOnboard`, compiled (it runs at every physics substep).
+@njit
+def _quad_thrusts(g, mix_inv, v_cmd, vel, rot, omega, out) -> None:
+    """The cascade of :class:`QuadrotorOnboard` (it runs at every physics substep).
 
     ``g = [mass, k_vel, acc_max, tan(tilt_max), thrust_max, K_R (3), K_ω (3), J (3)]``.
     Velocity error → acceleration (horizontal part capped) → thrust vector ``m(a + g ẑ)``
@@ -99,15 +126,13 @@ def _quad_thrusts(g, mix_inv, v_cmd, vel, rot, omega, out):
         fx *= lim / fh
         fy *= lim / fh
     fn = math.sqrt(fx * fx + fy * fy + fz * fz)
-    b3 = np.array([fx / fn, fy / fn, fz / fn])
-    b2 = np.array([0.0, b3[2], -b3[1]])  # b3 × x̂
-    b2 /= math.sqrt(b2[1] * b2[1] + b2[2] * b2[2])
-    b1 = np.array(
-        [
-            b2[1] * b3[2] - b2[2] * b3[1],
-            b2[2] * b3[0] - b2[0] * b3[2],
-            b2[0] * b3[1] - b2[1] * b3[0],
-        ]
+    b3 = (fx / fn, fy / fn, fz / fn)
+    n2 = math.sqrt(b3[2] * b3[2] + b3[1] * b3[1])
+    b2 = (0.0, b3[2] / n2, -b3[1] / n2)  # b3 × x̂, normalised
+    b1 = (
+        b2[1] * b3[2] - b2[2] * b3[1],
+        b2[2] * b3[0] - b2[0] * b3[2],
+        b2[0] * b3[1] - b2[1] * b3[0],
     )
     r_d = np.empty((3, 3))
     for i in range(3):
@@ -141,11 +166,9 @@ def _quad_thrusts(g, mix_inv, v_cmd, vel, rot, omega, out):
 
 
 @dataclass(frozen=True)
-class RoverParams:
-    """Geometry of ``assets/rover_dynamic.xml`` and the steering limits."""
+class RoverGains:
+    """Steering of the differential-drive rover (its geometry comes from the model)."""
 
-    wheel_radius: float = 0.1  # m
-    track: float = 0.4  # wheel separation [m]
     lookahead: float = 0.15  # steered point ahead of the chassis centre [m]
     omega_max: float = 6.0  # rad/s
     speed_max: float = 6.0  # m/s
@@ -156,14 +179,25 @@ class DiffDriveOnboard:
     ``v = cos ψ ẋ_P + sin ψ ẏ_P``, ``ω = (−sin ψ ẋ_P + cos ψ ẏ_P)/ℓ``; P then moves as commanded
     and the centre follows it, ℓ behind."""
 
-    def __init__(self, params: RoverParams | None = None):
-        self.params = params or RoverParams()
+    def __init__(self, wheel_radius: float, track: float, gains: RoverGains | None = None):
+        self.gains = gains or RoverGains()
+        self.wheel_radius = float(wheel_radius)
+        self.track = float(track)
 
-    def wheel_speeds(self, v_cmd: np.ndarray, yaw: float) -> np.ndarray:
+    @classmethod
+    def from_model(cls, model, gains: RoverGains | None = None) -> DiffDriveOnboard:
+        """Wheel radius (the left wheel's contact sphere) and track (twice its lateral offset)."""
+        geom = _id(model, mujoco.mjtObj.mjOBJ_GEOM, ROVER_WHEELS[0])
+        body = _id(model, mujoco.mjtObj.mjOBJ_BODY, ROVER_WHEELS[0])
+        return cls(
+            float(model.geom_size[geom, 0]), 2.0 * abs(float(model.body_pos[body, 1])), gains
+        )
+
+    def wheel_speeds(self, v_cmd, yaw: float) -> np.ndarray:
         """Left and right wheel angular velocities (2,) rad/s for a planar command (≥ 2,) m/s."""
-        p = self.params
-        c, s = np.cos(yaw), np.sin(yaw)
-        v = float(np.clip(c * v_cmd[0] + s * v_cmd[1], -p.speed_max, p.speed_max))
-        w = float(np.clip((-s * v_cmd[0] + c * v_cmd[1]) / p.lookahead, -p.omega_max, p.omega_max))
-        half = 0.5 * p.track
-        return np.array([v - w * half, v + w * half]) / p.wheel_radius
+        g = self.gains
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = min(max(c * v_cmd[0] + s * v_cmd[1], -g.speed_max), g.speed_max)
+        w = min(max((-s * v_cmd[0] + c * v_cmd[1]) / g.lookahead, -g.omega_max), g.omega_max)
+        half = 0.5 * self.track
+        return np.array([v - w * half, v + w * half]) / self.wheel_radius

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos.errors import InputError
 from mjlos.geometry import Cylinders, check_outside
 from mjlos.io import atomic_write_text
 
@@ -51,29 +52,29 @@ class WorldConfig:
             v = getattr(self, f.name)
             vals = v if isinstance(v, tuple) else (v,)
             if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals):
-                raise ValueError(f"WorldConfig.{f.name}: expected finite numbers, got {v!r}")
+                raise InputError(f"WorldConfig.{f.name}: expected finite numbers, got {v!r}")
         for name in ("n_obstacles", "n_elevated", "max_tries"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 0:
-                raise ValueError(f"WorldConfig.{name}: expected an integer >= 0, got {v!r}")
+                raise InputError(f"WorldConfig.{name}: expected an integer >= 0, got {v!r}")
         if not 0 < self.r_min <= self.r_max:
-            raise ValueError(
+            raise InputError(
                 f"WorldConfig.r_min: expected 0 < r_min <= r_max={self.r_max}, got {self.r_min!r}"
             )
         if not 0 < self.h_min <= self.h_max:
-            raise ValueError(
+            raise InputError(
                 f"WorldConfig.h_min: expected 0 < h_min <= h_max={self.h_max}, got {self.h_min!r}"
             )
         for name in ("field_size", "altitude"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"WorldConfig.{name}: expected > 0, got {getattr(self, name)!r}")
+                raise InputError(f"WorldConfig.{name}: expected > 0, got {getattr(self, name)!r}")
         for name in ("min_gap", "keep_out", "uav_ahead", "margin"):
             if getattr(self, name) < 0:
-                raise ValueError(f"WorldConfig.{name}: expected >= 0, got {getattr(self, name)!r}")
+                raise InputError(f"WorldConfig.{name}: expected >= 0, got {getattr(self, name)!r}")
         for name in ("elevated_base", "elevated_height"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
-                raise ValueError(f"WorldConfig.{name}: expected 0 < low <= high, got {(lo, hi)!r}")
+                raise InputError(f"WorldConfig.{name}: expected 0 < low <= high, got {(lo, hi)!r}")
 
 
 PRESETS: dict[str, WorldConfig] = {
@@ -86,11 +87,11 @@ def _vec3(value, name: str) -> np.ndarray:
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected 3 numbers, got {value!r}") from None
+        raise InputError(f"{name}: expected 3 numbers, got {value!r}") from None
     if a.shape != (3,):
-        raise ValueError(f"{name}: expected 3 numbers, got {value!r}")
+        raise InputError(f"{name}: expected 3 numbers, got {value!r}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: must be finite, got {a.tolist()}")
+        raise InputError(f"{name}: must be finite, got {a.tolist()}")
     a.setflags(write=False)
     return a
 
@@ -114,7 +115,7 @@ class World:
 
     def __post_init__(self) -> None:
         if not isinstance(self.obstacles, Cylinders):
-            raise ValueError(
+            raise InputError(
                 f"World.obstacles: expected Cylinders, got {type(self.obstacles).__name__}"
             )
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
@@ -125,13 +126,13 @@ class World:
             or not all(math.isfinite(x) for x in b)
             or not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5])
         ):
-            raise ValueError(
+            raise InputError(
                 f"World.bounds: expected (x_min, x_max, y_min, y_max, z_min, z_max) increasing, got {self.bounds!r}"
             )
         object.__setattr__(self, "bounds", b)
         for name in ("start_v", "goal_v"):
             if getattr(self, name)[2] != 0.0:
-                raise ValueError(
+                raise InputError(
                     f"World.{name}: the rover lives on z = 0, got z = {getattr(self, name)[2]}"
                 )
 
@@ -142,7 +143,7 @@ class World:
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
             p = getattr(self, name)
             if np.any(p < lo) or np.any(p > hi):
-                raise ValueError(
+                raise InputError(
                     f"World.{name}: {p.tolist()} lies outside the workspace bounds {self.bounds}"
                 )
             check_outside(f"World.{name}", p, self.obstacles, buffer, planar=name.endswith("_v"))
@@ -172,42 +173,42 @@ class World:
     def from_dict(cls, data: dict, source: str = "scenario") -> World:
         """Build from :meth:`to_dict` output; every missing or mistyped field is named."""
         if not isinstance(data, dict):
-            raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
+            raise InputError(f"{source}: expected a JSON object, got {type(data).__name__}")
         if data.get("format", FORMAT) != FORMAT:
-            raise ValueError(
+            raise InputError(
                 f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}"
             )
         for key in ("start_u", "start_v", "goal_u", "goal_v", "obstacles", "bounds"):
             if key not in data:
-                raise ValueError(f"{source}: missing field {key!r}")
+                raise InputError(f"{source}: missing field {key!r}")
         obs = data["obstacles"]
         if not isinstance(obs, list):
-            raise ValueError(
+            raise InputError(
                 f"{source}: field 'obstacles' must be a list, got {type(obs).__name__}"
             )
         centers, radii, heights = [], [], []
         for i, o in enumerate(obs):
             if not isinstance(o, dict):
-                raise ValueError(f"{source}: obstacles[{i}] must be an object, got {o!r}")
+                raise InputError(f"{source}: obstacles[{i}] must be an object, got {o!r}")
             for key in ("center", "radius", "height"):
                 if key not in o:
-                    raise ValueError(f"{source}: obstacles[{i}] is missing field {key!r}")
+                    raise InputError(f"{source}: obstacles[{i}] is missing field {key!r}")
             centers.append(_vec3(o["center"], f"{source}: obstacles[{i}].center"))
             for key, out in (("radius", radii), ("height", heights)):
                 v = o[key]
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise ValueError(f"{source}: obstacles[{i}].{key} must be a number, got {v!r}")
+                    raise InputError(f"{source}: obstacles[{i}].{key} must be a number, got {v!r}")
                 out.append(float(v))
         try:
             cyl = Cylinders(np.array(centers).reshape(-1, 3), np.array(radii), np.array(heights))
         except ValueError as e:
-            raise ValueError(f"{source}: {e}") from None
+            raise InputError(f"{source}: {e}") from None
         bounds = data["bounds"]
         if not isinstance(bounds, list) or len(bounds) != 6:
-            raise ValueError(f"{source}: field 'bounds' must be 6 numbers, got {bounds!r}")
+            raise InputError(f"{source}: field 'bounds' must be 6 numbers, got {bounds!r}")
         seed = data.get("seed")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-            raise ValueError(f"{source}: field 'seed' must be an integer or null, got {seed!r}")
+            raise InputError(f"{source}: field 'seed' must be an integer or null, got {seed!r}")
         try:
             return cls(
                 obstacles=cyl,
@@ -221,7 +222,7 @@ class World:
                 meta=dict(data.get("meta", {})),
             )
         except (ValueError, TypeError) as e:
-            raise ValueError(f"{source}: {e}") from None
+            raise InputError(f"{source}: {e}") from None
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1)
@@ -236,11 +237,11 @@ class World:
         try:
             text = path.read_text()
         except OSError as e:
-            raise ValueError(f"{path}: cannot read scenario ({e.strerror})") from None
+            raise InputError(f"{path}: cannot read scenario ({e.strerror})") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+            raise InputError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
         return cls.from_dict(data, source=str(path))
 
 
@@ -263,12 +264,12 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
     """
     if isinstance(preset, str):
         if preset not in PRESETS:
-            raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {preset!r}")
+            raise InputError(f"preset: expected one of {sorted(PRESETS)}, got {preset!r}")
         name, cfg = preset, PRESETS[preset]
     else:
         name, cfg = "custom", preset
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+        raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(1)[0])
     su, sv, gu, gv = _mission(cfg)
     n, ne = cfg.n_obstacles, cfg.n_elevated
@@ -296,7 +297,7 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
             placed.append(i)
             break
         else:
-            raise ValueError(
+            raise InputError(
                 f"sample_world: could not place obstacle {len(placed) + 1} of {n + ne} "
                 f"(radius {r:.2f} m) after max_tries={cfg.max_tries} draws with min_gap={cfg.min_gap} m "
                 f"in a {cfg.field_size} m field (seed {seed}); lower n_obstacles or min_gap"

@@ -14,6 +14,7 @@ from dm_control.utils import containers
 from mjlos.tasks.reconnaissance import Reconnaissance
 
 from mjlos.config import ControllerConfig
+from mjlos.errors import InputError
 from mjlos.sim import LOSPhysics
 from mjlos.world import World, sample_world
 
@@ -34,16 +35,20 @@ def make_environment(
     random=None,
 ) -> control.Environment:
     """The reconnaissance task on ``world`` as a ``dm_env.Environment`` (Δt = ``config.dt``)."""
-    if not isinstance(max_steps, int) or max_steps < 1:
-        raise ValueError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+        raise InputError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+    if not isinstance(world, World):
+        raise InputError(f"world: expected an mjlos World, got {type(world).__name__}")
     cfg = config if config is not None else ControllerConfig()
     world.validate(0.0)
     physics = LOSPhysics.from_world(world, fidelity)
     task = Reconnaissance(world, cfg, goal_tol, stop_on_collision, k_nearest, random=random)
+    # Half a control period short of max_steps: the physics clock, summed substep by substep,
+    # must not round past the limit and allow one step more.
     return control.Environment(
         physics,
         task,
-        time_limit=max_steps * cfg.dt,
+        time_limit=(max_steps - 0.5) * cfg.dt,
         control_timestep=cfg.dt,
         flat_observation=False,
     )
@@ -53,7 +58,8 @@ def _factory(
     preset: str, fidelity: str, seed: int | None = None, **overrides
 ) -> control.Environment:
     s = 0 if seed is None else seed
-    world = overrides.pop("world", None) or sample_world(preset, s)
+    world = overrides.pop("world", None)
+    world = sample_world(preset, s) if world is None else world
     overrides.setdefault("random", s)
     return make_environment(world, fidelity, **overrides)
 
@@ -70,5 +76,5 @@ ALL_TASKS = tuple(SUITE)
 def load(name: str, seed: int | None = None, **overrides) -> control.Environment:
     """The named task; ``overrides`` go to :func:`make_environment` (``world=`` replaces the preset)."""
     if name not in SUITE:
-        raise ValueError(f"task: unknown name {name!r}; expected one of {', '.join(ALL_TASKS)}")
+        raise InputError(f"task: unknown name {name!r}; expected one of {', '.join(ALL_TASKS)}")
     return SUITE[name](seed=seed, **overrides)

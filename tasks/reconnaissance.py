@@ -1,8 +1,8 @@
 """Forward reconnaissance: the UAV scouts ahead of the rover to both goals while keeping LOS.
 
-One world per task instance, fixed by its seed: ``initialize_episode`` restores the start state
-of the compiled model instead of recompiling (a reset costs a ``mj_forward``, not a compile).
-Different worlds are different tasks: ``mjlos.tasks.load(name, seed=s)``.
+One world per task instance, fixed by its seed: ``initialize_episode`` restores the start
+keyframe of the compiled model instead of recompiling (a reset costs a ``mj_forward``, not a
+compile). Different worlds are different tasks: ``mjlos.tasks.load(name, seed=s)``.
 """
 
 from __future__ import annotations
@@ -14,21 +14,36 @@ import numpy as np
 from dm_control.suite import base
 from dm_env import specs
 
-from mjlos._kernel import nearest_rows
 from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
+from mjlos.errors import InputError
+from mjlos.geometry import nearest_rows
+from mjlos.los import Assessor
 from mjlos.sim import LOSPhysics
 from mjlos.world import World
 
 __all__ = ["Reconnaissance"]
 
+_OBS_SHAPES = (
+    ("uav_position", (3,)),
+    ("uav_velocity", (3,)),
+    ("rover_position", (3,)),
+    ("rover_velocity", (3,)),
+    ("rover_heading", (1,)),
+    ("goal_uav", (3,)),
+    ("goal_ugv", (3,)),
+    ("los_phi_bar", (1,)),
+    ("los_delta_min", (1,)),
+    ("los_ray_clear", (1,)),
+)
+
 
 class Reconnaissance(base.Task):
     """Action: velocity commands ``[v_u (3), v_v planar (2)]`` m/s, bounded per axis by the speed
-    limits. Observations (an ``OrderedDict`` of float64 arrays): both vehicles' positions and
-    velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min), the ray's
-    verdict, and the ``k_nearest`` obstacles relative to each vehicle. Reward in [0, 1]: the mean
-    progress of the two vehicles towards their goals, given only while the ray sees LOS.
+    limits. Observations (an ``OrderedDict`` of new float64 arrays): both vehicles' positions and
+    velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min, with the LOS
+    parameters of ``config``, whatever policy runs), the ray's verdict, and the ``k_nearest``
+    obstacles relative to each vehicle. Reward in [0, 1]: the mean progress of the two vehicles
+    towards their goals, given only while the ray sees LOS.
     """
 
     def __init__(
@@ -40,23 +55,28 @@ class Reconnaissance(base.Task):
         k_nearest: int = 5,
         random=None,
     ):
-        if not goal_tol > 0:
-            raise ValueError(f"goal_tol: expected > 0, got {goal_tol!r}")
-        if not isinstance(k_nearest, int) or k_nearest < 0:
-            raise ValueError(f"k_nearest: expected an integer >= 0, got {k_nearest!r}")
+        if isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0:
+            raise InputError(f"goal_tol: expected a number > 0, got {goal_tol!r}")
+        if (
+            isinstance(k_nearest, bool)
+            or not isinstance(k_nearest, int)
+            or not 0 <= k_nearest <= 64
+        ):
+            raise InputError(f"k_nearest: expected an integer in [0, 64], got {k_nearest!r}")
         super().__init__(random=random)
         self.world = world
         self.config = config if config is not None else ControllerConfig()
-        self.goal_tol = goal_tol
-        self.stop_on_collision = stop_on_collision
+        self.goal_tol = float(goal_tol)
+        self.stop_on_collision = bool(stop_on_collision)
         self.k_nearest = k_nearest
-        self._assessor = Controller.from_world(world, self.config)
+        self._assessor = Assessor(world.obstacles, self.config)
+        self._table = world.obstacles.table()
         self._d0 = (
             max(float(np.linalg.norm(world.start_u - world.goal_u)), 1e-9),
             max(float(np.linalg.norm(world.start_v - world.goal_v)), 1e-9),
         )
-        self._obs_table = np.ascontiguousarray(world.obstacles.as_array())  # rows for nearest_rows
-        self.collided = False
+        self.contact_steps = 0  # control steps with a vehicle-obstacle contact since the reset
+        self.contact = False  # a contact during the last control step
 
     # --- dm_control.rl.control.Task ----------------------------------------------------------
     def action_spec(self, physics: LOSPhysics) -> specs.BoundedArray:
@@ -71,7 +91,7 @@ class Reconnaissance(base.Task):
 
     def observation_spec(self, physics: LOSPhysics) -> collections.OrderedDict:
         """Names, shapes and dtypes of :meth:`get_observation` (all float64)."""
-        shapes = dict(self._OBS_SHAPES)
+        shapes = dict(_OBS_SHAPES)
         if self.k_nearest:
             shapes.update(
                 obstacles_near_uav=(self.k_nearest, 5), obstacles_near_rover=(self.k_nearest, 5)
@@ -80,74 +100,61 @@ class Reconnaissance(base.Task):
             (k, specs.Array(shape=v, dtype=np.float64, name=k)) for k, v in shapes.items()
         )
 
-    _OBS_SHAPES = (
-        ("uav_position", (3,)),
-        ("uav_velocity", (3,)),
-        ("rover_position", (3,)),
-        ("rover_velocity", (3,)),
-        ("rover_heading", (1,)),
-        ("goal_uav", (3,)),
-        ("goal_ugv", (3,)),
-        ("los_phi_bar", (1,)),
-        ("los_delta_min", (1,)),
-        ("los_ray_clear", (1,)),
-    )
-
     def initialize_episode(self, physics: LOSPhysics) -> None:
         physics.reset_to_start()
-        self._assessor.reset()
-        self.collided = False
+        self.contact_steps = 0
+        self.contact = False
         self._assess(physics)
         super().initialize_episode(physics)
 
     def before_step(self, action, physics: LOSPhysics) -> None:
         a = np.asarray(action, dtype=float)
         if a.shape != (5,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"action: expected 5 finite numbers, got {a.tolist()}")
+            raise InputError(f"action: expected 5 finite numbers, got {a.tolist()}")
         physics.set_command(a[:3], a[3:5])
 
     def after_step(self, physics: LOSPhysics) -> None:
-        if physics.contact_steps:
-            self.collided = True
+        self.contact = physics.contact_substeps() > 0
+        self.contact_steps += self.contact
         self._assess(physics)
 
     def _assess(self, physics: LOSPhysics) -> None:
         """Everything the observation, reward and termination need, once per step."""
         x_u, x_v = physics.uav_position(), physics.rover_position()
         self._x = (x_u, x_v)
-        self._los = self._assessor.step(x_u, x_v).diagnostics
-        self._ray_clear = physics.los_ray()[0]
+        self._los = self._assessor.record(x_u, x_v)
+        self._ray_clear = physics.los_ray()
         self._dist = (math.dist(x_u, self.world.goal_u), math.dist(x_v, self.world.goal_v))
-
-    def _nearest(self, x: np.ndarray, planar: bool) -> np.ndarray:
-        """``(k, 5)``: rows ``[dx, dy, dz_base, radius, height]`` of the k closest obstacles (by the
-        UAV's signed distance, or the rover's horizontal one), zero rows when the world has fewer."""
-        out = np.zeros((self.k_nearest, 5))
-        nearest_rows(self._obs_table, x, planar, out)
-        return out
 
     def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
         x_u, x_v = self._x
         obs = collections.OrderedDict()
-        obs["uav_position"] = x_u
+        obs["uav_position"] = x_u.copy()
         obs["uav_velocity"] = physics.uav_velocity()
-        obs["rover_position"] = x_v
+        obs["rover_position"] = x_v.copy()
         obs["rover_velocity"] = physics.rover_velocity()
         obs["rover_heading"] = np.array([physics.rover_yaw()])
         obs["goal_uav"] = self.world.goal_u.copy()
         obs["goal_ugv"] = self.world.goal_v.copy()
-        obs["los_phi_bar"] = np.array([self._los.phi_bar])
-        obs["los_delta_min"] = np.array([min(self._los.delta_los_min, 1e3)])
+        obs["los_phi_bar"] = np.array([self._los["phi_bar"]])
+        obs["los_delta_min"] = np.array([min(self._los["delta_los_min"], 1e3)])
         obs["los_ray_clear"] = np.array([float(self._ray_clear)])
         if self.k_nearest:
-            obs["obstacles_near_uav"] = self._nearest(x_u, planar=False)
-            obs["obstacles_near_rover"] = self._nearest(x_v, planar=True)
+            obs["obstacles_near_uav"] = self.nearest_obstacles(x_u, planar=False)
+            obs["obstacles_near_rover"] = self.nearest_obstacles(x_v, planar=True)
         return obs
 
+    def nearest_obstacles(self, x: np.ndarray, planar: bool) -> np.ndarray:
+        """``(k, 5)``: rows ``[dx, dy, dz_base, radius, height]`` of the k closest obstacles (by the
+        UAV's signed distance, or the rover's horizontal one), zero rows when the world has fewer."""
+        out = np.zeros((self.k_nearest, 5))
+        nearest_rows(self._table, np.asarray(x, dtype=float), planar, out)
+        return out
+
     @property
-    def assessment(self):
-        """The LOS assessment (:class:`mjlos.controller.Diagnostics`) of the current state."""
-        return self._los
+    def ray_clear(self) -> bool:
+        """The ``mj_ray`` LOS verdict at the current step."""
+        return self._ray_clear
 
     def distances_to_goals(self) -> tuple[float, float]:
         """UAV and UGV distances to their final goals [m] at the current step."""
@@ -167,6 +174,6 @@ class Reconnaissance(base.Task):
     def get_termination(self, physics: LOSPhysics):
         if self.reached():
             return 0.0
-        if self.stop_on_collision and self.collided:
+        if self.stop_on_collision and self.contact_steps:
             return 0.0
         return None

@@ -47,7 +47,7 @@ def test_run_writes_every_output(tmp_path, capsys):
     z = np.load(out / "trajectory.npz")
     for k, shape in (("t", (31,)), ("x_u", (31, 3)), ("x_v", (31, 3)), ("v_u", (31, 3)), ("v_v", (31, 3)),
                      ("phi_bar", (31,)), ("eig_u", (31, 3)), ("eig_v", (31, 3)), ("los_ray", (31,)),
-                     ("los_analytic", (31,))):  # fmt: skip
+                     ("los_exact", (31,)), ("qpos", (31, 6)), ("basis_u", (31, 3, 3)), ("lead", (31,))):  # fmt: skip
         assert z[k].shape == shape, k
     assert z["los_ray"].dtype == bool
     xml = (out / "world.xml").read_text()
@@ -137,7 +137,7 @@ def test_study_resumes_and_keeps_finished_seeds(tmp_path, capsys):
         fh.write('{"seed": 2, "trunc')  # an interrupted write
     capsys.readouterr()
     assert main(["rollout", "--seeds", "0-2", "--max-steps", "20", "--out", str(out)]) == 0
-    assert "resuming: 2 done" in capsys.readouterr().out
+    assert "2 of 3 rows kept" in capsys.readouterr().out
     seeds = []
     for x in (out / "results.jsonl").read_text().splitlines():
         try:
@@ -148,7 +148,7 @@ def test_study_resumes_and_keeps_finished_seeds(tmp_path, capsys):
 
 
 def test_rollout_default_prints_metrics(capsys):
-    assert main(["rollout", "--max-steps", "50", "--backend", "numpy"]) == 0
+    assert main(["rollout", "--max-steps", "50"]) == 0
     out = capsys.readouterr().out
     assert "proposed on dense seed 0" in out and "los_fraction_exact" in out
 

@@ -10,21 +10,20 @@ import numpy as np
 import pytest
 
 from mjlos.config import ControllerConfig
+from mjlos.episode import rollout
 from mjlos.geometry import planar_signed_distance, segment_intersects, signed_distance
 from mjlos.metrics import episode_metrics, failure_cause
-from mjlos.rollout import rollout
 from mjlos.world import sample_world
 
 pytestmark = pytest.mark.slow
-BACKEND = "numba"
 
 
 def _study(config, seeds):
     rows = []
     for s in seeds:
         w = sample_world("dense", s)
-        tr = rollout(w, config, backend=BACKEND)
-        m = episode_metrics(tr, w, config.eps_los)
+        tr = rollout(w, config)
+        m = episode_metrics(tr, w)
         m["seed"] = s
         m["failure"] = failure_cause(tr, w, m)
         rows.append(m)
@@ -73,9 +72,7 @@ def test_never_enters_an_inflated_cylinder_from_200_random_starts():
         w = sample_world("dense", s)
         for _ in range(20):
             xu, xv = _random_start(w, rng, cfg.buffer)
-            tr = rollout(
-                dataclasses.replace(w, start_u=xu, start_v=xv), cfg, backend=BACKEND, max_steps=250
-            )
+            tr = rollout(dataclasses.replace(w, start_u=xu, start_v=xv), cfg, max_steps=250)
             starts += 1
             assert signed_distance(tr.x_u, w.obstacles, cfg.buffer).min() >= 0.0, (s, xu, xv)
             assert planar_signed_distance(tr.x_v, w.obstacles, cfg.buffer).min() >= 0.0, (s, xu, xv)

@@ -7,21 +7,18 @@ import pytest
 
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
+from mjlos.episode import rollout
 from mjlos.geometry import Cylinders, segment_intersects
-from mjlos.rollout import rollout
-
-BACKENDS = ["numpy", "numba"]
 
 
 @pytest.fixture(scope="module")
 def dense_traj(dense0):
-    return rollout(dense0, backend="numpy", max_steps=300)
+    return rollout(dense0, max_steps=300)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_matrices_spd_and_rover_planar_along_a_rollout(dense0, dense_traj, backend):
+def test_matrices_spd_and_rover_planar_along_a_rollout(dense0, dense_traj):
     """M_k symmetric, eigenvalues = the reported λ ≥ δ_λ; λ_v3 = 1; (v_v)_z = 0 exactly."""
-    ctl = Controller.from_world(dense0, backend=backend)
+    ctl = Controller.from_world(dense0)
     cfg = ctl.config
     for k in range(0, dense_traj.steps, 7):
         out = ctl.step(dense_traj.x_u[k], dense_traj.x_v[k])
@@ -36,12 +33,11 @@ def test_matrices_spd_and_rover_planar_along_a_rollout(dense0, dense_traj, backe
         assert np.linalg.norm(out.v_v) <= cfg.v_max_v + 1e-12
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_paper_mode_only_rescales_the_uav_velocity(backend):
+def test_paper_mode_only_rescales_the_uav_velocity():
     """SPEC §7 defect: Algorithm 1 with no ahead or recovery term gives v_u ∥ f_u (no steering)."""
     obs = Cylinders([[30.0, 2.0, 0.0], [60.0, -3.0, 0.0]], [4.0, 5.0], [30.0, 30.0])
     goal_u, goal_v = np.array([100.0, 0.0, 20.0]), np.array([80.0, 0.0, 0.0])
-    ctl = Controller(obs, goal_u, goal_v, ControllerConfig.paper(), backend=backend)
+    ctl = Controller(obs, goal_u, goal_v, ControllerConfig.paper())
     rng = np.random.default_rng(0)
     for _ in range(50):
         x_v = np.array([rng.uniform(0, 20), rng.uniform(-5, 5), 0.0])
@@ -56,13 +52,12 @@ def test_paper_mode_only_rescales_the_uav_velocity(backend):
         assert out.v_u @ f_u > 0
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_recovery_from_a_blocked_start(backend):
+def test_recovery_from_a_blocked_start():
     """A scene that starts in NLOS: σ_blk > 0, the UGV brakes, and LOS comes back; then σ_blk = 0."""
     obs = Cylinders([[10.0, 0.0, 0.0]], [3.0], [25.0])
     x_v = np.array([0.0, 0.0, 0.0])
     x_u = np.array([20.0, 0.5, 15.0])  # behind the cylinder as seen from the rover
-    ctl = Controller(obs, [60.0, 0.0, 20.0], [50.0, 0.0, 0.0], backend=backend)
+    ctl = Controller(obs, [60.0, 0.0, 20.0], [50.0, 0.0, 0.0])
     assert segment_intersects(x_u, x_v, obs).any()
     first = ctl.step(x_u, x_v).diagnostics
     assert first.sigma_blk > 0 and first.rho > 0
@@ -78,37 +73,34 @@ def test_recovery_from_a_blocked_start(backend):
     assert ctl.step(x_u, x_v).diagnostics.sigma_blk == 0.0
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_clear_line_of_sight_has_no_blockage(backend):
+def test_clear_line_of_sight_has_no_blockage():
     obs = Cylinders([[10.0, 30.0, 0.0]], [3.0], [25.0])
-    ctl = Controller(obs, [60.0, 0.0, 20.0], [50.0, 0.0, 0.0], backend=backend)
+    ctl = Controller(obs, [60.0, 0.0, 20.0], [50.0, 0.0, 0.0])
     d = ctl.step([2.0, 0.0, 20.0], [0.0, 0.0, 0.0]).diagnostics
     assert d.sigma_blk == 0.0 and d.rho == 0.0
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_empty_obstacle_set_is_well_defined(backend):
-    ctl = Controller(Cylinders.empty(), [60.0, 0.0, 20.0], [50.0, 0.0, 0.0], backend=backend)
+def test_empty_obstacle_set_is_well_defined():
+    ctl = Controller(Cylinders.empty(), [60.0, 0.0, 20.0], [50.0, 0.0, 0.0])
     out = ctl.step([2.0, 0.0, 20.0], [0.0, 0.0, 0.0])
     assert out.diagnostics.phi_los == 0.0 and out.diagnostics.sigma_blk == 0.0
     assert np.all(np.isfinite(out.v_u)) and np.all(np.isfinite(out.v_v))
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_same_inputs_same_outputs_bit_for_bit(dense0, dense_traj, backend):
-    a = Controller.from_world(dense0, backend=backend)
-    b = Controller.from_world(dense0, backend=backend)
+def test_same_inputs_same_outputs_bit_for_bit(dense0, dense_traj):
+    a = Controller.from_world(dense0)
+    b = Controller.from_world(dense0)
     for k in range(0, dense_traj.steps, 11):
         oa, ob = (
             a.step(dense_traj.x_u[k], dense_traj.x_v[k]),
             b.step(dense_traj.x_u[k], dense_traj.x_v[k]),
         )
         assert np.array_equal(oa.v_u, ob.v_u) and np.array_equal(oa.v_v, ob.v_v)
-        da, db = oa.diagnostics.as_array(), ob.diagnostics.as_array()
-        assert np.array_equal(da[:-1], db[:-1])  # all but the measured compute time
+        da, db = oa.diagnostics.record(), ob.diagnostics.record()
+        for name in da.dtype.names:  # all but the measured compute time
+            assert name == "compute_time" or np.array_equal(da[name], db[name]), name
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize(
     "x_u,x_v,match",
     [
@@ -118,8 +110,8 @@ def test_same_inputs_same_outputs_bit_for_bit(dense0, dense_traj, backend):
         ([3, 4, 0], [3, 4, 0], "same point"),
     ],
 )
-def test_bad_positions(dense0, backend, x_u, x_v, match):
-    ctl = Controller.from_world(dense0, backend=backend)
+def test_bad_positions(dense0, x_u, x_v, match):
+    ctl = Controller.from_world(dense0)
     with pytest.raises(ValueError, match=match):
         ctl.step(np.array(x_u, dtype=float), np.array(x_v, dtype=float))
 
@@ -127,18 +119,18 @@ def test_bad_positions(dense0, backend, x_u, x_v, match):
 def test_goal_inside_obstacle_is_rejected():
     obs = Cylinders([[10.0, 0.0, 0.0]], [3.0], [25.0])
     with pytest.raises(ValueError, match=r"goal_v.*inside obstacle 0"):
-        Controller(obs, [60.0, 0.0, 20.0], [10.0, 1.0, 0.0], backend="numpy")
+        Controller(obs, [60.0, 0.0, 20.0], [10.0, 1.0, 0.0])
     with pytest.raises(ValueError, match=r"goal_u.*inside obstacle 0"):
-        Controller(obs, [10.0, 0.0, 20.0], [50.0, 1.0, 0.0], backend="numpy")
+        Controller(obs, [10.0, 0.0, 20.0], [50.0, 1.0, 0.0])
     with pytest.raises(ValueError, match="goal_v: the rover's goal must lie on z = 0"):
-        Controller(obs, [60.0, 0.0, 20.0], [50.0, 1.0, 2.0], backend="numpy")
+        Controller(obs, [60.0, 0.0, 20.0], [50.0, 1.0, 2.0])
 
 
 @pytest.mark.parametrize(
     "kw,match",
     [
-        (dict(kappa=0.0), "kappa: expected > 0"),
-        (dict(buffer=-1.0), "buffer: expected >= 0"),
+        (dict(kappa=0.0), "kappa: expected a number > 0"),
+        (dict(buffer=-1.0), "buffer: expected a number >= 0"),
         (dict(clearance="exactish"), "clearance: expected one of"),
         (dict(n_samples=1), "n_samples"),
         (dict(delta_in=0.1, delta_out=0.01), "delta_in"),

@@ -6,22 +6,17 @@ and an obstacle at any physics substep, and by exact geometry on the swept steps
 
 import numpy as np
 import pytest
-from mjlos.tasks import make_environment
-from mjlos.tasks.episode import ControllerPolicy, run_episode
 
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
+from mjlos.study import RunOptions, run
 from mjlos.world import sample_world
 
 pytestmark = pytest.mark.slow
 
 
-def _study(fidelity, config, seeds):
+def _study(fidelity, method, seeds):
     rows = []
     for s in seeds:
-        w = sample_world("dense", s)
-        env = make_environment(w, fidelity, config)
-        m = run_episode(env, ControllerPolicy(Controller.from_world(w, config))).metrics
+        m = run(sample_world("dense", s), RunOptions(method=method, fidelity=fidelity)).metrics
         m["seed"] = s
         rows.append(m)
         print(f"{fidelity} seed {s}: steps {m['steps']} reached {m['reached']} contacts {m['collisions_contact']} "
@@ -31,7 +26,7 @@ def _study(fidelity, config, seeds):
 
 @pytest.mark.parametrize("fidelity", ["kinematic", "dynamic"])
 def test_proposed_dense_seeds_0_19(fidelity):
-    rows = _study(fidelity, ControllerConfig(), range(20))
+    rows = _study(fidelity, "proposed", range(20))
     failures = [f"seed {r['seed']}: {r['failure']}" for r in rows if r["failure"]]
     assert sum(r["collisions_contact"] for r in rows) == 0, failures
     assert sum(r["collisions"] for r in rows) == 0, failures
@@ -41,6 +36,6 @@ def test_proposed_dense_seeds_0_19(fidelity):
 
 def test_paper_mode_in_mujoco_collides():
     """Algorithm 1 as printed flies and drives into cylinders: MuJoCo's contacts report it."""
-    rows = _study("kinematic", ControllerConfig.paper(), range(10))
+    rows = _study("kinematic", "paper", range(10))
     assert sum(r["collisions_contact"] > 0 for r in rows) >= 8
     assert all(r["collisions_contact"] > 0 or r["collisions"] == 0 for r in rows)

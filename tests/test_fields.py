@@ -14,6 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mjlos.config import ControllerConfig
 from mjlos.fields import (
     ahead_push,
     derived_uav_goal,
@@ -23,13 +24,14 @@ from mjlos.fields import (
     ugv_forward,
 )
 from mjlos.geometry import Cylinders
+from mjlos.params import pack_params
 
 # ----------------------------------------------------------------------------- eq. 1 + cruise
 
 
 def test_nominal_field_eq1_no_cruise():
     """Eq. 1: f = −μ(x − x^g); x − x^g = (−3, −4, 0), μ = 1.2 -> (3.6, 4.8, 0)."""
-    f = nominal_field(np.array([1.0, 2.0, 3.0]), np.array([4.0, 6.0, 3.0]), 1.2, None)
+    f = nominal_field(np.array([1.0, 2.0, 3.0]), np.array([4.0, 6.0, 3.0]), 1.2, math.inf)
     np.testing.assert_allclose(f, [3.6, 4.8, 0.0], atol=1e-14)
 
 
@@ -77,7 +79,7 @@ def test_ugv_forward_eq3():
 def test_ugv_forward_at_goal_eq3():
     """Eq. 3: at the goal (horizontally) t̂_v = [1, 0, 0]."""
     t = ugv_forward(np.array([2.0, -1.0, 0.0]), np.array([2.0, -1.0, 5.0]))
-    assert t.tolist() == [1.0, 0.0, 0.0]
+    assert list(t) == [1.0, 0.0, 0.0]
 
 
 # ----------------------------------------------------------------------------- eqs. 4–6
@@ -87,7 +89,7 @@ def test_ahead_push_zero_when_ahead_eqs4_6():
     """Eqs. 4–6: s_f = t̂·P(x_u − x_v) = 5 > 0 -> σ_f = 0, push = 0."""
     push, sigma = ahead_push(np.array([5.0, 3.0, 20.0]), np.zeros(3), np.array([1.0, 0.0, 0.0]))
     assert sigma == 0.0
-    assert push.tolist() == [0.0, 0.0, 0.0]
+    assert list(push) == [0.0, 0.0, 0.0]
 
 
 def test_ahead_push_behind_eqs4_6():
@@ -133,35 +135,36 @@ def test_distance_term_too_far_and_zero_gain():
 
 GOAL_U = np.array([120.0, 40.0, 15.0])
 T_X = np.array([1.0, 0.0, 0.0])
+LEAD30 = math.sqrt(30.0**2 - 20.0**2)  # the lead of d_d = 30 m at 20 m altitude
 
 
 def test_derived_goal_ahead_distance_spec7():
     """SPEC §7: d_d = 30, z = 20 -> ℓ = sqrt(900 − 400) = sqrt(500) ≈ 22.36 m ahead along t̂."""
-    g = derived_uav_goal(np.zeros(3), np.array([100.0, 0.0, 0.0]), GOAL_U, T_X, 30.0, 20.0, 10.0)
+    g = derived_uav_goal(np.zeros(3), np.array([100.0, 0.0, 0.0]), GOAL_U, T_X, LEAD30, 20.0, 10.0)
     ell = math.sqrt(30.0**2 - 20.0**2)
     assert ell == pytest.approx(22.36, abs=0.005)
     np.testing.assert_allclose(g, [ell, 0.0, 20.0], atol=1e-12)
 
 
 def test_derived_goal_oblique_and_overhead_spec7():
-    """SPEC §7: g = P x_v + ℓ t̂ + z ẑ for an oblique t̂; d_d < z gives ℓ = 0 (overhead)."""
+    """SPEC §7: g = P x_v + ℓ t̂ + z ẑ for an oblique t̂; ℓ = 0 is overhead."""
     x_v = np.array([5.0, -2.0, 0.3])  # P removes the rover's z
     t = np.array([0.6, 0.8, 0.0])
-    g = derived_uav_goal(x_v, np.array([500.0, 500.0, 0.0]), GOAL_U, t, 25.0, 15.0, 10.0)
+    g = derived_uav_goal(x_v, np.array([500.0, 500.0, 0.0]), GOAL_U, t, 20.0, 15.0, 10.0)
     np.testing.assert_allclose(g, [5.0 + 20.0 * 0.6, -2.0 + 20.0 * 0.8, 15.0], atol=1e-12)
-    g0 = derived_uav_goal(x_v, np.array([500.0, 500.0, 0.0]), GOAL_U, t, 10.0, 20.0, 10.0)
+    g0 = derived_uav_goal(x_v, np.array([500.0, 500.0, 0.0]), GOAL_U, t, 0.0, 20.0, 10.0)
     np.testing.assert_allclose(g0, [5.0, -2.0, 20.0], atol=1e-12)
 
 
 def test_derived_goal_handover_endpoints_spec7():
     """SPEC §7 handover: UGV at its goal -> final UAV goal; beyond the radius -> pure derived."""
     goal_v = np.array([100.0, 0.0, 0.0])
-    at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0)
+    at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, LEAD30, 20.0, 10.0)
     np.testing.assert_allclose(at, GOAL_U, atol=1e-12)
     ell = math.sqrt(500.0)
     for dist in (10.0, 10.5, 50.0):  # at or beyond handover_radius = 10
         x_v = np.array([100.0 - dist, 0.0, 0.0])
-        g = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0)
+        g = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, LEAD30, 20.0, 10.0)
         np.testing.assert_allclose(g, [100.0 - dist + ell, 0.0, 20.0], atol=1e-12)
 
 
@@ -172,11 +175,11 @@ def test_derived_goal_zero_handover_radius_spec7():
     goal_v = np.array([100.0, 0.0, 0.0])
     x_v = np.array([50.0, 0.0, 0.0])
     expected = [50.0 + math.sqrt(500.0), 0.0, 20.0]
-    tiny = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, 30.0, 20.0, 1e-9)
+    tiny = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, LEAD30, 20.0, 1e-9)
     np.testing.assert_allclose(tiny, expected, atol=1e-12)
-    zero = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, 30.0, 20.0, 0.0)
+    zero = derived_uav_goal(x_v, goal_v, GOAL_U, T_X, LEAD30, 20.0, 0.0)
     np.testing.assert_allclose(zero, expected, atol=1e-12)
-    at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, 30.0, 20.0, 0.0)
+    at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, LEAD30, 20.0, 0.0)
     np.testing.assert_allclose(at, GOAL_U, atol=1e-12)
 
 
@@ -187,7 +190,8 @@ def test_derived_goal_handover_blend_continuous_spec7():
     ell = math.sqrt(500.0)
     xs = np.linspace(80.0, 100.0, 2001)  # step 0.01 m across the handover zone [90, 100]
     gs = [
-        derived_uav_goal(np.array([x, 0.0, 0.0]), goal_v, GOAL_U, T_X, 30.0, 20.0, 10.0) for x in xs
+        np.array(derived_uav_goal(np.array([x, 0.0, 0.0]), goal_v, GOAL_U, T_X, LEAD30, 20.0, 10.0))
+        for x in xs
     ]
     # Lipschitz bound: the derived part moves 1:1 with x_v, the blend moves at most
     # ‖g_derived − g_final‖/radius per metre (≤ (|100+ℓ−120| + 40 + 5)/10 + 1 < 10 per metre).
@@ -225,7 +229,7 @@ def test_recovery_terms_eqs25_29():
     u = [n_hat[0], n_hat[1], 1.0]
     un = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
     expected = [mu * sigma * c / un for c in u]  # eq. 28
-    f_add, rho = recovery_terms(delta, x_c, OBS, sigma, kappa, mu, eps_n)
+    f_add, rho = recovery_terms(delta, x_c, OBS.table(), sigma, kappa, mu, eps_n)
     np.testing.assert_allclose(f_add, expected, rtol=1e-12, atol=1e-15)
     assert rho == pytest.approx(math.tanh(kappa * sigma), rel=1e-14)  # eq. 29
     # Sanity on the hand numbers: ‖f_add‖ = μσ, pointing 45° up (n̂ is unit to 1e-6).
@@ -238,7 +242,7 @@ def test_recovery_terms_single_obstacle_direction_eqs26_28():
     direction (0.6, 0.8, 1)/sqrt(2)."""
     obs = Cylinders(np.array([[0.0, 0.0, 0.0]]), np.array([1.0]), np.array([10.0]))
     f_add, rho = recovery_terms(
-        np.array([-1.0]), np.array([3.0, 4.0, 7.0]), obs, 1.0, 10.0, 2.0, 0.0
+        np.array([-1.0]), np.array([3.0, 4.0, 7.0]), obs.table(), 1.0, 10.0, 2.0, 0.0
     )
     s = math.sqrt(0.36 + 0.64 + 1.0)
     np.testing.assert_allclose(f_add, [2.0 * 0.6 / s, 2.0 * 0.8 / s, 2.0 / s], rtol=1e-12)
@@ -248,7 +252,15 @@ def test_recovery_terms_single_obstacle_direction_eqs26_28():
 def test_recovery_terms_zero_when_clear_eq29():
     """Eqs. 28–29: σ_blk = 0 -> no escape term and ρ = 0 (the UGV is not braked)."""
     f_add, rho = recovery_terms(
-        np.array([0.4, 3.0]), np.array([3.0, 4.0, 5.0]), OBS, 0.0, 10.0, 1.2, 1e-6
+        np.array([0.4, 3.0]), np.array([3.0, 4.0, 5.0]), OBS.table(), 0.0, 10.0, 1.2, 1e-6
     )
-    assert f_add.tolist() == [0.0, 0.0, 0.0]
+    assert list(f_add) == [0.0, 0.0, 0.0]
     assert rho == 0.0
+
+
+def test_lead_from_d_d_and_altitude_spec7():
+    """ℓ = sqrt(max(d_d² − z², 0)): d_d = 30, z = 20 -> sqrt(500); d_d <= z -> 0 (overhead)."""
+    assert pack_params(ControllerConfig(d_d=30.0, altitude=20.0))[0]["lead"] == pytest.approx(
+        LEAD30
+    )
+    assert pack_params(ControllerConfig(d_d=10.0, altitude=20.0))[0]["lead"] == 0.0

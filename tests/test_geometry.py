@@ -3,7 +3,8 @@
 The truths used here are written from the geometry itself, never from the code under test:
 the distance to the cylinder surface as the minimum over its three pieces (side, top disc,
 bottom disc), dense sampling of that surface, exact containment, dense sampling of segments,
-finite differences, and the naive soft-min formula.
+finite differences, and the naive soft-min formula. A cylinder standing on the ground (base
+z <= 0) has no bottom disc: the ground is the floor, so the solid continues below it.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def _parts(points: np.ndarray, rows: np.ndarray, b: float):
     p = np.asarray(points, dtype=float)[..., None, :]
     x, y, zb, r, h = np.asarray(rows, dtype=float).reshape(-1, 5).T
     rho = np.sqrt((p[..., 0] - x) ** 2 + (p[..., 1] - y) ** 2)
-    return rho, p[..., 2], r + b, zb, zb + h
+    return rho, p[..., 2], r + b, np.where(zb <= 0.0, -np.inf, zb), zb + h
 
 
 def _inside(points, rows, b=0.0, closed=False) -> np.ndarray:
@@ -94,6 +95,7 @@ def _grid_surface_distance(p, row, b, n_side=4096, n_theta=1024, n_rad=160):
     """
     x, y, zb, r, h = (float(v) for v in row)
     rt, zt = r + b, zb + h
+    zb = -math.inf if zb <= 0.0 else zb  # on the ground: no bottom disc
     th = np.linspace(0.0, 2.0 * np.pi, n_side, endpoint=False)
     gap = min(max(p[2], zb), zt) - p[2]
     side = np.sqrt((p[0] - x - rt * np.cos(th)) ** 2 + (p[1] - y - rt * np.sin(th)) ** 2 + gap**2)
@@ -188,13 +190,14 @@ SDF_CASES = [
     (CYL_A, (0.5, 0.0, 5.0), 0.0, -1.5),  # inside, side nearest
     (CYL_A, (0.0, 0.0, 5.0), 0.0, -2.0),  # on the axis, mid-height
     (CYL_A, (0.0, 0.0, 9.5), 0.0, -0.5),  # on the axis, just under the top
-    (CYL_A, (0.0, 0.0, 0.25), 0.0, -0.25),  # on the axis, just above the base
+    (CYL_A, (0.0, 0.0, 0.25), 0.0, -2.0),  # on the axis, just above the ground: no base face
+    (CYL_E, (10.0, -5.0, 4.25), 0.0, -0.25),  # an elevated one: just above its base
     (CYL_A, (5.0, 0.0, 5.0), 0.0, 3.0),  # outside radially
     (CYL_A, (3.0, 4.0, 5.0), 0.0, 3.0),  # outside radially, oblique direction
     (CYL_A, (1.0, 0.0, 13.0), 0.0, 3.0),  # above the top, within the radius
-    (CYL_A, (0.0, 0.0, -1.0), 0.0, 1.0),  # below the base on the axis
+    (CYL_A, (2.0, 0.0, 0.0), 0.0, 0.0),  # on the side at the ground
     (CYL_A, (5.0, 0.0, 14.0), 0.0, 5.0),  # corner region: hypot(3, 4) to the rim
-    (CYL_A, (0.0, -5.0, -4.0), 0.0, 5.0),  # lower corner: hypot(3, 4) to the bottom rim
+    (CYL_A, (0.0, -5.0, -4.0), 0.0, 3.0),  # underground beside: the side continues below
     (CYL_A, (2.0, 0.0, 5.0), 0.0, 0.0),  # on the side
     (CYL_A, (0.0, 1.0, 10.0), 0.0, 0.0),  # on the top disc
     (CYL_A, (2.0, 0.0, 10.0), 0.0, 0.0),  # on the rim
@@ -306,7 +309,7 @@ def test_signed_distance_empty_set():
     [
         ((5.0, 0.0, 5.0), 3.0, 3.0),  # beside: agrees
         ((5.0, 0.0, 14.0), 5.0, 5.0),  # corner: agrees
-        ((0.0, 5.0, -4.0), 5.0, 5.0),  # lower corner: agrees
+        ((0.0, 5.0, 0.0), 3.0, 3.0),  # on the ground beside: agrees
         ((1.0, 0.0, 13.0), math.sqrt(10.0), 3.0),  # above within radius: printed too far
         ((0.5, 0.0, 5.0), 1.5, -1.5),  # inside: printed reads clear
         ((0.0, 0.0, 9.5), 2.0, -0.5),  # inside on the axis: printed reads 2 m clear
@@ -365,10 +368,11 @@ def test_printed_clearance_vs_true_distance(scene):
         (CYL_A, (5.0, 0.0, 5.0), (1.0, 0.0, 0.0)),
         (CYL_A, (0.0, -5.0, 5.0), (0.0, -1.0, 0.0)),
         (CYL_A, (0.0, 0.0, 13.0), (0.0, 0.0, 1.0)),  # above, on the axis
-        (CYL_A, (1.0, 1.0, -3.0), (0.0, 0.0, -1.0)),  # below, within the radius
+        (CYL_E, (10.0, -4.5, 3.0), (0.0, 0.0, -1.0)),  # below an elevated one, within the radius
         (CYL_A, (5.0, 0.0, 14.0), (0.6, 0.0, 0.8)),  # corner
         (CYL_A, (0.1, 0.0, 9.5), (0.0, 0.0, 1.0)),  # inside, top nearest
-        (CYL_A, (0.1, 0.0, 0.5), (0.0, 0.0, -1.0)),  # inside, base nearest
+        (CYL_A, (0.1, 0.0, 0.5), (1.0, 0.0, 0.0)),  # inside near the ground: the side nearest
+        (CYL_E, (10.0, -5.1, 4.5), (0.0, 0.0, -1.0)),  # inside an elevated one, base nearest
         (CYL_A, (0.0, 1.9, 5.0), (0.0, 1.0, 0.0)),  # inside, side nearest
         (CYL_E, (10.0, -5.0, 1.0), (0.0, 0.0, -1.0)),  # under an elevated base
     ],

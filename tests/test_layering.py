@@ -3,8 +3,12 @@
 import subprocess
 import sys
 
-CORE = ("mjlos", "mjlos.geometry", "mjlos.los", "mjlos.fields", "mjlos.modulation", "mjlos.avoidance",
-        "mjlos.controller", "mjlos._kernel", "mjlos.world", "mjlos.rollout", "mjlos.metrics", "mjlos.io")  # fmt: skip
+CORE = (
+    "mjlos", "mjlos.errors", "mjlos.jit", "mjlos.vec3", "mjlos.config", "mjlos.params",
+    "mjlos.diagnostics", "mjlos.geometry", "mjlos.los", "mjlos.fields", "mjlos.modulation",
+    "mjlos.avoidance", "mjlos.step", "mjlos.controller", "mjlos.world", "mjlos.episode",
+    "mjlos.metrics", "mjlos.io", "mjlos.methods", "mjlos.study",
+)  # fmt: skip
 
 
 def test_core_imports_no_mujoco():

@@ -51,6 +51,17 @@ SPEC6_DESIGNS = [
 Z = np.array([0.0, 0.0, 1.0])
 
 
+def _uav(*args):
+    """``uav_basis`` as (E (3, 3) with the basis as columns, fallback)."""
+    *cols, fb = uav_basis(*args)
+    return np.column_stack(cols), fb
+
+
+def _ugv(*args):
+    *cols, fb = ugv_basis(*args)
+    return np.column_stack(cols), fb
+
+
 def _kernel(phi: float, anchors=ANCHORS, eta=ETA) -> list[float]:
     """Eq. 37 by hand: w_m = exp(−η(Φ̄ − Φ̄*_m)²) / Σ_j exp(−η(Φ̄ − Φ̄*_j)²)."""
     e = [math.exp(-eta * (phi - a) ** 2) for a in anchors]
@@ -201,7 +212,7 @@ def test_uav_basis_orthonormal_right_handed_eqs32_33(x_u, x_v, goal, fallback):
     plane of e_u1 and d̂ (on d̂'s side) when not in the fallback."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.linalg.norm(goal - x_u) > 1e-3 and np.linalg.norm(x_v - x_u) > 1e-3)
-    e, fb = uav_basis(x_u, x_v, goal, fallback, 1e-3, 1e-2)
+    e, fb = _uav(x_u, x_v, goal, fallback, 1e-3, 1e-2)
     np.testing.assert_allclose(e.T @ e, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(np.cross(e[:, 0], e[:, 1]), e[:, 2], atol=1e-12)
     assert np.linalg.det(e) == pytest.approx(1.0, abs=1e-12)
@@ -233,7 +244,7 @@ def test_ugv_basis_orthonormal(x_u, x_v, goal, fallback):
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.hypot(*(goal - x_v)[:2]) > 1e-3 and np.linalg.norm(x_v - x_u) > 1e-3)
     t_hat = _unit([goal[0] - x_v[0], goal[1] - x_v[1], 0.0])
-    e, fb = ugv_basis(x_u, x_v, t_hat, fallback, 1e-3, 1e-2)
+    e, fb = _ugv(x_u, x_v, t_hat, fallback, 1e-3, 1e-2)
     np.testing.assert_allclose(e.T @ e, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(e[:, 0], t_hat, atol=1e-15)
     assert e[2, 1] == 0.0
@@ -253,7 +264,7 @@ def test_ugv_basis_orthonormal(x_u, x_v, goal, fallback):
 
 def test_uav_basis_fallback_parallel_eq33():
     """Eq. 33 fallback: d̂ ∥ e_u1 = x̂ -> e_u2 = (e_u1 × ẑ)/‖·‖ = −ŷ, e_u3 = e_u1 × e_u2 = −ẑ."""
-    e, fb = uav_basis(
+    e, fb = _uav(
         np.zeros(3), np.array([5.0, 0.0, 0.0]), np.array([10.0, 0.0, 0.0]), False, 1e-3, 1e-2
     )
     assert fb is True
@@ -265,7 +276,7 @@ def test_uav_basis_fallback_parallel_eq33():
 def test_uav_basis_fallback_oblique_eq33():
     """Eq. 33 fallback for an oblique e_u1 = (3, 4, 5)/√50: e_u2 = (e_u1 × ẑ)/‖e_u1 × ẑ‖."""
     goal = np.array([3.0, 4.0, 5.0])
-    e, fb = uav_basis(np.zeros(3), 2.0 * goal, goal, False, 1e-3, 1e-2)  # UGV behind the goal
+    e, fb = _uav(np.zeros(3), 2.0 * goal, goal, False, 1e-3, 1e-2)  # UGV behind the goal
     assert fb is True
     e1 = [3.0 / math.sqrt(50.0), 4.0 / math.sqrt(50.0), 5.0 / math.sqrt(50.0)]
     c = [e1[1], -e1[0], 0.0]  # e1 × ẑ = (e1y, −e1x, 0)
@@ -277,10 +288,10 @@ def test_uav_basis_fallback_oblique_eq33():
 def test_uav_basis_vertical_e1_fallback_spec5():
     """SPEC §5: vertical e_u1 with d̂ ∥ e_u1 (e_u1 × ẑ = 0) -> a fixed horizontal e_u2,
     still an orthonormal right-handed basis, the same axis for up and down."""
-    e_up, fb1 = uav_basis(
+    e_up, fb1 = _uav(
         np.zeros(3), np.array([0.0, 0.0, -5.0]), np.array([0.0, 0.0, 10.0]), False, 1e-3, 1e-2
     )
-    e_dn, fb2 = uav_basis(
+    e_dn, fb2 = _uav(
         np.array([1.0, 2.0, 30.0]),
         np.array([1.0, 2.0, 0.0]),
         np.array([1.0, 2.0, 20.0]),
@@ -302,7 +313,7 @@ def test_ugv_basis_fallback_eq33():
     t = np.array([0.6, 0.8, 0.0])
     x_v = np.zeros(3)
     x_u = np.array([-6.0, -8.0, 20.0])  # UAV straight behind, above: P d̂ ∥ t̂
-    e, fb = ugv_basis(x_u, x_v, t, False, 1e-3, 1e-2)
+    e, fb = _ugv(x_u, x_v, t, False, 1e-3, 1e-2)
     assert fb is True
     np.testing.assert_allclose(e[:, 1], [-0.8, 0.6, 0.0], atol=1e-15)
     np.testing.assert_allclose(e[:, 2], [0.0, 0.0, 1.0], atol=0.0)
@@ -326,7 +337,7 @@ def test_uav_basis_hysteresis_spec5():
     for s, want in zip(SINES, FLAGS, strict=True):
         th = math.asin(s)
         x_v = np.array([5.0 * math.cos(th), 5.0 * math.sin(th), 0.0])
-        e, flag = uav_basis(x_u, x_v, goal, flag, D_IN, D_OUT)
+        e, flag = _uav(x_u, x_v, goal, flag, D_IN, D_OUT)
         assert flag is want, s
         # fallback: e_u2 = x̂ × ẑ = −ŷ; otherwise p/‖p‖ = +ŷ
         np.testing.assert_allclose(e[:, 1], [0.0, -1.0 if want else 1.0, 0.0], atol=1e-12)
@@ -340,7 +351,7 @@ def test_ugv_basis_hysteresis_spec5():
     for s, want in zip(SINES, FLAGS, strict=True):
         th = math.asin(s)
         x_u = -np.array([5.0 * math.cos(th), 5.0 * math.sin(th), 0.0])  # d̂ = (cos θ, sin θ, 0)
-        e, flag = ugv_basis(x_u, x_v, t, flag, D_IN, D_OUT)
+        e, flag = _ugv(x_u, x_v, t, flag, D_IN, D_OUT)
         assert flag is want, s
         np.testing.assert_allclose(e[:, 1], [0.0, 1.0, 0.0], atol=1e-12)
 
@@ -382,7 +393,7 @@ def test_ugv_modulation_keeps_ground_plane(x_u, x_v, goal, fx, fy, lam):
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.hypot(*(goal - x_v)[:2]) > 1e-3 and np.linalg.norm(x_v - x_u) > 1e-3)
     t_hat = _unit([goal[0] - x_v[0], goal[1] - x_v[1], 0.0])
-    e, _ = ugv_basis(x_u, x_v, t_hat, False, 1e-3, 1e-2)
+    e, _ = _ugv(x_u, x_v, t_hat, False, 1e-3, 1e-2)
     m = modulation_matrix(e, np.array([lam[0], lam[1], 1.0]))
     v = m @ np.array([fx, fy, 0.0])
     assert v[2] == 0.0
@@ -399,7 +410,7 @@ def test_paper_defect_modulation_only_rescales_uav_spec7(x_u, x_v, goal, phi):
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.linalg.norm(goal - x_u) > 1e-2 and np.linalg.norm(x_v - x_u) > 1e-2)
     f = -1.2 * (x_u - goal)
-    e, _ = uav_basis(x_u, x_v, goal, False, 1e-3, 1e-2)
+    e, _ = _uav(x_u, x_v, goal, False, 1e-3, 1e-2)
     lam = _blend(phi, PAPER_TABLE2)[:3]
     mf = modulation_matrix(e, np.array(lam)) @ f
     cross = np.cross(mf, f) / (np.linalg.norm(mf) * np.linalg.norm(f))
@@ -420,7 +431,7 @@ def test_paper_defect_modulation_only_rescales_ugv_spec7(x_u, x_v, goal, phi):
     assume(np.hypot(*(goal - x_v)[:2]) > 1e-2 and np.linalg.norm(x_v - x_u) > 1e-2)
     f = -1.2 * (x_v - goal)
     t_hat = _unit([goal[0] - x_v[0], goal[1] - x_v[1], 0.0])
-    e, _ = ugv_basis(x_u, x_v, t_hat, False, 1e-3, 1e-2)
+    e, _ = _ugv(x_u, x_v, t_hat, False, 1e-3, 1e-2)
     lv = _blend(phi, PAPER_TABLE2)[3:]
     mf = modulation_matrix(e, np.array([lv[0], lv[1], 1.0])) @ f
     cross = np.cross(mf, f) / (np.linalg.norm(mf) * np.linalg.norm(f))

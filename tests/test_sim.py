@@ -67,8 +67,8 @@ def test_ray_ignores_the_vehicles():
     w = sample_world("dense", 0)
     ph = LOSPhysics.from_world(w, "kinematic")
     ph.reset_to_start()
-    clear, x = ph.los_ray()
-    assert clear and x == -1.0
+    assert ph.los_ray()
+    assert ph.ray_fraction(ph.uav_position(), ph.rover_position()) == -1.0
 
 
 def test_dynamic_quadrotor_holds_hover_and_follows_a_velocity_step():

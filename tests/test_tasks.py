@@ -8,10 +8,12 @@ import pytest
 from dm_env import test_utils
 from gymnasium.utils.env_checker import check_env
 from mjlos.tasks import gym as mjlos_gym
-from mjlos.tasks.episode import ControllerPolicy, run_episode
+from mjlos.tasks.plants import TaskPlant
 
 from mjlos import tasks
 from mjlos.controller import Controller
+from mjlos.episode import run_episode
+from mjlos.study import RunOptions, run
 
 SHORT = 25  # steps per episode in the conformance runs, so that episodes also end
 
@@ -74,8 +76,9 @@ def test_observations_match_specs_and_rewards_in_unit_interval(name):
 def test_same_seed_same_episode(name):
     def episode():
         env = tasks.load(name, seed=3, max_steps=30)
-        rec = run_episode(env, ControllerPolicy(Controller.from_world(env.task.world)))
-        return rec.arrays()
+        w = env.task.world
+        tr = run_episode(Controller.from_world(w), TaskPlant(env), w.goal_u, w.goal_v)
+        return tr.columns()
 
     a, b = episode(), episode()
     for k in a:
@@ -108,9 +111,8 @@ def test_reset_keeps_the_world_and_restores_the_start():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["recon_dense_kinematic", "recon_dense_dynamic"])
 def test_controller_policy_reaches_both_goals_without_collision(name):
-    env = tasks.load(name, seed=0)
-    rec = run_episode(env, ControllerPolicy(Controller.from_world(env.task.world)))
-    m = rec.metrics
+    fidelity = name.split("_")[2]
+    m = run(tasks.load(name, seed=0).task.world, RunOptions(fidelity=fidelity)).metrics
     assert m["reached"], m["failure"]
     assert m["collisions"] == 0 and m["collisions_contact"] == 0
     assert m["los_fraction_ray"] >= 0.99
@@ -142,4 +144,4 @@ def test_nearest_obstacles_observation_matches_geometry():
             order = np.argsort(fn(x, w.obstacles), kind="stable")[:5]
             expected = table[order].copy()
             expected[:, :3] -= x
-            assert np.allclose(env.task._nearest(x, planar), expected)
+            assert np.allclose(env.task.nearest_obstacles(x, planar), expected)

@@ -1,39 +1,54 @@
-"""``mjlos bench``: controller step time, compiled kernel vs the plain numpy step, side by side.
+"""``mjlos bench``: what the controller and an episode cost, measured side by side in one run.
 
-Replays states from real rollouts (dense preset) through both backends in the same run, prints
-median / P95 / min / max per step and the speed-up ratio, checks that both backends agree, then
-the cost as the obstacle count N, the segment samples S and the number of anchors vary.
-Timings are wall-clock on a shared machine: compare the ratios, which are measured side by side.
+- The controller step (dense world, N = 45, S = 50) on states replayed from real rollouts:
+  through ``Controller.step`` and as the bare compiled call, median / P95 / min / max.
+- The same code interpreted (``NUMBA_DISABLE_JIT=1``, in a subprocess) on a few states.
+- The step's cost as the obstacle count N, the segment samples S and the anchors M vary.
+- A MuJoCo episode of ``--episode`` steps through the one episode loop, on the bare physics and
+  through the dm_control task, both fidelities; the runs alternate and the fastest of
+  ``--repeat`` is kept.
+
+Timings are wall-clock on a shared machine: compare the ratios, measured side by side.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import subprocess
+import sys
 import time
 
 import numpy as np
 
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
-from mjlos.rollout import rollout
+from mjlos.diagnostics import DIAGNOSTICS
+from mjlos.episode import rollout, run_episode
+from mjlos.errors import InputError
+from mjlos.step import controller_step
 from mjlos.world import WorldConfig, sample_world
 
 
-def _states(n: int) -> tuple[np.ndarray, np.ndarray]:
+def replay_states(n: int, config: ControllerConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` (x_u, x_v) states from rollouts of the proposed controller in dense worlds 0, 1, ..."""
     xs_u, xs_v = [], []
     seed = 0
     while sum(len(x) for x in xs_u) < n:
-        tr = rollout(sample_world("dense", seed), backend="numpy")
+        tr = rollout(sample_world("dense", seed), config)
         xs_u.append(tr.x_u)
         xs_v.append(tr.x_v)
         seed += 1
-    return np.concatenate(xs_u)[:n], np.concatenate(xs_v)[:n]
+    return np.ascontiguousarray(np.concatenate(xs_u)[:n]), np.ascontiguousarray(
+        np.concatenate(xs_v)[:n]
+    )
 
 
-def _time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1):
-    ctl.step(x_u[0], x_v[0])  # warm-up (compilation, caches)
+def time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
+    """Per-step wall time of ``ctl.step`` [µs] over the states (after one warm-up call)."""
+    ctl.step(x_u[0], x_v[0])
     ctl.reset()
     clock = time.perf_counter_ns
     out = np.empty(len(x_u) * repeat)
@@ -44,88 +59,74 @@ def _time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int =
             ctl.step(a, b)
             out[k] = clock() - t0
             k += 1
-    return out * 1e-3  # µs
+    return out * 1e-3
 
 
-def _stats(us: np.ndarray) -> dict:
-    return {
-        "median_us": float(np.median(us)),
-        "p95_us": float(np.percentile(us, 95)),
-        "min_us": float(us.min()),
-        "max_us": float(us.max()),
-        "steps": len(us),
-    }
+def time_compiled(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
+    """Per-step wall time of the bare compiled call (one preallocated record) [µs]."""
+    out = np.zeros(1, DIAGNOSTICS)
+    args = (ctl._table, ctl._anchors, ctl._params, ctl._state, out)
+    clock = time.perf_counter_ns
+    res = np.empty(len(x_u))
+    for k, (a, b) in enumerate(zip(x_u, x_v)):
+        t0 = clock()
+        controller_step(a, b, *args)
+        res[k] = clock() - t0
+    return res * 1e-3
 
 
-def _agreement(world, x_u, x_v, config) -> float:
-    """Largest ``|numba − numpy| / (|numpy| + 1e-3 m/s)`` over the velocity components."""
-    a = Controller.from_world(world, config, backend="numba")
-    b = Controller.from_world(world, config, backend="numpy")
-    worst = 0.0
-    for p, q in zip(x_u, x_v):
-        oa, ob = a.step(p, q), b.step(p, q)
-        for u, v in ((oa.v_u, ob.v_u), (oa.v_v, ob.v_v)):
-            worst = max(worst, float(np.max(np.abs(u - v) / (np.abs(v) + 1e-3))))
-    return worst
+def stats(us: np.ndarray) -> dict:
+    return {"median_us": float(np.median(us)), "p95_us": float(np.percentile(us, 95)),
+            "min_us": float(us.min()), "max_us": float(us.max()), "steps": len(us)}  # fmt: skip
 
 
-def bare_loop(world, fidelity: str, steps: int) -> dict:
-    """Controller + physics + one ``mj_ray`` per step, nothing else: the floor under the task."""
+_INTERPRETED = """
+import json, sys, time, numpy as np
+from mjlos import Controller, sample_world
+x = np.array(json.loads(sys.stdin.read()))
+ctl = Controller.from_world(sample_world("dense", 0))
+t = []
+for row in x:
+    t0 = time.perf_counter(); ctl.step(row[:3], row[3:]); t.append(time.perf_counter() - t0)
+print(json.dumps({"median_us": 1e6 * float(np.median(t)), "steps": len(t)}))
+"""
+
+
+def interpreted(x_u: np.ndarray, x_v: np.ndarray) -> dict:
+    """The same step under ``NUMBA_DISABLE_JIT=1`` (plain Python), in a fresh process."""
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    states = json.dumps(np.hstack([x_u, x_v]).tolist())
+    r = subprocess.run([sys.executable, "-c", _INTERPRETED], input=states, env=env,
+                       capture_output=True, text=True, check=True)  # fmt: skip
+    return json.loads(r.stdout)
+
+
+def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
+    """The same episode on the bare physics and through the task, alternated; fastest kept."""
+    from mjlos.tasks import make_environment
+    from mjlos.tasks.plants import PhysicsPlant, TaskPlant
+
     from mjlos.sim import LOSPhysics
 
-    ph = LOSPhysics.from_world(world, fidelity)
-    ctl = Controller.from_world(world)
-    n_sub = round(ctl.config.dt / ph.model.opt.timestep)
-    ph.reset_to_start()
-    ctl.step(ph.uav_position(), ph.rover_position())  # warm-up
-    ctl.reset()
-    ctrl = 0.0
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        out = ctl.step(ph.uav_position(), ph.rover_position())
-        ctrl += out.diagnostics.compute_time
-        ph.los_ray()
-        ph.set_command(out.v_u, out.v_v)
-        ph.step(n_sub)
-    wall = time.perf_counter() - t0
-    return {"steps": steps, "wall_ms": 1e3 * wall, "controller_ms": 1e3 * ctrl,
-            "physics_ms": 1e3 * ph.physics_time, "ray_ms": 1e3 * ph.ray_time}  # fmt: skip
-
-
-def task_loop(world, fidelity: str, steps: int) -> dict:
-    """The same episode through the dm_control task and :func:`mjlos.tasks.episode.run_episode`
-    (observations, reward, recording and the metrics included)."""
-    from mjlos.tasks import make_environment
-    from mjlos.tasks.episode import ControllerPolicy, run_episode
-
-    env = make_environment(world, fidelity, max_steps=steps)
-    policy = ControllerPolicy(Controller.from_world(world))
-    t0 = time.perf_counter()
-    env.reset()
-    reset_ms = 1e3 * (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    rec = run_episode(env, policy)
-    wall = time.perf_counter() - t0
-    m = rec.metrics
-    return {"steps": m["steps"], "wall_ms": 1e3 * wall, "reset_ms": reset_ms,
-            "controller_ms": 1e3 * m["exec_time_s"], "physics_ms": 1e3 * m["physics_time_s"],
-            "ray_ms": 1e3 * m["ray_time_s"], "steps_per_s": m["steps"] / wall}  # fmt: skip
-
-
-def episode_report(steps: int) -> dict:
-    world = sample_world("dense", 0)
-    res = {}
-    for fidelity in ("kinematic", "dynamic"):
-        bare_loop(world, fidelity, 5)  # compile caches, first-call costs
-        task_loop(world, fidelity, 5)
-        res[fidelity] = {
-            "bare": bare_loop(world, fidelity, steps),
-            "task": task_loop(world, fidelity, steps),
-        }
-        res[fidelity]["task_over_bare"] = (
-            res[fidelity]["task"]["wall_ms"] / res[fidelity]["bare"]["wall_ms"]
-        )
-    return res
+    cfg = ControllerConfig()
+    plants = {
+        "bare": PhysicsPlant(LOSPhysics.from_world(world, fidelity), cfg.dt),
+        "task": TaskPlant(make_environment(world, fidelity, cfg, max_steps=steps)),
+    }
+    policy = Controller.from_world(world, cfg)
+    best: dict = {}
+    for _ in range(repeat + 1):  # the first round warms up
+        for name, plant in plants.items():
+            t0 = time.perf_counter()
+            tr = run_episode(policy, plant, world.goal_u, world.goal_v, max_steps=steps)
+            wall = time.perf_counter() - t0
+            ctrl = float(np.sum(tr.diagnostics["compute_time"]))
+            r = {"steps": tr.steps, "wall_ms": 1e3 * wall, "controller_ms": 1e3 * ctrl,
+                 "plant_ms": 1e3 * plant.summary()["plant_time_s"]}  # fmt: skip
+            if name not in best or r["wall_ms"] < best[name]["wall_ms"]:
+                best[name] = r
+    best["task_over_bare"] = best["task"]["wall_ms"] / best["bare"]["wall_ms"]
+    return best
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,46 +135,38 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "--steps", type=int, default=2000, help="states replayed per measurement (default 2000)"
-    )
-    p.add_argument(
-        "--numpy-steps",
-        type=int,
-        default=500,
-        help="states for the slower numpy backend (default 500)",
-    )
+    p.add_argument("--steps", type=int, default=2000, help="states replayed (default 2000)")
+    p.add_argument("--repeat", type=int, default=3, help="repetitions, fastest kept (default 3)")
+    p.add_argument("--interpreted", type=int, default=20, metavar="STATES",
+                   help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
-    p.add_argument(
-        "--episode", type=int, default=462, metavar="STEPS",
-        help="also time a STEPS-step MuJoCo episode, bare loop vs task loop (default 462; 0: skip)",
-    )  # fmt: skip
+    p.add_argument("--episode", type=int, default=462, metavar="STEPS",
+                   help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     args = p.parse_args(argv)
-    if args.steps < 10 or args.numpy_steps < 10:
-        raise ValueError(
-            f"--steps/--numpy-steps: expected >= 10, got {args.steps}/{args.numpy_steps}"
+    if args.steps < 10 or args.repeat < 1 or args.episode < 0 or args.interpreted < 0:
+        raise InputError(
+            f"--steps >= 10, --repeat >= 1, --episode/--interpreted >= 0 expected, got "
+            f"{args.steps}/{args.repeat}/{args.episode}/{args.interpreted}"
         )
-
-    x_u, x_v = _states(args.steps)
+    x_u, x_v = replay_states(args.steps)
     world = sample_world("dense", 0)
     cfg = ControllerConfig()
     t0 = time.perf_counter()
-    fast = Controller.from_world(world, cfg, backend="numba")
-    fast.step(x_u[0], x_v[0])
-    first_call_s = time.perf_counter() - t0
-    ref = Controller.from_world(world, cfg, backend="numpy")
+    ctl = Controller.from_world(world, cfg)
+    ctl.step(x_u[0], x_v[0])
     res: dict = {
         "machine": f"{platform.processor() or platform.machine()}, python {platform.python_version()}",
         "N": len(world.obstacles),
         "S": cfg.n_samples,
-        "first_call_s": first_call_s,
-        "numba": _stats(_time_steps(fast, x_u, x_v)),
-        "numpy": _stats(_time_steps(ref, x_u[: args.numpy_steps], x_v[: args.numpy_steps])),
-        "max_rel_dev_velocity": _agreement(world, x_u[::4], x_v[::4], cfg),
+        "first_call_s": time.perf_counter() - t0,
+        "step": stats(time_steps(ctl, x_u, x_v, args.repeat)),
+        "compiled_call": stats(
+            np.concatenate([time_compiled(ctl, x_u, x_v) for _ in range(args.repeat)])
+        ),
     }
-    res["speedup_median"] = res["numpy"]["median_us"] / res["numba"]["median_us"]
-
+    if args.interpreted:
+        res["interpreted"] = interpreted(x_u[: args.interpreted], x_v[: args.interpreted])
     if not args.no_scaling:
         sub_u, sub_v = x_u[:1000], x_v[:1000]
         res["by_N"] = {}
@@ -181,55 +174,51 @@ def main(argv: list[str] | None = None) -> int:
             w = sample_world(
                 WorldConfig(n_obstacles=n, field_size=100.0 * np.sqrt(max(n, 45) / 45)), 0
             )
-            res["by_N"][n] = _stats(_time_steps(Controller.from_world(w, cfg), sub_u, sub_v))
+            res["by_N"][n] = stats(time_steps(Controller.from_world(w, cfg), sub_u, sub_v))
         res["by_S"] = {}
         for s in (25, 50, 100, 200):
             c = ControllerConfig(n_samples=s)
-            res["by_S"][s] = _stats(_time_steps(Controller.from_world(world, c), sub_u, sub_v))
+            res["by_S"][s] = stats(time_steps(Controller.from_world(world, c), sub_u, sub_v))
         res["by_anchors"] = {}
         for m in (3, 5, 10, 20):
             c = ControllerConfig(
                 eigen_design="eq35", anchors=tuple(np.round(np.linspace(0, 0.99, m), 4))
             )
-            res["by_anchors"][m] = _stats(
-                _time_steps(Controller.from_world(world, c), sub_u, sub_v)
-            )
-
+            res["by_anchors"][m] = stats(time_steps(Controller.from_world(world, c), sub_u, sub_v))
     if args.episode:
-        res["episode"] = episode_report(args.episode)
+        res["episode"] = {
+            f: episode_pair(world, f, args.episode, args.repeat) for f in ("kinematic", "dynamic")
+        }
 
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
     print(f"controller step, dense world N = {res['N']}, S = {res['S']}  ({res['machine']})")
-    print(f"first call (compile or load from cache): {first_call_s:.2f} s")
-    print(
-        f"{'backend':<8} {'steps':>6} {'median µs':>10} {'P95 µs':>9} {'min µs':>8} {'max µs':>9}"
-    )
-    for b in ("numba", "numpy"):
-        s = res[b]
-        print(
-            f"{b:<8} {s['steps']:>6} {s['median_us']:>10.2f} {s['p95_us']:>9.2f} "
-            f"{s['min_us']:>8.2f} {s['max_us']:>9.1f}"
-        )
-    print(f"speed-up (numpy median / numba median): {res['speedup_median']:.1f}x")
-    print(
-        f"max relative deviation of the velocities, numba vs numpy: {res['max_rel_dev_velocity']:.1e}"
-    )
-    for key, label in (("by_N", "obstacles N"), ("by_S", "samples S"), ("by_anchors", "anchors M")):
+    print(f"first call (compile, or load from the cache): {res['first_call_s']:.2f} s")
+    print(f"{'':<22} {'steps':>6} {'median µs':>10} {'P95 µs':>9} {'min µs':>8} {'max µs':>9}")
+    for key, label in (("step", "Controller.step"), ("compiled_call", "compiled call alone")):
+        s = res[key]
+        print(f"{label:<22} {s['steps']:>6} {s['median_us']:>10.2f} {s['p95_us']:>9.2f} "
+              f"{s['min_us']:>8.2f} {s['max_us']:>9.1f}")  # fmt: skip
+    if "interpreted" in res:
+        i = res["interpreted"]
+        print(f"interpreted (NUMBA_DISABLE_JIT=1), {i['steps']} states: median {i['median_us'] / 1e3:.1f} ms "
+              f"({i['median_us'] / res['step']['median_us']:.0f}x the compiled step)")  # fmt: skip
+    for key, label, base in (
+        ("by_N", "obstacles N", 45),
+        ("by_S", "samples S", 50),
+        ("by_anchors", "anchors M", 5),
+    ):
         if key in res:
-            base = res[key][45 if key == "by_N" else 50 if key == "by_S" else 5]["median_us"]
-            row = "  ".join(
-                f"{k}: {v['median_us']:.2f} µs ({v['median_us'] / base:.2f}x)"
+            b = res[key][base]["median_us"]
+            cells = "  ".join(
+                f"{k}: {v['median_us']:.2f} µs ({v['median_us'] / b:.2f}x)"
                 for k, v in res[key].items()
             )
-            print(f"numba median by {label:<12} {row}")
+            print(f"median by {label:<12} {cells}")
     for fidelity, r in res.get("episode", {}).items():
         b, t = r["bare"], r["task"]
-        print(
-            f"{b['steps']}-step {fidelity} episode, dense seed 0: bare loop {b['wall_ms']:.1f} ms "
-            f"(controller {b['controller_ms']:.1f}, physics {b['physics_ms']:.1f}, ray {b['ray_ms']:.2f}); "
-            f"through the task {t['wall_ms']:.1f} ms ({r['task_over_bare']:.2f}x the bare loop, "
-            f"{t['steps_per_s']:.0f} steps/s, reset {t['reset_ms']:.2f} ms)"
-        )
+        print(f"{b['steps']}-step {fidelity} episode, dense seed 0 (fastest of {args.repeat}): bare physics "
+              f"{b['wall_ms']:.1f} ms (controller {b['controller_ms']:.1f}, physics {b['plant_ms']:.1f}); "
+              f"through the task {t['wall_ms']:.1f} ms = {r['task_over_bare']:.2f}x the bare loop")  # fmt: skip
     return 0

@@ -5,10 +5,12 @@ from __future__ import annotations
 import importlib
 import sys
 
+from mjlos.errors import InputError
+
 COMMANDS = {
     "run": (
         "mjlos.tools.run",
-        "an episode in MuJoCo (dm_control task), LOS by mj_ray; writes world.xml etc.",
+        "an episode or a seed study: MuJoCo (dm_control task, LOS by mj_ray) or rollout",
     ),
     "view": (
         "mjlos.tools.view",
@@ -16,7 +18,7 @@ COMMANDS = {
     ),
     "rollout": (
         "mjlos.tools.rollout",
-        "kinematic rollout(s) of a policy in seeded worlds, with metrics",
+        "mjlos run --fidelity rollout: the pure kinematic rollout, no MuJoCo",
     ),
     "eigen": (
         "mjlos.tools.eigen",
@@ -56,10 +58,10 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    module = importlib.import_module(COMMANDS[name][0])
     try:
+        module = importlib.import_module(COMMANDS[name][0])
         return int(module.main(rest))
-    except ValueError as e:
+    except InputError as e:
         print(f"mjlos {name}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 
-import mujoco
 import numpy as np
 
 from mjlos.config import ControllerConfig
+from mjlos.errors import InputError
 from mjlos.geometry import segment_clearance, segment_intersects, signed_distance
 from mjlos.los import assess_los
 from mjlos.sim import LOSPhysics
@@ -60,14 +60,10 @@ def check(
             WorldConfig(n_obstacles=n_ground, n_elevated=n_elevated), seed * 1000 + w_i
         )
         physics = LOSPhysics.from_world(world, "kinematic")
-        m, d = physics.model.ptr, physics.data.ptr
-        mujoco.mj_kinematics(m, d)
-        groups = physics._ray_groups
-        geom = np.zeros(1, dtype=np.int32)
+        physics.forward()
         band_w = band + np.log(len(world.obstacles)) / cfg.kappa
         for a, b in zip(*random_segments(world, n_segments, rng)):
-            x = mujoco.mj_ray(m, d, a, b - a, groups, 1, -1, geom)
-            ray_blocked = 0.0 <= x <= 1.0
+            ray_blocked = not physics.ray_clear(a, b)
             exact_blocked = bool(segment_intersects(a, b, world.obstacles).any())
             total += 1
             if ray_blocked == exact_blocked:
@@ -106,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     if args.worlds < 1 or args.segments < 1:
-        raise ValueError(f"--worlds/--segments: expected >= 1, got {args.worlds}/{args.segments}")
+        raise InputError(f"--worlds/--segments: expected >= 1, got {args.worlds}/{args.segments}")
     r = check(args.worlds, args.segments, args.seed)
     if args.json:
         print(json.dumps(r, indent=1))

@@ -11,7 +11,8 @@ import argparse
 import os
 import sys
 
-from mjlos.tools.common import METHODS, method_config
+from mjlos.errors import InputError
+from mjlos.methods import METHODS, make_policy, method_config
 
 DEFAULT_TASK = "recon_dense_kinematic"
 XVFB_HINT = 'xvfb-run -s "-screen 0 1280x720x24" mjlos view'
@@ -24,10 +25,10 @@ def _use_glfw() -> None:
     import, which under ``mjlos view`` happens below, so overriding it here is enough.
     """
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise ValueError(f"no display: DISPLAY is not set; without a screen run {XVFB_HINT}")
+        raise InputError(f"no display: DISPLAY is not set; without a screen run {XVFB_HINT}")
     render = sys.modules.get("dm_control._render")
     if render is not None and render.BACKEND != "glfw":
-        raise ValueError(
+        raise InputError(
             f"dm_control was already imported with MUJOCO_GL={render.BACKEND}; the viewer needs "
             "glfw: run `mjlos view` in a fresh process"
         )
@@ -43,7 +44,7 @@ def _use_glfw() -> None:
     glfw.ERROR_REPORTING = "warn"
     if not ok:
         display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-        raise ValueError(
+        raise InputError(
             f"cannot open display {display!r} (DISPLAY); without a screen run {XVFB_HINT}"
         )
 
@@ -54,19 +55,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--task", default=DEFAULT_TASK, help=f"task name (default {DEFAULT_TASK})")
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
-    p.add_argument("--method", choices=METHODS, default="proposed")
+    p.add_argument("--method", choices=tuple(METHODS), default="proposed")
     args = p.parse_args(argv)
 
     _use_glfw()
     from dm_control import viewer
     from mjlos.tasks import load
-    from mjlos.tasks.episode import ControllerPolicy
-
-    from mjlos.controller import Controller
+    from mjlos.tasks.plants import ControllerPolicy
 
     cfg = method_config(args.method)
     env = load(args.task, seed=args.seed, config=cfg)
-    policy = ControllerPolicy(Controller.from_world(env.task.world, cfg))
+    policy = ControllerPolicy(make_policy(args.method, env.task.world))
     policy(env.reset())  # compile the kernel now (seconds on a cold numba cache), not in frame 1
     policy.reset()
     title = f"mjlos: {args.task} seed {args.seed} ({args.method})"

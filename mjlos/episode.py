@@ -1,0 +1,179 @@
+"""The one episode loop of mjlos, and the pure kinematic plant.
+
+A *policy* maps the two positions to velocity commands (``reset()``, ``step(x_u, x_v) ->
+(v_u, v_v, diagnostics)``: the proposed :class:`~mjlos.controller.Controller`, the paper's
+variant, the baselines). A *plant* is what the commands move: :class:`KinematicPlant` integrates
+``x ← x + v Δt`` (the "rollout" fidelity); :mod:`mjlos.tasks.plants` has the MuJoCo ones (the
+bare physics and the dm_control task). :func:`run_episode` is the only loop; every tool uses it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from mjlos.config import ControllerConfig
+from mjlos.controller import Controller
+from mjlos.diagnostics import DIAGNOSTICS
+from mjlos.errors import InputError
+
+__all__ = ["KinematicPlant", "Plant", "Policy", "Trajectory", "rollout", "run_episode"]
+
+
+class Policy(Protocol):
+    def reset(self) -> None: ...
+
+    def step(self, x_u: np.ndarray, x_v: np.ndarray): ...
+
+
+class Plant(Protocol):
+    """What a policy's commands move. ``columns`` names the extra per-step records
+    (``name -> (dtype, shape)``) that :meth:`extras` returns for the current state."""
+
+    dt: float
+    columns: dict
+
+    def reset(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def apply(self, v_u: np.ndarray, v_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def extras(self) -> dict: ...
+
+    def done(self) -> bool: ...
+
+    def summary(self) -> dict: ...
+
+
+class KinematicPlant:
+    """``x ← x + v Δt`` from the world's starts: the pure kinematic rollout (no MuJoCo)."""
+
+    def __init__(self, world, dt: float):
+        self.columns: dict = {}
+        self.world = world
+        self.dt = float(dt)
+
+    def reset(self):
+        self._x_u = np.array(self.world.start_u, dtype=float)
+        self._x_v = np.array(self.world.start_v, dtype=float)
+        return self._x_u, self._x_v
+
+    def apply(self, v_u, v_v):
+        self._x_u = self._x_u + self.dt * np.asarray(v_u)
+        self._x_v = self._x_v + self.dt * np.asarray(v_v)
+        self._x_v[2] = 0.0
+        return self._x_u, self._x_v
+
+    def extras(self) -> dict:
+        return {}
+
+    def done(self) -> bool:
+        return False
+
+    def summary(self) -> dict:
+        return {}
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """One row per control step, the initial state included (T rows).
+
+    Row ``k`` holds the state after ``k`` control steps and the policy's output there
+    (``diagnostics[k]``, a :data:`~mjlos.diagnostics.DIAGNOSTICS` record: the commands, Φ̄, the
+    eigenvalues, ...). ``extras`` holds the plant's per-step records (the ray verdict, qpos, ...).
+    Units: s, m, m/s.
+    """
+
+    t: np.ndarray  # (T,)
+    x_u: np.ndarray  # (T, 3)
+    x_v: np.ndarray  # (T, 3)
+    diagnostics: np.ndarray  # (T,) DIAGNOSTICS records
+    reached: bool
+    dt: float
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return len(self.t) - 1
+
+    def __getattr__(self, name: str):
+        """A diagnostics column by name: ``traj.phi_bar``, ``traj.v_u`` ..."""
+        d = self.__dict__.get("diagnostics")
+        if d is not None and name in d.dtype.names:
+            return d[name]
+        raise AttributeError(name)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every column as a plain array (``trajectory.npz``)."""
+        out = {"t": self.t, "x_u": self.x_u, "x_v": self.x_v}
+        out.update({name: self.diagnostics[name] for name in DIAGNOSTICS.names})
+        out.update(self.extras)
+        return out
+
+
+def run_episode(
+    policy,
+    plant,
+    goal_u,
+    goal_v,
+    max_steps: int = 4000,
+    goal_tol: float = 1.0,
+    on_step: Callable | None = None,
+) -> Trajectory:
+    """Run ``policy`` on ``plant`` until both vehicles are within ``goal_tol`` m of their goals,
+    ``max_steps`` control steps have been taken (Section 3.3: at most 4000), or the plant ends it.
+
+    ``on_step(k, x_u, x_v, output, extras)`` is called at every row (a logger, a video).
+    """
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
+        raise InputError(f"max_steps: expected an integer >= 0, got {max_steps!r}")
+    if isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0:
+        raise InputError(f"goal_tol: expected a number > 0, got {goal_tol!r}")
+    g_u = tuple(float(c) for c in goal_u)
+    g_v = tuple(float(c) for c in goal_v)
+    policy.reset()
+    x_u, x_v = plant.reset()
+    n = max_steps + 1
+    xs_u = np.empty((n, 3))
+    xs_v = np.empty((n, 3))
+    diag = np.zeros(n, DIAGNOSTICS)
+    extras = {k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in plant.columns.items()}
+    k = 0
+    while True:
+        out = policy.step(x_u, x_v)
+        xs_u[k] = x_u
+        xs_v[k] = x_v
+        diag[k] = out.diagnostics.record()
+        ex = plant.extras()
+        for name, value in ex.items():
+            extras[name][k] = value
+        if on_step is not None:
+            on_step(k, x_u, x_v, out, ex)
+        reached = math.dist(x_u, g_u) <= goal_tol and math.dist(x_v, g_v) <= goal_tol
+        if reached or k == max_steps or plant.done():
+            break
+        x_u, x_v = plant.apply(out.v_u, out.v_v)
+        k += 1
+    rows = k + 1
+    return Trajectory(
+        t=plant.dt * np.arange(rows),
+        x_u=xs_u[:rows],
+        x_v=xs_v[:rows],
+        diagnostics=diag[:rows],
+        reached=bool(reached),
+        dt=plant.dt,
+        extras={name: a[:rows] for name, a in extras.items()},
+    )
+
+
+def rollout(world, config=None, *, policy=None, max_steps: int = 4000, goal_tol: float = 1.0):
+    """A kinematic rollout (:class:`KinematicPlant`) of ``policy`` (default: the proposed
+    :class:`~mjlos.controller.Controller` with ``config``) from the world's starts."""
+    cfg = config if config is not None else getattr(policy, "config", None) or ControllerConfig()
+    if policy is None:
+        policy = Controller.from_world(world, cfg)
+    plant = KinematicPlant(world, cfg.dt)
+    return run_episode(policy, plant, world.goal_u, world.goal_v, max_steps, goal_tol)

@@ -1,0 +1,76 @@
+"""The method registry: one name per policy the tools, studies and comparisons can run.
+
+``METHODS[name]`` is a :class:`Method`; ``make_policy(name, world, config)`` builds its policy for
+a world. Every method starts from the same :class:`~mjlos.config.ControllerConfig` (the mission:
+speeds, control period, lead, altitude) and may change it (``Method.configure``); variants are
+registered with :func:`register`, not copied.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mjlos.config import PAPER_OVERRIDES, ControllerConfig
+from mjlos.controller import Controller
+from mjlos.errors import InputError
+
+__all__ = ["METHODS", "Method", "make_policy", "method_config", "register"]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A registered method: how it changes the shared config, and how it builds a policy."""
+
+    name: str
+    description: str
+    overrides: dict = dataclasses.field(default_factory=dict)  # applied to the shared config
+    build: Callable | None = None  # (world, config, radius_u, radius_v) -> policy; None: Controller
+
+    def configure(self, config: ControllerConfig | None = None) -> ControllerConfig:
+        """The config this method runs with."""
+        base = config if config is not None else ControllerConfig()
+        return dataclasses.replace(base, **self.overrides) if self.overrides else base
+
+    def make(self, world, config: ControllerConfig | None = None, radius_u=0.0, radius_v=0.0):
+        cfg = self.configure(config)
+        if self.build is None:
+            return Controller.from_world(world, cfg, radius_u=radius_u, radius_v=radius_v)
+        return self.build(world, cfg, radius_u, radius_v)
+
+
+METHODS: dict[str, Method] = {}
+
+
+def register(method: Method) -> Method:
+    if method.name in METHODS:
+        raise ValueError(f"method {method.name!r} is already registered")
+    METHODS[method.name] = method
+    return method
+
+
+def _get(name: str) -> Method:
+    if name not in METHODS:
+        raise InputError(f"method: expected one of {', '.join(METHODS)}, got {name!r}")
+    return METHODS[name]
+
+
+def method_config(name: str, config: ControllerConfig | None = None) -> ControllerConfig:
+    """The config method ``name`` runs with, from the shared ``config``."""
+    return _get(name).configure(config)
+
+
+def make_policy(name: str, world, config: ControllerConfig | None = None, **kwargs):
+    """Method ``name``'s policy for ``world`` (``reset()``, ``step(x_u, x_v)``)."""
+    return _get(name).make(world, config, **kwargs)
+
+
+register(Method("proposed", "the modulation controller with the spec §7 additions (default)"))
+register(
+    Method(
+        "paper",
+        "Algorithm 1 as printed: fixed goals, printed clearance, eq. 24 blockage, no avoidance",
+        overrides=PAPER_OVERRIDES,
+    )
+)

@@ -1,0 +1,91 @@
+"""The controller's parameters as the compiled code reads them: one typed record.
+
+:data:`PARAMS` is a numpy structured dtype; :func:`pack_params` fills a one-element array of it
+from a :class:`~mjlos.config.ControllerConfig` and the mission's goals. Compiled functions take
+the record (``p = params[0]``) and read fields by name (``p.kappa``); choices become flags and an
+unset cruise speed becomes ``inf`` (saturating at ``inf`` changes nothing).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjlos.config import ControllerConfig
+from mjlos.jit import records
+
+__all__ = ["PARAMS", "pack_params"]
+
+_F, _B, _I = np.float64, np.bool_, np.int64
+
+PARAMS = np.dtype(
+    [
+        ("dt", _F),
+        ("mu_u", _F),
+        ("mu_v", _F),
+        ("cruise_u", _F),
+        ("cruise_v", _F),
+        ("v_max_u", _F),
+        ("v_max_v", _F),
+        ("buffer", _F),
+        ("inflate_u", _F),  # UAV: cylinders grow by its radius + buffer for avoidance [m]
+        ("inflate_v", _F),  # rover: the same with its footprint radius [m]
+        ("blockage_buffer", _F),
+        ("kappa", _F),
+        ("kappa_c", _F),
+        ("eps_c", _F),
+        ("eps_los", _F),
+        ("sigma_c", _F),
+        ("eps_n", _F),
+        ("printed_clearance", _B),
+        ("centroid_reference", _B),
+        ("softmin_blockage", _B),
+        ("eta", _F),
+        ("delta_lambda", _F),
+        ("delta_in", _F),
+        ("delta_out", _F),
+        ("fixed_uav_goal", _B),
+        ("d_d", _F),
+        ("lead", _F),  # horizontal lead of the derived goal [m]
+        ("altitude", _F),
+        ("handover_radius", _F),
+        ("k_d", _F),
+        ("avoidance", _B),
+        ("gamma_scale", _F),
+        ("tangent_bias", _F),
+        ("away_taper", _F),
+        ("k_l", _F),
+        ("k_o", _F),
+        ("n_samples", _I),
+        ("goal_u", _F, (3,)),
+        ("goal_v", _F, (3,)),
+    ],
+    align=True,
+)
+
+
+def pack_params(
+    config: ControllerConfig,
+    goal_u=(0.0, 0.0, 0.0),
+    goal_v=(0.0, 0.0, 0.0),
+    radius_u: float = 0.0,
+    radius_v: float = 0.0,
+) -> np.ndarray:
+    """A one-element :data:`PARAMS` array for ``config``, the final goals and the vehicles' radii."""
+    c = config
+    rec = records(1, PARAMS)
+    r = rec[0]
+    for name in PARAMS.names:
+        if hasattr(c, name) and name not in ("cruise_u", "cruise_v"):
+            r[name] = getattr(c, name)
+    r["cruise_u"] = np.inf if c.cruise_u is None else c.cruise_u
+    r["cruise_v"] = np.inf if c.cruise_v is None else c.cruise_v
+    r["inflate_u"] = radius_u + c.buffer
+    r["inflate_v"] = radius_v + c.buffer
+    r["printed_clearance"] = c.clearance == "printed"
+    r["centroid_reference"] = c.reference == "centroid"
+    r["softmin_blockage"] = c.blockage == "softmin"
+    r["fixed_uav_goal"] = c.uav_goal == "independent"
+    r["lead"] = np.sqrt(max(c.d_d**2 - c.altitude**2, 0.0))
+    r["goal_u"] = goal_u
+    r["goal_v"] = goal_v
+    return rec

@@ -1,0 +1,233 @@
+"""Running episodes and resumable studies over seeds: the library behind ``mjlos run``.
+
+``run(world, RunOptions(...)) -> Episode`` runs one method in one world at one fidelity
+(``"rollout"``: the pure kinematic plant; ``"kinematic"``/``"dynamic"``: MuJoCo through the
+dm_control task) and measures it. ``save(episode, folder)`` writes it. ``run_study`` runs many
+seeds, appending each finished row to ``results.jsonl`` at once, and resumes from it: a row is
+reused only if it was made with exactly the same options (its ``run_key``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mjlos.config import ControllerConfig
+from mjlos.episode import KinematicPlant, Trajectory, run_episode
+from mjlos.errors import InputError
+from mjlos.io import atomic_savez, atomic_write_json, atomic_write_text, to_json
+from mjlos.methods import METHODS, make_policy, method_config
+from mjlos.metrics import derived_columns, episode_metrics, failure_cause
+from mjlos.world import World
+
+__all__ = ["FIDELITIES", "Episode", "RunOptions", "load_rows", "run", "run_study", "save"]
+
+FIDELITIES = ("rollout", "kinematic", "dynamic")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Everything besides the world that changes an episode's result (the resume key)."""
+
+    method: str = "proposed"
+    fidelity: str = "kinematic"
+    max_steps: int = 4000  # Section 3.3
+    goal_tol: float = 1.0  # m
+    stop_on_collision: bool = False
+    config: ControllerConfig = field(default_factory=ControllerConfig)  # shared by all methods
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.fidelity not in FIDELITIES:
+            raise InputError(f"fidelity: expected one of {FIDELITIES}, got {self.fidelity!r}")
+        m = self.max_steps
+        if isinstance(m, bool) or not isinstance(m, int) or not 1 <= m <= 10_000_000:
+            raise InputError(f"max_steps: expected an integer in [1, 10000000], got {m!r}")
+        g = self.goal_tol
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0 < g < 1e3:
+            raise InputError(f"goal_tol: expected a number in (0, 1000) m, got {g!r}")
+        if not isinstance(self.config, ControllerConfig):
+            raise InputError(
+                f"config: expected a ControllerConfig, got {type(self.config).__name__}"
+            )
+
+    def key(self) -> dict:
+        return json.loads(to_json(dataclasses.asdict(self), indent=None))
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """One finished episode: where, how, what happened, and the measures."""
+
+    world: World
+    options: RunOptions
+    trajectory: Trajectory
+    metrics: dict
+
+
+def world_key(world: World) -> str:
+    """A short hash of the scenario (obstacles, starts, goals, bounds)."""
+    return hashlib.sha256(world.to_json().encode()).hexdigest()[:12]
+
+
+def run_key(world: World, options: RunOptions) -> str:
+    """A short hash of everything that decides a row: the scenario and the options."""
+    text = to_json({"world": world_key(world), "options": options.key()}, indent=None)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _plant(world: World, options: RunOptions, cfg: ControllerConfig):
+    if options.fidelity == "rollout":
+        return KinematicPlant(world, cfg.dt)
+    from mjlos.tasks import make_environment  # MuJoCo only when a MuJoCo fidelity is asked for
+    from mjlos.tasks.plants import TaskPlant
+
+    env = make_environment(
+        world,
+        options.fidelity,
+        options.config,  # the task's observation uses the shared config, whatever the method
+        max_steps=options.max_steps,
+        goal_tol=options.goal_tol,
+        stop_on_collision=options.stop_on_collision,
+    )
+    return TaskPlant(env)
+
+
+def run(
+    world: World, options: RunOptions | None = None, on_step: Callable | None = None
+) -> Episode:
+    """Run ``options.method`` in ``world`` at ``options.fidelity`` and measure the episode."""
+    opts = options if options is not None else RunOptions()
+    world.validate(0.0)
+    cfg = method_config(opts.method, opts.config)
+    r_u, r_v = vehicle_radii("kinematic" if opts.fidelity == "rollout" else opts.fidelity)
+    policy = make_policy(opts.method, world, opts.config, radius_u=r_u, radius_v=r_v)
+    plant = _plant(world, opts, cfg)
+    traj = run_episode(
+        policy, plant, world.goal_u, world.goal_v, opts.max_steps, opts.goal_tol, on_step
+    )
+    m = episode_metrics(
+        traj, world, _target_lead(cfg), radius_u=r_u, radius_v=r_v, goal_tol=opts.goal_tol
+    )
+    m.update(plant.summary())
+    if "los_ray" in traj.extras:
+        m["los_fraction_ray"] = float(np.mean(traj.extras["los_ray"]))
+    m.update(
+        seed=world.seed,
+        preset=world.preset,
+        method=opts.method,
+        fidelity=opts.fidelity,
+        run_key=run_key(world, opts),
+    )
+    m["failure"] = failure_cause(traj, world, m, r_u, r_v)
+    return Episode(world, opts, traj, m)
+
+
+def vehicle_radii(fidelity: str) -> tuple[float, float]:
+    """The vehicles' radii of a MuJoCo fidelity, read from its models (:func:`mjlos.mjcf.vehicle_radii`;
+    the rollout uses the kinematic ones)."""
+    from mjlos import mjcf  # reads the vehicle assets with MuJoCo
+
+    return mjcf.vehicle_radii(fidelity)
+
+
+def _target_lead(cfg: ControllerConfig) -> float:
+    return float(np.sqrt(max(cfg.d_d**2 - cfg.altitude**2, 0.0)))
+
+
+def save(episode: Episode, folder: str | os.PathLike) -> Path:
+    """``scenario.json``, ``world.xml`` (MuJoCo runs), ``trajectory.npz`` and ``metrics.json``,
+    each atomically; the metrics last, so their presence means the folder is complete."""
+    out = Path(folder)
+    world, opts, traj = episode.world, episode.options, episode.trajectory
+    world.save(out / "scenario.json")
+    if opts.fidelity != "rollout":
+        from mjlos import mjcf
+
+        atomic_write_text(out / "world.xml", mjcf.to_xml(world, opts.fidelity))
+    atomic_savez(out / "trajectory.npz", **{**traj.columns(), **derived_columns(traj, world)})
+    atomic_write_json(out / "metrics.json", {**episode.metrics, "options": opts.key()})
+    return out
+
+
+def load_rows(path: Path) -> tuple[list[dict], list[str]]:
+    """The rows of a ``results.jsonl`` and a note for each line that is not one (skipped)."""
+    if path.is_dir():
+        raise InputError(f"{path}: expected a results file, found a directory")
+    rows, notes = [], []
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    for i, raw in enumerate(data.split(b"\n"), 1):
+        if not raw.strip():
+            continue
+        try:
+            r = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+            notes.append(f"line {i}: not a JSON row (cut short by an interruption?)")
+            continue
+        if not isinstance(r, dict) or not isinstance(r.get("seed"), int) or "run_key" not in r:
+            notes.append(f"line {i}: not a result row")
+            continue
+        rows.append(r)
+    return rows, notes
+
+
+def run_study(
+    seeds: Iterable[int],
+    world_for_seed: Callable[[int], World],
+    options: RunOptions,
+    out: Path | None = None,
+    on_row: Callable[[dict, bool], None] | None = None,
+) -> list[dict]:
+    """Run every seed; with ``out``, append each finished row to ``out/results.jsonl`` at once
+    and reuse the rows already there that have the same ``run_key`` (same scenario, same
+    options). Rows made with other options are refused, naming the difference.
+
+    ``on_row(row, reused)`` is called as each seed is done.
+    """
+    done: dict[int, dict] = {}
+    log = None
+    if out is not None:
+        path = Path(out) / "results.jsonl"
+        if path.exists():
+            rows, _notes = load_rows(path)
+            for r in rows:
+                done[r["seed"]] = r
+        log = path.open("a", encoding="utf-8")
+        if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+            log.write("\n")  # close a line cut short by an interruption
+    results = []
+    try:
+        for s in seeds:
+            world = world_for_seed(s)
+            key = run_key(world, options)
+            row = done.get(s)
+            if row is not None and row["run_key"] != key:
+                raise InputError(
+                    f"{out}/results.jsonl: seed {s} was run with other options or another "
+                    f"scenario (run_key {row['run_key']} != {key}); use another --out folder"
+                )
+            reused = row is not None
+            if not reused:
+                row = run(world, options).metrics
+                done[s] = row
+                if log is not None:
+                    log.write(to_json(row, indent=None) + "\n")
+                    log.flush()
+            results.append(row)
+            if on_row is not None:
+                on_row(row, reused)
+    finally:
+        if log is not None:
+            log.close()
+    return results

@@ -1,0 +1,147 @@
+"""MuJoCo plants for :func:`mjlos.episode.run_episode`, and a dm_control-style policy adapter.
+
+- :class:`TaskPlant`: the dm_control environment of :mod:`mjlos.tasks` (observation, reward,
+  termination, time limit), the way an RL user meets it.
+- :class:`PhysicsPlant`: the bare :class:`~mjlos.sim.LOSPhysics`, commands held for the control
+  period, one ``mj_ray`` per step: the floor under the task (``mjlos bench`` compares the two).
+
+Both record per step the ray's verdict (``los_ray``), whether a vehicle touched an obstacle
+during the step that led there (``contact``) and the full ``qpos``; their summary counts the
+contact steps and the time spent advancing the plant (``plant_time_s``: the physics, and for
+the task plant everything ``env.step`` does).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from mjlos.sim import LOSPhysics
+
+__all__ = ["ControllerPolicy", "PhysicsPlant", "TaskPlant"]
+
+
+class _MuJoCoPlant:
+    def _columns(self, physics: LOSPhysics) -> dict:
+        return {
+            "los_ray": (np.bool_, ()),
+            "contact": (np.bool_, ()),
+            "qpos": (np.float64, (physics.model.nq,)),
+        }
+
+    def summary(self) -> dict:
+        return {
+            "collisions_contact": self.contact_steps,
+            "contact_first": self.first_contact,
+            "plant_time_s": self.plant_time,
+        }
+
+    def _note_contact(self, physics: LOSPhysics, touched: bool) -> None:
+        self.contact = touched
+        if touched:
+            self.contact_steps += 1
+            if self.first_contact is None:
+                who, i = (physics.obstacle_contacts() or [("?", -1)])[0]
+                self.first_contact = {
+                    "time_s": float(physics.data.time),
+                    "vehicle": who,
+                    "obstacle": i,
+                }
+
+    def _reset_counters(self) -> None:
+        self.contact = False
+        self.contact_steps = 0
+        self.first_contact = None
+        self.plant_time = 0.0
+
+
+class TaskPlant(_MuJoCoPlant):
+    """The dm_control environment ``env`` (a :mod:`mjlos.tasks` one) as a plant."""
+
+    def __init__(self, env):
+        self.env = env
+        self.dt = float(env.control_timestep())
+        self.columns = {**self._columns(env.physics), "reward": (np.float64, ())}
+
+    def reset(self):
+        self._reset_counters()
+        self._ts = self.env.reset()
+        return self._positions()
+
+    def _positions(self):
+        o = self._ts.observation
+        return o["uav_position"], o["rover_position"]
+
+    def apply(self, v_u, v_v):
+        t0 = time.perf_counter()
+        self._ts = self.env.step(np.array([v_u[0], v_u[1], v_u[2], v_v[0], v_v[1]]))
+        self.plant_time += time.perf_counter() - t0
+        self._note_contact(self.env.physics, self.env.task.contact)
+        return self._positions()
+
+    def extras(self) -> dict:
+        ts = self._ts
+        return {
+            "los_ray": bool(ts.observation["los_ray_clear"][0]),
+            "contact": self.contact,
+            "qpos": self.env.physics.data.qpos,
+            "reward": 0.0 if ts.reward is None else float(ts.reward),
+        }
+
+    def done(self) -> bool:
+        return self._ts.last()
+
+
+class PhysicsPlant(_MuJoCoPlant):
+    """The bare physics: no task, no observation; commands held for ``dt``."""
+
+    def __init__(self, physics: LOSPhysics, dt: float):
+        self.physics = physics
+        self.dt = float(dt)
+        self.n_sub = max(1, round(self.dt / physics.model.opt.timestep))
+        self.columns = self._columns(physics)
+
+    def reset(self):
+        self._reset_counters()
+        self.physics.reset_to_start()
+        return self.physics.uav_position(), self.physics.rover_position()
+
+    def apply(self, v_u, v_v):
+        ph = self.physics
+        t0 = time.perf_counter()
+        ph.set_command(v_u, v_v)
+        ph.step(self.n_sub)
+        self.plant_time += time.perf_counter() - t0
+        self._note_contact(ph, ph.contact_substeps() > 0)
+        return ph.uav_position(), ph.rover_position()
+
+    def extras(self) -> dict:
+        return {
+            "los_ray": self.physics.los_ray(),
+            "contact": self.contact,
+            "qpos": self.physics.data.qpos,
+        }
+
+    def done(self) -> bool:
+        return False
+
+
+class ControllerPolicy:
+    """``policy(time_step) -> action`` around a policy with ``step(x_u, x_v)``: for
+    ``dm_control.viewer.launch`` and other loops over dm_env time steps."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.last = None
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self.last = None
+
+    def __call__(self, time_step) -> np.ndarray:
+        if time_step.first():
+            self.policy.reset()
+        o = time_step.observation
+        self.last = self.policy.step(o["uav_position"], o["rover_position"])
+        return np.concatenate([self.last.v_u, self.last.v_v[:2]])
