@@ -83,6 +83,11 @@ class Diagnostics:
         """A copy of the underlying record."""
         return self._r.copy()
 
+    def store(self, records: np.ndarray, k: int) -> None:
+        """Copy this record into ``records[k]`` (a :data:`DIAGNOSTICS` array), without the
+        intermediate copy :meth:`record` makes."""
+        records[k] = self._r
+
     def __repr__(self) -> str:
         return (
             f"Diagnostics(phi_bar={self.phi_bar:.4f}, sigma_blk={self.sigma_blk:.4f}, "

@@ -146,7 +146,7 @@ def run_episode(
         out = policy.step(x_u, x_v)
         xs_u[k] = x_u
         xs_v[k] = x_v
-        diag[k] = out.diagnostics.record()
+        out.diagnostics.store(diag, k)
         ex = plant.extras()
         for name, value in ex.items():
             extras[name][k] = value

@@ -249,15 +249,27 @@ class Assessor:
         self._params = pack_params(config)
         self._dmin = np.empty(len(obstacles))
         self._w = np.empty(len(obstacles))
-        pin(assess_into, np.zeros(3), np.zeros(3), self._table, self._params,
-            records(1, LOS_RECORD), self._dmin, self._w)  # fmt: skip
+        self._out = records(1, LOS_RECORD)
+        pin(assess_into, np.zeros(3), np.zeros(3), self._table, self._params, self._out,
+            self._dmin, self._w)  # fmt: skip
+
+    def update(self, x_u, x_v) -> np.void:
+        """Assess the UAV at ``x_u`` and the UGV at ``x_v``: this assessor's own
+        :data:`LOS_RECORD`, overwritten by the next call (:meth:`record` returns a copy)."""
+        args = (self._table, self._params, self._out, self._dmin, self._w)
+        if len(x_u) != 3 or len(x_v) != 3:
+            _vec(x_u, "x_u"), _vec(x_v, "x_v")  # raises, naming the bad one
+        try:
+            status = assess_into(x_u, x_v, *args)
+        except TypeError:  # not writable float64 vectors
+            status = assess_into(np.array(_vec(x_u, "x_u")), np.array(_vec(x_v, "x_v")), *args)
+        if status:
+            _vec(x_u, "x_u"), _vec(x_v, "x_v")  # raises, naming the non-finite one
+        return self._out[0]
 
     def record(self, x_u, x_v) -> np.void:
         """The :data:`LOS_RECORD` of the UAV at ``x_u`` and the UGV at ``x_v`` (a new record)."""
-        out = records(1, LOS_RECORD)
-        a, b = _vec(x_u, "x_u"), _vec(x_v, "x_v")
-        assess_into(np.array(a), np.array(b), self._table, self._params, out, self._dmin, self._w)
-        return out[0]
+        return self.update(x_u, x_v).copy()
 
     def __call__(self, x_u, x_v) -> LOSAssessment:
         r = self.record(x_u, x_v)

@@ -53,6 +53,8 @@ class LOSPhysics(Physics):
     def _reload_from_data(self, data) -> None:
         super()._reload_from_data(data)
         m = self.model.ptr
+        # the raw mujoco structs: dm_control's wrappers build an array per attribute access
+        self._m, self._d = m, self.data.ptr
         self._uav_site, self._rover_site = _ids(m, _SITE, (mjcf.UAV_SITE, mjcf.ROVER_SITE))
         self._uav_body, self._rover_body = _ids(
             m, _OBJ.mjOBJ_BODY, (mjcf.UAV_BODY, mjcf.ROVER_BODY)
@@ -92,16 +94,16 @@ class LOSPhysics(Physics):
 
     # --- readouts --------------------------------------------------------------------------
     def uav_position(self) -> np.ndarray:
-        return self.data.site_xpos[self._uav_site].copy()
+        return self._d.site_xpos[self._uav_site].copy()
 
     def rover_position(self) -> np.ndarray:
         """The rover's reference point, on the ground: (x, y, 0)."""
-        p = self.data.site_xpos[self._rover_site].copy()
+        p = self._d.site_xpos[self._rover_site].copy()
         p[2] = 0.0
         return p
 
     def _site_velocity(self, site: int) -> np.ndarray:
-        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, _SITE, site, self._vel6, 0)
+        mujoco.mj_objectVelocity(self._m, self._d, _SITE, site, self._vel6, 0)
         return self._vel6[3:].copy()
 
     def uav_velocity(self) -> np.ndarray:
@@ -113,16 +115,16 @@ class LOSPhysics(Physics):
         return v
 
     def rover_yaw(self) -> float:
-        r = self.data.xmat[self._rover_body]
+        r = self._d.xmat[self._rover_body]
         return math.atan2(r[3], r[0])
 
     def uav_tilt(self) -> float:
         """Angle between the UAV's body z axis and the vertical [rad]."""
-        return math.acos(min(1.0, max(-1.0, float(self.data.xmat[self._uav_body][8]))))
+        return math.acos(min(1.0, max(-1.0, float(self._d.xmat[self._uav_body][8]))))
 
     def command(self) -> tuple[np.ndarray, np.ndarray]:
         """The held velocity command ``(v_u (3,), v_v (2,))``."""
-        u = self.data.userdata
+        u = self._d.userdata
         return u[CMD_U].copy(), u[CMD_V].copy()
 
     def ray_fraction(self, a, b) -> float:
@@ -131,9 +133,15 @@ class LOSPhysics(Physics):
         outside the group, so they never block. Positions are those of the last ``mj_kinematics``."""
         a = np.asarray(a, dtype=float)
         x = mujoco.mj_ray(
-            self.model.ptr, self.data.ptr, a, np.asarray(b, dtype=float) - a,
-            self._ray_groups, 1, -1, self._ray_geom,
-        )  # fmt: skip
+            self._m,
+            self._d,
+            a,
+            np.asarray(b, dtype=float) - a,
+            self._ray_groups,
+            1,
+            -1,
+            self._ray_geom,
+        )
         return float(x)
 
     def ray_clear(self, a, b) -> bool:
@@ -143,17 +151,19 @@ class LOSPhysics(Physics):
 
     def los_ray(self) -> bool:
         """The ray's LOS verdict between the UAV and the rover's ground point."""
-        return self.ray_clear(self.data.site_xpos[self._uav_site], self.rover_position())
+        return self.ray_clear(self._d.site_xpos[self._uav_site], self.rover_position())
 
     def contact_substeps(self) -> int:
         """Substeps of the last :meth:`step` with a contact between a vehicle and an obstacle."""
-        return int(self.data.userdata[CONTACT_SUBSTEPS])
+        return int(self._d.userdata[CONTACT_SUBSTEPS])
 
     def _touches_obstacle(self) -> bool:
         lo, hi = self._obstacle_geoms
-        c = self.data.contact
-        g1, g2 = c.geom1, c.geom2
-        return bool(np.any(((g1 >= lo) & (g1 < hi)) | ((g2 >= lo) & (g2 < hi))))
+        c = self._d.contact
+        for k in range(self._d.ncon):
+            if lo <= c.geom1[k] < hi or lo <= c.geom2[k] < hi:
+                return True
+        return False
 
     def obstacle_contacts(self) -> list[tuple[str, int]]:
         """Active contacts between a vehicle and an obstacle: ``[("uav" | "rover", obstacle index)]``."""
@@ -177,11 +187,11 @@ class LOSPhysics(Physics):
     # --- actuation -------------------------------------------------------------------------
     def set_command(self, v_u, v_v) -> None:
         """Hold these velocity commands (UAV (3,), rover planar (≥ 2,)) until the next call."""
-        u = self.data.userdata
+        u = self._d.userdata
         u[0], u[1], u[2] = v_u[0], v_u[1], v_u[2]
         u[3], u[4] = v_v[0], v_v[1]
         if self.fidelity == "kinematic":
-            c = self.data.ctrl
+            c = self._d.ctrl
             a = self._act
             c[a[0]], c[a[1]], c[a[2]], c[a[3]], c[a[4]] = u[0], u[1], u[2], u[3], u[4]
             speed = math.hypot(u[3], u[4])
@@ -189,7 +199,7 @@ class LOSPhysics(Physics):
             c[a[5]] = max(-6.0, min(6.0, 4.0 * heading_err)) if speed > 0.05 else 0.0
 
     def _onboard(self) -> None:
-        d = self.data
+        d = self._d
         u = d.userdata
         rot = d.xmat[self._uav_body].reshape(3, 3)
         dof = self._uav_dof
@@ -205,7 +215,7 @@ class LOSPhysics(Physics):
         Keeps dm_control's contract (``mj_step1`` has run for the current state): each substep is
         ``mj_step2`` then ``mj_step1``, so positions and contacts are current after every one.
         """
-        m, d = self.model.ptr, self.data.ptr
+        m, d = self._m, self._d
         contacts = 0
         dynamic = self.fidelity == "dynamic"
         with self.check_invalid_state():
@@ -216,4 +226,4 @@ class LOSPhysics(Physics):
                 mujoco.mj_step1(m, d)
                 if d.ncon and self._touches_obstacle():
                     contacts += 1
-        self.data.userdata[CONTACT_SUBSTEPS] = contacts
+        d.userdata[CONTACT_SUBSTEPS] = contacts

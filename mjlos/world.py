@@ -1,4 +1,4 @@
-"""Seeded procedural worlds (eq. 51, Table 3, SPEC §1 and §7) and JSON scenario files.
+"""Seeded procedural worlds (eq. 51, Table 3, spec §1 and §7) and JSON scenario files.
 
 A :class:`World` is a plain value: the obstacles, both vehicles' starts and goals, and the
 workspace box. ``sample_world(preset, seed)`` draws one from a single seeded generator; the same
@@ -23,6 +23,7 @@ from mjlos.io import atomic_write_text
 __all__ = ["PRESETS", "World", "WorldConfig", "sample_world"]
 
 FORMAT = "mjlos.world/1"
+_ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
 
 
 @dataclass(frozen=True)
@@ -34,8 +35,8 @@ class WorldConfig:
     r_max: float = 8.0  # Table 3
     h_min: float = 10.0  # Table 3
     h_max: float = 30.0  # Table 3
-    field_size: float = 100.0  # obstacle centres drawn in [0, L]² (SPEC §7: ~100 m field)
-    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (SPEC §7)
+    field_size: float = 100.0  # obstacle centres drawn in [0, L]² (spec §7: ~100 m field)
+    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (spec §7)
     keep_out: float = 8.0  # minimum edge distance from any start or goal
     start_v: tuple[float, float] = (0.0, 0.0)  # UGV start (x, y), z = 0
     goal_v: tuple[float, float] = (100.0, 100.0)  # UGV goal (x, y): a ~141 m mission
@@ -45,7 +46,7 @@ class WorldConfig:
     elevated_base: tuple[float, float] = (4.0, 10.0)  # their base height range
     elevated_height: tuple[float, float] = (4.0, 8.0)  # their height range
     margin: float = 20.0  # workspace box = field grown by this much, z in [0, 2 h_max]
-    max_tries: int = 5000  # placement attempts per obstacle before giving up
+    max_tries: int = 640  # uniform draws per cylinder before the grid fallback
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -255,53 +256,81 @@ def _mission(cfg: WorldConfig):
     return su, sv, gu, gv
 
 
+def _free(c: np.ndarray, r: float, keep: np.ndarray, cfg: WorldConfig, xy, rad) -> np.ndarray:
+    """Which candidate centres ``c (K, 2)`` keep ``keep_out`` from the starts and goals and
+    ``min_gap`` from the placed cylinders ``xy (P, 2)``, ``rad (P,)``."""
+    d2 = (c[:, 0, None] - keep[None, :, 0]) ** 2 + (c[:, 1, None] - keep[None, :, 1]) ** 2
+    ok = np.min(d2, axis=1) >= (r + cfg.keep_out) ** 2
+    if len(rad):
+        need = np.maximum(rad + (r + cfg.min_gap), 0.0) ** 2  # centre distance needed, squared
+        d2 = (c[:, 0, None] - xy[None, :, 0]) ** 2 + (c[:, 1, None] - xy[None, :, 1]) ** 2
+        ok &= np.all(d2 >= need[None], axis=1)
+    return ok
+
+
+def _place(rng, r: float, keep, cfg: WorldConfig, xy, rad):
+    """A centre for a cylinder of radius ``r``: the first free one of up to ``cfg.max_tries``
+    uniform draws (drawn 64 at a time), else a uniform pick among the free nodes of a 0.25 m
+    grid over the field (the same stream); None if the field has no room at that resolution."""
+    L = cfg.field_size
+    for _ in range(max(1, cfg.max_tries // 64)):
+        c = rng.random((64, 2)) * L
+        ok = np.flatnonzero(_free(c, r, keep, cfg, xy, rad))
+        if len(ok):
+            return c[ok[0]]
+    g = np.arange(0.0, L + 1e-9, 0.25)
+    grid = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    free = np.flatnonzero(_free(grid, r, keep, cfg, xy, rad))
+    return grid[free[rng.integers(len(free))]] if len(free) else None
+
+
 def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
     """Draw a world: radii and heights by eq. 51 from one seeded stream, placed largest first.
 
     Radii and heights are drawn first (so their distribution is exactly Table 3's uniform), then
-    each cylinder's centre is drawn until it keeps ``min_gap`` from the others and ``keep_out``
-    from every start and goal. Raises ``ValueError`` if ``max_tries`` draws cannot place one.
+    each cylinder's centre is drawn uniformly until it keeps ``min_gap`` from the others and
+    ``keep_out`` from every start and goal, falling back to a uniform choice among the free
+    nodes of a fine grid (:func:`_place`). If even that finds no room, the whole world is drawn
+    again from the seed's next stream (``SeedSequence(seed).spawn``), deterministically; the
+    attempt is recorded in ``world.meta["attempt"]``. Every seed of the presets gives a world.
     """
     if isinstance(preset, str):
         if preset not in PRESETS:
             raise InputError(f"preset: expected one of {sorted(PRESETS)}, got {preset!r}")
         name, cfg = preset, PRESETS[preset]
-    else:
+    elif isinstance(preset, WorldConfig):
         name, cfg = "custom", preset
+    else:
+        raise InputError(f"preset: expected a preset name or a WorldConfig, got {preset!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
-    rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(1)[0])
     su, sv, gu, gv = _mission(cfg)
+    keep = np.array([su[:2], sv[:2], gu[:2], gv[:2]])
     n, ne = cfg.n_obstacles, cfg.n_elevated
-    radii = cfg.r_min + (cfg.r_max - cfg.r_min) * rng.random(n + ne)  # eq. 51
-    heights = cfg.h_min + (cfg.h_max - cfg.h_min) * rng.random(n)  # eq. 51
-    e_base = rng.uniform(*cfg.elevated_base, ne)
-    e_height = rng.uniform(*cfg.elevated_height, ne)
-    bases = np.concatenate([np.zeros(n), e_base])
-    heights = np.concatenate([heights, e_height])
-    order = np.argsort(-radii, kind="stable")
-    keep_pts = np.array([su[:2], sv[:2], gu[:2], gv[:2]])
-    xy = np.zeros((n + ne, 2))
-    placed: list[int] = []
-    for i in order:
-        r = radii[i]
-        for _ in range(cfg.max_tries):
-            c = rng.random(2) * cfg.field_size
-            if np.min(np.hypot(*(keep_pts - c).T)) < r + cfg.keep_out:
-                continue
-            if placed:
-                d = np.hypot(*(xy[placed] - c).T) - radii[placed] - r
-                if np.min(d) < cfg.min_gap:
-                    continue
+    for attempt, stream in enumerate(np.random.SeedSequence(int(seed)).spawn(_ATTEMPTS)):
+        rng = np.random.default_rng(stream)
+        radii = cfg.r_min + (cfg.r_max - cfg.r_min) * rng.random(n + ne)  # eq. 51
+        heights = cfg.h_min + (cfg.h_max - cfg.h_min) * rng.random(n)  # eq. 51
+        e_base = rng.uniform(*cfg.elevated_base, ne)
+        e_height = rng.uniform(*cfg.elevated_height, ne)
+        bases = np.concatenate([np.zeros(n), e_base])
+        heights = np.concatenate([heights, e_height])
+        xy = np.zeros((n + ne, 2))
+        placed: list[int] = []
+        for i in np.argsort(-radii, kind="stable"):
+            c = _place(rng, radii[i], keep, cfg, xy[placed], radii[placed])
+            if c is None:
+                break
             xy[i] = c
             placed.append(i)
-            break
         else:
-            raise InputError(
-                f"sample_world: could not place obstacle {len(placed) + 1} of {n + ne} "
-                f"(radius {r:.2f} m) after max_tries={cfg.max_tries} draws with min_gap={cfg.min_gap} m "
-                f"in a {cfg.field_size} m field (seed {seed}); lower n_obstacles or min_gap"
-            )
+            break
+    else:
+        raise InputError(
+            f"sample_world: no room for {n + ne} cylinders of radius up to {cfg.r_max} m with "
+            f"min_gap={cfg.min_gap} m in a {cfg.field_size} m field (seed {seed}, {_ATTEMPTS} "
+            "attempts); lower n_obstacles or min_gap"
+        )
     cyl = Cylinders(np.column_stack([xy, bases]), radii, heights)
     L, m = cfg.field_size, cfg.margin
     bounds = (
@@ -312,6 +341,5 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
         0.0,
         2.0 * max(cfg.h_max, cfg.altitude),
     )
-    return World(
-        cyl, su, sv, gu, gv, bounds, preset=name, seed=int(seed), meta={"config": asdict(cfg)}
-    )
+    meta = {"config": asdict(cfg), "attempt": attempt}
+    return World(cyl, su, sv, gu, gv, bounds, preset=name, seed=int(seed), meta=meta)

@@ -109,7 +109,7 @@ class Reconnaissance(base.Task):
 
     def before_step(self, action, physics: LOSPhysics) -> None:
         a = np.asarray(action, dtype=float)
-        if a.shape != (5,) or not np.all(np.isfinite(a)):
+        if a.shape != (5,) or not all(map(math.isfinite, a)):
             raise InputError(f"action: expected 5 finite numbers, got {a.tolist()}")
         physics.set_command(a[:3], a[3:5])
 
@@ -122,7 +122,8 @@ class Reconnaissance(base.Task):
         """Everything the observation, reward and termination need, once per step."""
         x_u, x_v = physics.uav_position(), physics.rover_position()
         self._x = (x_u, x_v)
-        self._los = self._assessor.record(x_u, x_v)
+        los = self._assessor.update(x_u, x_v)
+        self._los = (float(los["phi_bar"]), float(los["delta_los_min"]))
         self._ray_clear = physics.los_ray()
         self._dist = (math.dist(x_u, self.world.goal_u), math.dist(x_v, self.world.goal_v))
 
@@ -136,8 +137,8 @@ class Reconnaissance(base.Task):
         obs["rover_heading"] = np.array([physics.rover_yaw()])
         obs["goal_uav"] = self.world.goal_u.copy()
         obs["goal_ugv"] = self.world.goal_v.copy()
-        obs["los_phi_bar"] = np.array([self._los["phi_bar"]])
-        obs["los_delta_min"] = np.array([min(self._los["delta_los_min"], 1e3)])
+        obs["los_phi_bar"] = np.array([self._los[0]])
+        obs["los_delta_min"] = np.array([min(self._los[1], 1e3)])
         obs["los_ray_clear"] = np.array([float(self._ray_clear)])
         if self.k_nearest:
             obs["obstacles_near_uav"] = self.nearest_obstacles(x_u, planar=False)

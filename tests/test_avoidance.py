@@ -1,4 +1,4 @@
-"""Obstacle modulation (SPEC §7): impenetrability, tangency, locality, the away rule."""
+"""Obstacle modulation (spec §7): impenetrability, tangency, locality, the away rule."""
 
 import numpy as np
 from hypothesis import given, settings

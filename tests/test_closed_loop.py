@@ -41,7 +41,7 @@ def test_proposed_dense_seeds_0_49():
 
 
 def test_paper_mode_collides_as_spec_predicts():
-    """Algorithm 1 as printed cannot steer (SPEC §7): it drives through cylinders on these seeds."""
+    """Algorithm 1 as printed cannot steer (spec §7): it drives through cylinders on these seeds."""
     rows = _study(ControllerConfig.paper(), range(10))
     for r in rows:
         print(

@@ -1,4 +1,4 @@
-"""Tests for ``mjlos.geometry`` (SPEC §1, §3), each checked against an independent truth.
+"""Tests for ``mjlos.geometry`` (spec §1, §3), each checked against an independent truth.
 
 The truths used here are written from the geometry itself, never from the code under test:
 the distance to the cylinder surface as the minimum over its three pieces (side, top disc,
@@ -326,7 +326,7 @@ def test_printed_clearance_hand_cases(point, printed, sdf):
 @FAST
 @given(st.data())
 def test_printed_clearance_defect_inside_reads_clear(data):
-    """SPEC §3 defect: for a point inside, printed = |d_r| >= 0 while the true sdf < 0."""
+    """spec §3 defect: for a point inside, printed = |d_r| >= 0 while the true sdf < 0."""
     row = data.draw(cyl_rows(max_n=1))[0]
     b = data.draw(BUFFER)
     x, y, zb, r, h = row

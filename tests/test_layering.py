@@ -20,3 +20,24 @@ def test_core_imports_no_mujoco():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", out.stdout
+
+
+def test_leaf_modules_import_nothing_of_the_controller():
+    """The modules others import (errors, the diagnostics layout and its checks, the jit
+    helpers) import no other mjlos module but these leaves: no import circles to hide."""
+    leaves = {"mjlos.errors", "mjlos.diagnostics", "mjlos.jit"}
+    code = (
+        "import sys, builtins\n"
+        "seen = []\n"
+        "real = builtins.__import__\n"
+        "def spy(name, globals=None, *a, **k):\n"
+        "    if globals and globals.get('__name__') in " + repr(leaves) + " and name.startswith('mjlos'):\n"
+        "        seen.append((globals['__name__'], name))\n"
+        "    return real(name, globals, *a, **k)\n"
+        "builtins.__import__ = spy\n"
+        + "".join(f"import {m}\n" for m in sorted(leaves))
+        + "print(repr(seen))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    imports = eval(out.stdout.strip())
+    assert all(name in leaves for _, name in imports), imports

@@ -1,4 +1,4 @@
-"""Tests for ``mjlos.los.assess_los`` (eqs. 10–24, 36; SPEC §3, §4, §7).
+"""Tests for ``mjlos.los.assess_los`` (eqs. 10–24, 36; spec §3, §4, §7).
 
 Every expected value is written out by hand below with the math module and explicit sums over
 the (few) samples and obstacles, never taken from the code under test. Worlds are chosen so
@@ -172,7 +172,7 @@ def test_blockage_softmin_through_axis_eq24():
 
 
 def test_blockage_exact_through_axis_spec7():
-    """SPEC §7: exact σ_blk = max(0, ε − min segment clearance) = ε + R + b through the axis."""
+    """spec §7: exact σ_blk = max(0, ε − min segment clearance) = ε + R + b through the axis."""
     a = assess_los(AU, AV, CYL1, _cfg(blockage="exact"))
     assert a.sigma_blk == pytest.approx(EPS + 1.0 + B, abs=1e-9)
 
@@ -187,13 +187,13 @@ def test_blockage_exact_through_axis_spec7():
     ],
 )
 def test_blockage_exact_penetration_depths_spec7(y, z, expected):
-    """SPEC §7: σ_blk (exact) equals ε + penetration depth, and 0 when the segment is clear."""
+    """spec §7: σ_blk (exact) equals ε + penetration depth, and 0 when the segment is clear."""
     a = assess_los(np.array([-5.0, y, z]), np.array([5.0, y, z]), CYL1, _cfg(blockage="exact"))
     assert a.sigma_blk == pytest.approx(expected, abs=1e-9)
 
 
 def test_blockage_exact_vs_softmin_near_miss_spec7():
-    """SPEC §7: a segment 0.05 m clear of a cylinder gives exact σ_blk = 0, but the eq. 24
+    """spec §7: a segment 0.05 m clear of a cylinder gives exact σ_blk = 0, but the eq. 24
     soft-min over 50 samples drops below the true clearance and fires."""
     y = 1.55  # R̃ = 1.5 -> true clearance 0.05 m at x = 0
     xu, xv = np.array([-5.0, y, 5.0]), np.array([5.0, y, 5.0])
@@ -211,7 +211,7 @@ def test_blockage_exact_vs_softmin_near_miss_spec7():
 
 
 def test_clamps_phi_nonnegative_finite_inside_spec3():
-    """SPEC §3: Δ_i^min < 0 is clamped at 0 in eq. 22, so Φ_LOS = w/ε (finite, ≥ 0)."""
+    """spec §3: Δ_i^min < 0 is clamped at 0 in eq. 22, so Φ_LOS = w/ε (finite, ≥ 0)."""
     a = assess_los(AU, AV, CYL1, _cfg(clearance="sdf"))
     assert a.delta_min[0] < 0.0
     # Both agents at clearance 3.5 -> c_u = c_v, x_c = (0, 0, 5), ‖o − x_c‖² = 25.
@@ -223,7 +223,7 @@ def test_clamps_phi_nonnegative_finite_inside_spec3():
 
 
 def test_clearance_printed_vs_sdf_inside_spec3():
-    """SPEC §3: inside a cylinder the printed clearance (eqs. 11–12) is +1.5, the sdf −1.5."""
+    """spec §3: inside a cylinder the printed clearance (eqs. 11–12) is +1.5, the sdf −1.5."""
     p = assess_los(AU, AV, CYL1, _cfg(clearance="printed"))
     s = assess_los(AU, AV, CYL1, _cfg(clearance="sdf"))
     assert p.delta_min[0] == pytest.approx(_softmin([3.5, 1.5, 3.5]), abs=1e-12)
@@ -236,7 +236,7 @@ def test_clearance_printed_vs_sdf_inside_spec3():
 
 
 def test_clamp_agent_inside_eq20():
-    """SPEC §3: a vehicle inside a cylinder has d_k^min < 0, clamped in eq. 20: c_k = 1/ε_c."""
+    """spec §3: a vehicle inside a cylinder has d_k^min < 0, clamped in eq. 20: c_k = 1/ε_c."""
     xu = np.array([0.2, 0.0, 5.0])  # sdf = max(0.2 − 1.5, −5) = −1.3
     xv = np.array([20.0, 0.0, 0.0])  # sdf = 18.5
     a = assess_los(xu, xv, CYL1, _cfg())
@@ -269,7 +269,7 @@ _coord = st.floats(-30.0, 30.0, allow_nan=False)
     blockage=st.sampled_from(["softmin", "exact"]),
 )
 def test_phi_bar_range_and_clamps_invariant(xu, xv, clearance, blockage):
-    """Eqs. 22, 36 with the SPEC §3 clamps: Φ_LOS ≥ 0 finite, Φ̄ = Φ/(1+Φ) ∈ [0, 1), σ_blk ≥ 0."""
+    """Eqs. 22, 36 with the spec §3 clamps: Φ_LOS ≥ 0 finite, Φ̄ = Φ/(1+Φ) ∈ [0, 1), σ_blk ≥ 0."""
     xu, xv = np.array(xu), np.array(xv)
     if np.linalg.norm(xu - xv) < 1e-6:
         xu = xu + np.array([0.0, 0.0, 1.0])

@@ -1,6 +1,6 @@
-"""Tests for ``mjlos.modulation`` (eqs. 30–38; SPEC §5, §6, §7).
+"""Tests for ``mjlos.modulation`` (eqs. 30–38; spec §5, §6, §7).
 
-Truths: the paper's Table 2 and SPEC §6's four-place designs (typed in here), eq. 35 and the
+Truths: the paper's Table 2 and spec §6's four-place designs (typed in here), eq. 35 and the
 eq. 37 kernel evaluated by hand with the math module, and invariants of orthonormal bases and
 symmetric matrices.
 """
@@ -39,7 +39,7 @@ PAPER_TABLE2 = [
     [1.31, 1.11, 1.77, 1.18, 1.23],
 ]
 
-# SPEC §6's four-place solution of W A = T.
+# spec §6's four-place solution of W A = T.
 SPEC6_DESIGNS = [
     [1.1429, 1.2223, 1.2753, 1.0361, 1.3511],
     [1.6915, 0.8239, 1.7702, 1.5277, 0.9145],
@@ -80,7 +80,7 @@ def _blend(phi: float, designs, anchors=ANCHORS, eta=ETA, floor=DELTA_LAMBDA) ->
 
 
 def test_table2_designs_reproduce_table2_eq37():
-    """SPEC §6 / eq. 37: with the table2 designs the kernel blend returns Table 2 at the anchors."""
+    """spec §6 / eq. 37: with the table2 designs the kernel blend returns Table 2 at the anchors."""
     designs = np.asarray(table2_designs(ETA)).tolist()
     for m, phi in enumerate(ANCHORS):
         got = _blend(phi, designs)
@@ -93,12 +93,12 @@ def test_table2_designs_reproduce_table2_eq37():
 
 
 def test_table2_designs_match_spec6():
-    """SPEC §6: the designs equal the four-place numbers printed there (to 1e-4)."""
+    """spec §6: the designs equal the four-place numbers printed there (to 1e-4)."""
     np.testing.assert_allclose(table2_designs(ETA), SPEC6_DESIGNS, atol=1e-4, rtol=0)
 
 
 def test_table2_designs_solve_wa_equals_t():
-    """SPEC §6: A solves W A = T with W_mj = w_j(Φ̄*_m) (W written out by hand)."""
+    """spec §6: A solves W A = T with W_mj = w_j(Φ̄*_m) (W written out by hand)."""
     a = np.asarray(table2_designs(ETA))
     for m, phi in enumerate(ANCHORS):
         w = _kernel(phi)
@@ -159,7 +159,7 @@ def test_eq35_designs_hand_eq35(l0, al, beta, gamma):
 
 def test_eq35_lambda_one_at_zero_but_blend_is_not_eq35_38():
     """Eq. 35 with λ⁰ = 1 gives λ = 1 at Φ̄ = 0, yet the eq. 37 blend at Φ̄ = 0 is not 1
-    (the kernel mixes in the Φ̄* = 0.2 anchor): the documented SPEC §6 fact."""
+    (the kernel mixes in the Φ̄* = 0.2 anchor): the documented spec §6 fact."""
     cfg = ControllerConfig(eigen_design="eq35")
     d = eq35_designs(
         np.array(cfg.anchors), np.array(cfg.lambda0), np.array(cfg.alpha), cfg.beta, cfg.gamma
@@ -235,10 +235,10 @@ def test_uav_basis_orthonormal_right_handed_eqs32_33(x_u, x_v, goal, fallback):
     fallback=st.booleans(),
 )
 def test_ugv_basis_orthonormal(x_u, x_v, goal, fallback):
-    """SPEC §5: E_v orthonormal, e_v1 = t̂_v (eq. 3), e_v2 = the normalised part of P d̂
+    """spec §5: E_v orthonormal, e_v1 = t̂_v (eq. 3), e_v2 = the normalised part of P d̂
     orthogonal to e_v1 (or ẑ × e_v1), e_v3 = ẑ.
 
-    SPEC §5 fixes e_v3 = ẑ *and* e_v2 on d̂'s side, so E_v is right-handed exactly when d̂ lies
+    spec §5 fixes e_v3 = ẑ *and* e_v2 on d̂'s side, so E_v is right-handed exactly when d̂ lies
     on the left of e_v1 (or in the fallback) and left-handed otherwise; M = EΛEᵀ does not care.
     """
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
@@ -286,7 +286,7 @@ def test_uav_basis_fallback_oblique_eq33():
 
 
 def test_uav_basis_vertical_e1_fallback_spec5():
-    """SPEC §5: vertical e_u1 with d̂ ∥ e_u1 (e_u1 × ẑ = 0) -> a fixed horizontal e_u2,
+    """spec §5: vertical e_u1 with d̂ ∥ e_u1 (e_u1 × ẑ = 0) -> a fixed horizontal e_u2,
     still an orthonormal right-handed basis, the same axis for up and down."""
     e_up, fb1 = _uav(
         np.zeros(3), np.array([0.0, 0.0, -5.0]), np.array([0.0, 0.0, 10.0]), False, 1e-3, 1e-2
@@ -309,7 +309,7 @@ def test_uav_basis_vertical_e1_fallback_spec5():
 
 
 def test_ugv_basis_fallback_eq33():
-    """SPEC §5: P d̂ ∥ e_v1 -> e_v2 = ẑ × e_v1; for e_v1 = (0.6, 0.8, 0) that is (−0.8, 0.6, 0)."""
+    """spec §5: P d̂ ∥ e_v1 -> e_v2 = ẑ × e_v1; for e_v1 = (0.6, 0.8, 0) that is (−0.8, 0.6, 0)."""
     t = np.array([0.6, 0.8, 0.0])
     x_v = np.zeros(3)
     x_u = np.array([-6.0, -8.0, 20.0])  # UAV straight behind, above: P d̂ ∥ t̂
@@ -319,7 +319,7 @@ def test_ugv_basis_fallback_eq33():
     np.testing.assert_allclose(e[:, 2], [0.0, 0.0, 1.0], atol=0.0)
 
 
-# ----------------------------------------------------------------------------- hysteresis (SPEC §5)
+# ----------------------------------------------------------------------------- hysteresis (spec §5)
 
 D_IN, D_OUT = 1e-3, 1e-2
 # Projection norms ‖p‖ = sin θ: start between, dip below δ_in, oscillate between, jump above
@@ -329,7 +329,7 @@ FLAGS = [False, True, True, True, True, True, False, False, False, False, False,
 
 
 def test_uav_basis_hysteresis_spec5():
-    """SPEC §5: d̂ rotated off e_u1 by θ, ‖p‖ = sin θ: the fallback enters only below δ_in,
+    """spec §5: d̂ rotated off e_u1 by θ, ‖p‖ = sin θ: the fallback enters only below δ_in,
     leaves only above δ_out and never toggles while δ_in ≤ ‖p‖ ≤ δ_out."""
     x_u = np.zeros(3)
     goal = np.array([10.0, 0.0, 0.0])  # e_u1 = x̂
@@ -344,7 +344,7 @@ def test_uav_basis_hysteresis_spec5():
 
 
 def test_ugv_basis_hysteresis_spec5():
-    """SPEC §5: the same hysteresis for the UGV basis, ‖q‖ = sin θ of the horizontal d̂."""
+    """spec §5: the same hysteresis for the UGV basis, ‖q‖ = sin θ of the horizontal d̂."""
     x_v = np.zeros(3)
     t = np.array([1.0, 0.0, 0.0])
     flag = False
@@ -389,7 +389,7 @@ def test_modulation_matrix_eigen_eq31(seed, lam):
     lam=st.lists(st.floats(1e-3, 3.0), min_size=2, max_size=2),
 )
 def test_ugv_modulation_keeps_ground_plane(x_u, x_v, goal, fx, fy, lam):
-    """SPEC §5: λ_v3 = 1 with e_v3 = ẑ -> for horizontal f, (M_v f)_z == 0 exactly."""
+    """spec §5: λ_v3 = 1 with e_v3 = ẑ -> for horizontal f, (M_v f)_z == 0 exactly."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.hypot(*(goal - x_v)[:2]) > 1e-3 and np.linalg.norm(x_v - x_u) > 1e-3)
     t_hat = _unit([goal[0] - x_v[0], goal[1] - x_v[1], 0.0])
@@ -399,13 +399,13 @@ def test_ugv_modulation_keeps_ground_plane(x_u, x_v, goal, fx, fy, lam):
     assert v[2] == 0.0
 
 
-# ----------------------------------------------------------------------------- SPEC §7 defect
+# ----------------------------------------------------------------------------- spec §7 defect
 
 
 @settings(deadline=None, max_examples=60)
 @given(x_u=_pt, x_v=_pt, goal=_pt, phi=st.floats(0.0, 0.999))
 def test_paper_defect_modulation_only_rescales_uav_spec7(x_u, x_v, goal, phi):
-    """SPEC §7: f_u = −μ(x_u − x_u^g) ∥ e_u1, so M_u f_u = λ_u1 f_u: (M f) × f vanishes
+    """spec §7: f_u = −μ(x_u − x_u^g) ∥ e_u1, so M_u f_u = λ_u1 f_u: (M f) × f vanishes
     (to 1e-12, relative to ‖M f‖‖f‖) — Algorithm 1 alone never turns the UAV."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.linalg.norm(goal - x_u) > 1e-2 and np.linalg.norm(x_v - x_u) > 1e-2)
@@ -426,7 +426,7 @@ def test_paper_defect_modulation_only_rescales_uav_spec7(x_u, x_v, goal, phi):
     phi=st.floats(0.0, 0.999),
 )
 def test_paper_defect_modulation_only_rescales_ugv_spec7(x_u, x_v, goal, phi):
-    """SPEC §7: the same for the UGV: f_v ∥ e_v1 = t̂_v, so M_v f_v = λ_v1 f_v."""
+    """spec §7: the same for the UGV: f_v ∥ e_v1 = t̂_v, so M_v f_v = λ_v1 f_v."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.hypot(*(goal - x_v)[:2]) > 1e-2 and np.linalg.norm(x_v - x_u) > 1e-2)
     f = -1.2 * (x_v - goal)

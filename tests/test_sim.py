@@ -53,7 +53,7 @@ def test_mj_ray_agrees_with_the_exact_segment_test():
 
 
 def test_soft_min_metric_never_misses_a_ray_blockage():
-    """The soft-min metric errs only on the safe side, within the band of SPEC §3 (plus b)."""
+    """The soft-min metric errs only on the safe side, within the band of spec §3 (plus b)."""
     r = check(3, 300, seed=5)
     c = r["metric_confusion"]
     print(c)

@@ -145,3 +145,37 @@ def test_nearest_obstacles_observation_matches_geometry():
             expected = table[order].copy()
             expected[:, :3] -= x
             assert np.allclose(env.task.nearest_obstacles(x, planar), expected)
+
+
+@pytest.mark.parametrize("name", tasks.ALL_TASKS)
+def test_consecutive_observations_never_share_memory(name):
+    """dm_control's suite check: an observation must not be a view a later step overwrites."""
+    env = tasks.load(name, seed=0, max_steps=10)
+    prev = env.reset().observation
+    action = np.array([1.0, 0.5, 0.2, 1.0, 0.5])
+    for _ in range(5):
+        obs = env.step(action).observation
+        for k in obs:
+            assert not np.shares_memory(obs[k], prev[k]), k
+        prev = obs
+
+
+@pytest.mark.parametrize("fidelity", ["kinematic", "dynamic"])
+def test_physics_copy_and_pickle_step_like_the_original(fidelity):
+    """All of LOSPhysics's changing state lives in mjData: a copy (and an unpickled one) takes
+    exactly the same next steps, held command and contact count included."""
+    import pickle
+
+    env = tasks.load(f"recon_dense_{fidelity}", seed=0)
+    env.reset()
+    for _ in range(8):
+        env.step(np.array([1.5, 1.0, 0.3, 1.2, 0.8]))
+    ph = env.physics
+    twins = [ph.copy(), ph.copy(share_model=True), pickle.loads(pickle.dumps(ph))]
+    for p in (ph, *twins):
+        p.step(23)  # no new command: each must keep holding the last one
+    for t in twins:
+        assert np.array_equal(t.data.qpos, ph.data.qpos)
+        assert np.array_equal(t.data.qvel, ph.data.qvel)
+        assert t.command()[0].tolist() == [1.5, 1.0, 0.3]
+        assert t.contact_substeps() == ph.contact_substeps()

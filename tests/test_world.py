@@ -1,4 +1,4 @@
-"""World sampling (eq. 51, SPEC §1, §7) and JSON scenario files."""
+"""World sampling (eq. 51, spec §1, §7) and JSON scenario files."""
 
 import json
 
