@@ -1,0 +1,699 @@
+"""Rerun recordings of mjlos runs: live from any loop, or a whole finished trajectory at once.
+
+One :class:`RunLogger` writes one recording. ``log_world`` sends the static scene once
+(cylinders, ground, starts, goals, vehicle shapes, plot styles); ``log_step`` sends one control
+step (a user's own policy loop can call it); ``log_trajectory`` sends a finished trajectory as
+columns (``rr.send_columns``: one call per entity, never one ``rr.log`` per scalar per step).
+Both go through the same column builder, so a live recording and a replay are identical.
+
+Entity tree (``world/`` is the 3D scene, z up, metres; ``plots/`` the time series)::
+
+    world/obstacles                Cylinders3D, static
+    world/ground, world/starts/*, world/goals/*
+    world/uav, world/ugv           Transform3D per step (attitude when known); static shapes below
+    world/trails/uav, .../ugv      one segment per step, shown from the start to the cursor
+    world/los                      the UAV–rover segment, green clear / red blocked / grey unknown
+    world/velocity/{uav,ugv}/{nominal,modulated}   Arrows3D f and v, × ``arrow_seconds``
+    world/modulation/uav           Ellipsoids3D: axes = columns of basis_u, half-sizes = eig_u
+    plots/los/{phi_los,phi_bar,sigma_blk}, plots/eigenvalues/{uav,ugv}, plots/speed/{uav,ugv},
+    plots/clearance/{uav,ugv,segment}, plots/lead, plots/distance/{separation,e_d},
+    plots/lyapunov, plots/los_state/{ray,exact}
+
+Timelines: ``step`` (sequence) and ``sim_time`` (duration, s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from mjlos.viz.rundir import COLUMNS, RunDir, check_arrays, load_run
+
+__all__ = [
+    "APPLICATION_ID",
+    "SERIES",
+    "RunLogger",
+    "add_rerun_args",
+    "blueprint",
+    "read_series",
+    "replay_run",
+    "rerun_setup",
+    "rerun_teardown",
+]
+
+log = logging.getLogger(__name__)
+
+APPLICATION_ID = "mjlos"
+CLEAR = (40, 200, 70, 255)
+BLOCKED = (230, 40, 40, 255)
+UNKNOWN = (150, 150, 150, 255)
+UAV_COLOR = (40, 110, 235, 255)
+UGV_COLOR = (245, 145, 20, 255)
+NOMINAL_ALPHA = 110  # nominal-field arrows are drawn fainter than the modulated command
+
+OBSTACLES, GROUND = "world/obstacles", "world/ground"
+UAV, UGV = "world/uav", "world/ugv"
+TRAILS = ("world/trails/uav", "world/trails/ugv")
+LOS = "world/los"
+ELLIPSOID = "world/modulation/uav"
+
+# Time series: entity -> (source column, series names, colours). "|v_u|" etc. are derived.
+SERIES: dict[str, tuple[str, tuple[str, ...], tuple[tuple[int, int, int], ...]]] = {
+    "plots/los/phi_los": ("phi_los", ("Φ_LOS",), ((120, 120, 120),)),
+    "plots/los/phi_bar": ("phi_bar", ("Φ̄",), ((30, 30, 30),)),
+    "plots/los/sigma_blk": ("sigma_blk", ("σ_blk",), ((230, 40, 40),)),
+    "plots/eigenvalues/uav": ("eig_u", ("λ_u1", "λ_u2", "λ_u3"),
+                              ((20, 60, 200), (70, 140, 255), (150, 190, 255))),
+    "plots/eigenvalues/ugv": ("eig_v", ("λ_v1", "λ_v2", "λ_v3"),
+                              ((200, 100, 0), (250, 160, 40), (250, 210, 140))),
+    "plots/speed/uav": ("|v_u|", ("UAV speed",), (UAV_COLOR[:3],)),
+    "plots/speed/ugv": ("|v_v|", ("UGV speed",), (UGV_COLOR[:3],)),
+    "plots/clearance/uav": ("clearance_u", ("UAV clearance",), (UAV_COLOR[:3],)),
+    "plots/clearance/ugv": ("clearance_v", ("UGV clearance",), (UGV_COLOR[:3],)),
+    "plots/clearance/segment": ("delta_los_min", ("LOS segment Δ_min",), ((40, 160, 70),)),
+    "plots/lead": ("lead", ("UAV lead",), ((120, 60, 200),)),
+    "plots/distance/separation": ("|x_u-x_v|", ("separation",), ((90, 90, 90),)),
+    "plots/distance/e_d": ("e_d", ("e_d",), ((200, 60, 140),)),
+    "plots/lyapunov": ("lyapunov", ("V",), ((60, 60, 60),)),
+    "plots/los_state/ray": ("los_ray", ("ray clear",), ((40, 200, 70),)),
+    "plots/los_state/exact": ("los_exact", ("exact clear",), ((20, 110, 40),)),
+}  # fmt: skip
+
+# Columns log_step accepts beyond the trajectory.npz ones: attitudes, quaternions w x y z.
+EXTRA_COLUMNS = {"quat_u": (4,), "quat_v": (4,)}
+
+
+@dataclass(frozen=True)
+class Style:
+    """Drawing scales: vehicles are drawn ``vehicle_scale`` × their real size (0.45 m quadrotor,
+    0.6 m rover) so they show in a 140 m world; arrows are velocity × ``arrow_seconds``; the
+    ellipsoid's half-sizes are ``eig_u`` × ``ellipsoid_scale`` m."""
+
+    vehicle_scale: float = 4.0
+    arrow_seconds: float = 2.0
+    ellipsoid_scale: float = 1.5
+    los_radius: float = 0.15
+    trail_radius: float = 0.12
+
+
+def _xyzw(wxyz: np.ndarray) -> np.ndarray:
+    return np.asarray(wxyz)[..., [1, 2, 3, 0]]
+
+
+def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices (T, 3, 3) -> quaternions (T, 4) as x y z w; non-finite rows stay NaN."""
+    r = np.asarray(r, dtype=float)
+    T = len(r)
+    q = np.full((T, 4), np.nan)
+    for k in range(T):
+        m = r[k]
+        if not np.all(np.isfinite(m)):
+            continue
+        if np.linalg.det(m) < 0:  # a left-handed basis: flip the third axis, same ellipsoid
+            m = m * np.array([1.0, 1.0, -1.0])
+        t = np.trace(m)
+        if t > 0:
+            s = 2.0 * math.sqrt(1.0 + t)
+            w, x, y, z = (
+                0.25 * s,
+                (m[2, 1] - m[1, 2]) / s,
+                (m[0, 2] - m[2, 0]) / s,
+                (m[1, 0] - m[0, 1]) / s,
+            )
+        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+            s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+            w, x, y, z = (
+                (m[2, 1] - m[1, 2]) / s,
+                0.25 * s,
+                (m[0, 1] + m[1, 0]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+            )
+        elif m[1, 1] > m[2, 2]:
+            s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+            w, x, y, z = (
+                (m[0, 2] - m[2, 0]) / s,
+                (m[0, 1] + m[1, 0]) / s,
+                0.25 * s,
+                (m[1, 2] + m[2, 1]) / s,
+            )
+        else:
+            s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+            w, x, y, z = (
+                (m[1, 0] - m[0, 1]) / s,
+                (m[0, 2] + m[2, 0]) / s,
+                (m[1, 2] + m[2, 1]) / s,
+                0.25 * s,
+            )
+        q[k] = (x, y, z, w)
+    return q
+
+
+def _yaw_xyzw(yaw: np.ndarray) -> np.ndarray:
+    yaw = np.asarray(yaw, dtype=float)
+    z = np.zeros_like(yaw)
+    return np.column_stack([z, z, np.sin(yaw / 2), np.cos(yaw / 2)])
+
+
+def _los_verdict(a: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """The ray verdict if recorded, else the exact one, else ``None``."""
+    for name in ("los_ray", "los_exact"):
+        if name in a:
+            return np.asarray(a[name]).astype(bool)
+    return None
+
+
+def _derived(a: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
+    if name == "|v_u|":
+        return np.linalg.norm(a["v_u"], axis=1) if "v_u" in a else None
+    if name == "|v_v|":
+        return np.linalg.norm(a["v_v"], axis=1) if "v_v" in a else None
+    if name == "|x_u-x_v|":
+        return np.linalg.norm(a["x_u"] - a["x_v"], axis=1)
+    v = a.get(name)
+    return None if v is None else np.asarray(v, dtype=float)
+
+
+def _entity_columns(
+    a: Mapping[str, np.ndarray], prev_u: np.ndarray, prev_v: np.ndarray, style: Style
+) -> Iterator[tuple[str, np.ndarray | None, list]]:
+    """``(entity, row mask or None, component columns)`` for every entity the columns feed.
+
+    ``prev_u``/``prev_v`` (T, 3) are the positions one step earlier (the trail segments' starts).
+    """
+    x_u, x_v = a["x_u"], a["x_v"]
+    T = len(x_u)
+    quat_u = _xyzw(a["quat_u"]) if "quat_u" in a else None
+    quat_v = _xyzw(a["quat_v"]) if "quat_v" in a else None
+    yield UAV, None, rr.Transform3D.columns(translation=x_u, quaternion=quat_u)
+    yield UGV, None, rr.Transform3D.columns(translation=x_v, quaternion=quat_v)
+    for path, prev, x in ((TRAILS[0], prev_u, x_u), (TRAILS[1], prev_v, x_v)):
+        yield path, None, rr.LineStrips3D.columns(strips=list(np.stack([prev, x], axis=1)))
+    verdict = _los_verdict(a)
+    if verdict is None:
+        colors = np.tile(UNKNOWN, (T, 1))
+    else:
+        colors = np.where(verdict[:, None], CLEAR, BLOCKED)
+    yield (
+        LOS,
+        None,
+        rr.LineStrips3D.columns(
+            strips=list(np.stack([x_u, x_v], axis=1)), colors=colors.astype(np.uint8)
+        ),
+    )
+    for who, x in (("uav", x_u), ("ugv", x_v)):
+        for kind, col in (("nominal", f"f_{who[1]}"), ("modulated", f"v_{who[1]}")):
+            if col in a:
+                vec = np.asarray(a[col]) * style.arrow_seconds
+                ok = np.all(np.isfinite(vec), axis=1)
+                yield (
+                    f"world/velocity/{who}/{kind}",
+                    ok,
+                    rr.Arrows3D.columns(origins=x[ok], vectors=vec[ok]),
+                )
+    basis, eig = a.get("basis_u"), a.get("eig_u")
+    if basis is None and "m_u" in a:
+        eig, basis = np.linalg.eigh(np.nan_to_num(a["m_u"]))
+    if basis is not None and eig is not None:
+        q = _quat_from_matrix(basis)
+        half = np.asarray(eig) * style.ellipsoid_scale
+        ok = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(half), axis=1)
+        yield (
+            ELLIPSOID,
+            ok,
+            rr.Ellipsoids3D.columns(centers=x_u[ok], half_sizes=half[ok], quaternions=q[ok]),
+        )
+    for path, (col, _, _) in SERIES.items():
+        v = _derived(a, col)
+        if v is not None:
+            yield path, None, rr.Scalars.columns(scalars=v.astype(float).reshape(T, -1))
+
+
+class RunLogger:
+    """Writes mjlos state into one Rerun recording (``recording``: a stream, or the global one).
+
+    State: the last logged positions (the trails' next segment starts there) and the rows
+    :meth:`log_step` has buffered but not yet sent (:meth:`flush`, or use it as a context manager).
+    """
+
+    def __init__(
+        self,
+        recording: rr.RecordingStream | None = None,
+        style: Style | None = None,
+        flush_every: int = 50,
+    ):
+        if not isinstance(flush_every, int) or flush_every < 1:
+            raise ValueError(f"flush_every: expected an integer >= 1, got {flush_every!r}")
+        self.recording = recording
+        self.style = style if style is not None else Style()
+        self.flush_every = flush_every
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self._rows: list[tuple[int, float, dict]] = []
+        self._keys: tuple[str, ...] = ()
+
+    # --- static scene ----------------------------------------------------------------------
+    def log_world(self, world, properties: Mapping | None = None) -> None:
+        """Static scene (cylinders, ground, starts, goals, vehicle shapes, plot styles), once."""
+        rec, s = self.recording, self.style.vehicle_scale
+        rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
+        obs = world.obstacles
+        n = len(obs)
+        if n:
+            centers = obs.centers + np.column_stack([np.zeros((n, 2)), obs.heights / 2])
+            elevated = obs.centers[:, 2] > 0
+            colors = np.where(elevated[:, None], (190, 115, 90, 255), (160, 155, 145, 255))
+            rr.log(
+                OBSTACLES,
+                rr.Cylinders3D(
+                    centers=centers,
+                    radii=obs.radii,
+                    lengths=obs.heights,
+                    colors=colors.astype(np.uint8),
+                    fill_mode="solid",
+                    labels=[f"obstacle_{i:03d}" for i in range(n)],
+                    show_labels=False,
+                ),
+                static=True,
+                recording=rec,
+            )
+        x0, x1, y0, y1 = world.bounds[:4]
+        rr.log(
+            GROUND,
+            rr.Boxes3D(
+                centers=[(0.5 * (x0 + x1), 0.5 * (y0 + y1), -0.06)],
+                half_sizes=[(0.5 * (x1 - x0), 0.5 * (y1 - y0), 0.05)],
+                colors=[(95, 110, 90, 255)],
+                fill_mode="solid",
+            ),
+            static=True,
+            recording=rec,
+        )
+        for kind, pts in (
+            ("starts", (world.start_u, world.start_v)),
+            ("goals", (world.goal_u, world.goal_v)),
+        ):
+            for who, p, c in (("uav", pts[0], UAV_COLOR), ("ugv", pts[1], UGV_COLOR)):
+                rr.log(
+                    f"world/{kind}/{who}",
+                    rr.Points3D(
+                        [p],
+                        radii=[1.0 if kind == "goals" else 0.6],
+                        colors=[c],
+                        labels=[f"{who.upper()} {kind[:-1]}"],
+                        show_labels=kind == "goals",
+                    ),
+                    static=True,
+                    recording=rec,
+                )
+        self._log_vehicle_shapes(s)
+        for path in TRAILS:
+            c = UAV_COLOR if path.endswith("uav") else UGV_COLOR
+            rr.log(
+                path,
+                rr.LineStrips3D.from_fields(radii=self.style.trail_radius, colors=c),
+                static=True,
+                recording=rec,
+            )
+        rr.log(
+            LOS,
+            rr.LineStrips3D.from_fields(radii=self.style.los_radius),
+            static=True,
+            recording=rec,
+        )
+        for who, c in (("uav", UAV_COLOR), ("ugv", UGV_COLOR)):
+            faint = (*c[:3], NOMINAL_ALPHA)
+            for kind, col in (("nominal", faint), ("modulated", c)):
+                rr.log(
+                    f"world/velocity/{who}/{kind}",
+                    rr.Arrows3D.from_fields(
+                        colors=col,
+                        radii=0.12 if kind == "modulated" else 0.08,
+                    ),
+                    static=True,
+                    recording=rec,
+                )
+        rr.log(
+            ELLIPSOID,
+            rr.Ellipsoids3D.from_fields(colors=(80, 140, 255, 255), fill_mode="majorwireframe"),
+            static=True,
+            recording=rec,
+        )
+        for path, (_, names, colors) in SERIES.items():
+            rr.log(
+                path,
+                rr.SeriesLines(names=list(names), colors=list(colors)),
+                static=True,
+                recording=rec,
+            )
+        if properties is not None:
+            self.log_properties(properties)
+
+    def _log_vehicle_shapes(self, s: float) -> None:
+        rec = self.recording
+        rotors = s * np.array(
+            [[0.16, 0.16, 0.03], [-0.16, 0.16, 0.03], [-0.16, -0.16, 0.03], [0.16, -0.16, 0.03]]
+        )
+        rr.log(
+            f"{UAV}/hull",
+            rr.Boxes3D(
+                half_sizes=[s * np.array([0.12, 0.12, 0.05])],
+                colors=[UAV_COLOR],
+                fill_mode="solid",
+                labels=["UAV"],
+                show_labels=False,
+            ),
+            static=True,
+            recording=rec,
+        )
+        rr.log(
+            f"{UAV}/rotors",
+            rr.Cylinders3D(
+                centers=rotors,
+                radii=[s * 0.11] * 4,
+                lengths=[s * 0.01] * 4,
+                colors=[(200, 200, 210, 255)],
+                fill_mode="solid",
+            ),
+            static=True,
+            recording=rec,
+        )
+        rr.log(
+            f"{UGV}/chassis",
+            rr.Boxes3D(
+                centers=[s * np.array([0.0, 0.0, 0.25])],
+                half_sizes=[s * np.array([0.3, 0.2, 0.1])],
+                colors=[UGV_COLOR],
+                fill_mode="solid",
+                labels=["UGV"],
+                show_labels=False,
+            ),
+            static=True,
+            recording=rec,
+        )
+        rr.log(
+            f"{UGV}/wheels",
+            rr.Cylinders3D(
+                centers=s * np.array([[0.05, 0.24, 0.12], [0.05, -0.24, 0.12]]),
+                radii=[s * 0.12] * 2,
+                lengths=[s * 0.06] * 2,
+                rotation_axis_angles=[rr.RotationAxisAngle((1, 0, 0), degrees=90)] * 2,
+                colors=[(30, 30, 30, 255)],
+                fill_mode="solid",
+            ),
+            static=True,
+            recording=rec,
+        )
+
+    def log_properties(self, properties: Mapping) -> None:
+        """Recording properties (``mjlos`` group): scalars as they are, nested values as JSON."""
+        values = {}
+        for k, v in properties.items():
+            if v is None:
+                continue
+            if isinstance(v, (bool, int, float, str)):
+                values[str(k)] = v
+            else:
+                values[str(k)] = json.dumps(v, default=str, sort_keys=True)
+        rr.send_property("mjlos", rr.AnyValues(**values), recording=self.recording)
+
+    # --- time-varying ----------------------------------------------------------------------
+    def log_step(self, step: int, t: float, **columns) -> None:
+        """One control step: ``x_u``, ``x_v`` (3,) required; any other ``trajectory.npz`` column of
+        one row (``v_u``, ``eig_u``, ``basis_u``, ``los_ray``, ...) and ``quat_u``/``quat_v``
+        (w, x, y, z) optional. Unknown names raise ``ValueError``.
+
+        Rows are buffered and sent as columns every ``flush_every`` steps (and by :meth:`flush`),
+        which keeps the cost per step small; ``flush_every=1`` sends each step at once.
+        """
+        unknown = set(columns) - set(COLUMNS) - set(EXTRA_COLUMNS)
+        if unknown:
+            raise ValueError(
+                f"log_step: unknown column(s) {sorted(unknown)}; expected names from {sorted(COLUMNS)}"
+            )
+        for name in ("x_u", "x_v"):
+            if name not in columns:
+                raise ValueError(f"log_step: missing column {name!r}")
+        keys = tuple(sorted(columns))
+        if self._rows and keys != self._keys:
+            self.flush()
+        self._keys = keys
+        self._rows.append((int(step), float(t), {k: np.array(v) for k, v in columns.items()}))
+        if len(self._rows) >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the buffered :meth:`log_step` rows."""
+        if not self._rows:
+            return
+        rows, self._rows = self._rows, []
+        a = {k: np.stack([r[2][k] for r in rows]) for k in self._keys}
+        a["t"] = np.array([r[1] for r in rows])
+        a = check_arrays(a, source="log_step")
+        for name, shape in EXTRA_COLUMNS.items():
+            if name in a and a[name].shape[1:] != shape:
+                raise ValueError(
+                    f"log_step: column {name!r} has shape {a[name].shape[1:]}, expected {shape}"
+                )
+        x_u, x_v = a["x_u"], a["x_v"]
+        first = self._last if self._last is not None else (x_u[0], x_v[0])
+        prev_u = np.concatenate([first[0][None], x_u[:-1]])
+        prev_v = np.concatenate([first[1][None], x_v[:-1]])
+        self._send(np.array([r[0] for r in rows]), a["t"], a, prev_u, prev_v)
+        self._last = (x_u[-1].copy(), x_v[-1].copy())
+
+    def close(self) -> None:
+        """Flush; the recording stream itself stays open (see :func:`rerun_teardown`)."""
+        self.flush()
+
+    def __enter__(self) -> RunLogger:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.flush()
+
+    def log_trajectory(
+        self, world, arrays: Mapping[str, np.ndarray], properties: Mapping | None = None
+    ) -> None:
+        """A whole trajectory (``trajectory.npz`` columns, T rows) by ``rr.send_columns``.
+
+        Sends the static scene too (``world``; pass ``None`` if :meth:`log_world` already ran).
+        """
+        a = check_arrays(dict(arrays))
+        for name, shape in EXTRA_COLUMNS.items():
+            if name in a and a[name].shape != (len(a["t"]), *shape):
+                raise ValueError(
+                    f"trajectory: column {name!r} has shape {a[name].shape}, expected (T, 4)"
+                )
+        if world is not None:
+            self.log_world(world, properties)
+        elif properties is not None:
+            self.log_properties(properties)
+        self.flush()
+        x_u, x_v = a["x_u"], a["x_v"]
+        prev_u = np.concatenate([x_u[:1], x_u[:-1]])
+        prev_v = np.concatenate([x_v[:1], x_v[:-1]])
+        self._send(np.arange(len(x_u)), a["t"], a, prev_u, prev_v)
+        self._last = (x_u[-1].copy(), x_v[-1].copy())
+
+    def _send(self, steps, t, a, prev_u, prev_v) -> None:
+        for path, mask, cols in _entity_columns(a, prev_u, prev_v, self.style):
+            s, tt = (steps, t) if mask is None else (steps[mask], t[mask])
+            if len(s) == 0:
+                continue
+            rr.send_columns(
+                path,
+                indexes=[rr.TimeColumn("step", sequence=s), rr.TimeColumn("sim_time", duration=tt)],
+                columns=cols,
+                recording=self.recording,
+            )
+
+
+def blueprint(world=None) -> rrb.Blueprint:
+    """The shipped layout: the 3D scene (trails from the start to the cursor) beside the plots."""
+    trail_range = rrb.VisibleTimeRanges(
+        [
+            rrb.VisibleTimeRange(
+                "step",
+                start=rrb.TimeRangeBoundary.infinite(),
+                end=rrb.TimeRangeBoundary.cursor_relative(),
+            ),
+            rrb.VisibleTimeRange(
+                "sim_time",
+                start=rrb.TimeRangeBoundary.infinite(),
+                end=rrb.TimeRangeBoundary.cursor_relative(),
+            ),
+        ]
+    )
+    eye = None
+    if world is not None:
+        x0, x1, y0, y1 = world.bounds[:4]
+        c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0])
+        span = max(x1 - x0, y1 - y0)
+        eye = rrb.EyeControls3D(
+            position=c + np.array([-0.45, -0.75, 0.55]) * span, look_target=c, eye_up=(0, 0, 1)
+        )
+    scene = rrb.Spatial3DView(
+        origin="world",
+        name="Scene",
+        overrides={p: trail_range for p in TRAILS},
+        eye_controls=eye,
+        line_grid=False,
+    )
+
+    def plot(name: str, *contents: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin="plots", contents=list(contents))
+
+    plots = rrb.Vertical(
+        plot("LOS metric Φ_LOS, Φ̄, σ_blk", "plots/los/**"),
+        plot("Eigenvalues λ_u, λ_v", "plots/eigenvalues/**"),
+        plot("Speeds [m/s]", "plots/speed/**"),
+        plot("Clearance, lead [m]", "plots/clearance/**", "plots/lead"),
+        plot(
+            "Separation, e_d [m], V, LOS state",
+            "plots/distance/**",
+            "plots/lyapunov",
+            "plots/los_state/**",
+        ),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(scene, plots, column_shares=[3, 2]),
+        rrb.TimePanel(state="collapsed"),
+        collapse_panels=False,
+    )
+
+
+def replay_run(
+    run: RunDir | str | os.PathLike, recording: rr.RecordingStream | None = None
+) -> RunLogger:
+    """Send a finished run directory to ``recording`` without re-simulating.
+
+    Attitudes come from the recorded ``qpos`` (posed by MuJoCo) when present; otherwise the UAV is
+    drawn level and the rover facing its direction of travel.
+    """
+    if not isinstance(run, RunDir):
+        run = load_run(run)
+    a = dict(run.arrays)
+    if "qpos" in a:
+        import mujoco
+
+        from mjlos.viz.poses import body_poses, qpos_sequence
+
+        model = mujoco.MjModel.from_xml_string(run.model_xml())
+        p = body_poses(model, qpos_sequence(model, a, 0.0))
+        a["quat_u"], a["quat_v"] = p["quat_u"], p["quat_v"]
+    else:
+        from mjlos.viz.poses import rover_headings
+
+        h = run.world.goal_v[:2] - run.world.start_v[:2]
+        yaw = rover_headings(a["x_v"], math.atan2(h[1], h[0]) if np.any(h) else 0.0)
+        a["quat_v"] = _yaw_xyzw(yaw)[:, [3, 0, 1, 2]]
+    logger = RunLogger(recording)
+    logger.log_trajectory(run.world, a, properties=run.properties())
+    return logger
+
+
+# --- the standard Rerun flags ------------------------------------------------------------------
+def add_rerun_args(parser: argparse.ArgumentParser) -> None:
+    """Rerun's standard flags (``rr.script_add_args``: ``--save FILE.rrd``, ``--connect``
+    ``[--url URL]``, ``--serve``, ``--stdout``, ``--headless``) plus ``--spawn``.
+
+    Unlike a Rerun example script, nothing is logged unless one of them is given.
+    """
+    rr.script_add_args(parser)
+    parser.add_argument(
+        "--spawn", action="store_true", help="Spawn a Rerun Viewer and stream to it"
+    )
+
+
+def rerun_wanted(args: argparse.Namespace) -> bool:
+    """Whether any Rerun sink was asked for (``--headless`` alone asks for none)."""
+    return bool(
+        getattr(args, "save", None)
+        or getattr(args, "connect", False)
+        or getattr(args, "url", None)
+        or getattr(args, "serve", False)
+        or getattr(args, "stdout", False)
+        or getattr(args, "spawn", False)
+    )
+
+
+def rerun_setup(
+    args: argparse.Namespace,
+    world=None,
+    application_id: str = APPLICATION_ID,
+    recording_id: str | None = None,
+) -> rr.RecordingStream | None:
+    """A recording stream connected to the sink the flags name (with the shipped blueprint), or
+    ``None`` when none is named. Pair with :func:`rerun_teardown`."""
+    if not rerun_wanted(args):
+        return None
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    bp = blueprint(world)
+    if args.stdout:
+        rec.stdout(default_blueprint=bp)
+    elif args.serve:
+        url = rec.serve_grpc(default_blueprint=bp)
+        rr.serve_web_viewer(open_browser=not args.headless, connect_to=url)
+    elif args.connect or args.url:
+        rec.connect_grpc(args.url, default_blueprint=bp)
+    elif args.save:
+        path = Path(args.save)
+        if not path.parent.is_dir():
+            raise ValueError(f"--save: folder {str(path.parent)!r} does not exist")
+        rec.save(str(path), default_blueprint=bp)
+    else:
+        rec.spawn(default_blueprint=bp)
+    return rec
+
+
+def rerun_teardown(args: argparse.Namespace, recording: rr.RecordingStream | None) -> None:
+    """Flush everything to the sink and close it; with ``--serve`` keep serving until Ctrl-C."""
+    if recording is None:
+        return
+    recording.flush()
+    if getattr(args, "serve", False):
+        rr.script_teardown(args)
+    recording.disconnect()
+
+
+# --- reading a recording back --------------------------------------------------------------
+def read_series(
+    path: str | os.PathLike, *, timeline: str = "step"
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every ``Scalars`` entity of an .rrd file: ``{entity: (steps (n,), values (n, k))}``, sorted by
+    ``timeline``. Uses Rerun's own reader (``rerun.chunk.RrdReader``), no extra dependency."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"recording {str(p)!r} does not exist")
+    parts: dict[str, list[tuple[np.ndarray, list]]] = {}
+    for chunk in rr.chunk.RrdReader(p).stream():
+        if chunk.is_static or timeline not in chunk.timeline_names:
+            continue
+        batch = chunk.to_record_batch()
+        if "Scalars:scalars" not in batch.schema.names:
+            continue
+        steps = batch.column(timeline).to_numpy()
+        parts.setdefault(chunk.entity_path, []).append(
+            (steps, batch.column("Scalars:scalars").to_pylist())
+        )
+    out = {}
+    for entity, chunks in parts.items():
+        steps = np.concatenate([s for s, _ in chunks])
+        values = np.array([v for _, vs in chunks for v in vs], dtype=float)
+        order = np.argsort(steps, kind="stable")
+        out[entity] = (steps[order], values[order])
+    return out
+
+
+def entity_paths(path: str | os.PathLike) -> set[str]:
+    """The entity paths an .rrd file holds data for."""
+    return {c.entity_path for c in rr.chunk.RrdReader(Path(path)).stream()}

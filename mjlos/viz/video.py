@@ -1,0 +1,506 @@
+"""Offscreen MuJoCo video of mjlos runs: H.264 mp4 with the LOS segment and both trails drawn in.
+
+``render_run(run_dir, out)`` replays a finished run: each frame poses the model from the recorded
+``qpos`` (so the quadrotor's attitude and the rover's yaw come back exactly; runs without ``qpos``
+are posed from ``x_u``/``x_v``), then adds scene geoms — the LOS segment (green clear, red
+blocked), the trails, pixel-sized vehicle markers — and an optional text line. ``VideoRecorder``
+does the same live, one ``add_frame(physics, los_clear)`` per control step; ``draw_los`` draws
+the segment into any ``mujoco.MjvScene`` (the interactive viewer's ``user_scn`` included).
+
+Cameras: the model's ``overview``, ``chase``, ``uav_view``, and ``follow`` (a free camera that
+keeps both vehicles in view from behind, along the mission heading). Headless with
+``MUJOCO_GL=egl`` (the mjlos default); when no GL backend works, :class:`GLBackendError` says
+which were tried and what to install.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from mjlos import mjcf
+from mjlos.viz.poses import VehicleIds, qpos_sequence
+from mjlos.viz.rundir import RunDir, load_run
+
+__all__ = [
+    "BLOCKED_RGBA",
+    "CAMERAS",
+    "CLEAR_RGBA",
+    "FrameRenderer",
+    "GLBackendError",
+    "VideoConfig",
+    "VideoRecorder",
+    "draw_los",
+    "draw_polyline",
+    "make_renderer",
+    "render_run",
+    "run_frames",
+]
+
+CAMERAS = ("follow", *mjcf.CAMERAS)
+CLEAR_RGBA = np.array([0.1, 0.95, 0.2, 1.0], dtype=np.float32)
+BLOCKED_RGBA = np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32)
+UNKNOWN_RGBA = np.array([0.85, 0.85, 0.85, 1.0], dtype=np.float32)
+UAV_RGBA = np.array([0.2, 0.45, 1.0, 1.0], dtype=np.float32)
+UGV_RGBA = np.array([1.0, 0.6, 0.1, 1.0], dtype=np.float32)
+MAX_TRAIL_SEGMENTS = 400  # per vehicle; longer trails are decimated (the latest point is kept)
+BACKENDS = ("egl", "osmesa", "glfw")
+INSTALL_HINT = (
+    "install Mesa's EGL (Debian: libegl1 libgl1-mesa-dri) and set MUJOCO_GL=egl, or OSMesa "
+    "(libosmesa6) with MUJOCO_GL=osmesa, or run under a display (xvfb-run) with MUJOCO_GL=glfw"
+)
+
+
+class GLBackendError(ValueError):
+    """No OpenGL backend could render offscreen; the message names what was tried and the fix."""
+
+
+@dataclass(frozen=True)
+class VideoConfig:
+    """How a video is rendered. Sizes in pixels; ``stride`` control steps per frame."""
+
+    camera: str = "follow"
+    width: int = 640
+    height: int = 480
+    fps: int = 20  # with stride 1 and Δt = 0.1 s: twice real time
+    stride: int = 1
+    shadows: bool = True  # about 3× slower on a software rasteriser
+    overlay: bool = True  # one line of text: t, Φ̄, LOS state
+    trails: bool = True
+    line_px: float = 4.0  # LOS segment width
+    trail_px: float = 2.5
+    marker_px: float = 9.0  # vehicle marker diameter; 0 draws none
+    crf: int = 20  # x264 constant rate factor (lower = better, larger)
+
+    def __post_init__(self) -> None:
+        if self.camera not in CAMERAS:
+            raise ValueError(f"camera: expected one of {CAMERAS}, got {self.camera!r}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 16 or v % 2:
+                raise ValueError(
+                    f"{name}: expected an even integer >= 16 (H.264, yuv420p), got {v!r}"
+                )
+        for name in ("fps", "stride"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+        for name in ("line_px", "trail_px", "marker_px"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: expected >= 0, got {getattr(self, name)!r}")
+        if not 0 <= self.crf <= 51:
+            raise ValueError(f"crf: expected 0..51, got {self.crf!r}")
+
+
+# --- GL ------------------------------------------------------------------------------------------
+def _probe(backend: str) -> str | None:
+    """``None`` if ``backend`` renders offscreen in a fresh process, else its error (one line)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
+    env["MUJOCO_GL"] = backend
+    code = "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 16, 16).render()"
+    try:
+        r = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+        )
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return str(e)
+    if r.returncode == 0:
+        return None
+    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else f"exit status {r.returncode}"
+
+
+def _backend_in_use() -> str:
+    """The backend ``mujoco`` chose when it was imported (it reads MUJOCO_GL only then)."""
+    try:
+        from mujoco.rendering.classic import gl_context
+    except ImportError:
+        return "unknown"
+    cls = getattr(gl_context, "GLContext", None)
+    module = getattr(cls, "__module__", "") or ""
+    return module.rsplit(".", 1)[-1] if module.startswith("mujoco.") else "unknown"
+
+
+def _backend_error(error: BaseException) -> GLBackendError:
+    wanted = os.environ.get("MUJOCO_GL", "") or "(unset)"
+    used = _backend_in_use()
+    first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+    if used not in ("unknown", wanted):
+        return GLBackendError(
+            f"offscreen rendering failed with the {used} backend ({first}): mujoco was imported "
+            f"before MUJOCO_GL={wanted} was set; import mjlos first, or set MUJOCO_GL={wanted} in "
+            "the environment"
+        )
+    tried = [f"{used}: {first}"]
+    for b in BACKENDS:
+        if b == used:
+            continue
+        err = _probe(b)
+        if err is None:
+            return GLBackendError(
+                f"offscreen rendering failed with MUJOCO_GL={used} ({first}); MUJOCO_GL={b} works "
+                "here: set it in the environment"
+            )
+        tried.append(f"{b}: {err}")
+    return GLBackendError(
+        f"no OpenGL backend can render offscreen (tried {'; '.join(tried)}); {INSTALL_HINT}"
+    )
+
+
+def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """A ``mujoco.Renderer`` of this size (the model's offscreen buffer is grown to fit).
+
+    Raises :class:`GLBackendError` when no GL context can be made.
+    """
+    g = model.vis.global_
+    g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as e:  # the GL stacks raise anything from ImportError to their own errors
+        raise _backend_error(e) from None
+
+
+# --- scene geoms ---------------------------------------------------------------------------------
+def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
+    if scene.ngeom >= scene.maxgeom:
+        return None
+    g = scene.geoms[scene.ngeom]
+    scene.ngeom += 1
+    return g
+
+
+def _segment(scene, a, b, rgba, width_px: float) -> None:
+    g = _add_geom(scene)
+    if g is None:
+        return
+    mujoco.mjv_initGeom(
+        g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba
+    )
+    mujoco.mjv_connector(
+        g, mujoco.mjtGeom.mjGEOM_LINE, width_px, np.asarray(a, float), np.asarray(b, float)
+    )
+    # Line geoms are lit oddly (no normals); emission 1 on a half-strength colour gives the
+    # intended colour flat, at any orientation.
+    g.rgba[:3] = 0.5 * np.asarray(rgba[:3])
+    g.emission, g.specular, g.shininess = 1.0, 0.0, 0.0
+
+
+def draw_los(
+    scene: mujoco.MjvScene,
+    x_u: np.ndarray,
+    x_v: np.ndarray,
+    clear: bool | None,
+    width_px: float = 4.0,
+) -> None:
+    """Append the LOS segment UAV → rover to ``scene``: green clear, red blocked, grey unknown.
+
+    A line geom (``mjGEOM_LINE``), ``width_px`` pixels wide at any distance, depth-tested (an
+    obstacle in front hides it). Call after ``mjv_updateScene``, before rendering.
+    """
+    rgba = UNKNOWN_RGBA if clear is None else CLEAR_RGBA if clear else BLOCKED_RGBA
+    _segment(scene, x_u, x_v, rgba, width_px)
+
+
+def draw_polyline(
+    scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray, width_px: float
+) -> None:
+    """Append a polyline (N, 3) as line geoms, decimated to at most ``MAX_TRAIL_SEGMENTS``."""
+    p = np.asarray(points, dtype=float)
+    if len(p) < 2:
+        return
+    if len(p) > MAX_TRAIL_SEGMENTS + 1:
+        idx = np.unique(
+            np.append(np.linspace(0, len(p) - 1, MAX_TRAIL_SEGMENTS + 1).astype(int), len(p) - 1)
+        )
+        p = p[idx]
+    for a, b in zip(p[:-1], p[1:]):
+        _segment(scene, a, b, rgba, width_px)
+
+
+def _draw_marker(scene, pos, rgba, diameter_px: float, height_px: int) -> None:
+    """An unlit sphere ``diameter_px`` pixels across at ``pos`` (so a 0.45 m drone shows at 150 m)."""
+    cam = scene.camera[0]
+    depth = float(np.dot(np.asarray(pos) - cam.pos, cam.forward))
+    if depth <= cam.frustum_near:
+        return
+    tan_half = (cam.frustum_top - cam.frustum_bottom) / (2.0 * cam.frustum_near)
+    radius = 0.5 * diameter_px * depth * 2.0 * tan_half / height_px
+    g = _add_geom(scene)
+    if g is None:
+        return
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.array([radius, 0, 0]),
+        np.asarray(pos, float),
+        np.eye(3).ravel(),
+        rgba,
+    )
+    g.rgba[:3] = 0.5 * np.asarray(rgba[:3])
+    g.emission = 1.0
+
+
+# --- frames --------------------------------------------------------------------------------------
+class FrameRenderer:
+    """Renders frames of one model: camera, extra geoms and overlay as :class:`VideoConfig` says."""
+
+    def __init__(
+        self, model: mujoco.MjModel, config: VideoConfig | None = None, heading: float = 0.0
+    ):
+        self.config = config if config is not None else VideoConfig()
+        self.model = model
+        self.ids = VehicleIds(model)
+        self.heading = heading
+        c = self.config
+        if (
+            c.camera != "follow"
+            and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c.camera) < 0
+        ):
+            raise ValueError(f"camera: the model has no camera {c.camera!r}")
+        self.renderer = make_renderer(model, c.width, c.height)
+        self._free = mujoco.MjvCamera()
+        self._free.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self._font = None
+
+    def _camera(self, x_u: np.ndarray, x_v: np.ndarray):
+        if self.config.camera != "follow":
+            return self.config.camera
+        cam = self._free
+        sep = float(np.linalg.norm(x_u - x_v))
+        cam.lookat[:] = 0.5 * (x_u + x_v)
+        cam.distance = 30.0 + 1.5 * sep
+        cam.azimuth = math.degrees(self.heading) - 20.0
+        cam.elevation = -45.0
+        return cam
+
+    def render(
+        self,
+        data: mujoco.MjData,
+        los_clear: bool | None,
+        trail_u: np.ndarray | None = None,
+        trail_v: np.ndarray | None = None,
+        text: str | None = None,
+    ) -> np.ndarray:
+        """One frame (H, W, 3) uint8 of ``data`` as posed (kinematics must be current)."""
+        c, ids = self.config, self.ids
+        x_u = data.site_xpos[ids.uav_site].copy()
+        x_v = data.site_xpos[ids.rover_site].copy()
+        x_v[2] = 0.0
+        r = self.renderer
+        r.update_scene(data, camera=self._camera(x_u, x_v))
+        scene = r.scene
+        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = c.shadows
+        if c.trails:
+            lift = np.array([0.0, 0.0, 0.05])  # just above the ground, so the rover's trail shows
+            if trail_u is not None:
+                draw_polyline(scene, np.vstack([trail_u, x_u]), UAV_RGBA, c.trail_px)
+            if trail_v is not None:
+                draw_polyline(scene, np.vstack([trail_v, x_v]) + lift, UGV_RGBA, c.trail_px)
+        draw_los(scene, x_u, x_v, los_clear, c.line_px)
+        if c.marker_px > 0:
+            _draw_marker(scene, x_u, UAV_RGBA, c.marker_px, c.height)
+            _draw_marker(scene, x_v + np.array([0, 0, 0.3]), UGV_RGBA, c.marker_px, c.height)
+        frame = r.render()
+        if c.overlay and text:
+            frame = self._overlay(frame, text)
+        return frame
+
+    def _overlay(self, frame: np.ndarray, text: str) -> np.ndarray:
+        from PIL import Image, ImageDraw, ImageFont
+
+        if self._font is None:
+            size = max(12, self.config.height // 32)
+            try:
+                self._font = ImageFont.load_default(size=size)
+            except (TypeError, OSError):  # Pillow without FreeType
+                self._font = ImageFont.load_default()
+        img = Image.fromarray(frame)
+        draw = ImageDraw.Draw(img, "RGBA")
+        x0, y0, x1, y1 = draw.textbbox((8, 6), text, font=self._font)
+        draw.rectangle((x0 - 5, y0 - 4, x1 + 5, y1 + 4), fill=(0, 0, 0, 150))
+        draw.text((8, 6), text, font=self._font, fill=(255, 255, 255, 255))
+        return np.asarray(img)
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _text(t: float, phi_bar: float | None, clear: bool | None) -> str:
+    parts = [f"t = {t:6.1f} s"]
+    if phi_bar is not None and math.isfinite(phi_bar):
+        parts.append(f"Φ̄ = {phi_bar:.2f}")
+    parts.append("LOS ?" if clear is None else "LOS clear" if clear else "LOS BLOCKED")
+    return "   ".join(parts)
+
+
+def _verdicts(arrays: dict[str, np.ndarray]) -> np.ndarray | None:
+    for name in ("los_ray", "los_exact"):
+        if name in arrays:
+            return np.asarray(arrays[name]).astype(bool)
+    return None
+
+
+def _mission_heading(world) -> float:
+    h = world.goal_v[:2] - world.start_v[:2]
+    return math.atan2(h[1], h[0]) if np.any(h) else 0.0
+
+
+def run_frames(
+    run: RunDir | str | os.PathLike, config: VideoConfig | None = None
+) -> Iterator[np.ndarray]:
+    """The frames of a finished run (every ``stride``-th control step, the last one included)."""
+    run = run if isinstance(run, RunDir) else load_run(run)
+    config = config if config is not None else VideoConfig()
+    model = mujoco.MjModel.from_xml_string(run.model_xml())
+    qpos = qpos_sequence(model, run.arrays, _mission_heading(run.world))
+    verdict = _verdicts(run.arrays)
+    phi = run.arrays.get("phi_bar")
+    x_u, x_v = run.arrays["x_u"], run.arrays["x_v"]
+    t = run.arrays["t"]
+    data = mujoco.MjData(model)
+    fr = FrameRenderer(model, config, heading=_mission_heading(run.world))
+    try:
+        for k in frame_steps(len(t), config.stride):
+            data.qpos[:] = qpos[k]
+            mujoco.mj_forward(model, data)  # kinematics and the tracking cameras
+            clear = None if verdict is None else bool(verdict[k])
+            text = _text(float(t[k]), None if phi is None else float(phi[k]), clear)
+            yield fr.render(data, clear, x_u[:k], x_v[:k], text)
+    finally:
+        fr.close()
+
+
+def frame_steps(n_rows: int, stride: int) -> np.ndarray:
+    """Rows rendered: ``0, stride, 2·stride, …`` and always the last row."""
+    return np.unique(np.append(np.arange(0, n_rows, stride), n_rows - 1))
+
+
+def _writer(path: Path, config: VideoConfig):
+    import imageio.v2 as iio
+
+    if not path.parent.is_dir():
+        raise ValueError(f"--out: folder {str(path.parent)!r} does not exist")
+    if path.suffix.lower() != ".mp4":
+        raise ValueError(f"--out: expected a .mp4 file, got {str(path)!r}")
+    return iio.get_writer(
+        str(path),
+        format="FFMPEG",
+        mode="I",
+        fps=config.fps,
+        codec="libx264",
+        quality=None,
+        pixelformat="yuv420p",
+        macro_block_size=2,
+        ffmpeg_log_level="error",
+        output_params=["-crf", str(config.crf), "-preset", "veryfast"],
+    )
+
+
+def render_run(
+    run: RunDir | str | os.PathLike,
+    out: str | os.PathLike,
+    config: VideoConfig | None = None,
+    progress: bool = False,
+) -> Path:
+    """Render a finished run directory to an H.264 mp4 at ``out``; returns the path."""
+    run = run if isinstance(run, RunDir) else load_run(run)
+    config = config if config is not None else VideoConfig()
+    out = Path(out)
+    n = len(frame_steps(len(run.arrays["t"]), config.stride))
+    frames = run_frames(run, config)
+    writer = _writer(out, config)
+    try:
+        bar = _progress(n, progress, out.name)
+        for frame in frames:
+            writer.append_data(frame)
+            bar.update(1)
+        bar.close()
+    finally:
+        writer.close()
+        frames.close()
+    return out
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total, disable=not enabled, desc=desc, unit="frame", file=sys.stderr, leave=False
+    )
+
+
+class VideoRecorder:
+    """A live video: one :meth:`add_frame` per control step of a running physics, then :meth:`close`.
+
+    The renderer is made at the first frame from that physics' model (a dm_control ``Physics``
+    or any object with ``model``/``data`` as ``MjModel``/``MjData``). Usable as a context manager.
+    """
+
+    def __init__(
+        self, path: str | os.PathLike, config: VideoConfig | None = None, heading: float = 0.0
+    ):
+        self.path = Path(path)
+        self.config = config if config is not None else VideoConfig()
+        self.heading = heading
+        self._writer = _writer(self.path, self.config)
+        self._fr: FrameRenderer | None = None
+        self._trail_u: list[np.ndarray] = []
+        self._trail_v: list[np.ndarray] = []
+        self._k = 0
+        self.frames = 0
+
+    def add_frame(
+        self, physics, los_clear: bool | None, phi_bar: float | None = None, t: float | None = None
+    ) -> None:
+        """Render the physics' current state (every ``stride``-th call) with the LOS verdict."""
+        model, data = _raw(physics)
+        if self._fr is None:
+            self._fr = FrameRenderer(model, self.config, heading=self.heading)
+        ids = self._fr.ids
+        x_u = data.site_xpos[ids.uav_site].copy()
+        x_v = data.site_xpos[ids.rover_site].copy()
+        x_v[2] = 0.0
+        if self._k % self.config.stride == 0:
+            trail_u = np.array(self._trail_u) if self._trail_u else None
+            trail_v = np.array(self._trail_v) if self._trail_v else None
+            text = _text(data.time if t is None else t, phi_bar, los_clear)
+            self._writer.append_data(self._fr.render(data, los_clear, trail_u, trail_v, text))
+            self.frames += 1
+        self._trail_u.append(x_u)
+        self._trail_v.append(x_v)
+        self._k += 1
+
+    def close(self) -> Path:
+        """Finish the mp4 and free the GL context; returns the path."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+        if self._fr is not None:
+            self._fr.close()
+            self._fr = None
+        return self.path
+
+    def __enter__(self) -> VideoRecorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _raw(physics) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    model, data = physics.model, physics.data
+    model = getattr(model, "ptr", model)  # dm_control wraps them
+    data = getattr(data, "ptr", data)
+    if not isinstance(model, mujoco.MjModel) or not isinstance(data, mujoco.MjData):
+        raise ValueError(
+            f"physics: expected a dm_control Physics or model/data, got {type(physics).__name__}"
+        )
+    return model, data

@@ -1,0 +1,57 @@
+"""``mjlos video RUN_DIR --out FILE.mp4``: a finished run rendered offscreen to H.264 mp4.
+
+Each frame poses the MuJoCo model from the recorded ``qpos`` (attitudes exact; runs without it are
+posed from the positions) and draws the LOS segment (green clear, red blocked), both trails and
+a line of text (t, Φ̄, LOS state). Headless with MUJOCO_GL=egl (the default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from mjlos.viz.rundir import load_run
+from mjlos.viz.video import CAMERAS, VideoConfig, frame_steps, render_run
+
+
+def main(argv: list[str] | None = None) -> int:
+    d = VideoConfig()
+    p = argparse.ArgumentParser(
+        prog="mjlos video",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by mjlos run")
+    p.add_argument("--out", required=True, help="the .mp4 file to write")
+    p.add_argument("--camera", choices=CAMERAS, default=d.camera, help=f"(default {d.camera})")
+    p.add_argument("--width", type=int, default=d.width, help=f"pixels (default {d.width})")
+    p.add_argument("--height", type=int, default=d.height, help=f"pixels (default {d.height})")
+    p.add_argument("--fps", type=int, default=d.fps, help=f"frames per second (default {d.fps})")
+    p.add_argument(
+        "--stride", type=int, default=d.stride, help="control steps per frame (default 1)"
+    )
+    p.add_argument("--no-shadows", action="store_true", help="about 3x faster on a CPU renderer")
+    p.add_argument("--no-overlay", action="store_true", help="no text line")
+    p.add_argument("--no-trails", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    cfg = VideoConfig(
+        camera=args.camera,
+        width=args.width,
+        height=args.height,
+        fps=args.fps,
+        stride=args.stride,
+        shadows=not args.no_shadows,
+        overlay=not args.no_overlay,
+        trails=not args.no_trails,
+    )
+    run = load_run(args.run_dir)
+    t0 = time.perf_counter()
+    out = render_run(run, args.out, cfg, progress=not args.quiet)
+    n = len(frame_steps(len(run.arrays["t"]), cfg.stride))
+    dt = time.perf_counter() - t0
+    print(
+        f"wrote {out}: {n} frames {cfg.width}x{cfg.height} at {cfg.fps} fps ({cfg.camera}), "
+        f"rendered in {dt:.1f} s ({n / dt:.1f} frames/s)"
+    )
+    return 0
