@@ -17,7 +17,15 @@ import numpy as np
 
 from mjlos.world import World
 
-__all__ = ["PursuitPolicy", "clearance", "simulate", "straight_run", "write_run"]
+__all__ = [
+    "ConstantPolicy",
+    "PursuitPolicy",
+    "blocking_world",
+    "clearance",
+    "simulate",
+    "straight_run",
+    "write_run",
+]
 
 STEPS_PER_CONTROL = {"kinematic": 5, "dynamic": 10}  # Δt = 0.1 s over the physics timestep
 
@@ -45,6 +53,35 @@ def _heading(world: World) -> np.ndarray:
     h[2] = 0.0
     n = np.linalg.norm(h)
     return h / n if n > 0 else np.array([1.0, 0.0, 0.0])
+
+
+def blocking_world() -> World:
+    """A 50 m scene with one tall cylinder (centre (15, 15), radius 3 m, 30 m high) and the rover
+    parked at (5, 5): a UAV flying from (5, 25, 15) towards (25, 25, 15) sees it clear at first,
+    then through the cylinder (blocked from x ≈ 17 m on)."""
+    from mjlos.geometry import Cylinders
+
+    cyl = Cylinders(np.array([[15.0, 15.0, 0.0]]), np.array([3.0]), np.array([30.0]))
+    return World(
+        cyl,
+        (5.0, 25.0, 15.0),
+        (5.0, 5.0, 0.0),
+        (25.0, 25.0, 15.0),
+        (5.0, 5.0, 0.0),
+        bounds=(-10.0, 40.0, -10.0, 40.0, 0.0, 40.0),
+        preset="blocking",
+        seed=0,
+    )
+
+
+class ConstantPolicy:
+    """Constant velocity commands: ``policy(x_u, x_v) -> (v_u, v_v)``."""
+
+    def __init__(self, v_u, v_v=(0.0, 0.0, 0.0)):
+        self.v_u, self.v_v = np.asarray(v_u, dtype=float), np.asarray(v_v, dtype=float)
+
+    def __call__(self, x_u: np.ndarray, x_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.v_u.copy(), self.v_v.copy()
 
 
 class PursuitPolicy:

@@ -15,6 +15,7 @@ which were tried and what to install.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import subprocess
@@ -40,10 +41,14 @@ __all__ = [
     "VideoRecorder",
     "draw_los",
     "draw_polyline",
+    "frame_steps",
     "make_renderer",
+    "posed_steps",
     "render_run",
     "run_frames",
 ]
+
+log = logging.getLogger(__name__)
 
 CAMERAS = ("follow", *mjcf.CAMERAS)
 CLEAR_RGBA = np.array([0.1, 0.95, 0.2, 1.0], dtype=np.float32)
@@ -155,6 +160,19 @@ def _backend_error(error: BaseException) -> GLBackendError:
     )
 
 
+def _switch_backend(wanted: str) -> bool:
+    """Point mujoco's renderer at the ``wanted`` GL backend (mujoco chose another because it was
+    imported before MUJOCO_GL was set); ``False`` if that backend cannot be imported."""
+    try:
+        from mujoco.rendering.classic import gl_context
+
+        module = __import__(f"mujoco.{wanted}", fromlist=["GLContext"])
+        gl_context.GLContext = module.GLContext
+    except Exception:  # a missing library raises ImportError, OSError or PyOpenGL's own errors
+        return False
+    return True
+
+
 def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` of this size (the model's offscreen buffer is grown to fit).
 
@@ -162,6 +180,14 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
     """
     g = model.vis.global_
     g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
+    wanted, used = os.environ.get("MUJOCO_GL", ""), _backend_in_use()
+    # mujoco reads MUJOCO_GL once, at its import: imported before mjlos set the egl default, it
+    # picked glfw, which needs a display. Switch before the first context (after a failed one the
+    # GL loader is spoilt for the process).
+    if wanted in ("egl", "osmesa") and used not in (wanted, "unknown") and _switch_backend(wanted):
+        log.info(
+            "mujoco was imported before MUJOCO_GL=%s was set; switched it from %s", wanted, used
+        )
     try:
         return mujoco.Renderer(model, height, width)
     except Exception as e:  # the GL stacks raise anything from ImportError to their own errors
@@ -353,29 +379,41 @@ def _mission_heading(world) -> float:
     return math.atan2(h[1], h[0]) if np.any(h) else 0.0
 
 
+def posed_steps(
+    run: RunDir | str | os.PathLike, stride: int = 1
+) -> Iterator[tuple[int, mujoco.MjModel, mujoco.MjData]]:
+    """``(row, model, data)`` for every ``stride``-th row (the last included), ``data`` posed from
+    that row's ``qpos`` (or from the positions) with ``mj_forward`` run: what a frame shows."""
+    run = run if isinstance(run, RunDir) else load_run(run)
+    model = mujoco.MjModel.from_xml_string(run.model_xml())
+    qpos = qpos_sequence(model, run.arrays, _mission_heading(run.world))
+    data = mujoco.MjData(model)
+    for k in frame_steps(len(qpos), stride):
+        data.qpos[:] = qpos[k]
+        mujoco.mj_forward(model, data)  # kinematics and the tracking cameras
+        yield int(k), model, data
+
+
 def run_frames(
     run: RunDir | str | os.PathLike, config: VideoConfig | None = None
 ) -> Iterator[np.ndarray]:
     """The frames of a finished run (every ``stride``-th control step, the last one included)."""
     run = run if isinstance(run, RunDir) else load_run(run)
     config = config if config is not None else VideoConfig()
-    model = mujoco.MjModel.from_xml_string(run.model_xml())
-    qpos = qpos_sequence(model, run.arrays, _mission_heading(run.world))
     verdict = _verdicts(run.arrays)
     phi = run.arrays.get("phi_bar")
-    x_u, x_v = run.arrays["x_u"], run.arrays["x_v"]
-    t = run.arrays["t"]
-    data = mujoco.MjData(model)
-    fr = FrameRenderer(model, config, heading=_mission_heading(run.world))
+    x_u, x_v, t = run.arrays["x_u"], run.arrays["x_v"], run.arrays["t"]
+    fr = None
     try:
-        for k in frame_steps(len(t), config.stride):
-            data.qpos[:] = qpos[k]
-            mujoco.mj_forward(model, data)  # kinematics and the tracking cameras
+        for k, model, data in posed_steps(run, config.stride):
+            if fr is None:
+                fr = FrameRenderer(model, config, heading=_mission_heading(run.world))
             clear = None if verdict is None else bool(verdict[k])
             text = _text(float(t[k]), None if phi is None else float(phi[k]), clear)
             yield fr.render(data, clear, x_u[:k], x_v[:k], text)
     finally:
-        fr.close()
+        if fr is not None:
+            fr.close()
 
 
 def frame_steps(n_rows: int, stride: int) -> np.ndarray:
