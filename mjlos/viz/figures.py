@@ -91,9 +91,8 @@ def turning_points(
     peaks = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] > s[2:])) + 1
     peaks = peaks[s[peaks] > max(1e-6, 0.05 * s.max())]
     # move each peak of the smoothed curve to the largest raw deviation within the window
-    peaks = np.unique([p - 2 + int(np.argmax(dev[max(p - 2, 0) : p + 3])) for p in peaks]).astype(
-        int
-    )
+    lo = np.maximum(peaks - 2, 0)
+    peaks = np.unique([a + int(np.argmax(dev[a : p + 3])) for a, p in zip(lo, peaks)]).astype(int)
     chosen: list[int] = []
     for p in peaks[np.argsort(-s[peaks], kind="stable")]:
         if all(abs(p - c) >= min_separation for c in chosen):
