@@ -29,6 +29,7 @@ import json
 import logging
 import math
 import os
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -197,7 +198,7 @@ def _entity_columns(
     yield UAV, None, rr.Transform3D.columns(translation=x_u, quaternion=quat_u)
     yield UGV, None, rr.Transform3D.columns(translation=x_v, quaternion=quat_v)
     for path, prev, x in ((TRAILS[0], prev_u, x_u), (TRAILS[1], prev_v, x_v)):
-        yield path, None, rr.LineStrips3D.columns(strips=list(np.stack([prev, x], axis=1)))
+        yield path, None, rr.LineStrips3D.columns(strips=np.stack([prev, x], axis=1))
     verdict = _los_verdict(a)
     if verdict is None:
         colors = np.tile(UNKNOWN, (T, 1))
@@ -207,7 +208,7 @@ def _entity_columns(
         LOS,
         None,
         rr.LineStrips3D.columns(
-            strips=list(np.stack([x_u, x_v], axis=1)), colors=colors.astype(np.uint8)
+            strips=np.stack([x_u, x_v], axis=1), colors=colors.astype(np.uint8)
         ),
     )
     for who, x in (("uav", x_u), ("ugv", x_v)):
@@ -250,12 +251,17 @@ class RunLogger:
         recording: rr.RecordingStream | None = None,
         style: Style | None = None,
         flush_every: int = 50,
+        max_latency: float = 0.1,
     ):
         if not isinstance(flush_every, int) or flush_every < 1:
             raise ValueError(f"flush_every: expected an integer >= 1, got {flush_every!r}")
+        if not max_latency >= 0:
+            raise ValueError(f"max_latency: expected >= 0 s, got {max_latency!r}")
         self.recording = recording
         self.style = style if style is not None else Style()
         self.flush_every = flush_every
+        self.max_latency = max_latency
+        self._since = 0.0
         self._last: tuple[np.ndarray, np.ndarray] | None = None
         self._rows: list[tuple[int, float, dict]] = []
         self._keys: tuple[str, ...] = ()
@@ -431,8 +437,10 @@ class RunLogger:
         one row (``v_u``, ``eig_u``, ``basis_u``, ``los_ray``, ...) and ``quat_u``/``quat_v``
         (w, x, y, z) optional. Unknown names raise ``ValueError``.
 
-        Rows are buffered and sent as columns every ``flush_every`` steps (and by :meth:`flush`),
-        which keeps the cost per step small; ``flush_every=1`` sends each step at once.
+        Rows are buffered and sent as columns once ``flush_every`` steps or ``max_latency``
+        seconds (wall clock) have gathered, and by :meth:`flush`: the cost per step stays small
+        and a live viewer still lags by at most ``max_latency``. ``flush_every=1`` sends each
+        step at once.
         """
         unknown = set(columns) - set(COLUMNS) - set(EXTRA_COLUMNS)
         if unknown:
@@ -446,8 +454,13 @@ class RunLogger:
         if self._rows and keys != self._keys:
             self.flush()
         self._keys = keys
+        if not self._rows:
+            self._since = time.perf_counter()
         self._rows.append((int(step), float(t), {k: np.array(v) for k, v in columns.items()}))
-        if len(self._rows) >= self.flush_every:
+        if (
+            len(self._rows) >= self.flush_every
+            or time.perf_counter() - self._since >= self.max_latency
+        ):
             self.flush()
 
     def flush(self) -> None:

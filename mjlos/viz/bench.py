@@ -1,0 +1,167 @@
+"""What the viz edges cost on this machine: ``python -m mjlos.viz.bench`` (prints a table).
+
+- video: frames per second of :func:`mjlos.viz.video.render_run` (pose, scene geoms, render,
+  H.264 encode) at 640×480 and 1280×720, with and without shadows;
+- Rerun: a kinematic MuJoCo episode loop (controller + physics + ray) with a :class:`RunLogger`
+  saving every step to an .rrd, against the same loop without it (the ratio of wall times);
+- replay: a 600-step run directory into an .rrd (load, pose, send, write), with and without qpos.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjlos.viz import demo
+
+__all__ = ["bench_replay", "bench_rerun_overhead", "bench_video", "main"]
+
+
+def bench_video(
+    run_dir: Path, sizes=((640, 480), (1280, 720)), frames: int = 40, camera: str = "follow"
+) -> list[dict]:
+    """Frames per second rendering ``frames`` frames of ``run_dir`` to mp4, per size and shadows."""
+    from mjlos.viz.rundir import load_run
+    from mjlos.viz.video import VideoConfig, render_run
+
+    run = load_run(run_dir)
+    stride = max(1, len(run.arrays["t"]) // frames)
+    n = len(
+        np.unique(np.append(np.arange(0, len(run.arrays["t"]), stride), len(run.arrays["t"]) - 1))
+    )
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for w, h in sizes:
+            for shadows in (True, False):
+                cfg = VideoConfig(camera=camera, width=w, height=h, stride=stride, shadows=shadows)
+                t0 = time.perf_counter()
+                render_run(run, Path(tmp) / "b.mp4", cfg)
+                dt = time.perf_counter() - t0
+                rows.append({"size": f"{w}x{h}", "shadows": shadows, "frames": n, "fps": n / dt})
+    return rows
+
+
+def _episode(world, steps: int, logger=None, fidelity: str = "kinematic") -> float:
+    """Wall time of an episode loop (``steps`` control steps), optionally logging every step."""
+    from mjlos.controller import Controller
+    from mjlos.sim import LOSPhysics
+
+    physics = LOSPhysics.from_world(world, fidelity)
+    physics.reset_to_start()
+    ctl = Controller.from_world(world)
+    ctl.step(world.start_u, world.start_v)  # compile (numba) outside the timing
+    ctl.reset()
+    t0 = time.perf_counter()
+    for k in range(steps + 1):
+        x_u, x_v = physics.uav_position(), physics.rover_position()
+        out = ctl.step(x_u, x_v)
+        clear = physics.los_ray()[0]
+        if logger is not None:
+            d = out.diagnostics
+            logger.log_step(
+                k, 0.1 * k, x_u=x_u, x_v=x_v, v_u=out.v_u, v_v=out.v_v, phi_bar=d.phi_bar,
+                phi_los=d.phi_los, sigma_blk=d.sigma_blk, eig_u=d.eig_u, eig_v=d.eig_v, m_u=d.m_u,
+                e_d=d.e_d, lyapunov=d.lyapunov, los_ray=clear,
+            )  # fmt: skip
+        physics.set_command(out.v_u, out.v_v[:2])
+        physics.step(demo.STEPS_PER_CONTROL[fidelity])
+    if logger is not None:
+        logger.flush()
+    return time.perf_counter() - t0
+
+
+def bench_rerun_overhead(
+    world, steps: int = 462, repeats: int = 3, fidelity: str = "kinematic"
+) -> dict:
+    """Best-of-``repeats`` loop time without and with Rerun logging to a file (batched and per step)."""
+    import rerun as rr
+
+    from mjlos.viz.rerun_log import RunLogger
+
+    out = {"steps": steps, "fidelity": fidelity}
+    out["bare_s"] = min(_episode(world, steps, fidelity=fidelity) for _ in range(repeats))
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, every in (("logged_s", 50), ("logged_every_step_s", 1)):
+            best = np.inf
+            for i in range(repeats):
+                rec = rr.RecordingStream("mjlos_bench", recording_id=f"{name}{i}")
+                rec.save(Path(tmp) / f"{name}{i}.rrd")
+                logger = RunLogger(rec, flush_every=every)
+                t0 = time.perf_counter()
+                logger.log_world(world)
+                _episode(world, steps, logger, fidelity)
+                rec.flush()
+                best = min(best, time.perf_counter() - t0)
+                rec.disconnect()
+            out[name] = best
+    out["ratio"] = out["logged_s"] / out["bare_s"]
+    out["overhead_us_per_step"] = 1e6 * (out["logged_s"] - out["bare_s"]) / (steps + 1)
+    out["ratio_every_step"] = out["logged_every_step_s"] / out["bare_s"]
+    return out
+
+
+def bench_replay(world, steps: int = 600, repeats: int = 3) -> dict:
+    """Best-of-``repeats`` time to replay a ``steps``-step run directory into an .rrd."""
+    import rerun as rr
+
+    from mjlos.viz.rerun_log import blueprint, replay_run
+    from mjlos.viz.rundir import load_run
+
+    out = {"steps": steps}
+    with tempfile.TemporaryDirectory() as tmp:
+        plain = demo.write_run(Path(tmp) / "plain", world, demo.straight_run(world, steps))
+        a, xml = demo.simulate(world, "kinematic", steps, goal_tol=None)
+        posed = demo.write_run(Path(tmp) / "qpos", world, a, {"fidelity": "kinematic"}, xml)
+        for name, run in (("no_qpos_s", plain), ("qpos_s", posed)):
+            best = np.inf
+            for i in range(repeats):
+                t0 = time.perf_counter()  # what `mjlos replay RUN --save OUT.rrd` does
+                rec = rr.RecordingStream("mjlos_bench", recording_id=f"{name}{i}")
+                r = load_run(run)
+                rec.save(Path(tmp) / f"{name}{i}.rrd", default_blueprint=blueprint(r.world))
+                replay_run(r, rec)
+                rec.flush()
+                rec.disconnect()
+                best = min(best, time.perf_counter() - t0)
+            out[name] = best
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mjlos.viz.bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--frames", type=int, default=40, help="frames per video measurement")
+    p.add_argument("--steps", type=int, default=462, help="episode steps for the Rerun overhead")
+    args = p.parse_args(argv)
+    from mjlos.world import sample_world
+
+    world = sample_world("dense", 0)
+    print("replay of a 600-step run into .rrd (load, pose, send, write; best of 3):")
+    r = bench_replay(world)
+    print(
+        f"  positions only {r['no_qpos_s']:.3f} s   with qpos (MuJoCo posing) {r['qpos_s']:.3f} s"
+    )
+    for fidelity in ("kinematic", "dynamic"):
+        print(f"Rerun logging, {fidelity} MuJoCo episode loop of {args.steps} steps (best of 3):")
+        o = bench_rerun_overhead(world, args.steps, fidelity=fidelity)
+        print(f"  bare {o['bare_s']:.3f} s   logged to .rrd {o['logged_s']:.3f} s (×{o['ratio']:.2f}, "
+              f"+{o['overhead_us_per_step']:.0f} µs/step)   one send per step "
+              f"{o['logged_every_step_s']:.3f} s (×{o['ratio_every_step']:.1f})")  # fmt: skip
+    print("video (render_run: pose, geoms, render, H.264; follow camera):")
+    with tempfile.TemporaryDirectory() as tmp:
+        a, xml = demo.simulate(world, "kinematic", 200, goal_tol=None)
+        run = demo.write_run(Path(tmp) / "v", world, a, {"fidelity": "kinematic"}, xml)
+        for row in bench_video(run, frames=args.frames):
+            shadows = "shadows" if row["shadows"] else "no shadows"
+            print(
+                f"  {row['size']:>9} {shadows:<10} {row['fps']:6.1f} frames/s ({row['frames']} frames)"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
