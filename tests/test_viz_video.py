@@ -148,27 +148,30 @@ def test_live_recorder_one_frame_per_step(tmp_path):
 
 
 def test_draw_los_into_a_scene():
-    """The segment reaches any MjvScene (the interactive viewer's user_scn is one)."""
-    world = demo.blocking_world()
+    """The segment reaches any MjvScene: a chain of capsules from the UAV to the rover, in the
+    verdict's colour; ``radius_m`` thick where the scene has no camera (a viewer's user_scn)."""
     from mjlos import mjcf
 
+    world = demo.blocking_world()
     model = mujoco.MjModel.from_xml_string(mjcf.to_xml(world))
-    scene = mujoco.MjvScene(model, maxgeom=10)
+    scene = mujoco.MjvScene(model, maxgeom=14)
+    a, b = world.start_u, world.start_v
     for clear, rgba in (
         (True, video.CLEAR_RGBA),
         (False, video.BLOCKED_RGBA),
         (None, video.UNKNOWN_RGBA),
     ):
         n = scene.ngeom
-        video.draw_los(scene, world.start_u, world.start_v, clear, width_px=3.0)
-        g = scene.geoms[n]
-        assert scene.ngeom == n + 1 and g.type == mujoco.mjtGeom.mjGEOM_LINE
-        np.testing.assert_allclose(g.rgba[:3] * (1 + g.emission), rgba[:3], atol=1e-6)
-        end = g.pos + g.mat.reshape(3, 3)[:, 2] * g.size[2]  # a line runs along its z axis
-        np.testing.assert_allclose(g.pos, world.start_u, atol=1e-5)
-        np.testing.assert_allclose(end, world.start_v, atol=1e-4)
-    for _ in range(20):  # a full scene takes no more
-        video.draw_los(scene, world.start_u, world.start_v, True)
+        video.draw_los(scene, a, b, clear, radius_m=0.2, pieces=4)
+        geoms = [scene.geoms[i] for i in range(n, scene.ngeom)]
+        assert len(geoms) == 4 and all(g.type == mujoco.mjtGeom.mjGEOM_CAPSULE for g in geoms)
+        for i, g in enumerate(geoms):
+            np.testing.assert_allclose(g.rgba, rgba)
+            axis = g.mat.reshape(3, 3)[:, 2] * g.size[2]  # a capsule: centre ± half-length on z
+            np.testing.assert_allclose(g.pos - axis, a + i / 4 * (b - a), atol=1e-4)
+            np.testing.assert_allclose(g.pos + axis, a + (i + 1) / 4 * (b - a), atol=1e-4)
+            assert g.size[0] == pytest.approx(0.2)
+    video.draw_los(scene, a, b, True, pieces=4)  # a full scene takes no more
     assert scene.ngeom == scene.maxgeom
 
 

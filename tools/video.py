@@ -10,8 +10,10 @@ from __future__ import annotations
 import argparse
 import time
 
+import imageio.v2 as iio
+
 from mjlos.viz.rundir import load_run
-from mjlos.viz.video import CAMERAS, VideoConfig, frame_steps, render_run
+from mjlos.viz.video import CAMERAS, VideoConfig, frame_at, frame_steps, render_run
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by mjlos run")
-    p.add_argument("--out", required=True, help="the .mp4 file to write")
+    p.add_argument("--out", required=True, help="the .mp4 file to write (.png with --frame)")
     p.add_argument("--camera", choices=CAMERAS, default=d.camera, help=f"(default {d.camera})")
     p.add_argument("--width", type=int, default=d.width, help=f"pixels (default {d.width})")
     p.add_argument("--height", type=int, default=d.height, help=f"pixels (default {d.height})")
@@ -33,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-shadows", action="store_true", help="about 3x faster on a CPU renderer")
     p.add_argument("--no-overlay", action="store_true", help="no text line")
     p.add_argument("--no-trails", action="store_true")
+    p.add_argument("--frame", type=int, help="write this one step as a PNG instead (-1: the last)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     cfg = VideoConfig(
@@ -46,6 +49,14 @@ def main(argv: list[str] | None = None) -> int:
         trails=not args.no_trails,
     )
     run = load_run(args.run_dir)
+    if args.frame is not None:
+        if not args.out.lower().endswith(".png"):
+            raise ValueError(f"--out: with --frame, expected a .png file, got {args.out!r}")
+        iio.imwrite(args.out, frame_at(run, args.frame, cfg))
+        print(
+            f"wrote {args.out}: step {args.frame} of {run.path}, {cfg.width}x{cfg.height} ({cfg.camera})"
+        )
+        return 0
     t0 = time.perf_counter()
     out = render_run(run, args.out, cfg, progress=not args.quiet)
     n = len(frame_steps(len(run.arrays["t"]), cfg.stride))

@@ -153,7 +153,7 @@ def topview(
 ) -> Figure:
     """Top view of both trajectories among the obstacles (paper Figs. 4, 5, 9)."""
     a = check_arrays(dict(arrays))
-    fig = ax.figure if ax is not None else Figure(figsize=(7.2, 7.0), layout="constrained")
+    fig = ax.figure if ax is not None else Figure(figsize=(8.8, 7.0), layout="constrained")
     ax = ax if ax is not None else fig.add_subplot()
     _draw_obstacles(ax, world)
     x_u, x_v = a["x_u"], a["x_v"]
@@ -239,7 +239,7 @@ def topview(
     ax.grid(True, linewidth=0.3, alpha=0.5)
     ax.set_title(title if title is not None else "Top view")
     if legend:
-        ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
     return fig
 
 
@@ -247,10 +247,10 @@ def topview_grid(world, runs: Mapping[str, Mapping[str, np.ndarray]], n_turns: i
     """One top view per run, side by side (paper Fig. 9: one panel per algorithm)."""
     if not runs:
         raise ValueError("runs: expected at least one run")
-    fig = Figure(figsize=(5.0 * len(runs), 5.2), layout="constrained")
+    fig = Figure(figsize=(5.0 * len(runs) + 1.6, 5.2), layout="constrained")
     axes = fig.subplots(1, len(runs), squeeze=False)[0]
     for i, (ax, (name, arrays)) in enumerate(zip(axes, runs.items())):
-        topview(world, arrays, ax=ax, n_turns=n_turns, title=name, legend=i == 0)
+        topview(world, arrays, ax=ax, n_turns=n_turns, title=name, legend=i == len(runs) - 1)
     return fig
 
 

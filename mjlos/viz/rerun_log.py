@@ -530,8 +530,12 @@ class RunLogger:
             )
 
 
-def blueprint(world=None) -> rrb.Blueprint:
-    """The shipped layout: the 3D scene (trails from the start to the cursor) beside the plots."""
+def blueprint(world=None, fps: float = 10.0, loop: bool = True) -> rrb.Blueprint:
+    """The shipped layout: the 3D scene (trails from the start to the cursor) beside the plots.
+
+    ``world`` frames the 3D eye on its workspace; the ``step`` timeline plays at ``fps`` steps
+    per second (10: real time, Δt = 0.1 s).
+    """
     trail_range = rrb.VisibleTimeRanges(
         [
             rrb.VisibleTimeRange(
@@ -579,7 +583,9 @@ def blueprint(world=None) -> rrb.Blueprint:
     )
     return rrb.Blueprint(
         rrb.Horizontal(scene, plots, column_shares=[3, 2]),
-        rrb.TimePanel(state="collapsed"),
+        rrb.TimePanel(
+            state="collapsed", timeline="step", fps=fps, loop_mode="all" if loop else "off"
+        ),
         collapse_panels=False,
     )
 

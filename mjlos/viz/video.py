@@ -41,6 +41,7 @@ __all__ = [
     "VideoRecorder",
     "draw_los",
     "draw_polyline",
+    "frame_at",
     "frame_steps",
     "make_renderer",
     "posed_steps",
@@ -54,8 +55,11 @@ CAMERAS = ("follow", *mjcf.CAMERAS)
 CLEAR_RGBA = np.array([0.1, 0.95, 0.2, 1.0], dtype=np.float32)
 BLOCKED_RGBA = np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32)
 UNKNOWN_RGBA = np.array([0.85, 0.85, 0.85, 1.0], dtype=np.float32)
-UAV_RGBA = np.array([0.2, 0.45, 1.0, 1.0], dtype=np.float32)
-UGV_RGBA = np.array([1.0, 0.6, 0.1, 1.0], dtype=np.float32)
+UAV_RGBA = np.array([0.15, 0.35, 1.0, 1.0], dtype=np.float32)
+UGV_RGBA = np.array([1.0, 0.55, 0.1, 1.0], dtype=np.float32)
+# Trails are line geoms, which show their colour up to twice as bright: start from darker ones.
+UAV_TRAIL_RGBA = np.array([0.1, 0.25, 0.85, 1.0], dtype=np.float32)
+UGV_TRAIL_RGBA = np.array([0.8, 0.3, 0.0, 1.0], dtype=np.float32)
 MAX_TRAIL_SEGMENTS = 400  # per vehicle; longer trails are decimated (the latest point is kept)
 BACKENDS = ("egl", "osmesa", "glfw")
 INSTALL_HINT = (
@@ -203,7 +207,22 @@ def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
     return g
 
 
-def _segment(scene, a, b, rgba, width_px: float) -> None:
+def _metres_per_pixel(scene: mujoco.MjvScene, point: np.ndarray, height_px: int) -> float | None:
+    """Size of one pixel at ``point`` for the scene's camera (set by ``mjv_updateScene``), or
+    ``None`` when the scene has no camera or the point lies behind it."""
+    cam = scene.camera[0]
+    if cam.frustum_near <= 0:
+        return None
+    depth = float(np.dot(np.asarray(point) - cam.pos, cam.forward))
+    if depth <= cam.frustum_near:
+        return None
+    tan_half = (cam.frustum_top - cam.frustum_bottom) / (2.0 * cam.frustum_near)
+    return depth * 2.0 * tan_half / height_px
+
+
+def _line(scene, a, b, rgba, width_px: float) -> None:
+    """A line geom, ``width_px`` pixels wide. Lines carry no normals, so their lit colour is
+    arbitrary: emission 1 shows ``rgba`` unlit and at most twice as bright lit."""
     g = _add_geom(scene)
     if g is None:
         return
@@ -213,10 +232,20 @@ def _segment(scene, a, b, rgba, width_px: float) -> None:
     mujoco.mjv_connector(
         g, mujoco.mjtGeom.mjGEOM_LINE, width_px, np.asarray(a, float), np.asarray(b, float)
     )
-    # Line geoms are lit oddly (no normals); emission 1 on a half-strength colour gives the
-    # intended colour flat, at any orientation.
-    g.rgba[:3] = 0.5 * np.asarray(rgba[:3])
-    g.emission, g.specular, g.shininess = 1.0, 0.0, 0.0
+    g.emission, g.specular = 1.0, 0.0
+
+
+def _tube(scene, a, b, rgba, radius: float) -> None:
+    g = _add_geom(scene)
+    if g is None:
+        return
+    mujoco.mjv_initGeom(
+        g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba
+    )
+    mujoco.mjv_connector(
+        g, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, np.asarray(a, float), np.asarray(b, float)
+    )
+    g.emission, g.specular = 0.5, 0.0
 
 
 def draw_los(
@@ -225,14 +254,24 @@ def draw_los(
     x_v: np.ndarray,
     clear: bool | None,
     width_px: float = 4.0,
+    viewport_height: int = 480,
+    radius_m: float = 0.1,
+    pieces: int = 16,
 ) -> None:
     """Append the LOS segment UAV → rover to ``scene``: green clear, red blocked, grey unknown.
 
-    A line geom (``mjGEOM_LINE``), ``width_px`` pixels wide at any distance, depth-tested (an
-    obstacle in front hides it). Call after ``mjv_updateScene``, before rendering.
+    A tube of ``pieces`` capsules, each ``width_px`` pixels wide for the scene's camera (call
+    after ``mjv_updateScene``; ``viewport_height`` in pixels), depth-tested, so an obstacle in
+    front hides it. In a scene without a camera (an interactive viewer's ``user_scn``) the tube
+    is ``radius_m`` thick.
     """
     rgba = UNKNOWN_RGBA if clear is None else CLEAR_RGBA if clear else BLOCKED_RGBA
-    _segment(scene, x_u, x_v, rgba, width_px)
+    a, b = np.asarray(x_u, dtype=float), np.asarray(x_v, dtype=float)
+    s = np.linspace(0.0, 1.0, max(1, pieces) + 1)
+    pts = a + s[:, None] * (b - a)
+    for p, q in zip(pts[:-1], pts[1:]):
+        mpp = _metres_per_pixel(scene, 0.5 * (p + q), viewport_height)
+        _tube(scene, p, q, rgba, radius_m if mpp is None else 0.5 * width_px * mpp)
 
 
 def draw_polyline(
@@ -248,30 +287,22 @@ def draw_polyline(
         )
         p = p[idx]
     for a, b in zip(p[:-1], p[1:]):
-        _segment(scene, a, b, rgba, width_px)
+        _line(scene, a, b, rgba, width_px)
 
 
 def _draw_marker(scene, pos, rgba, diameter_px: float, height_px: int) -> None:
-    """An unlit sphere ``diameter_px`` pixels across at ``pos`` (so a 0.45 m drone shows at 150 m)."""
-    cam = scene.camera[0]
-    depth = float(np.dot(np.asarray(pos) - cam.pos, cam.forward))
-    if depth <= cam.frustum_near:
+    """A sphere ``diameter_px`` pixels across at ``pos`` (so a 0.45 m drone shows at 150 m)."""
+    mpp = _metres_per_pixel(scene, pos, height_px)
+    if mpp is None:
         return
-    tan_half = (cam.frustum_top - cam.frustum_bottom) / (2.0 * cam.frustum_near)
-    radius = 0.5 * diameter_px * depth * 2.0 * tan_half / height_px
     g = _add_geom(scene)
     if g is None:
         return
+    size = np.array([0.5 * diameter_px * mpp, 0.0, 0.0])
     mujoco.mjv_initGeom(
-        g,
-        mujoco.mjtGeom.mjGEOM_SPHERE,
-        np.array([radius, 0, 0]),
-        np.asarray(pos, float),
-        np.eye(3).ravel(),
-        rgba,
+        g, mujoco.mjtGeom.mjGEOM_SPHERE, size, np.asarray(pos, float), np.eye(3).ravel(), rgba
     )
-    g.rgba[:3] = 0.5 * np.asarray(rgba[:3])
-    g.emission = 1.0
+    g.emission, g.specular = 0.5, 0.0
 
 
 # --- frames --------------------------------------------------------------------------------------
@@ -302,9 +333,9 @@ class FrameRenderer:
         cam = self._free
         sep = float(np.linalg.norm(x_u - x_v))
         cam.lookat[:] = 0.5 * (x_u + x_v)
-        cam.distance = 30.0 + 1.5 * sep
+        cam.distance = 45.0 + 1.5 * sep
         cam.azimuth = math.degrees(self.heading) - 20.0
-        cam.elevation = -45.0
+        cam.elevation = -62.0  # high and steep enough to see down between 10-30 m cylinders
         return cam
 
     def render(
@@ -327,10 +358,10 @@ class FrameRenderer:
         if c.trails:
             lift = np.array([0.0, 0.0, 0.05])  # just above the ground, so the rover's trail shows
             if trail_u is not None:
-                draw_polyline(scene, np.vstack([trail_u, x_u]), UAV_RGBA, c.trail_px)
+                draw_polyline(scene, np.vstack([trail_u, x_u]), UAV_TRAIL_RGBA, c.trail_px)
             if trail_v is not None:
-                draw_polyline(scene, np.vstack([trail_v, x_v]) + lift, UGV_RGBA, c.trail_px)
-        draw_los(scene, x_u, x_v, los_clear, c.line_px)
+                draw_polyline(scene, np.vstack([trail_v, x_v]) + lift, UGV_TRAIL_RGBA, c.trail_px)
+        draw_los(scene, x_u, x_v, los_clear, c.line_px, c.height)
         if c.marker_px > 0:
             _draw_marker(scene, x_u, UAV_RGBA, c.marker_px, c.height)
             _draw_marker(scene, x_v + np.array([0, 0, 0.3]), UGV_RGBA, c.marker_px, c.height)
@@ -343,16 +374,27 @@ class FrameRenderer:
         from PIL import Image, ImageDraw, ImageFont
 
         if self._font is None:
-            size = max(12, self.config.height // 32)
-            try:
-                self._font = ImageFont.load_default(size=size)
-            except (TypeError, OSError):  # Pillow without FreeType
+            size = max(12, self.config.height // 30)
+            try:  # matplotlib's DejaVu Sans has Φ̄ and σ; Pillow's default font has not
+                from matplotlib import font_manager
+
+                self._font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size)
+            except (ImportError, OSError):
                 self._font = ImageFont.load_default()
         img = Image.fromarray(frame)
         draw = ImageDraw.Draw(img, "RGBA")
-        x0, y0, x1, y1 = draw.textbbox((8, 6), text, font=self._font)
-        draw.rectangle((x0 - 5, y0 - 4, x1 + 5, y1 + 4), fill=(0, 0, 0, 150))
-        draw.text((8, 6), text, font=self._font, fill=(255, 255, 255, 255))
+        plain = text.replace("Φ̄", "Φ")
+        x0, y0, x1, y1 = draw.textbbox((8, 6), plain, font=self._font)
+        draw.rectangle((x0 - 5, y0 - 6, x1 + 5, y1 + 4), fill=(0, 0, 0, 150))
+        draw.text((8, 6), plain, font=self._font, fill=(255, 255, 255, 255))
+        # Pillow does not stack the combining macron: draw the bar over each Φ̄ by hand
+        for i in [i for i in range(len(text)) if text.startswith("Φ̄", i)]:
+            left = draw.textlength(text[:i].replace("Φ̄", "Φ"), font=self._font) + 8
+            w = draw.textlength("Φ", font=self._font)
+            top = draw.textbbox((8, 6), "Φ", font=self._font)[1] - 2
+            draw.line(
+                (left + 0.15 * w, top, left + 0.85 * w, top), fill=(255, 255, 255, 255), width=1
+            )
         return np.asarray(img)
 
     def close(self) -> None:
@@ -380,24 +422,26 @@ def _mission_heading(world) -> float:
 
 
 def posed_steps(
-    run: RunDir | str | os.PathLike, stride: int = 1
+    run: RunDir | str | os.PathLike, stride: int = 1, steps=None
 ) -> Iterator[tuple[int, mujoco.MjModel, mujoco.MjData]]:
-    """``(row, model, data)`` for every ``stride``-th row (the last included), ``data`` posed from
-    that row's ``qpos`` (or from the positions) with ``mj_forward`` run: what a frame shows."""
+    """``(row, model, data)`` for every ``stride``-th row (the last included), or for the rows
+    ``steps``; ``data`` posed from that row's ``qpos`` (or from the positions) with
+    ``mj_forward`` run: what a frame shows."""
     run = run if isinstance(run, RunDir) else load_run(run)
     model = mujoco.MjModel.from_xml_string(run.model_xml())
     qpos = qpos_sequence(model, run.arrays, _mission_heading(run.world))
     data = mujoco.MjData(model)
-    for k in frame_steps(len(qpos), stride):
+    for k in frame_steps(len(qpos), stride) if steps is None else steps:
         data.qpos[:] = qpos[k]
         mujoco.mj_forward(model, data)  # kinematics and the tracking cameras
         yield int(k), model, data
 
 
 def run_frames(
-    run: RunDir | str | os.PathLike, config: VideoConfig | None = None
+    run: RunDir | str | os.PathLike, config: VideoConfig | None = None, steps=None
 ) -> Iterator[np.ndarray]:
-    """The frames of a finished run (every ``stride``-th control step, the last one included)."""
+    """The frames of a finished run: every ``stride``-th control step (the last one included),
+    or the rows ``steps``."""
     run = run if isinstance(run, RunDir) else load_run(run)
     config = config if config is not None else VideoConfig()
     verdict = _verdicts(run.arrays)
@@ -405,7 +449,7 @@ def run_frames(
     x_u, x_v, t = run.arrays["x_u"], run.arrays["x_v"], run.arrays["t"]
     fr = None
     try:
-        for k, model, data in posed_steps(run, config.stride):
+        for k, model, data in posed_steps(run, config.stride, steps):
             if fr is None:
                 fr = FrameRenderer(model, config, heading=_mission_heading(run.world))
             clear = None if verdict is None else bool(verdict[k])
@@ -414,6 +458,24 @@ def run_frames(
     finally:
         if fr is not None:
             fr.close()
+
+
+def frame_at(
+    run: RunDir | str | os.PathLike, step: int, config: VideoConfig | None = None
+) -> np.ndarray:
+    """The frame (H, W, 3) of one control step (``step`` < 0 counts from the end)."""
+    run = run if isinstance(run, RunDir) else load_run(run)
+    T = len(run.arrays["t"])
+    k = step + T if step < 0 else step
+    if not 0 <= k < T:
+        raise ValueError(
+            f"--frame: expected a step in [0, {T - 1}] (or negative from the end), got {step}"
+        )
+    frames = run_frames(run, config, steps=[k])
+    try:
+        return next(frames)
+    finally:
+        frames.close()
 
 
 def frame_steps(n_rows: int, stride: int) -> np.ndarray:
