@@ -25,10 +25,10 @@ ENTITIES = {
     "/world/ugv/chassis", "/world/trails/uav", "/world/trails/ugv", "/world/los",
     "/world/velocity/uav/nominal", "/world/velocity/uav/modulated", "/world/velocity/ugv/modulated",
     "/world/modulation/uav", "/world/goals/uav", "/world/goals/ugv", "/world/starts/uav",
-    "/plots/los/phi_bar", "/plots/los/phi_los", "/plots/los/sigma_blk", "/plots/eigenvalues/uav",
+    "/plots/los/phi_bar", "/plots/raw/phi_los", "/plots/los/sigma_blk", "/plots/eigenvalues/uav",
     "/plots/eigenvalues/ugv", "/plots/speed/uav", "/plots/speed/ugv", "/plots/clearance/uav",
-    "/plots/clearance/ugv", "/plots/lead", "/plots/distance/e_d", "/plots/lyapunov",
-    "/plots/los_state/ray",
+    "/plots/clearance/ugv", "/plots/clearance/lead", "/plots/distance/e_d", "/plots/raw/lyapunov",
+    "/plots/los/ray",
 }  # fmt: skip
 
 

@@ -300,9 +300,9 @@ def eigen_figure(arrays: Mapping[str, np.ndarray] | None = None, config=None) ->
                     ax.scatter(
                         p,
                         e[:, j],
-                        s=6,
-                        color="k",
-                        alpha=0.4,
+                        s=4,
+                        color="0.1",
+                        alpha=0.2,
                         linewidths=0,
                         zorder=4,
                         label="this run's steps" if off == 0 and j == 0 else None,

@@ -15,9 +15,9 @@ Entity tree (``world/`` is the 3D scene, z up, metres; ``plots/`` the time serie
     world/los                      the UAV–rover segment, green clear / red blocked / grey unknown
     world/velocity/{uav,ugv}/{nominal,modulated}   Arrows3D f and v, × ``arrow_seconds``
     world/modulation/uav           Ellipsoids3D: axes = columns of basis_u, half-sizes = eig_u
-    plots/los/{phi_los,phi_bar,sigma_blk}, plots/eigenvalues/{uav,ugv}, plots/speed/{uav,ugv},
-    plots/clearance/{uav,ugv,segment}, plots/lead, plots/distance/{separation,e_d},
-    plots/lyapunov, plots/los_state/{ray,exact}
+    plots/los/{phi_bar,sigma_blk,ray,exact}, plots/eigenvalues/{uav,ugv},
+    plots/speed/{uav,ugv}, plots/clearance/{uav,ugv,segment,lead},
+    plots/distance/{separation,e_d}, plots/raw/{phi_los,lyapunov}
 
 Timelines: ``step`` (sequence) and ``sim_time`` (duration, s).
 """
@@ -70,9 +70,10 @@ ELLIPSOID = "world/modulation/uav"
 
 # Time series: entity -> (source column, series names, colours). "|v_u|" etc. are derived.
 SERIES: dict[str, tuple[str, tuple[str, ...], tuple[tuple[int, int, int], ...]]] = {
-    "plots/los/phi_los": ("phi_los", ("Φ_LOS",), ((120, 120, 120),)),
-    "plots/los/phi_bar": ("phi_bar", ("Φ̄",), ((30, 30, 30),)),
+    "plots/los/phi_bar": ("phi_bar", ("Φ_bar",), ((235, 235, 235),)),
     "plots/los/sigma_blk": ("sigma_blk", ("σ_blk",), ((230, 40, 40),)),
+    "plots/los/ray": ("los_ray", ("ray clear (1)",), ((40, 200, 70),)),
+    "plots/los/exact": ("los_exact", ("exact clear (1)",), ((20, 110, 40),)),
     "plots/eigenvalues/uav": ("eig_u", ("λ_u1", "λ_u2", "λ_u3"),
                               ((20, 60, 200), (70, 140, 255), (150, 190, 255))),
     "plots/eigenvalues/ugv": ("eig_v", ("λ_v1", "λ_v2", "λ_v3"),
@@ -82,12 +83,11 @@ SERIES: dict[str, tuple[str, tuple[str, ...], tuple[tuple[int, int, int], ...]]]
     "plots/clearance/uav": ("clearance_u", ("UAV clearance",), (UAV_COLOR[:3],)),
     "plots/clearance/ugv": ("clearance_v", ("UGV clearance",), (UGV_COLOR[:3],)),
     "plots/clearance/segment": ("delta_los_min", ("LOS segment Δ_min",), ((40, 160, 70),)),
-    "plots/lead": ("lead", ("UAV lead",), ((120, 60, 200),)),
-    "plots/distance/separation": ("|x_u-x_v|", ("separation",), ((90, 90, 90),)),
+    "plots/clearance/lead": ("lead", ("UAV lead",), ((120, 60, 200),)),
+    "plots/distance/separation": ("|x_u-x_v|", ("separation",), ((190, 190, 190),)),
     "plots/distance/e_d": ("e_d", ("e_d",), ((200, 60, 140),)),
-    "plots/lyapunov": ("lyapunov", ("V",), ((60, 60, 60),)),
-    "plots/los_state/ray": ("los_ray", ("ray clear",), ((40, 200, 70),)),
-    "plots/los_state/exact": ("los_exact", ("exact clear",), ((20, 110, 40),)),
+    "plots/raw/phi_los": ("phi_los", ("Φ_LOS",), ((235, 235, 235),)),
+    "plots/raw/lyapunov": ("lyapunov", ("Lyapunov V",), ((220, 200, 90),)),
 }  # fmt: skip
 
 # Columns log_step accepts beyond the trajectory.npz ones: attitudes, quaternions w x y z.
@@ -558,9 +558,10 @@ def blueprint(world=None, fps: float = 10.0, loop: bool = True) -> rrb.Blueprint
         eye = rrb.EyeControls3D(
             position=c + np.array([-0.45, -0.75, 0.55]) * span, look_target=c, eye_up=(0, 0, 1)
         )
+
     scene = rrb.Spatial3DView(
         origin="world",
-        name="Scene",
+        name="Scene (double-click a vehicle to follow it)",
         overrides={p: trail_range for p in TRAILS},
         eye_controls=eye,
         line_grid=False,
@@ -570,19 +571,17 @@ def blueprint(world=None, fps: float = 10.0, loop: bool = True) -> rrb.Blueprint
         return rrb.TimeSeriesView(name=name, origin="plots", contents=list(contents))
 
     plots = rrb.Vertical(
-        plot("LOS metric Φ_LOS, Φ̄, σ_blk", "plots/los/**"),
+        plot("LOS: Φ_bar, σ_blk, verdicts", "plots/los/**"),
         plot("Eigenvalues λ_u, λ_v", "plots/eigenvalues/**"),
         plot("Speeds [m/s]", "plots/speed/**"),
-        plot("Clearance, lead [m]", "plots/clearance/**", "plots/lead"),
-        plot(
-            "Separation, e_d [m], V, LOS state",
-            "plots/distance/**",
-            "plots/lyapunov",
-            "plots/los_state/**",
-        ),
+        plot("Clearance, lead [m]", "plots/clearance/**"),
+        plot("Separation, e_d [m]", "plots/distance/**"),
+        plot("Φ_LOS, Lyapunov V", "plots/raw/**"),
     )
     return rrb.Blueprint(
         rrb.Horizontal(scene, plots, column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(
             state="collapsed", timeline="step", fps=fps, loop_mode="all" if loop else "off"
         ),
