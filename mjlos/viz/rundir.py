@@ -118,7 +118,8 @@ class RunDir:
         return mjcf.to_xml(self.world, self.fidelity)
 
     def properties(self) -> dict:
-        """Recording properties: seed, preset, method, fidelity, steps, and the full metrics."""
+        """Recording properties: seed, preset, method, fidelity, steps, the full metrics, the
+        controller config (``metrics["config"]``) and the world generator's config."""
         m = self.metrics
         return {
             "seed": m.get("seed", self.world.seed),
@@ -128,7 +129,8 @@ class RunDir:
             "steps": self.steps,
             "run_dir": str(self.path),
             "metrics": m,
-            "config": m.get("config", self.world.meta.get("config", {})),
+            "config": m.get("config"),  # the controller's, when the run wrote it
+            "world_config": self.world.meta.get("config"),
         }
 
 
