@@ -147,6 +147,24 @@ def test_live_recorder_one_frame_per_step(tmp_path):
     assert frames.shape == (12, 240, 320, 3) and frames.std() > 10
 
 
+def test_render_a_qpos_sequence(blocking_run, tmp_path):
+    """A physics and a qpos sequence, no run directory: one frame per stride, the physics untouched."""
+    from mjlos.sim import LOSPhysics
+
+    run = load_run(blocking_run)
+    physics = LOSPhysics.from_world(run.world, "kinematic")
+    physics.reset_to_start()
+    before = physics.data.qpos.copy()
+    out = video.render_qpos(physics, run.arrays["qpos"], tmp_path / "q.mp4",
+                            video.VideoConfig(camera="overview", stride=10, **FAST),
+                            los_clear=run.arrays["los_ray"])  # fmt: skip
+    frames = decode(out)
+    assert frames.shape == (len(video.frame_steps(41, 10)), 240, 320, 3)
+    np.testing.assert_array_equal(physics.data.qpos, before)
+    with pytest.raises(ValueError, match=r"qpos: expected shape \(T, 6\)"):
+        video.render_qpos(physics, run.arrays["qpos"][:, :3], tmp_path / "bad.mp4")
+
+
 def test_draw_los_into_a_scene():
     """The segment reaches any MjvScene: a chain of capsules from the UAV to the rover, in the
     verdict's colour; ``radius_m`` thick where the scene has no camera (a viewer's user_scn)."""

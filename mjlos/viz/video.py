@@ -45,6 +45,7 @@ __all__ = [
     "frame_steps",
     "make_renderer",
     "posed_steps",
+    "render_qpos",
     "render_run",
     "run_frames",
 ]
@@ -527,6 +528,55 @@ def render_run(
         writer.close()
         frames.close()
     return out
+
+
+def render_qpos(
+    physics,
+    qpos: np.ndarray,
+    out: str | os.PathLike,
+    config: VideoConfig | None = None,
+    los_clear: np.ndarray | None = None,
+    heading: float = 0.0,
+    progress: bool = False,
+) -> Path:
+    """Render a ``qpos`` sequence (T, nq) of ``physics``' model (a dm_control ``Physics``, or
+    anything with ``model``/``data``) to mp4; ``los_clear`` (T,) colours the LOS segment.
+
+    Its own ``MjData`` is posed, so ``physics`` is left as it was.
+    """
+    config = config if config is not None else VideoConfig()
+    model, _ = _raw(physics)
+    q = np.asarray(qpos, dtype=float)
+    if q.ndim != 2 or q.shape[1] != model.nq:
+        raise ValueError(f"qpos: expected shape (T, {model.nq}), got {q.shape}")
+    if los_clear is not None and len(los_clear) != len(q):
+        raise ValueError(f"los_clear: expected {len(q)} verdicts, got {len(los_clear)}")
+    data = mujoco.MjData(model)
+    fr = FrameRenderer(model, config, heading=heading)
+    steps = frame_steps(len(q), config.stride)
+    writer = _writer(Path(out), config)
+    bar = _progress(len(steps), progress, Path(out).name)
+    trail_u, trail_v = [], []
+    try:
+        for k in range(len(q)):
+            data.qpos[:] = q[k]
+            mujoco.mj_forward(model, data)
+            x_u = data.site_xpos[fr.ids.uav_site].copy()
+            x_v = data.site_xpos[fr.ids.rover_site].copy()
+            x_v[2] = 0.0
+            if k in steps:
+                clear = None if los_clear is None else bool(los_clear[k])
+                tu = np.array(trail_u) if trail_u else None
+                tv = np.array(trail_v) if trail_v else None
+                writer.append_data(fr.render(data, clear, tu, tv, _text(data.time, None, clear)))
+                bar.update(1)
+            trail_u.append(x_u)
+            trail_v.append(x_v)
+    finally:
+        bar.close()
+        writer.close()
+        fr.close()
+    return Path(out)
 
 
 def _progress(total: int, enabled: bool, desc: str):
