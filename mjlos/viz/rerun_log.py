@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import math
 import os
 import time
@@ -44,15 +43,16 @@ __all__ = [
     "APPLICATION_ID",
     "SERIES",
     "RunLogger",
+    "Style",
     "add_rerun_args",
     "blueprint",
+    "entity_paths",
     "read_series",
     "replay_run",
     "rerun_setup",
     "rerun_teardown",
+    "rerun_wanted",
 ]
-
-log = logging.getLogger(__name__)
 
 APPLICATION_ID = "mjlos"
 CLEAR = (40, 200, 70, 255)

@@ -20,7 +20,7 @@ import math
 import os
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -423,7 +423,7 @@ def _mission_heading(world) -> float:
 
 
 def posed_steps(
-    run: RunDir | str | os.PathLike, stride: int = 1, steps=None
+    run: RunDir | str | os.PathLike, stride: int = 1, steps: Sequence[int] | None = None
 ) -> Iterator[tuple[int, mujoco.MjModel, mujoco.MjData]]:
     """``(row, model, data)`` for every ``stride``-th row (the last included), or for the rows
     ``steps``; ``data`` posed from that row's ``qpos`` (or from the positions) with
@@ -439,7 +439,9 @@ def posed_steps(
 
 
 def run_frames(
-    run: RunDir | str | os.PathLike, config: VideoConfig | None = None, steps=None
+    run: RunDir | str | os.PathLike,
+    config: VideoConfig | None = None,
+    steps: Sequence[int] | None = None,
 ) -> Iterator[np.ndarray]:
     """The frames of a finished run: every ``stride``-th control step (the last one included),
     or the rows ``steps``."""
