@@ -10,6 +10,7 @@ bare physics and the dm_control task). :func:`run_episode` is the only loop; eve
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -17,11 +18,19 @@ from typing import Protocol
 import numpy as np
 
 from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
-from mjlos.diagnostics import DIAGNOSTICS
+from mjlos.controller import Controller, ControlOutput
+from mjlos.diagnostics import DIAGNOSTICS, Diagnostics
 from mjlos.errors import InputError
 
-__all__ = ["KinematicPlant", "Plant", "Policy", "Trajectory", "rollout", "run_episode"]
+__all__ = [
+    "KinematicPlant",
+    "Plant",
+    "Policy",
+    "ScriptedPolicy",
+    "Trajectory",
+    "rollout",
+    "run_episode",
+]
 
 
 class Policy(Protocol):
@@ -77,6 +86,27 @@ class KinematicPlant:
         return {}
 
 
+class ScriptedPolicy:
+    """Any function ``fn(x_u, x_v) -> (v_u, v_v)`` as a policy (a scripted or learned one): its
+    diagnostics hold the commands and the compute time, the other fields stay 0."""
+
+    def __init__(self, fn: Callable):
+        self.fn = fn
+
+    def reset(self) -> None:
+        if hasattr(self.fn, "reset"):
+            self.fn.reset()
+
+    def step(self, x_u, x_v) -> ControlOutput:
+        t0 = time.perf_counter()
+        v_u, v_v = self.fn(np.asarray(x_u, dtype=float), np.asarray(x_v, dtype=float))
+        rec = np.zeros(1, DIAGNOSTICS)[0]
+        rec["v_u"] = np.asarray(v_u, dtype=float)[:3]
+        rec["v_v"][:2] = np.asarray(v_v, dtype=float)[:2]
+        rec["compute_time"] = time.perf_counter() - t0
+        return ControlOutput(rec["v_u"], rec["v_v"], Diagnostics(rec))
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """One row per control step, the initial state included (T rows).
@@ -120,18 +150,22 @@ def run_episode(
     goal_u,
     goal_v,
     max_steps: int = 4000,
-    goal_tol: float = 1.0,
+    goal_tol: float | None = 1.0,
     on_step: Callable | None = None,
 ) -> Trajectory:
-    """Run ``policy`` on ``plant`` until both vehicles are within ``goal_tol`` m of their goals,
-    ``max_steps`` control steps have been taken (Section 3.3: at most 4000), or the plant ends it.
+    """Run ``policy`` on ``plant`` until both vehicles are within ``goal_tol`` m of their goals
+    (``None``: never), ``max_steps`` control steps have been taken (Section 3.3: at most 4000),
+    or the plant ends it.
 
     ``on_step(k, x_u, x_v, output, extras)`` is called at every row (a logger, a video).
     """
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
         raise InputError(f"max_steps: expected an integer >= 0, got {max_steps!r}")
-    if isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0:
-        raise InputError(f"goal_tol: expected a number > 0, got {goal_tol!r}")
+    if goal_tol is not None and (
+        isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0
+    ):
+        raise InputError(f"goal_tol: expected a number > 0 or None, got {goal_tol!r}")
+    tol = -1.0 if goal_tol is None else float(goal_tol)
     g_u = tuple(float(c) for c in goal_u)
     g_v = tuple(float(c) for c in goal_v)
     policy.reset()
@@ -152,7 +186,7 @@ def run_episode(
             extras[name][k] = value
         if on_step is not None:
             on_step(k, x_u, x_v, out, ex)
-        reached = math.dist(x_u, g_u) <= goal_tol and math.dist(x_v, g_v) <= goal_tol
+        reached = math.dist(x_u, g_u) <= tol and math.dist(x_v, g_v) <= tol
         if reached or k == max_steps or plant.done():
             break
         x_u, x_v = plant.apply(out.v_u, out.v_v)

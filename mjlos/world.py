@@ -307,7 +307,7 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
     su, sv, gu, gv = _mission(cfg)
     keep = np.array([su[:2], sv[:2], gu[:2], gv[:2]])
     n, ne = cfg.n_obstacles, cfg.n_elevated
-    for attempt, stream in enumerate(np.random.SeedSequence(int(seed)).spawn(_ATTEMPTS)):
+    for attempt, stream in enumerate(np.random.SeedSequence(int(seed)).spawn(_ATTEMPTS)):  # noqa: B007
         rng = np.random.default_rng(stream)
         radii = cfg.r_min + (cfg.r_max - cfg.r_min) * rng.random(n + ne)  # eq. 51
         heights = cfg.h_min + (cfg.h_max - cfg.h_min) * rng.random(n)  # eq. 51

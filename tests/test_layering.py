@@ -31,7 +31,9 @@ def test_leaf_modules_import_nothing_of_the_controller():
         "seen = []\n"
         "real = builtins.__import__\n"
         "def spy(name, globals=None, *a, **k):\n"
-        "    if globals and globals.get('__name__') in " + repr(leaves) + " and name.startswith('mjlos'):\n"
+        "    if globals and globals.get('__name__') in "
+        + repr(leaves)
+        + " and name.startswith('mjlos'):\n"
         "        seen.append((globals['__name__'], name))\n"
         "    return real(name, globals, *a, **k)\n"
         "builtins.__import__ = spy\n"

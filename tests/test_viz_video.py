@@ -9,8 +9,12 @@ import imageio.v2 as iio
 import mujoco
 import numpy as np
 import pytest
+from mjlos.tasks.plants import PhysicsPlant
 from mjlos.tools import video as video_tool
 
+from mjlos import mjcf
+from mjlos.episode import ScriptedPolicy, run_episode
+from mjlos.sim import LOSPhysics
 from mjlos.viz import demo, video
 from mjlos.viz.rundir import load_run
 from mjlos.world import sample_world
@@ -98,26 +102,17 @@ def test_los_segment_green_when_clear_red_when_blocked(blocking_run, tmp_path, c
 def test_dynamic_replay_poses_the_recorded_attitudes(tmp_path):
     """A replay of a dynamic run shows the quadrotor tilting: the attitudes it renders are the
     ones MuJoCo had while simulating (read from the live physics, not from qpos)."""
-    from mjlos.sim import LOSPhysics
-
     world = sample_world("dense", 0)
-    physics = LOSPhysics.from_world(world, "dynamic")
-    physics.reset_to_start()
-    body = physics.model.ptr.body("uav/base").id
-    policy = demo.PursuitPolicy(world, speed_u=4.0)
-    rows = {"t": [], "x_u": [], "x_v": [], "qpos": [], "los_ray": []}
+    xml = mjcf.to_xml(world, "dynamic")
+    plant = PhysicsPlant(LOSPhysics.from_xml_string(xml), 0.1)
+    body = plant.physics.model.ptr.body("uav/base").id
     attitude = []
-    for k in range(31):
-        x_u, x_v = physics.uav_position(), physics.rover_position()
-        for name, v in (("t", 0.1 * k), ("x_u", x_u), ("x_v", x_v), ("qpos", physics.data.qpos.copy()),
-                        ("los_ray", physics.los_ray()[0])):  # fmt: skip
-            rows[name].append(v)
-        attitude.append(physics.data.xquat[body].copy())
-        v_u, v_v = policy(x_u, x_v)
-        physics.set_command(v_u, v_v[:2])
-        physics.step(10)
-    arrays = {k: np.array(v) for k, v in rows.items()}
-    run = demo.write_run(tmp_path / "dyn", world, arrays, {"fidelity": "dynamic"}, physics.xml)
+    tr = run_episode(
+        ScriptedPolicy(demo.PursuitPolicy(world, speed_u=4.0)), plant, world.goal_u, world.goal_v,
+        max_steps=30, on_step=lambda *_: attitude.append(plant.physics.data.xquat[body].copy()),
+    )  # fmt: skip
+    arrays = {k: tr.columns()[k] for k in ("t", "x_u", "x_v", "qpos", "los_ray")}
+    run = demo.write_run(tmp_path / "dyn", world, arrays, {"fidelity": "dynamic"}, xml)
     attitude = np.array(attitude)
     tilt = np.degrees(2 * np.arccos(np.clip(np.abs(attitude[:, 0]), 0, 1)))
     assert tilt.max() > 5.0, f"the quadrotor hardly tilts ({tilt.max():.1f}°)"
@@ -129,19 +124,14 @@ def test_dynamic_replay_poses_the_recorded_attitudes(tmp_path):
 
 
 def test_live_recorder_one_frame_per_step(tmp_path):
-    from mjlos.sim import LOSPhysics
-
     world = sample_world("sparse", 2)
-    physics = LOSPhysics.from_world(world, "kinematic")
-    physics.reset_to_start()
-    policy = demo.PursuitPolicy(world)
+    plant = PhysicsPlant(LOSPhysics.from_world(world, "kinematic"), 0.1)
     out = tmp_path / "live.mp4"
     with video.VideoRecorder(out, video.VideoConfig(camera="chase", **FAST)) as rec:
-        for _ in range(12):
-            rec.add_frame(physics, physics.los_ray()[0], phi_bar=0.3)
-            v_u, v_v = policy(physics.uav_position(), physics.rover_position())
-            physics.set_command(v_u, v_v[:2])
-            physics.step(5)
+        run_episode(
+            ScriptedPolicy(demo.PursuitPolicy(world)), plant, world.goal_u, world.goal_v,
+            max_steps=11, on_step=lambda k, x_u, x_v, o, ex: rec.add_frame(plant.physics, ex["los_ray"], phi_bar=0.3),
+        )  # fmt: skip
     assert rec.frames == 12
     frames = decode(out)
     assert frames.shape == (12, 240, 320, 3) and frames.std() > 10

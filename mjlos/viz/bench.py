@@ -46,29 +46,27 @@ def bench_video(
 
 
 def _episode(world, steps: int, logger=None, fidelity: str = "kinematic") -> float:
-    """Wall time of an episode loop (``steps`` control steps), optionally logging every step."""
+    """Wall time of an episode through the one loop on the bare physics (``steps`` control
+    steps), optionally logging every step to ``logger``."""
     from mjlos.controller import Controller
+    from mjlos.episode import run_episode
     from mjlos.sim import LOSPhysics
+    from mjlos.tasks.plants import PhysicsPlant
 
-    physics = LOSPhysics.from_world(world, fidelity)
-    physics.reset_to_start()
+    plant = PhysicsPlant(LOSPhysics.from_world(world, fidelity), 0.1)
     ctl = Controller.from_world(world)
     ctl.step(world.start_u, world.start_v)  # compile (numba) outside the timing
-    ctl.reset()
+
+    def log(k, x_u, x_v, out, extras):
+        d = out.diagnostics
+        logger.log_step(
+            k, 0.1 * k, x_u=x_u, x_v=x_v, v_u=out.v_u, v_v=out.v_v, phi_bar=d.phi_bar,
+            phi_los=d.phi_los, sigma_blk=d.sigma_blk, eig_u=d.eig_u, eig_v=d.eig_v, m_u=d.m_u,
+            e_d=d.e_d, lyapunov=d.lyapunov, los_ray=extras["los_ray"],
+        )  # fmt: skip
+
     t0 = time.perf_counter()
-    for k in range(steps + 1):
-        x_u, x_v = physics.uav_position(), physics.rover_position()
-        out = ctl.step(x_u, x_v)
-        clear = physics.los_ray()[0]
-        if logger is not None:
-            d = out.diagnostics
-            logger.log_step(
-                k, 0.1 * k, x_u=x_u, x_v=x_v, v_u=out.v_u, v_v=out.v_v, phi_bar=d.phi_bar,
-                phi_los=d.phi_los, sigma_blk=d.sigma_blk, eig_u=d.eig_u, eig_v=d.eig_v, m_u=d.m_u,
-                e_d=d.e_d, lyapunov=d.lyapunov, los_ray=clear,
-            )  # fmt: skip
-        physics.set_command(out.v_u, out.v_v[:2])
-        physics.step(demo.STEPS_PER_CONTROL[fidelity])
+    run_episode(ctl, plant, world.goal_u, world.goal_v, steps, None, log if logger else None)
     if logger is not None:
         logger.flush()
     return time.perf_counter() - t0

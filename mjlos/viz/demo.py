@@ -15,37 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos.diagnostics import DIAGNOSTICS
+from mjlos.episode import ScriptedPolicy, run_episode
+from mjlos.geometry import planar_signed_distance, signed_distance
+from mjlos.metrics import derived_columns
 from mjlos.world import World
 
 __all__ = [
     "ConstantPolicy",
     "PursuitPolicy",
     "blocking_world",
-    "clearance",
     "simulate",
     "straight_run",
     "write_run",
 ]
-
-STEPS_PER_CONTROL = {"kinematic": 5, "dynamic": 10}  # Δt = 0.1 s over the physics timestep
-
-
-def clearance(points: np.ndarray, world: World, planar: bool = False) -> np.ndarray:
-    """Distance (T,) from each point (T, 3) to the nearest cylinder surface [m], < 0 inside.
-
-    ``planar``: horizontal distance only (the rover's footprint against every cylinder).
-    """
-    obs = world.obstacles
-    p = np.asarray(points, dtype=float)
-    if len(obs) == 0:
-        return np.full(len(p), np.inf)
-    d = np.hypot(p[:, None, 0] - obs.centers[:, 0], p[:, None, 1] - obs.centers[:, 1]) - obs.radii
-    if planar:
-        return d.min(axis=1)
-    z = p[:, None, 2]
-    dz = np.maximum(obs.centers[:, 2] - z, z - (obs.centers[:, 2] + obs.heights))
-    outside = np.hypot(np.maximum(d, 0), np.maximum(dz, 0))
-    return (outside + np.minimum(np.maximum(d, dz), 0)).min(axis=1)
 
 
 def _heading(world: World) -> np.ndarray:
@@ -111,72 +94,26 @@ def simulate(
     controller=None,
     goal_tol: float | None = 1.0,
 ) -> tuple[dict[str, np.ndarray], str]:
-    """Step the MuJoCo scene up to ``steps`` control steps (fewer once both vehicles are within
-    ``goal_tol`` m of their goals; ``None``: never stop); returns (columns, T rows, and the MJCF).
+    """Up to ``steps`` control steps of the bare MuJoCo scene through the one episode loop (fewer
+    once both vehicles are within ``goal_tol`` m of their goals; ``None``: never stop); returns
+    (the ``trajectory.npz`` columns, T rows, and the MJCF).
 
     ``controller`` (an :class:`mjlos.controller.Controller`) supplies the commands and the LOS
-    diagnostics (Φ̄, eigenvalues, M_u, e_d, V); otherwise ``policy`` (default
-    :class:`PursuitPolicy`) does, and the diagnostic columns are left out.
+    diagnostics; otherwise ``policy`` (default :class:`PursuitPolicy`) does, and only the commands
+    of the diagnostic columns are kept.
     """
+    from mjlos import mjcf
     from mjlos.sim import LOSPhysics
+    from mjlos.tasks.plants import PhysicsPlant
 
-    physics = LOSPhysics.from_world(world, fidelity)
-    physics.reset_to_start()
-    if controller is not None:
-        controller.reset()
-    elif policy is None:
-        policy = PursuitPolicy(world)
-    rows: dict[str, list] = {}
-
-    def put(**kv):
-        for k, v in kv.items():
-            rows.setdefault(k, []).append(np.array(v, copy=True))
-
-    heading = _heading(world)
-    n_sub = STEPS_PER_CONTROL[fidelity]
-    for k in range(steps + 1):
-        x_u, x_v = physics.uav_position(), physics.rover_position()
-        if controller is not None:
-            out = controller.step(x_u, x_v)
-            v_u, v_v, d = np.asarray(out.v_u), np.asarray(out.v_v), out.diagnostics
-            put(
-                phi_los=d.phi_los,
-                phi_bar=d.phi_bar,
-                sigma_blk=d.sigma_blk,
-                e_d=d.e_d,
-                lyapunov=d.lyapunov,
-                delta_los_min=d.delta_los_min,
-                eig_u=d.eig_u,
-                eig_v=d.eig_v,
-                m_u=d.m_u,
-                m_v=d.m_v,
-            )
-        else:
-            v_u, v_v = policy(x_u, x_v)
-        v_v = np.array([v_v[0], v_v[1], 0.0])
-        put(
-            t=0.1 * k,
-            x_u=x_u,
-            x_v=x_v,
-            v_u=v_u,
-            v_v=v_v,
-            qpos=physics.data.qpos,
-            los_ray=physics.los_ray()[0],
-            lead=float(heading @ (x_u - x_v)),
-        )
-        done = goal_tol is not None and (
-            np.linalg.norm(x_u - world.goal_u) <= goal_tol
-            and np.linalg.norm(x_v - world.goal_v) <= goal_tol
-        )
-        if done:
-            break
-        if k < steps:
-            physics.set_command(v_u, v_v[:2])
-            physics.step(n_sub)
-    a = {k: np.array(v) for k, v in rows.items()}
-    a["clearance_u"] = clearance(a["x_u"], world)
-    a["clearance_v"] = clearance(a["x_v"], world, planar=True)
-    return a, physics.xml
+    xml = mjcf.to_xml(world, fidelity)
+    plant = PhysicsPlant(LOSPhysics.from_xml_string(xml), 0.1)
+    pol = controller if controller is not None else ScriptedPolicy(policy or PursuitPolicy(world))
+    tr = run_episode(pol, plant, world.goal_u, world.goal_v, max_steps=steps, goal_tol=goal_tol)
+    a = {**tr.columns(), **derived_columns(tr, world)}
+    if controller is None:
+        a = {k: v for k, v in a.items() if k not in DIAGNOSTICS.names or k in ("v_u", "v_v")}
+    return a, xml
 
 
 def straight_run(world: World, steps: int = 100, speed_v: float = 2.0) -> dict[str, np.ndarray]:
@@ -222,8 +159,8 @@ def straight_run(world: World, steps: int = 100, speed_v: float = 2.0) -> dict[s
         "lead": _heading(world) @ (x_u - x_v).T,
         "e_d": np.linalg.norm(x_u - x_v, axis=1) - 20.0,
         "lyapunov": 0.5 * phi_bar,
-        "clearance_u": clearance(x_u, world),
-        "clearance_v": clearance(x_v, world, planar=True),
+        "clearance_u": signed_distance(x_u, world.obstacles).min(axis=-1),
+        "clearance_v": planar_signed_distance(x_v, world.obstacles).min(axis=-1),
     }
 
 
