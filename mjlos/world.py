@@ -24,6 +24,7 @@ __all__ = ["PRESETS", "World", "WorldConfig", "sample_world"]
 
 FORMAT = "mjlos.world/1"
 _ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
+_GRID = 0.25  # m, spacing of the fallback grid of candidate centres
 
 
 @dataclass(frozen=True)
@@ -270,18 +271,30 @@ def _free(c: np.ndarray, r: float, keep: np.ndarray, cfg: WorldConfig, xy, rad) 
 
 def _place(rng, r: float, keep, cfg: WorldConfig, xy, rad):
     """A centre for a cylinder of radius ``r``: the first free one of up to ``cfg.max_tries``
-    uniform draws (drawn 64 at a time), else a uniform pick among the free nodes of a 0.25 m
-    grid over the field (the same stream); None if the field has no room at that resolution."""
+    uniform draws (drawn 64 at a time), else a uniform pick among the free nodes of a
+    :data:`_GRID` grid over the field (the same stream); None if there is no room at that
+    resolution."""
     L = cfg.field_size
     for _ in range(max(1, cfg.max_tries // 64)):
         c = rng.random((64, 2)) * L
         ok = np.flatnonzero(_free(c, r, keep, cfg, xy, rad))
         if len(ok):
             return c[ok[0]]
-    g = np.arange(0.0, L + 1e-9, 0.25)
-    grid = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
-    free = np.flatnonzero(_free(grid, r, keep, cfg, xy, rad))
-    return grid[free[rng.integers(len(free))]] if len(free) else None
+    g = np.arange(0.0, L + 1e-9, _GRID)
+    free = np.ones((len(g), len(g)), dtype=bool)  # [iy, ix]
+    discs = [(k, r + cfg.keep_out) for k in keep]
+    discs += [(c, max(rj + r + cfg.min_gap, 0.0)) for c, rj in zip(xy, rad)]
+    for c, need in discs:  # clear every node too close to a start, a goal or a cylinder
+        x0, x1 = np.searchsorted(g, [c[0] - need, c[0] + need])
+        y0, y1 = np.searchsorted(g, [c[1] - need, c[1] + need])
+        dx2 = (g[x0:x1] - c[0]) ** 2
+        dy2 = (g[y0:y1] - c[1]) ** 2
+        free[y0:y1, x0:x1] &= dy2[:, None] + dx2[None, :] >= need * need
+    iy, ix = np.nonzero(free)
+    if not len(ix):
+        return None
+    k = rng.integers(len(ix))
+    return np.array([g[ix[k]], g[iy[k]]])
 
 
 def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from mjlos.errors import InputError
 from mjlos.geometry import planar_signed_distance, signed_distance
 from mjlos.world import PRESETS, World, WorldConfig, sample_world
 
@@ -118,5 +119,24 @@ def test_bad_world_config(kw, match):
 
 
 def test_impossible_packing_is_a_clear_error():
-    with pytest.raises(ValueError, match="could not place obstacle"):
-        sample_world(WorldConfig(n_obstacles=400, max_tries=200), 0)
+    """400 cylinders of radius >= 2 m with 3 m gaps cannot fit in 100 m x 100 m: after the grid
+    fallback and every redraw, one line names the numbers to change."""
+    with pytest.raises(InputError, match="no room for 400 cylinders"):
+        sample_world(WorldConfig(n_obstacles=400, max_tries=64), 0)
+
+
+def test_every_seed_gives_a_world_and_the_fallbacks_are_deterministic():
+    """Seeds that needed the grid fallback (or a redraw) still give one world per seed, twice the
+    same; a tight packing forces the fallback here."""
+    cfg = WorldConfig(n_obstacles=52, max_tries=64)
+    for s in range(5):
+        a, b = sample_world(cfg, s), sample_world(cfg, s)
+        assert len(a.obstacles) == 52
+        assert np.array_equal(a.obstacles.centers, b.obstacles.centers)
+        assert a.meta["attempt"] == b.meta["attempt"]
+        gaps = np.linalg.norm(
+            a.obstacles.centers[:, None, :2] - a.obstacles.centers[None, :, :2], axis=2
+        )
+        gaps -= a.obstacles.radii[:, None] + a.obstacles.radii[None, :]
+        np.fill_diagonal(gaps, np.inf)
+        assert gaps.min() >= cfg.min_gap - 1e-9

@@ -32,8 +32,14 @@ COMMANDS = {
         "mjlos.tools.raycheck",
         "mj_ray vs the exact segment test; the soft-min metric's confusion matrix",
     ),
-    "replay": ("mjlos.tools.replay", "a finished run into a Rerun recording (.rrd), no re-simulation"),
-    "video": ("mjlos.tools.video", "a finished run rendered offscreen to H.264 mp4 (or a step as PNG)"),
+    "replay": (
+        "mjlos.tools.replay",
+        "a finished run into a Rerun recording (.rrd), no re-simulation",
+    ),
+    "video": (
+        "mjlos.tools.video",
+        "a finished run rendered offscreen to H.264 mp4 (or a step as PNG)",
+    ),
     "figure": ("mjlos.tools.figure", "topview | timeseries | eigen figure of a finished run"),
     "bench": ("mjlos.tools.bench", "what the controller step and an episode cost, side by side"),
 }
