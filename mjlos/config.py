@@ -20,7 +20,7 @@ _CHOICES = {
     "clearance": ("sdf", "printed"),
     "reference": ("adaptive", "centroid"),
     "blockage": ("exact", "softmin"),
-    "uav_goal": ("derived", "independent"),
+    "uav_goal": ("search", "ahead", "independent"),
     "eigen_design": ("table2", "eq35"),
 }
 
@@ -89,7 +89,7 @@ class ControllerConfig:
     clearance: str = "sdf"  # "sdf" (exact signed distance) or "printed" (eqs. 11-12), spec §3
     reference: str = "adaptive"  # x_c: "adaptive" (eq. 15) or "centroid" (c_u = c_v = 1)
     blockage: str = "exact"  # σ_blk from the exact segment test, or eq. 24 "softmin", spec §7
-    blockage_buffer: float = 0.5  # cylinders grow by this for the exact σ_blk [m], spec §7
+    blockage_buffer: float = 0.0  # cylinders grow by this for the exact σ_blk [m], spec §7
 
     # --- modulation (eqs. 30-38) ---------------------------------------------------------
     anchors: tuple[float, ...] = TABLE2_ANCHORS  # Φ̄*_m, eq. 37, Table 3
@@ -105,12 +105,41 @@ class ControllerConfig:
     delta_in: float = 1e-3  # basis fallback when ‖p‖ < δ_in, eq. 33, spec §5
     delta_out: float = 1e-2  # ... and back only when ‖p‖ > δ_out (hysteresis), spec §5
 
-    # --- spec §7 additions ---------------------------------------------------------------
-    uav_goal: str = "derived"  # UAV goal derived from the UGV ("derived") or fixed
-    d_d: float = 20.0  # inter-agent distance setpoint [m], Table 3
-    altitude: float = 20.0  # UAV cruise altitude of the derived goal [m], spec §7
-    handover_radius: float = 10.0  # derived goal hands over to the final goal within it [m]
+    # --- spec §7 additions: the mission --------------------------------------------------
+    # The UAV's goal: "search" (the viewpoint search of forward reconnaissance), "ahead" (the
+    # spot straight ahead at the target lead) or "independent" (the fixed final goal, Algorithm 1).
+    uav_goal: str = "search"
+    lead: float = 10.0  # target horizontal lead of the UAV ahead of the rover [m], spec §7
+    altitude: float = 20.0  # UAV cruise altitude [m]; d_d = hypot(lead, altitude), spec §7
+    handover_radius: float = 10.0  # the goal blends into the final UAV goal within it [m]
     k_d: float = 0.5  # distance-setpoint gain [1/s], eq. 46 (0: Algorithm 1 as printed)
+    feedforward: bool = True  # the UAV goal moves with the rover: add its velocity, spec §7
+    # --- the viewpoint search (uav_goal="search"), spec §7 ---------------------------------
+    search_leads: int = 3  # lead levels from the target down to 0
+    search_lateral: int = 4  # lateral offsets on each side ...
+    lateral_step: float = 3.0  # ... this far apart [m]
+    search_climb: float = 0.0  # one more altitude this much higher [m] (0: cruise only)
+    los_margin: float = 1.0  # horizontal clearance a candidate link must keep [m]
+    predict_steps: int = 6  # the rover's path is predicted this many steps ...
+    predict_dt: float = 0.5  # ... of this many seconds ahead; candidates should see it there
+    w_lead: float = 1.0  # score per m of lead
+    w_lateral: float = 0.25  # ... minus this per m of lateral offset
+    w_climb: float = 0.1  # ... per m of climb
+    w_move: float = 0.15  # ... per m from the UAV to the spot
+    w_predict: float = 6.0  # ... when the link to the rover `horizon` ahead fails
+    w_transit: float = 4.0  # ... when the link from half-way there fails
+    w_reach: float = 8.0  # ... when the straight way there is obstructed
+    w_keep: float = 5.0  # ... plus this for the current choice (hysteresis)
+    transit_points: int = 1  # links checked on the way to a candidate (w_transit) ...
+    transit_near: float = 2.0  # ... and one this far along it [m]
+    # --- recovery and the rover's pace, spec §7 ------------------------------------------
+    recovery_push: bool = False  # eq. 28's push along the blocking cylinder's normal
+    brake_timeout: float = 5.0  # eq. 29 brakes the rover at most this long in a row [s]
+    recover_time: float = 1.0  # after LOS is back the search stays in recovery this long [s]
+    leash_free: float = 1.5  # the rover slows when the UAV is farther than this from its goal [m]
+    leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
+    leash_min: float = 0.15  # the least share of its field the leash leaves the rover
+    pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
     avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
     tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7
@@ -131,11 +160,23 @@ class ControllerConfig:
         )
         _require(
             self,
-            "buffer blockage_buffer d_d altitude handover_radius k_d tangent_bias k_l k_o",
+            "buffer blockage_buffer lead handover_radius k_d tangent_bias k_l k_o lateral_step "
+            "search_climb los_margin w_lead w_lateral w_climb w_move w_predict w_transit "
+            "w_reach w_keep "
+            "brake_timeout leash_free leash_span transit_near recover_time",
             lambda v: v >= 0,
             "a number >= 0",
         )
+        _require(self, "altitude", lambda v: 0 < v <= 1000, "a number in (0, 1000] m")
+        _require(self, "lead", lambda v: v <= 1000, "a number in [0, 1000] m")
+        _require(self, "leash_min", lambda v: 0 < v <= 1, "a number in (0, 1]")
         _require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
+        _require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
+        _require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
+        _require(self, "predict_steps", lambda v: 1 <= v <= 64, "an integer in [1, 64]")
+        _require(self, "pace_steps", lambda v: 0 <= v <= 64, "an integer in [0, 64]")
+        _require(self, "transit_points", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
+        _require(self, "predict_dt", lambda v: 0 < v <= 5, "a number in (0, 5] s")
         if self.delta_in >= self.delta_out:
             raise InputError(
                 f"ControllerConfig.delta_in: expected < delta_out={self.delta_out}, got {self.delta_in}"
@@ -158,6 +199,12 @@ class ControllerConfig:
         if any(x <= 0 for x in self.lambda0):
             raise InputError(f"ControllerConfig.lambda0: expected > 0, got {self.lambda0!r}")
 
+    @property
+    def d_d(self) -> float:
+        """The inter-agent distance setpoint ``d_d = hypot(lead, altitude)`` [m] (Table 3's 20 m
+        is lead 0 at 20 m altitude: the UAV overhead)."""
+        return math.hypot(self.lead, self.altitude)
+
     @classmethod
     def paper(cls, **overrides) -> ControllerConfig:
         """Algorithm 1 as printed: no spec §7 additions, the printed clearance, eq. 24 blockage."""
@@ -174,4 +221,9 @@ PAPER_OVERRIDES = dict(
     cruise_v=None,
     avoidance=False,
     tangent_bias=0.0,
+    feedforward=False,
+    recovery_push=True,
+    brake_timeout=1e9,
+    leash_free=1e9,
+    pace_steps=0,
 )

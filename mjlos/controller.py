@@ -89,6 +89,7 @@ class Controller:
         self._anchors = anchor_table(cfg)
         self._params = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v)
         self._state = records(1, STATE)
+        self.reset()
         self._block = records(_BLOCK, DIAGNOSTICS)
         self._next = 0
         x = np.zeros(3)
@@ -100,8 +101,10 @@ class Controller:
         return cls(world.obstacles, world.goal_u, world.goal_v, config, **kwargs)
 
     def reset(self) -> None:
-        """Forget the carried state (both bases back in their primary branch)."""
+        """Forget the carried state (both bases back in their primary branch, no viewpoint yet,
+        the link never blocked)."""
         self._state[:] = records(1, STATE)
+        self._state["clear_time"] = np.inf
 
     @property
     def state(self) -> np.void:

@@ -10,13 +10,13 @@ import math
 
 from mjlos.geometry import CX, CY, softmax_neg_into
 from mjlos.jit import njit
-from mjlos.vec3 import add, norm, scale, sub
+from mjlos.vec3 import norm, scale, sub
 
 __all__ = [
     "ahead_push",
     "brake_keep",
-    "derived_uav_goal",
     "distance_term",
+    "handover_weight",
     "nominal_field",
     "recovery_terms",
     "saturate",
@@ -65,21 +65,12 @@ def ahead_push(x_u, x_v, t_hat):
 
 @njit
 def handover_weight(x_v, goal_v, radius: float) -> float:
-    """Share of the final UAV goal in the derived goal: 0 beyond ``radius`` of the UGV goal,
+    """Share of the final UAV goal in the UAV's goal: 0 beyond ``radius`` of the UGV goal,
     rising linearly to 1 at it (spec §7), so the goal is continuous in the UGV's position."""
     dist = math.sqrt((goal_v[0] - x_v[0]) ** 2 + (goal_v[1] - x_v[1]) ** 2)
     if radius > 0.0:
         return min(max(1.0 - dist / radius, 0.0), 1.0)
     return 1.0 if dist == 0.0 else 0.0
-
-
-@njit
-def derived_uav_goal(x_v, goal_v, goal_u, t_hat, lead: float, altitude: float, radius: float):
-    """Forward-reconnaissance UAV goal ``P x_v + ℓ t̂_v + z_alt ẑ`` (spec §7), blended into the
-    final UAV goal within ``radius`` of the UGV goal."""
-    g = (x_v[0] + lead * t_hat[0], x_v[1] + lead * t_hat[1], altitude)
-    h = handover_weight(x_v, goal_v, radius)
-    return add(scale(g, 1.0 - h), scale(goal_u, h))
 
 
 @njit

@@ -221,13 +221,13 @@ def slab_interval(a, b, tab, i: int, pad: float):
 
 
 @njit
-def segment_meets(a, b, tab, i: int, inflate: float, pad: float) -> bool:
-    """Exact test: does the closed segment ``[a, b]`` meet cylinder ``i`` (radius ``R_i + inflate``,
-    slab grown by ``pad`` at both ends)? Clip the segment to the slab, then compare the horizontal
-    distance from the axis to the clipped piece with the radius."""
+def segment_xy_clearance(a, b, tab, i: int, pad: float) -> float:
+    """Horizontal clearance of the segment ``[a, b]`` from cylinder ``i`` within its slab grown
+    by ``pad`` at both ends: the distance from the axis to the clipped piece less the radius
+    (negative: the piece passes inside); ``+inf`` when the segment misses the slab."""
     s0, s1 = slab_interval(a, b, tab, i, pad)
     if s0 > s1:
-        return False
+        return math.inf
     dx = b[0] - a[0]
     dy = b[1] - a[1]
     wx = tab[CX, i] - a[0]
@@ -235,10 +235,15 @@ def segment_meets(a, b, tab, i: int, inflate: float, pad: float) -> bool:
     dd = dx * dx + dy * dy
     s = (wx * dx + wy * dy) / dd if dd > 0.0 else 0.0
     s = min(max(s, s0), s1)
-    qx = a[0] + s * dx - tab[CX, i]
-    qy = a[1] + s * dy - tab[CY, i]
-    r = tab[R, i] + inflate
-    return qx * qx + qy * qy <= r * r
+    return xy_gap(a[0] + s * dx, a[1] + s * dy, tab[CX, i], tab[CY, i], tab[R, i])
+
+
+@njit
+def segment_meets(a, b, tab, i: int, inflate: float, pad: float) -> bool:
+    """Exact test: does the closed segment ``[a, b]`` meet cylinder ``i`` (radius ``R_i + inflate``,
+    slab grown by ``pad`` at both ends)? Clip the segment to the slab, then compare the horizontal
+    distance from the axis to the clipped piece with the radius."""
+    return segment_xy_clearance(a, b, tab, i, pad) <= inflate
 
 
 _GOLD = (math.sqrt(5.0) - 1.0) / 2.0

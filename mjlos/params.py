@@ -44,11 +44,37 @@ PARAMS = np.dtype(
         ("delta_in", _F),
         ("delta_out", _F),
         ("fixed_uav_goal", _B),
+        ("search", _B),  # the viewpoint search (else the spot straight ahead)
         ("d_d", _F),
-        ("lead", _F),  # horizontal lead of the derived goal [m]
+        ("lead", _F),  # target horizontal lead [m]
         ("altitude", _F),
         ("handover_radius", _F),
         ("k_d", _F),
+        ("feedforward", _B),
+        ("search_leads", _I),
+        ("search_lateral", _I),
+        ("lateral_step", _F),
+        ("search_climb", _F),
+        ("los_margin", _F),
+        ("predict_steps", _I),
+        ("predict_dt", _F),
+        ("w_lead", _F),
+        ("w_lateral", _F),
+        ("w_climb", _F),
+        ("w_move", _F),
+        ("w_predict", _F),
+        ("w_transit", _F),
+        ("w_reach", _F),
+        ("w_keep", _F),
+        ("transit_points", _I),
+        ("transit_near", _F),
+        ("recovery_push", _B),
+        ("brake_timeout", _F),
+        ("recover_time", _F),
+        ("leash_free", _F),
+        ("leash_span", _F),
+        ("leash_min", _F),
+        ("pace_steps", _I),
         ("avoidance", _B),
         ("gamma_scale", _F),
         ("tangent_bias", _F),
@@ -85,7 +111,8 @@ def pack_params(
     r["centroid_reference"] = c.reference == "centroid"
     r["softmin_blockage"] = c.blockage == "softmin"
     r["fixed_uav_goal"] = c.uav_goal == "independent"
-    r["lead"] = np.sqrt(max(c.d_d**2 - c.altitude**2, 0.0))
+    r["search"] = c.uav_goal == "search"
+    r["d_d"] = c.d_d
     r["goal_u"] = goal_u
     r["goal_v"] = goal_v
     return rec

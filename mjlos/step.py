@@ -18,8 +18,8 @@ from mjlos.fields import (
     ahead_push,
     ahead_score,
     brake_keep,
-    derived_uav_goal,
     distance_term,
+    handover_weight,
     nominal_field,
     recovery_terms,
     saturate,
@@ -28,12 +28,24 @@ from mjlos.fields import (
 from mjlos.jit import njit
 from mjlos.los import assess
 from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
-from mjlos.vec3 import add, dot, scale, sub
+from mjlos.vec3 import add, dot, norm, scale, sub
+from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
 __all__ = ["STATE", "controller_step"]
 
 # What the controller carries from one step to the next.
-STATE = np.dtype([("fallback_u", np.bool_), ("fallback_v", np.bool_)], align=True)
+STATE = np.dtype(
+    [
+        ("fallback_u", np.bool_),  # the UAV basis in its fallback branch (eq. 33 hysteresis)
+        ("fallback_v", np.bool_),
+        ("vp_valid", np.bool_),  # a viewpoint has been chosen ...
+        ("vp_index", np.int64, (3,)),  # ... this candidate (lead, lateral, climb indices)
+        ("blocked_time", np.float64),  # how long the link has been blocked in a row [s]
+        ("clear_time", np.float64),  # how long since it was last blocked [s]
+        ("v_v", np.float64, (3,)),  # the last rover command, for the prediction [m/s]
+    ],
+    align=True,
+)
 
 
 @njit
@@ -68,26 +80,63 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
     goal_u = (p.goal_u[0], p.goal_u[1], p.goal_u[2])
     goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
     t_hat = ugv_forward(x_v, goal_v)  # eq. 3
-    if p.fixed_uav_goal:
-        g_u = goal_u
-    else:
-        g_u = derived_uav_goal(x_v, goal_v, goal_u, t_hat, p.lead, p.altitude, p.handover_radius)
-
     n = tab.shape[1]
     clr = np.empty((p.n_samples, n))
     delta_min = np.empty(n)
     los = assess(x_u, x_v, tab, p, clr, delta_min, np.empty(n))  # eqs. 10-24, 36
+    blocked = los.sigma_blk > 0.0
+    blocked_time = s.blocked_time + p.dt if blocked else 0.0
+    clear_time = 0.0 if blocked else s.clear_time + p.dt
+    recovering = clear_time < p.recover_time  # recovery lasts a while after LOS is back
 
-    f_u = nominal_field(x_u, g_u, p.mu_u, p.cruise_u)  # eq. 1
+    v_prev = (s.v_v[0], s.v_v[1], 0.0)
+    vp = (0.0, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)  # a, b, z, index, ok, clr, tried
+    path = np.empty((p.predict_steps, 3))
+    near = tab
+    if p.fixed_uav_goal:
+        g_u = goal_u
+        d_set = p.d_d
+    else:
+        remaining = math.sqrt((goal_v[0] - x_v[0]) ** 2 + (goal_v[1] - x_v[1]) ** 2)
+        lead = min(p.lead, remaining)  # never past the rover's goal
+        if p.search:
+            ahead = p.predict_steps * p.predict_dt * p.v_max_v
+            reach = math.hypot(lead, p.search_lateral * p.lateral_step) + ahead
+            near = near_table(x_v, tab, reach + p.inflate_u + p.los_margin)
+            predict_rover(x_v, goal_v, near, p, path)
+            current = (s.vp_index[0], s.vp_index[1], s.vp_index[2], s.vp_valid)
+            vp = choose_viewpoint(x_u, x_v, path, t_hat, lead, recovering, current, p, near)
+        else:
+            vp = (lead, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)
+        g = spot(x_v, t_hat, vp[0], vp[1], vp[2])
+        h = handover_weight(x_v, goal_v, p.handover_radius)
+        g_u = add(scale(g, 1.0 - h), scale(goal_u, h))
+        d_set = norm(sub(g_u, x_v))  # the setpoint follows the goal, so the two never fight
+
+    # eqs. 1, 4-7: the UAV field; in a hurry (v_max) while the link is blocked
+    f_u = nominal_field(x_u, g_u, p.mu_u, p.v_max_u if blocked else p.cruise_u)
+    if p.feedforward:
+        f_u = add(f_u, v_prev)  # its goal moves with the rover
     push, sigma_f = ahead_push(x_u, x_v, t_hat)  # eqs. 4-6
-    f_dist, e_d = distance_term(x_u, x_v, p.d_d, p.k_d)  # spec §7
+    f_dist, e_d = distance_term(x_u, x_v, d_set, p.k_d)  # spec §7
     f_u = add(add(f_u, push), f_dist)  # eq. 7
-    f_v = nominal_field(x_v, goal_v, p.mu_v, p.cruise_v)
-    f_rec, rho = recovery_terms(
-        delta_min, los.x_c, tab, los.sigma_blk, p.kappa, p.mu_u, p.eps_n
-    )  # eqs. 25-29
-    f_u = add(f_u, f_rec)
-    f_v = scale(f_v, brake_keep(p.kappa * los.sigma_blk))  # (1 − ρ) f_v, eq. 29
+    if p.recovery_push:  # eqs. 25-28
+        f_rec, _ = recovery_terms(delta_min, los.x_c, tab, los.sigma_blk, p.kappa, p.mu_u, p.eps_n)
+        f_u = add(f_u, f_rec)
+    # eq. 29 brakes the rover while the UAV can fix the link (a feasible spot exists), at most
+    # brake_timeout in a row; the leash slows it while the UAV lags its goal
+    keep = 1.0
+    if blocked and vp[4] and blocked_time <= p.brake_timeout:
+        keep = brake_keep(p.kappa * los.sigma_blk)
+    lag = math.sqrt((x_u[0] - g_u[0]) ** 2 + (x_u[1] - g_u[1]) ** 2)
+    leash = min(1.0, max(p.leash_min, 1.0 - (lag - p.leash_free) / max(p.leash_span, 1e-9)))
+    if p.pace_steps > 0 and p.search:
+        # the rover's pace: slower while the UAV, where it is, would not see it on its path
+        q = min(p.pace_steps, p.predict_steps) - 1
+        x_next = (path[q, 0], path[q, 1], 0.0)
+        c = link_clearance(x_u, x_next, near, p.los_margin)
+        leash = min(leash, max(p.leash_min, min(1.0, c / p.los_margin)))
+    f_v = scale(nominal_field(x_v, goal_v, p.mu_v, p.cruise_v), keep * leash)
 
     lam = eigenvalues(los.phi_bar, anchors, p.eta, p.delta_lambda)  # eqs. 37-38
     e_u1, e_u2, e_u3, fb_u = uav_basis(x_u, x_v, g_u, s.fallback_u, p.delta_in, p.delta_out)
@@ -109,6 +158,11 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
 
     s.fallback_u = fb_u
     s.fallback_v = fb_v
+    s.vp_valid = vp[4] and not p.fixed_uav_goal
+    s.vp_index[0], s.vp_index[1], s.vp_index[2] = vp[3]
+    s.blocked_time = blocked_time
+    s.clear_time = clear_time
+    _put(s.v_v, v_v)
     e_u = sub(x_u, g_u)
     e_v = sub(x_v, goal_v)
     d.lyapunov = 0.5 * (
@@ -125,7 +179,8 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
     d.sigma_blk = los.sigma_blk
     d.d_min_u = los.d_min_u
     d.d_min_v = los.d_min_v
-    d.rho = rho
+    d.rho = 1.0 - keep
+    d.leash = leash
     d.sigma_f = sigma_f
     d.lead = ahead_score(x_u, x_v, t_hat)
     d.e_d = e_d
@@ -137,5 +192,10 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
     modulation_matrix_into(e_v1, e_v2, e_v3, lam[3], lam[4], 1.0, d.m_v)
     d.fallback_u = fb_u
     d.fallback_v = fb_v
+    _put(d.viewpoint, (vp[0], vp[1], vp[2]))
+    d.vp_feasible = vp[4]
+    d.vp_clearance = vp[5]
+    d.vp_candidates = vp[6]
+    d.blocked_time = blocked_time
     d.status = 0
     return 0

@@ -1,0 +1,251 @@
+"""Where the UAV scouts from: the viewpoint search of forward reconnaissance (spec §7).
+
+The UAV's goal is a spot in the rover's heading frame (``t̂_v`` of eq. 3, ``n̂ = ẑ × t̂_v``):
+``x^g_u = P x_v + a t̂_v + b n̂ + z ẑ``, with lead ``a``, lateral offset ``b`` and altitude ``z``.
+Each step the search scores a grid of candidates — leads from the target down to 0, lateral
+offsets on both sides, the cruise altitude and optionally one climb — by exact geometry:
+
+- *feasible*: the spot keeps the UAV's hull clear of every cylinder, and the link from it to the
+  rover keeps ``los_margin`` of horizontal clearance (within each cylinder's slab grown by the
+  margin);
+- *score*: lead gained, less lateral offset, climb and distance from the UAV; penalties if the
+  same spot, carried along with the rover on its predicted path (:func:`predict_rover`: the
+  rover's own field, eq. 1 and its obstacle modulation, a few seconds ahead), stops fitting or
+  seeing it, if the link from half-way there fails (a transit without LOS) or if the straight
+  way there is obstructed; a bonus for the current choice (hysteresis, so it does not chatter).
+
+While the link is blocked the score is the distance from the UAV alone: recovery flies to the
+nearest visible spot. The spot straight above the rover is always among the candidates and its
+link is vertical, so a feasible spot exists unless an elevated occluder hangs over the rover.
+
+Everything here reads a *near table*: the columns of the cylinder table within reach of the
+rover (:func:`near_table`), so a search costs the few cylinders around the rover, not all.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mjlos.avoidance import obstacle_modulation
+from mjlos.fields import nominal_field, saturate
+from mjlos.geometry import CX, CY, R, cylinder_sdf, segment_xy_clearance, xy_gap
+from mjlos.jit import njit
+
+__all__ = [
+    "choose_viewpoint",
+    "link_clearance",
+    "near_table",
+    "predict_rover",
+    "spot",
+]
+
+
+@njit
+def spot(x_v, t_hat, a: float, b: float, z: float):
+    """``P x_v + a t̂ + b n̂ + z ẑ`` with ``n̂ = ẑ × t̂ = (−t̂_y, t̂_x, 0)``."""
+    return (x_v[0] + a * t_hat[0] - b * t_hat[1], x_v[1] + a * t_hat[1] + b * t_hat[0], z)
+
+
+@njit
+def near_table(x_v, tab, reach: float) -> np.ndarray:
+    """The columns of ``tab`` whose cylinder side comes within ``reach`` of ``x_v``
+    horizontally, as a new table: every spot, link and predicted rover position the search
+    considers lies within ``reach`` of the rover, so no other cylinder can matter."""
+    n = tab.shape[1]
+    keep = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if xy_gap(x_v[0], x_v[1], tab[CX, i], tab[CY, i], tab[R, i]) <= reach:
+            keep[m] = i
+            m += 1
+    out = np.empty((tab.shape[0], m))
+    for j in range(m):
+        for r in range(tab.shape[0]):
+            out[r, j] = tab[r, keep[j]]
+    return out
+
+
+@njit
+def predict_rover(x_v, goal_v, near, p, out) -> None:
+    """The rover's path ``out (K, 3)``: ``K`` steps of ``p.predict_dt`` seconds of its own field
+    (eq. 1 at cruise speed, then its obstacle modulation), from ``x_v``. The LOS terms that would
+    slow it are left out: a guide to where it goes, not how fast."""
+    x = (x_v[0], x_v[1], 0.0)
+    for k in range(out.shape[0]):
+        f = nominal_field(x, goal_v, p.mu_v, p.cruise_v)
+        v = obstacle_modulation(
+            x, f, near, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True
+        )
+        v = saturate(v, p.v_max_v)
+        x = (x[0] + p.predict_dt * v[0], x[1] + p.predict_dt * v[1], 0.0)
+        out[k, 0], out[k, 1], out[k, 2] = x
+
+
+@njit
+def link_clearance(a, b, near, pad: float) -> float:
+    """The least horizontal clearance of the link ``[a, b]`` from the cylinders of ``near``
+    (:func:`~mjlos.geometry.segment_xy_clearance`, slabs grown by ``pad``)."""
+    c = math.inf
+    for i in range(near.shape[1]):
+        c = min(c, segment_xy_clearance(a, b, near, i, pad))
+    return c
+
+
+@njit
+def _fits(c, near, inflate: float) -> bool:
+    """A hull of radius ``inflate`` at ``c`` is clear of every cylinder."""
+    for i in range(near.shape[1]):
+        if cylinder_sdf(c, near, i, inflate) <= 0.0:
+            return False
+    return True
+
+
+@njit
+def _move_clear(a, b, near, inflate: float) -> bool:
+    """The straight move ``[a, b]`` keeps a hull of radius ``inflate`` off every cylinder."""
+    for i in range(near.shape[1]):
+        if segment_xy_clearance(a, b, near, i, inflate) <= inflate:
+            return False
+    return True
+
+
+@njit
+def link_margin(x_v, near, los_margin: float) -> float:
+    """The clearance a link from the rover at ``x_v`` must keep: ``los_margin``, or 90 % of the
+    rover's own horizontal clearance when it is closer than that to a cylinder (a link starts at
+    the rover and cannot be clearer than it); ``<= 0`` for a point inside a cylinder."""
+    own = math.inf
+    for i in range(near.shape[1]):
+        own = min(own, xy_gap(x_v[0], x_v[1], near[CX, i], near[CY, i], near[R, i]))
+    return min(los_margin, 0.9 * own)
+
+
+@njit
+def _indices(k: int, n_b: int, n_z: int):
+    iz = k % n_z
+    ib = (k // n_z) % (2 * n_b + 1) - n_b
+    ia = k // (n_z * (2 * n_b + 1))
+    return ia, ib, iz
+
+
+@njit
+def _candidate(ia: int, ib: int, iz: int, lead: float, n_a: int, p):
+    a = lead * (1.0 - ia / (n_a - 1)) if n_a > 1 else lead
+    return a, ib * p.lateral_step, p.altitude + iz * p.search_climb
+
+
+@njit
+def _search(x_u, x_v, path, t_hat, lead, blocked, current, p, near, base, order, margin):
+    """Candidates in the order of their score before penalties: ``(best score, choice, tried)``."""
+    n_a = p.search_leads
+    n_b = p.search_lateral
+    n_z = 2 if p.search_climb > 0.0 else 1
+    n = base.shape[0]
+    n_path = path.shape[0]
+    best = -math.inf
+    out = (0.0, 0.0, p.altitude, (0, 0, 0), False, -math.inf)
+    tried = 0
+    for j in range(n):
+        k = order[j]
+        if base[k] <= best:
+            break  # penalties only lower scores: nothing left can win
+        ia, ib, iz = _indices(k, n_b, n_z)
+        a, b, z = _candidate(ia, ib, iz, lead, n_a, p)
+        c = spot(x_v, t_hat, a, b, z)
+        tried += 1
+        if not _fits(c, near, p.inflate_u):
+            continue
+        clr = link_clearance(c, x_v, near, margin)
+        if clr < margin:
+            continue
+        score = base[k]
+        if not blocked:
+            for q in range(n_path):  # the same spot, carried along with the rover
+                xp = (path[q, 0], path[q, 1], 0.0)
+                mp = link_margin(xp, near, p.los_margin)
+                if mp <= 0.0:
+                    continue  # the prediction grazes a cylinder: no guide there
+                cp = spot(xp, t_hat, a, b, z)
+                if not (_fits(cp, near, p.inflate_u) and link_clearance(cp, xp, near, mp) >= mp):
+                    score -= p.w_predict / n_path
+            d_move = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
+            for t in range(p.transit_points + 1):  # the links on the way there: the next
+                # couple of metres, then evenly spaced points
+                f = (
+                    min(1.0, p.transit_near / max(d_move, 1e-9))
+                    if t == 0
+                    else t / (p.transit_points + 1)
+                )
+                via = (
+                    x_u[0] + f * (c[0] - x_u[0]),
+                    x_u[1] + f * (c[1] - x_u[1]),
+                    x_u[2] + f * (c[2] - x_u[2]),
+                )
+                if link_clearance(via, x_v, near, margin) < margin:
+                    score -= p.w_transit
+                    break
+        if not _move_clear(x_u, c, near, p.inflate_u):
+            score -= p.w_reach
+        if score > best:
+            best = score
+            out = (a, b, z, (ia, ib, iz), True, clr)
+    return best, out, tried
+
+
+@njit
+def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current, p, near):
+    """The best candidate: ``(a, b, z, (ia, ib, iz), feasible, clearance, n_tried)``.
+
+    Candidate ``(ia, ib, iz)`` has lead ``a = lead (1 − ia/(n_a − 1))``, lateral offset
+    ``b = ib · lateral_step`` (``|ib| <= search_lateral``) and altitude ``altitude + iz · climb``.
+    It is feasible when the UAV fits there and its link to the rover keeps the margin
+    (:func:`link_margin`). The score: ``w_lead a − w_lateral |b| − w_climb Δz − w_move
+    ‖spot − x_u‖`` (+ ``w_keep`` for ``current = (ia, ib, iz, valid)``), less ``w_predict``
+    spread over the points of the rover's predicted ``path`` where the same spot, carried along,
+    would not fit or see the rover, ``w_transit`` if a link from the way there fails and
+    ``w_reach`` if the straight way there is obstructed. While ``blocked`` the score is
+    ``−‖spot − x_u‖`` (+ ``w_keep``): the nearest visible spot.
+
+    Penalties only lower a score, so candidates are tried best first and the search stops at the
+    first whose score before penalties cannot beat the best so far. When none is feasible the
+    one whose link has the most clearance is returned, marked infeasible.
+    """
+    margin = link_margin(x_v, near, p.los_margin)
+    n_a = p.search_leads
+    n_b = p.search_lateral
+    n_z = 2 if p.search_climb > 0.0 else 1
+    n = n_a * (2 * n_b + 1) * n_z
+    base = np.empty(n)
+    order = np.empty(n, dtype=np.int64)
+    for k in range(n):  # the scores before penalties, and their order (insertion sort)
+        ia, ib, iz = _indices(k, n_b, n_z)
+        a, b, z = _candidate(ia, ib, iz, lead, n_a, p)
+        c = spot(x_v, t_hat, a, b, z)
+        dist = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
+        if blocked:
+            base[k] = -dist
+        else:
+            base[k] = p.w_lead * a - p.w_lateral * abs(b) - p.w_climb * (z - p.altitude)
+            base[k] -= p.w_move * dist
+        if current[3] and (ia, ib, iz) == (current[0], current[1], current[2]):
+            base[k] += p.w_keep
+        j = k
+        while j > 0 and base[order[j - 1]] < base[k]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = k
+    best, out, tried = _search(
+        x_u, x_v, path, t_hat, lead, blocked, current, p, near, base, order, margin
+    )
+    if best == -math.inf:  # nothing feasible: the candidate whose link has the most clearance
+        for k in range(n):
+            ia, ib, iz = _indices(k, n_b, n_z)
+            a, b, z = _candidate(ia, ib, iz, lead, n_a, p)
+            c = spot(x_v, t_hat, a, b, z)
+            if _fits(c, near, p.inflate_u):
+                clr = link_clearance(c, x_v, near, margin)
+                if clr > out[5]:
+                    out = (a, b, z, (ia, ib, iz), False, clr)
+    return out[0], out[1], out[2], out[3], out[4], out[5], tried
