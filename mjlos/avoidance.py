@@ -26,7 +26,7 @@ from mjlos.geometry import (
 from mjlos.jit import njit
 from mjlos.vec3 import dot, norm
 
-__all__ = ["avoidance_weights", "modulate_obstacles"]
+__all__ = ["approach_limit", "avoidance_weights", "modulate_obstacles"]
 
 # Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
 # when the flow's own tangential part is smaller than that (a near head-on approach).
@@ -144,6 +144,30 @@ def obstacle_modulation(
             vx = (1.0 + hi) * vx - 2.0 * hi * vn * nrm[i, 0]
             vy = (1.0 + hi) * vy - 2.0 * hi * vn * nrm[i, 1]
             vz = (1.0 + hi) * vz - 2.0 * hi * vn * nrm[i, 2]
+    return (vx, vy, 0.0 if planar else vz)
+
+
+@njit
+def approach_limit(x, v, tab, inflate: float, accel: float, delay: float, planar: bool):
+    """Cap the speed towards each cylinder so a vehicle that answers a command ``delay``
+    seconds late and brakes at ``accel`` stops before its grown surface (spec §7, the dynamic
+    vehicles): ``v·n >= −a (sqrt(τ² + 2 d/a) − τ)`` at distance ``d``, the largest approach
+    speed with ``v τ + v²/(2a) <= d``. The excess is removed along the normal."""
+    vx, vy, vz = v[0], v[1], v[2]
+    if accel <= 0.0:
+        return (vx, vy, vz)
+    for i in range(tab.shape[1]):
+        d = cylinder_planar_sdf(x, tab, i, inflate) if planar else cylinder_sdf(x, tab, i, inflate)
+        if not math.isfinite(d):
+            continue
+        n = horizontal_normal(x, tab, i) if planar else cylinder_normal(x, tab, i, inflate)
+        allow = accel * (math.sqrt(delay * delay + 2.0 * max(d, 0.0) / accel) - delay)
+        vn = vx * n[0] + vy * n[1] + vz * n[2]
+        if vn < -allow:
+            k = -allow - vn
+            vx += k * n[0]
+            vy += k * n[1]
+            vz += k * n[2]
     return (vx, vy, 0.0 if planar else vz)
 
 

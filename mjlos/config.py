@@ -136,6 +136,9 @@ class ControllerConfig:
     recovery_push: bool = False  # eq. 28's push along the blocking cylinder's normal
     brake_timeout: float = 5.0  # eq. 29 brakes the rover at most this long in a row [s]
     recover_time: float = 1.0  # after LOS is back the search stays in recovery this long [s]
+    goal_slew: float = (
+        0.0  # the goal's offset from the rover moves at most this fast [m/s] (0: jumps)
+    )
     leash_free: float = 1.5  # the rover slows when the UAV is farther than this from its goal [m]
     leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
     leash_min: float = 0.15  # the least share of its field the leash leaves the rover
@@ -144,6 +147,10 @@ class ControllerConfig:
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
     tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7
     away_taper: float = 0.1  # modulation fades out over this range of f̂·n > 0 (moving away)
+    # a UAV that answers late: its approach speed is capped so it can stop in time (0: off)
+    approach_accel_u: float = 0.0  # the deceleration it can count on [m/s²]
+    approach_delay_u: float = 0.0  # how late it answers a command [s]
+    accel_limit_u: float = 0.0  # ... and its commands change at most this fast [m/s²] (0: off)
 
     # --- Lyapunov diagnostic (eq. 43) ----------------------------------------------------
     k_l: float = 1.0  # eq. 43
@@ -163,7 +170,8 @@ class ControllerConfig:
             "buffer blockage_buffer lead handover_radius k_d tangent_bias k_l k_o lateral_step "
             "search_climb los_margin w_lead w_lateral w_climb w_move w_predict w_transit "
             "w_reach w_keep "
-            "brake_timeout leash_free leash_span transit_near recover_time",
+            "brake_timeout leash_free leash_span transit_near recover_time goal_slew approach_accel_u "
+            "approach_delay_u accel_limit_u",
             lambda v: v >= 0,
             "a number >= 0",
         )

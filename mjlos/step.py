@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import obstacle_modulation
+from mjlos.avoidance import approach_limit, obstacle_modulation
 from mjlos.fields import (
     ahead_push,
     ahead_score,
@@ -42,7 +42,11 @@ STATE = np.dtype(
         ("vp_index", np.int64, (3,)),  # ... this candidate (lead, lateral, climb indices)
         ("blocked_time", np.float64),  # how long the link has been blocked in a row [s]
         ("clear_time", np.float64),  # how long since it was last blocked [s]
+        ("goal_set", np.bool_),  # the UAV goal's offset from the rover ...
+        ("goal_offset", np.float64, (3,)),  # ... last step [m] (the goal slew)
         ("v_v", np.float64, (3,)),  # the last rover command, for the prediction [m/s]
+        ("v_set", np.bool_),  # a command has been given ...
+        ("v_u", np.float64, (3,)),  # ... this UAV command last [m/s] (the accel limit)
     ],
     align=True,
 )
@@ -93,6 +97,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
     vp = (0.0, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)  # a, b, z, index, ok, clr, tried
     path = np.empty((p.predict_steps, 3))
     near = tab
+    goal_offset = (0.0, 0.0, 0.0)
     if p.fixed_uav_goal:
         g_u = goal_u
         d_set = p.d_d
@@ -109,6 +114,14 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
         else:
             vp = (lead, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)
         g = spot(x_v, t_hat, vp[0], vp[1], vp[2])
+        if s.goal_set and p.goal_slew > 0.0:
+            # the goal's offset from the rover moves at most goal_slew: a new spot is reached
+            # along a ramp, not by a jump the quadrotor could not follow
+            off = (s.goal_offset[0], s.goal_offset[1], s.goal_offset[2])
+            step = sub(sub(g, x_v), off)
+            k = min(1.0, p.goal_slew * p.dt / max(norm(step), 1e-12))
+            g = add(x_v, add(off, scale(step, k)))
+        goal_offset = sub(g, x_v)
         h = handover_weight(x_v, goal_v, p.handover_radius)
         g_u = add(scale(g, 1.0 - h), scale(goal_u, h))
         d_set = norm(sub(g_u, x_v))  # the setpoint follows the goal, so the two never fight
@@ -151,6 +164,13 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
             x_v, v_v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True
         )
     v_u = saturate(v_u, p.v_max_u)
+    if p.approach_accel_u > 0.0:  # a UAV that answers late (spec §7, the dynamic vehicles)
+        lim = (p.approach_accel_u, p.approach_delay_u)
+        v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
+        if p.accel_limit_u > 0.0 and s.v_set:  # commands it can follow: a ramp, not a step
+            prev = (s.v_u[0], s.v_u[1], s.v_u[2])
+            v_u = add(prev, saturate(sub(v_u, prev), p.accel_limit_u * p.dt))
+            v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
     v_v = saturate(v_v, p.v_max_v)
     v_v = (v_v[0], v_v[1], 0.0)
     if not (_finite(v_u) and _finite(v_v)):
@@ -162,7 +182,11 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
     s.vp_index[0], s.vp_index[1], s.vp_index[2] = vp[3]
     s.blocked_time = blocked_time
     s.clear_time = clear_time
+    _put(s.goal_offset, goal_offset)
+    s.goal_set = not p.fixed_uav_goal
     _put(s.v_v, v_v)
+    _put(s.v_u, v_u)
+    s.v_set = True
     e_u = sub(x_u, g_u)
     e_v = sub(x_v, goal_v)
     d.lyapunov = 0.5 * (

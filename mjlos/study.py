@@ -25,9 +25,21 @@ from mjlos.errors import InputError
 from mjlos.io import atomic_savez, atomic_write_json, atomic_write_text, to_json
 from mjlos.methods import METHODS, make_policy, method_config
 from mjlos.metrics import derived_columns, episode_metrics, failure_cause
+from mjlos.missions import Mission
 from mjlos.world import World
 
-__all__ = ["FIDELITIES", "Episode", "RunOptions", "load_rows", "run", "run_study", "save"]
+__all__ = [
+    "FIDELITIES",
+    "Episode",
+    "Job",
+    "RunOptions",
+    "load_rows",
+    "run",
+    "run_job",
+    "run_jobs",
+    "run_study",
+    "save",
+]
 
 FIDELITIES = ("rollout", "kinematic", "dynamic")
 
@@ -107,9 +119,10 @@ def run(
     """Run ``options.method`` in ``world`` at ``options.fidelity`` and measure the episode."""
     opts = options if options is not None else RunOptions()
     world.validate(0.0)
-    cfg = method_config(opts.method, opts.config)
+    shared = fidelity_config(opts.config, opts.fidelity)
+    cfg = method_config(opts.method, shared)
     r_u, r_v = vehicle_radii("kinematic" if opts.fidelity == "rollout" else opts.fidelity)
-    policy = make_policy(opts.method, world, opts.config, radius_u=r_u, radius_v=r_v)
+    policy = make_policy(opts.method, world, shared, radius_u=r_u, radius_v=r_v)
     plant = _plant(world, opts, cfg)
     traj = run_episode(
         policy, plant, world.goal_u, world.goal_v, opts.max_steps, opts.goal_tol, on_step
@@ -131,6 +144,17 @@ def run(
     return Episode(world, opts, traj, m)
 
 
+def fidelity_config(config: ControllerConfig, fidelity: str) -> ControllerConfig:
+    """``config`` with what the fidelity's vehicles need: for the dynamic quadrotor the command
+    limits of its onboard controller (:meth:`mjlos.vehicles.QuadrotorGains.command_limits`),
+    unless ``config`` sets them itself; the kinematic vehicles follow any command."""
+    if fidelity != "dynamic" or config.accel_limit_u or config.approach_accel_u:
+        return config
+    from mjlos.vehicles import QuadrotorGains  # the dynamic airframe's onboard gains
+
+    return dataclasses.replace(config, **QuadrotorGains().command_limits())
+
+
 def vehicle_radii(fidelity: str) -> tuple[float, float]:
     """The vehicles' radii of a MuJoCo fidelity, read from its models (:func:`mjlos.mjcf.vehicle_radii`;
     the rollout uses the kinematic ones)."""
@@ -140,7 +164,7 @@ def vehicle_radii(fidelity: str) -> tuple[float, float]:
 
 
 def _target_lead(cfg: ControllerConfig) -> float:
-    return float(np.sqrt(max(cfg.d_d**2 - cfg.altitude**2, 0.0)))
+    return 0.0 if cfg.uav_goal == "independent" else float(cfg.lead)
 
 
 def save(episode: Episode, folder: str | os.PathLike) -> Path:
@@ -231,3 +255,50 @@ def run_study(
         if log is not None:
             log.close()
     return results
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run anywhere: the world is rebuilt from its recipe in the worker."""
+
+    preset: str
+    seed: int
+    mission: Mission
+    options: RunOptions
+    tag: dict = field(default_factory=dict)  # carried into the row (e.g. the sweep's cell)
+
+    def world(self) -> World:
+        return self.mission.world(self.preset, self.seed)
+
+
+def run_job(job: Job) -> dict:
+    """The metrics row of one job; an exception is recorded in the row (``error``), not raised,
+    so a sweep goes on."""
+    try:
+        row = run(job.world(), job.options).metrics
+    except Exception as e:
+        row = {"seed": job.seed, "preset": job.preset, "method": job.options.method,
+               "error": f"{type(e).__name__}: {e}"}  # fmt: skip
+    return {**row, "mission": job.mission.name, **job.tag}
+
+
+def run_jobs(jobs: list[Job], n_jobs: int = 1, on_done: Callable | None = None) -> list[dict]:
+    """Every job's row, in order; ``n_jobs > 1`` runs them in a local process pool.
+    ``on_done(row)`` is called as each finishes (in order)."""
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise InputError(f"jobs: expected an integer >= 1, got {n_jobs!r}")
+    rows = []
+    if n_jobs == 1:
+        for job in jobs:
+            rows.append(run_job(job))
+            if on_done is not None:
+                on_done(rows[-1])
+        return rows
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(n_jobs) as pool:
+        for row in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (8 * n_jobs))):
+            rows.append(row)
+            if on_done is not None:
+                on_done(row)
+    return rows

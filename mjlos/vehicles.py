@@ -46,6 +46,17 @@ class QuadrotorGains:
     att_wn: float = 14.0  # attitude loop natural frequency [rad/s]
     att_zeta: float = 0.9
 
+    def command_limits(self) -> dict:
+        """What a velocity-level controller must respect for this quadrotor to follow it
+        (spec §7): commands that change at most 2/3 of its acceleration limit per second, and
+        an approach to obstacles it can stop from at half that limit, answering a command
+        ``1/k_vel`` seconds late (the velocity loop's time constant). ControllerConfig fields."""
+        return {
+            "accel_limit_u": 2.0 * self.acc_max / 3.0,
+            "approach_accel_u": 0.5 * self.acc_max,
+            "approach_delay_u": 1.0 / self.k_vel,
+        }
+
 
 class QuadrotorOnboard:
     """Cascaded velocity → attitude → rotor-thrust controller, yaw held at 0."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -297,9 +297,10 @@ def _place(rng, r: float, keep, cfg: WorldConfig, xy, rad):
     return np.array([g[ix[k]], g[iy[k]]])
 
 
-def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
+def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides) -> World:
     """Draw a world: radii and heights by eq. 51 from one seeded stream, placed largest first.
 
+    ``overrides`` replace fields of the preset's :class:`WorldConfig` (the preset's name stays).
     Radii and heights are drawn first (so their distribution is exactly Table 3's uniform), then
     each cylinder's centre is drawn uniformly until it keeps ``min_gap`` from the others and
     ``keep_out`` from every start and goal, falling back to a uniform choice among the free
@@ -315,6 +316,11 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0) -> World:
         name, cfg = "custom", preset
     else:
         raise InputError(f"preset: expected a preset name or a WorldConfig, got {preset!r}")
+    if overrides:
+        unknown = sorted(set(overrides) - {f.name for f in fields(WorldConfig)})
+        if unknown:
+            raise InputError(f"sample_world: no WorldConfig field {unknown[0]!r}")
+        cfg = replace(cfg, **overrides)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
     su, sv, gu, gv = _mission(cfg)

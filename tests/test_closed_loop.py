@@ -1,4 +1,6 @@
-"""Closed-loop kinematic studies on seeded dense worlds (issue 2's acceptance figures).
+"""Closed-loop kinematic studies on seeded dense worlds: Algorithm 1 as printed, and the
+proposed controller from random starts (the forward-reconnaissance studies are in
+``test_reconnaissance.py``).
 
 Marked slow; they run in CI too. Every failure is reported with its cause by
 ``mjlos.metrics.failure_cause``; the thresholds are the issue's, not tuned to the seeds.
@@ -28,16 +30,6 @@ def _study(config, seeds):
         m["failure"] = failure_cause(tr, w, m)
         rows.append(m)
     return rows
-
-
-def test_proposed_dense_seeds_0_49():
-    """0 collisions, both goals on >= 48/50, exact-LOS kept on >= 99 % of steps on average."""
-    rows = _study(ControllerConfig(), range(50))
-    failures = [f"seed {r['seed']}: {r['failure']}" for r in rows if r["failure"]]
-    print("\n".join(failures) or "no failures")
-    assert sum(r["collisions"] for r in rows) == 0, failures
-    assert sum(r["reached"] for r in rows) >= 48, failures
-    assert np.mean([r["los_fraction_exact"] for r in rows]) >= 0.99
 
 
 def test_paper_mode_collides_as_spec_predicts():

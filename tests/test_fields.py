@@ -17,14 +17,14 @@ from hypothesis import strategies as st
 from mjlos.config import ControllerConfig
 from mjlos.fields import (
     ahead_push,
-    derived_uav_goal,
     distance_term,
+    handover_weight,
     nominal_field,
     recovery_terms,
     ugv_forward,
 )
 from mjlos.geometry import Cylinders
-from mjlos.params import pack_params
+from mjlos.viewpoint import spot
 
 # ----------------------------------------------------------------------------- eq. 1 + cruise
 
@@ -132,6 +132,15 @@ def test_distance_term_too_far_and_zero_gain():
 
 
 # ----------------------------------------------------------------------------- derived goal
+
+
+def derived_uav_goal(x_v, goal_v, goal_u, t_hat, lead, altitude, radius):
+    """The straight-ahead goal as the step composes it (uav_goal="ahead"): the spot ``lead``
+    ahead at ``altitude``, blended into the final goal by the handover weight."""
+    g = np.array(spot(x_v, t_hat, lead, 0.0, altitude))
+    h = handover_weight(x_v, goal_v, radius)
+    return (1.0 - h) * g + h * np.asarray(goal_u)
+
 
 GOAL_U = np.array([120.0, 40.0, 15.0])
 T_X = np.array([1.0, 0.0, 0.0])
@@ -258,9 +267,13 @@ def test_recovery_terms_zero_when_clear_eq29():
     assert rho == 0.0
 
 
-def test_lead_from_d_d_and_altitude_spec7():
-    """ℓ = sqrt(max(d_d² − z², 0)): d_d = 30, z = 20 -> sqrt(500); d_d <= z -> 0 (overhead)."""
-    assert pack_params(ControllerConfig(d_d=30.0, altitude=20.0))[0]["lead"] == pytest.approx(
-        LEAD30
-    )
-    assert pack_params(ControllerConfig(d_d=10.0, altitude=20.0))[0]["lead"] == 0.0
+def test_d_d_is_the_distance_of_lead_and_altitude_spec7():
+    """d_d = hypot(lead, altitude): Table 3's 20 m is lead 0 at 20 m (overhead); 10 m ahead at
+    20 m is sqrt(500); the paper's Fig. 8 (15 m, d_d = 30) sits at sqrt(675) m."""
+    assert ControllerConfig(lead=0.0, altitude=20.0).d_d == 20.0
+    assert ControllerConfig(lead=10.0, altitude=20.0).d_d == pytest.approx(math.sqrt(500.0))
+    from mjlos.missions import MISSIONS
+
+    assert MISSIONS["fig8"].altitude == pytest.approx(math.sqrt(30.0**2 - 15.0**2))
+    assert MISSIONS["fig8"].d_d == pytest.approx(30.0)
+    assert MISSIONS["fig7"].d_d == pytest.approx(20.0)

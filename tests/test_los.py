@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mjlos.config import ControllerConfig
-from mjlos.geometry import Cylinders
+from mjlos.geometry import Cylinders, segment_intersects
 from mjlos.los import assess_los
 
 KAPPA = 10.0
@@ -173,8 +173,10 @@ def test_blockage_softmin_through_axis_eq24():
 
 def test_blockage_exact_through_axis_spec7():
     """spec §7: exact σ_blk = max(0, ε − min segment clearance) = ε + R + b through the axis."""
-    a = assess_los(AU, AV, CYL1, _cfg(blockage="exact"))
+    a = assess_los(AU, AV, CYL1, _cfg(blockage="exact", blockage_buffer=B))
     assert a.sigma_blk == pytest.approx(EPS + 1.0 + B, abs=1e-9)
+    true = assess_los(AU, AV, CYL1, _cfg(blockage="exact"))  # default: the true cylinder
+    assert true.sigma_blk == pytest.approx(EPS + 1.0, abs=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -188,8 +190,30 @@ def test_blockage_exact_through_axis_spec7():
 )
 def test_blockage_exact_penetration_depths_spec7(y, z, expected):
     """spec §7: σ_blk (exact) equals ε + penetration depth, and 0 when the segment is clear."""
-    a = assess_los(np.array([-5.0, y, z]), np.array([5.0, y, z]), CYL1, _cfg(blockage="exact"))
+    a = assess_los(
+        np.array([-5.0, y, z]),
+        np.array([5.0, y, z]),
+        CYL1,
+        _cfg(blockage="exact", blockage_buffer=B),
+    )
     assert a.sigma_blk == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("x_v", "x_u"),
+    [
+        ([1.3, 0.0, 0.0], [8.0, 0.0, 20.0]),  # the rover 0.2 m inside the buffer, link away from it
+        ([0.0, 1.2, 0.0], [0.0, 1.2, 20.0]),  # straight up beside the cylinder, in its buffer
+        ([3.0, 0.0, 0.0], [-3.0, 0.0, 40.0]),  # over the top, 3 m clear of its rim
+        ([5.0, 1.05, 0.0], [-5.0, 1.05, 5.0]),  # past the side, 5 cm clear of the true radius
+    ],
+)
+def test_blockage_is_zero_whenever_the_true_link_is_clear(x_v, x_u):
+    """spec §7 / issue 9: σ_blk measures actual blockage, on the true cylinder, so a clear link
+    (even inside the buffer, even with the rover in it) never brakes the rover."""
+    a, b = np.array(x_u), np.array(x_v)
+    assert not segment_intersects(a, b, CYL1).any()
+    assert assess_los(a, b, CYL1, _cfg(blockage="exact")).sigma_blk == 0.0
 
 
 def test_blockage_exact_vs_softmin_near_miss_spec7():

@@ -12,6 +12,10 @@ COMMANDS = {
         "mjlos.tools.run",
         "an episode or a seed study: MuJoCo (dm_control task, LOS by mj_ray) or rollout",
     ),
+    "tradeoff": (
+        "mjlos.tools.tradeoff",
+        "reconnaissance against connectivity: lead x altitude, reached, LOS, lead, steps",
+    ),
     "view": (
         "mjlos.tools.view",
         "the dm_control viewer on a task, driven by the controller policy",

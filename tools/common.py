@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
+from mjlos.missions import MISSIONS, Mission, get_mission
 from mjlos.world import PRESETS
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -37,9 +39,28 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", help="a World JSON file instead of a preset")
     p.add_argument("--method", choices=tuple(METHODS), default="proposed")
     p.add_argument(
+        "--mission", choices=tuple(MISSIONS), default="forward",
+        help="lead, altitude and UAV start (default forward: 10 m ahead at 20 m)",
+    )  # fmt: skip
+    p.add_argument(
+        "--lead", type=float, help="target horizontal lead [m] (overrides the mission's)"
+    )
+    p.add_argument(
+        "--altitude", type=float, help="UAV cruise altitude [m] (overrides the mission's)"
+    )
+    p.add_argument(
         "--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)"
     )
     p.add_argument("--json", action="store_true", help="print metrics as JSON")
+
+
+def mission_of(args) -> Mission:
+    """The ``--mission``, with ``--lead`` and ``--altitude`` applied."""
+    m = get_mission(args.mission)
+    changes = {k: getattr(args, k) for k in ("lead", "altitude") if getattr(args, k) is not None}
+    if changes:
+        m = dataclasses.replace(m, name=f"{m.name}*", **changes)
+    return m
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -18,6 +18,7 @@ from mjlos.tools.common import (
     add_episode_args,
     dump_json,
     header,
+    mission_of,
     parse_seeds,
     print_metrics,
     row,
@@ -26,7 +27,7 @@ from mjlos.tools.common import (
 
 from mjlos.io import ensure_writable_dir
 from mjlos.study import FIDELITIES, RunOptions, run, run_study, save
-from mjlos.world import World, sample_world
+from mjlos.world import World
 
 KEYS = (
     "steps", "reached", "collisions", "collisions_contact", "los_fraction_ray", "los_fraction_exact",
@@ -58,18 +59,20 @@ def main(
     argv: list[str] | None = None, prog: str = "mjlos run", fidelity: str = "kinematic"
 ) -> int:
     args = build_parser(prog, fidelity).parse_args(argv)
+    mission = mission_of(args)
     opts = RunOptions(
         method=args.method,
         fidelity=args.fidelity,
         max_steps=args.max_steps,
         stop_on_collision=args.stop_on_collision,
+        config=mission.config(),
     )
     if args.seeds is None or args.scenario:
         if args.scenario:
             world = World.load(args.scenario).validate(0.0)
             tag = Path(args.scenario).stem
         else:
-            world = sample_world(args.preset, args.seed)
+            world = mission.world(args.preset, args.seed)
             tag = f"{world.preset}_s{world.seed}"
         out = ensure_writable_dir(args.out or f"runs/{tag}_{args.method}_{args.fidelity}")
         ep = run(world, opts)
@@ -79,7 +82,9 @@ def main(
             print(dump_json(m))
             return 0
         verdict = "reached both goals" if m["reached"] else "did NOT reach both goals"
-        print(f"{args.method} on {m['preset']} seed {m['seed']}, {args.fidelity}: {verdict}")
+        print(
+            f"{args.method} on {m['preset']} seed {m['seed']}, {args.fidelity}, {_mission_line(mission)}: {verdict}"
+        )
         print_metrics(m, KEYS)
         files = "scenario.json, trajectory.npz, metrics.json"
         print(f"  wrote {out}/{{{'world.xml, ' if args.fidelity != 'rollout' else ''}{files}}}")
@@ -92,7 +97,9 @@ def main(
         else tuple(k for k in ROW if "contact" not in k and "ray" not in k)
     )
     if not args.json:
-        print(f"{args.method} on {args.preset}, seeds {args.seeds}, {args.fidelity}")
+        print(
+            f"{args.method} on {args.preset}, seeds {args.seeds}, {args.fidelity}, {_mission_line(mission)}"
+        )
         print(header(keys))
     kept = []
 
@@ -102,7 +109,7 @@ def main(
             print(row(r, keys) + ("  (kept)" if reused else ""), flush=True)
 
     rows = run_study(
-        parse_seeds(args.seeds), lambda s: sample_world(args.preset, s), opts, out, on_row
+        parse_seeds(args.seeds), lambda s: mission.world(args.preset, s), opts, out, on_row
     )
     if args.json:
         print(dump_json(rows))
@@ -114,3 +121,7 @@ def main(
         if r.get("failure"):
             print(f"  seed {r['seed']}: {r['failure']}")
     return 0
+
+
+def _mission_line(m) -> str:
+    return f"mission {m.name} (lead {m.lead:g} m, altitude {m.altitude:.4g} m, d_d {m.d_d:.4g} m)"

@@ -1,0 +1,68 @@
+"""Named missions: how far ahead the UAV scouts, how high, and where it starts (spec §7).
+
+A mission fixes the target horizontal lead ``ℓ``, the cruise altitude ``z`` (so the distance
+setpoint is ``d_d = hypot(ℓ, z)``) and the UAV's initial forward offset, for both the world
+(:func:`Mission.world`: the UAV's start and final goal) and the controller
+(:meth:`Mission.config`). The paper's two set-ups are given by their offset and ``d_d``; their
+altitude follows (it is not printed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from mjlos.config import ControllerConfig
+from mjlos.errors import InputError
+from mjlos.world import World, sample_world
+
+__all__ = ["MISSIONS", "Mission", "get_mission"]
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    lead: float  # target horizontal lead [m]
+    altitude: float  # UAV cruise altitude [m]
+    start_ahead: float  # the UAV starts this far ahead of the rover [m]
+    description: str = ""
+
+    @classmethod
+    def from_d_d(cls, name: str, lead: float, d_d: float, start_ahead: float, description: str):
+        """The mission whose setpoint is ``d_d`` at horizontal lead ``lead``: the altitude is
+        ``sqrt(d_d² − lead²)``."""
+        return cls(name, lead, math.sqrt(d_d * d_d - lead * lead), start_ahead, description)
+
+    @property
+    def d_d(self) -> float:
+        return math.hypot(self.lead, self.altitude)
+
+    def config(self, base: ControllerConfig | None = None) -> ControllerConfig:
+        """``base`` (default: the proposed controller's) with this mission's lead and altitude."""
+        base = base if base is not None else ControllerConfig()
+        return dataclasses.replace(base, lead=self.lead, altitude=self.altitude)
+
+    def world(self, preset: str, seed: int) -> World:
+        """The preset's world for ``seed`` with this mission's UAV start and goal altitude; the
+        start area is kept clear of cylinders, so the worlds of missions with other offsets
+        differ."""
+        return sample_world(preset, seed, altitude=self.altitude, uav_ahead=self.start_ahead)
+
+
+MISSIONS: dict[str, Mission] = {
+    m.name: m
+    for m in (
+        Mission("forward", 10.0, 20.0, 5.0, "the default: 10 m ahead at 20 m (d_d = 22.4 m)"),
+        Mission("lead15", 15.0, 20.0, 5.0, "15 m ahead at 20 m (d_d = 25 m)"),
+        Mission.from_d_d("fig7", 5.0, 20.0, 5.0, "the paper's Fig. 7: 5 m offset, d_d = 20 m"),
+        Mission.from_d_d("fig8", 15.0, 30.0, 15.0, "the paper's Fig. 8: 15 m offset, d_d = 30 m"),
+        Mission("overhead", 0.0, 20.0, 5.0, "lead 0: the UAV over the rover, the degenerate case"),
+    )
+}
+
+
+def get_mission(name: str) -> Mission:
+    if name not in MISSIONS:
+        raise InputError(f"mission: expected one of {', '.join(MISSIONS)}, got {name!r}")
+    return MISSIONS[name]

@@ -1,0 +1,82 @@
+"""``mjlos tradeoff``: the front of reconnaissance against connectivity.
+
+For every target lead and cruise altitude, the proposed controller's rollouts (or MuJoCo runs)
+on the same seeds: how often both goals are reached, the exact LOS fraction, the lead achieved
+(the median over seeds of each episode's median lead), the steps and the path length. Printed
+as a Markdown table, one row per (lead, altitude).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+from mjlos.tools.common import parse_seeds
+
+from mjlos.errors import InputError
+from mjlos.missions import Mission
+from mjlos.study import FIDELITIES, Job, RunOptions, run_jobs
+from mjlos.world import PRESETS
+
+
+def _floats(text: str, option: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise InputError(f"{option}: expected comma-separated numbers, got {text!r}") from None
+    if not vals or min(vals) < 0:
+        raise InputError(f"{option}: expected numbers >= 0, got {text!r}")
+    return vals
+
+
+def table(rows: list[dict], leads, altitudes) -> str:
+    out = [
+        "| lead target [m] | altitude [m] | reached | collisions | LOS exact (mean / min) | "
+        "lead achieved [m] | steps | path [m] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for lead in leads:
+        for alt in altitudes:
+            rs = [r for r in rows if r["cell"] == [lead, alt] and "error" not in r]
+            if not rs:
+                continue
+            los = np.array([r["los_fraction_exact"] for r in rs])
+            out.append(
+                f"| {lead:g} | {alt:g} | {sum(r['reached'] for r in rs)}/{len(rs)} | "
+                f"{sum(r['collisions'] > 0 for r in rs)} | {los.mean():.4f} / {los.min():.3f} | "
+                f"{np.median([r['lead_m_median'] for r in rs]):.1f} | "
+                f"{np.mean([r['steps'] for r in rs]):.0f} | {np.mean([r['path_length_m'] for r in rs]):.0f} |"
+            )
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="mjlos tradeoff", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--preset", choices=sorted(PRESETS), default="dense")
+    p.add_argument("--seeds", default="0-19", help="seeds (default 0-19)")
+    p.add_argument(
+        "--leads", default="0,5,10,15,22", help="target leads [m] (default 0,5,10,15,22)"
+    )
+    p.add_argument("--altitudes", default="20,30", help="cruise altitudes [m] (default 20,30)")
+    p.add_argument("--fidelity", choices=FIDELITIES, default="rollout")
+    p.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    args = p.parse_args(argv)
+    leads = _floats(args.leads, "--leads")
+    alts = _floats(args.altitudes, "--altitudes")
+    jobs = []
+    for lead in leads:
+        for alt in alts:
+            m = Mission(f"lead{lead:g}_alt{alt:g}", lead, alt, 5.0)
+            opts = RunOptions(fidelity=args.fidelity, config=m.config())
+            jobs += [
+                Job(args.preset, s, m, opts, {"cell": [lead, alt]}) for s in parse_seeds(args.seeds)
+            ]
+    rows = run_jobs(jobs, args.jobs)
+    for r in rows:
+        if "error" in r:
+            print(f"seed {r['seed']} {r['mission']}: {r['error']}")
+    print(f"proposed controller, {args.preset} seeds {args.seeds}, {args.fidelity}; "
+          "the UAV starts 5 m ahead at the cruise altitude")  # fmt: skip
+    print(table(rows, leads, alts))
+    return 0
