@@ -253,6 +253,12 @@ class Assessor:
         pin(assess_into, np.zeros(3), np.zeros(3), self._table, self._params, self._out,
             self._dmin, self._w)  # fmt: skip
 
+    @property
+    def compiled_args(self) -> tuple:
+        """``(table, params, record, delta_min, weights)``: what :func:`assess_into` takes after
+        the positions, for compiled callers (the record is this assessor's own)."""
+        return self._table, self._params, self._out, self._dmin, self._w
+
     def update(self, x_u, x_v) -> np.void:
         """Assess the UAV at ``x_u`` and the UGV at ``x_v``: this assessor's own
         :data:`LOS_RECORD`, overwritten by the next call (:meth:`record` returns a copy)."""

@@ -17,11 +17,37 @@ from dm_env import specs
 from mjlos.config import ControllerConfig
 from mjlos.errors import InputError
 from mjlos.geometry import nearest_rows
-from mjlos.los import Assessor
+from mjlos.jit import njit
+from mjlos.los import Assessor, assess_into
 from mjlos.sim import LOSPhysics
 from mjlos.world import World
 
 __all__ = ["Reconnaissance"]
+
+# The scalars of one step's observation vector, then the nearest-obstacle rows of both vehicles.
+_PHI_BAR, _DELTA_MIN, _DIST_U, _DIST_V, _YAW, _RAY, _N_SCALARS = range(7)
+
+
+@njit
+def _observe(x_u, x_v, tab, params, rec, dmin, w, plain, goals, out) -> int:
+    """The numbers of one observation into ``out``: the LOS assessment (its status returned),
+    both distances to the goals, and the ``k`` nearest obstacles of each vehicle."""
+    status = assess_into(x_u, x_v, tab, params, rec, dmin, w)
+    r = rec[0]
+    out[_PHI_BAR] = r.phi_bar
+    out[_DELTA_MIN] = min(r.delta_los_min, 1e3)
+    out[_DIST_U] = math.sqrt(
+        (x_u[0] - goals[0]) ** 2 + (x_u[1] - goals[1]) ** 2 + (x_u[2] - goals[2]) ** 2
+    )
+    out[_DIST_V] = math.sqrt(
+        (x_v[0] - goals[3]) ** 2 + (x_v[1] - goals[4]) ** 2 + (x_v[2] - goals[5]) ** 2
+    )
+    k = (out.shape[0] - _N_SCALARS) // 10
+    if k:
+        nearest_rows(plain, x_u, False, out[_N_SCALARS : _N_SCALARS + 5 * k].reshape(k, 5))
+        nearest_rows(plain, x_v, True, out[_N_SCALARS + 5 * k :].reshape(k, 5))
+    return status
+
 
 _OBS_SHAPES = (
     ("uav_position", (3,)),
@@ -71,6 +97,7 @@ class Reconnaissance(base.Task):
         self.k_nearest = k_nearest
         self._assessor = Assessor(world.obstacles, self.config)
         self._table = world.obstacles.table()
+        self._goals = np.concatenate([world.goal_u, world.goal_v])
         self._d0 = (
             max(float(np.linalg.norm(world.start_u - world.goal_u)), 1e-9),
             max(float(np.linalg.norm(world.start_v - world.goal_v)), 1e-9),
@@ -119,30 +146,40 @@ class Reconnaissance(base.Task):
         self._assess(physics)
 
     def _assess(self, physics: LOSPhysics) -> None:
-        """Everything the observation, reward and termination need, once per step."""
+        """Everything the observation, reward and termination need, once per step: one
+        compiled call (the LOS assessment, both goal distances, the nearest obstacles) and one
+        ``mj_ray``."""
         x_u, x_v = physics.uav_position(), physics.rover_position()
         self._x = (x_u, x_v)
-        los = self._assessor.update(x_u, x_v)
-        self._los = (float(los["phi_bar"]), float(los["delta_los_min"]))
+        vals = np.empty(_N_SCALARS + 2 * 5 * self.k_nearest)
+        a = self._assessor
+        if _observe(
+            x_u, x_v, a._table, a._params, a._out, a._dmin, a._w, self._table, self._goals, vals
+        ):
+            a.update(x_u, x_v)  # raises the InputError naming the non-finite position
+        self._vals = vals
         self._ray_clear = physics.los_ray()
-        self._dist = (math.dist(x_u, self.world.goal_u), math.dist(x_v, self.world.goal_v))
 
     def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
         x_u, x_v = self._x
+        v = self._vals  # a new array each step: the views below share memory with nothing else
+        v[_YAW] = physics.rover_yaw()
+        v[_RAY] = float(self._ray_clear)
         obs = collections.OrderedDict()
-        obs["uav_position"] = x_u.copy()
+        obs["uav_position"] = x_u
         obs["uav_velocity"] = physics.uav_velocity()
         obs["rover_position"] = x_v.copy()
         obs["rover_velocity"] = physics.rover_velocity()
-        obs["rover_heading"] = np.array([physics.rover_yaw()])
+        obs["rover_heading"] = v[_YAW : _YAW + 1]
         obs["goal_uav"] = self.world.goal_u.copy()
         obs["goal_ugv"] = self.world.goal_v.copy()
-        obs["los_phi_bar"] = np.array([self._los[0]])
-        obs["los_delta_min"] = np.array([min(self._los[1], 1e3)])
-        obs["los_ray_clear"] = np.array([float(self._ray_clear)])
+        obs["los_phi_bar"] = v[_PHI_BAR : _PHI_BAR + 1]
+        obs["los_delta_min"] = v[_DELTA_MIN : _DELTA_MIN + 1]
+        obs["los_ray_clear"] = v[_RAY : _RAY + 1]
         if self.k_nearest:
-            obs["obstacles_near_uav"] = self.nearest_obstacles(x_u, planar=False)
-            obs["obstacles_near_rover"] = self.nearest_obstacles(x_v, planar=True)
+            k = self.k_nearest
+            obs["obstacles_near_uav"] = v[_N_SCALARS : _N_SCALARS + 5 * k].reshape(k, 5)
+            obs["obstacles_near_rover"] = v[_N_SCALARS + 5 * k :].reshape(k, 5)
         return obs
 
     def nearest_obstacles(self, x: np.ndarray, planar: bool) -> np.ndarray:
@@ -159,7 +196,7 @@ class Reconnaissance(base.Task):
 
     def distances_to_goals(self) -> tuple[float, float]:
         """UAV and UGV distances to their final goals [m] at the current step."""
-        return self._dist
+        return self._vals[_DIST_U], self._vals[_DIST_V]
 
     def reached(self) -> bool:
         du, dv = self.distances_to_goals()
