@@ -22,7 +22,13 @@ import numpy as np
 from mjlos.config import ControllerConfig
 from mjlos.episode import KinematicPlant, Trajectory, run_episode
 from mjlos.errors import InputError
-from mjlos.io import atomic_savez, atomic_write_json, atomic_write_text, to_json
+from mjlos.io import (
+    atomic_savez,
+    atomic_write_json,
+    atomic_write_text,
+    ensure_writable_dir,
+    to_json,
+)
 from mjlos.methods import METHODS, make_policy, method_config
 from mjlos.metrics import derived_columns, episode_metrics, failure_cause
 from mjlos.missions import Mission
@@ -168,17 +174,22 @@ def _target_lead(cfg: ControllerConfig) -> float:
 
 
 def save(episode: Episode, folder: str | os.PathLike) -> Path:
-    """``scenario.json``, ``world.xml`` (MuJoCo runs), ``trajectory.npz`` and ``metrics.json``,
-    each atomically; the metrics last, so their presence means the folder is complete."""
-    out = Path(folder)
+    """``scenario.json``, ``world.xml`` (MuJoCo runs), ``trajectory.npz`` and ``metrics.json``
+    (with the controller configuration the run actually used), each atomically; the metrics
+    last, so their presence means the folder is complete."""
+    out = ensure_writable_dir(folder, "folder")
     world, opts, traj = episode.world, episode.options, episode.trajectory
+    used = method_config(opts.method, fidelity_config(opts.config, opts.fidelity))
     world.save(out / "scenario.json")
     if opts.fidelity != "rollout":
         from mjlos import mjcf
 
         atomic_write_text(out / "world.xml", mjcf.to_xml(world, opts.fidelity))
     atomic_savez(out / "trajectory.npz", **{**traj.columns(), **derived_columns(traj, world)})
-    atomic_write_json(out / "metrics.json", {**episode.metrics, "options": opts.key()})
+    atomic_write_json(
+        out / "metrics.json",
+        {**episode.metrics, "options": opts.key(), "config": dataclasses.asdict(used)},
+    )
     return out
 
 

@@ -1,7 +1,8 @@
 """``mjlos bench``: what the controller and an episode cost, measured side by side in one run.
 
 - The controller step (dense world, N = 45, S = 50) on states replayed from real rollouts:
-  through ``Controller.step`` and as the bare compiled call, median / P95 / min / max.
+  through ``Controller.step`` and as the bare compiled call, median / P95 / min / max, and
+  without the viewpoint search (``uav_goal="ahead"``, the goal straight ahead) for comparison.
 - The same code interpreted (``NUMBA_DISABLE_JIT=1``, in a subprocess) on a few states.
 - The step's cost as the obstacle count N, the segment samples S and the anchors M vary.
 - A MuJoCo episode of ``--episode`` steps through the one episode loop, on the bare physics and
@@ -165,6 +166,8 @@ def main(argv: list[str] | None = None) -> int:
             np.concatenate([time_compiled(ctl, x_u, x_v) for _ in range(args.repeat)])
         ),
     }
+    ahead = Controller.from_world(world, ControllerConfig(uav_goal="ahead"))
+    res["step_no_search"] = stats(time_steps(ahead, x_u, x_v, args.repeat))
     if args.interpreted:
         res["interpreted"] = interpreted(x_u[: args.interpreted], x_v[: args.interpreted])
     if not args.no_scaling:
@@ -196,7 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"controller step, dense world N = {res['N']}, S = {res['S']}  ({res['machine']})")
     print(f"first call (compile, or load from the cache): {res['first_call_s']:.2f} s")
     print(f"{'':<22} {'steps':>6} {'median µs':>10} {'P95 µs':>9} {'min µs':>8} {'max µs':>9}")
-    for key, label in (("step", "Controller.step"), ("compiled_call", "compiled call alone")):
+    for key, label in (("step", "Controller.step"), ("compiled_call", "compiled call alone"),
+                       ("step_no_search", "... no viewpoint search")):  # fmt: skip
         s = res[key]
         print(f"{label:<22} {s['steps']:>6} {s['median_us']:>10.2f} {s['p95_us']:>9.2f} "
               f"{s['min_us']:>8.2f} {s['max_us']:>9.1f}")  # fmt: skip
