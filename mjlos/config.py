@@ -133,6 +133,7 @@ class ControllerConfig:
     transit_points: int = 1  # links checked on the way to a candidate (w_transit) ...
     transit_near: float = 2.0  # ... and one this far along it [m]
     # --- recovery and the rover's pace, spec §7 ------------------------------------------
+    recovery: bool = True  # react to a blocked link: brake (eq. 29), hurry, search for recovery
     recovery_push: bool = False  # eq. 28's push along the blocking cylinder's normal
     brake_timeout: float = 5.0  # eq. 29 brakes the rover at most this long in a row [s]
     recover_time: float = 1.0  # after LOS is back the search stays in recovery this long [s]
@@ -143,6 +144,7 @@ class ControllerConfig:
     leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
     leash_min: float = 0.15  # the least share of its field the leash leaves the rover
     pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
+    los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
     avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
     tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7

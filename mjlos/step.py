@@ -88,7 +88,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
     clr = np.empty((p.n_samples, n))
     delta_min = np.empty(n)
     los = assess(x_u, x_v, tab, p, clr, delta_min, np.empty(n))  # eqs. 10-24, 36
-    blocked = los.sigma_blk > 0.0
+    blocked = los.sigma_blk > 0.0 and p.recovery  # (recovery off: a blocked link is ignored)
     blocked_time = s.blocked_time + p.dt if blocked else 0.0
     clear_time = 0.0 if blocked else s.clear_time + p.dt
     recovering = clear_time < p.recover_time  # recovery lasts a while after LOS is back
@@ -151,7 +151,10 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
         leash = min(leash, max(p.leash_min, min(1.0, c / p.los_margin)))
     f_v = scale(nominal_field(x_v, goal_v, p.mu_v, p.cruise_v), keep * leash)
 
-    lam = eigenvalues(los.phi_bar, anchors, p.eta, p.delta_lambda)  # eqs. 37-38
+    if p.los_modulation:
+        lam = eigenvalues(los.phi_bar, anchors, p.eta, p.delta_lambda)  # eqs. 37-38
+    else:  # the ablation without LOS modulation: M = I
+        lam = (1.0, 1.0, 1.0, 1.0, 1.0)
     e_u1, e_u2, e_u3, fb_u = uav_basis(x_u, x_v, g_u, s.fallback_u, p.delta_in, p.delta_out)
     e_v1, e_v2, e_v3, fb_v = ugv_basis(x_u, x_v, t_hat, s.fallback_v, p.delta_in, p.delta_out)
     v_u = modulate(e_u1, e_u2, e_u3, lam[0], lam[1], lam[2], f_u)  # eqs. 30-31
