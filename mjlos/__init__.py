@@ -1,59 +1,42 @@
 """mjlos: cooperative UAV–UGV navigation under a line-of-sight constraint (Wen et al., Drones 2026).
 
 The numerical core (this package's modules except ``mjcf``, ``sim`` and ``vehicles``) is numpy
-and numba and never imports MuJoCo.
+and numba and never imports MuJoCo. ``import mjlos`` itself is cheap: the names below are loaded
+on first use, so a command line that imports its tool first (and numba, MuJoCo later) can answer
+Ctrl-C or a bad option in one line.
 """
 
-import hashlib
-import os
-from pathlib import Path
+from __future__ import annotations
 
-# Headless rendering by default (EGL, Mesa works without a GPU); dm_control reads this when it is
-# first imported, so it is set before anything can import it. An explicit MUJOCO_GL wins.
-os.environ.setdefault("MUJOCO_GL", "egl")
+import importlib
 
+from mjlos import gl
 
-def _numba_cache_dir() -> None:
-    """Keep numba's on-disk cache in a folder named by a hash of mjlos's own sources.
+# Headless rendering by default (EGL); a MUJOCO_GL value that mujoco or dm_control would refuse
+# at import is set aside, so that only rendering fails, in one line (mjlos.gl).
+gl.configure()
 
-    Numba checks a cached function against its own file only, not against the functions it
-    inlined from other files; keying the folder on every source file means an edit anywhere
-    recompiles, never reuses stale machine code. ``NUMBA_CACHE_DIR`` set by the user wins.
-    """
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    import numba
-
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for d in (root, root.parent / "baselines"):
-        for f in sorted(d.glob("*.py")) if d.is_dir() else ():
-            h.update(f.name.encode() + f.read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    path = base / "mjlos" / f"numba-{h.hexdigest()[:16]}"
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return  # numba falls back to __pycache__ beside the sources
-    numba.config.CACHE_DIR = str(path)
-
-
-_numba_cache_dir()
-
-from mjlos.config import ControllerConfig  # noqa: E402
-from mjlos.controller import Controller  # noqa: E402
-from mjlos.errors import InputError  # noqa: E402
-from mjlos.geometry import Cylinders  # noqa: E402
-from mjlos.world import PRESETS, World, WorldConfig, sample_world  # noqa: E402
-
-__all__ = [
-    "PRESETS",
-    "Controller",
-    "ControllerConfig",
-    "Cylinders",
-    "InputError",
-    "World",
-    "WorldConfig",
-    "sample_world",
-]
+_EXPORTS = {
+    "ControllerConfig": "mjlos.config",
+    "Controller": "mjlos.controller",
+    "InputError": "mjlos.errors",
+    "Cylinders": "mjlos.geometry",
+    "PRESETS": "mjlos.world",
+    "World": "mjlos.world",
+    "WorldConfig": "mjlos.world",
+    "sample_world": "mjlos.world",
+}
+__all__ = sorted(_EXPORTS)
 __version__ = "0.2.0"
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'mjlos' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

@@ -119,7 +119,11 @@ class Controller:
         """
         t0 = time.perf_counter()
         out = self._record()
-        if len(x_u) != 3 or len(x_v) != 3:
+        try:
+            sized = len(x_u) == 3 and len(x_v) == 3
+        except TypeError:  # a scalar, None
+            sized = False
+        if not sized:
             check_positions(x_u, x_v)  # raises, naming the bad one
         try:
             status = controller_step(

@@ -1,6 +1,8 @@
 """Atomic file output: write to a temporary file beside the target, then rename over it.
 
 An interrupted run leaves either the previous file or the complete new one, never half of one.
+A write the machine refuses (a full disk, a read-only folder) is an :class:`InputError` naming
+the file, not a traceback.
 """
 
 from __future__ import annotations
@@ -20,18 +22,29 @@ __all__ = [
     "atomic_write_text",
     "ensure_writable_dir",
     "to_json",
+    "write_error",
 ]
+
+
+def write_error(path: str | os.PathLike, error: OSError) -> InputError:
+    """The one-line error for a failed write of ``path``."""
+    return InputError(f"{os.fspath(path)}: cannot write ({error.strerror or error})")
 
 
 def _replace(path: Path, write) -> Path:
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise write_error(path, e) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise write_error(path, e) from None
         raise
     return path
 

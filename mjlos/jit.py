@@ -9,8 +9,11 @@ there, because its bit manipulation needs the compiler.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
+import os
 import struct
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -21,6 +24,33 @@ from numba.extending import intrinsic
 __all__ = ["JIT_DISABLED", "exp_fast", "njit", "pin", "records"]
 
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
+
+
+def _numba_cache_dir() -> None:
+    """Keep numba's on-disk cache in a folder named by a hash of mjlos's own sources.
+
+    Numba checks a cached function against its own file only, not against the functions it
+    inlined from other files; keying the folder on every source file means an edit anywhere
+    recompiles, never reuses stale machine code. ``NUMBA_CACHE_DIR`` set by the user wins.
+    Runs here, where numba is first imported, before anything is compiled.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for d in (root, root.parent / "baselines"):
+        for f in sorted(d.glob("*.py")) if d.is_dir() else ():
+            h.update(f.name.encode() + f.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    path = base / "mjlos" / f"numba-{h.hexdigest()[:16]}"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # numba falls back to __pycache__ beside the sources
+    numba.config.CACHE_DIR = str(path)
+
+
+_numba_cache_dir()
 
 # error_model="numpy": a division by zero gives inf/nan instead of raising, so loops with a
 # division vectorise (every division in mjlos has a nonzero divisor or its lane is discarded).

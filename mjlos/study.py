@@ -4,16 +4,21 @@
 (``"rollout"``: the pure kinematic plant; ``"kinematic"``/``"dynamic"``: MuJoCo through the
 dm_control task) and measures it. ``save(episode, folder)`` writes it. ``run_study`` runs many
 seeds, appending each finished row to ``results.jsonl`` at once, and resumes from it: a row is
-reused only if it was made with exactly the same options (its ``run_key``).
+reused only if it was made with exactly the same options (its ``run_key``); a study folder
+records its options in ``study.json``, and a rerun with others is refused, naming them.
+:func:`parse_seeds` reads ``"0-49"``-style seed lists lazily (:class:`Seeds`).
 """
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import hashlib
+import itertools
 import json
+import logging
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +33,7 @@ from mjlos.io import (
     atomic_write_text,
     ensure_writable_dir,
     to_json,
+    write_error,
 )
 from mjlos.methods import METHODS, make_policy, method_config
 from mjlos.metrics import derived_columns, episode_metrics, failure_cause
@@ -36,10 +42,16 @@ from mjlos.world import World
 
 __all__ = [
     "FIDELITIES",
+    "MAX_SEED",
+    "OUTPUT_FILES",
     "Episode",
     "Job",
     "RunOptions",
+    "Seeds",
+    "default_folder",
     "load_rows",
+    "output_clash",
+    "parse_seeds",
     "run",
     "run_job",
     "run_jobs",
@@ -47,7 +59,14 @@ __all__ = [
     "save",
 ]
 
+log = logging.getLogger(__name__)
+
 FIDELITIES = ("rollout", "kinematic", "dynamic")
+MAX_SEED = 2**63 - 1  # seeds are integers in [0, MAX_SEED]
+OUTPUT_FILES = ("scenario.json", "world.xml", "trajectory.npz", "metrics.json")  # by save()
+# The fields of a results.jsonl row that a resume and a study's summary read, and their types.
+ROW_FIELDS = {"seed": int, "run_key": str, "steps": int, "reached": bool, "collisions": int,
+              "los_fraction_exact": float}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -144,6 +163,7 @@ def run(
         preset=world.preset,
         method=opts.method,
         fidelity=opts.fidelity,
+        world_key=world_key(world),
         run_key=run_key(world, opts),
     )
     m["failure"] = failure_cause(traj, world, m, r_u, r_v)
@@ -193,8 +213,25 @@ def save(episode: Episode, folder: str | os.PathLike) -> Path:
     return out
 
 
+def _row_problem(r) -> str | None:
+    if not isinstance(r, dict):
+        return "not a result row"
+    for name, kind in ROW_FIELDS.items():
+        v = r.get(name)
+        ok = (
+            isinstance(v, (int, float)) and not isinstance(v, bool)
+            if kind is float
+            else isinstance(v, kind) and (kind is bool or not isinstance(v, bool))
+        )
+        if not ok:
+            return f"not a result row (field {name!r}: {v!r})"
+    return None
+
+
 def load_rows(path: Path) -> tuple[list[dict], list[str]]:
-    """The rows of a ``results.jsonl`` and a note for each line that is not one (skipped)."""
+    """The rows of a ``results.jsonl`` and a note for each line that is not one (skipped: its
+    seed is run again). A row must hold :data:`ROW_FIELDS` with their types."""
+    path = Path(path)
     if path.is_dir():
         raise InputError(f"{path}: expected a results file, found a directory")
     rows, notes = [], []
@@ -210,11 +247,51 @@ def load_rows(path: Path) -> tuple[list[dict], list[str]]:
         except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
             notes.append(f"line {i}: not a JSON row (cut short by an interruption?)")
             continue
-        if not isinstance(r, dict) or not isinstance(r.get("seed"), int) or "run_key" not in r:
-            notes.append(f"line {i}: not a result row")
+        problem = _row_problem(r)
+        if problem:
+            notes.append(f"line {i}: {problem}")
             continue
         rows.append(r)
     return rows, notes
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def options_difference(old: dict, new: dict) -> str:
+    """The options that differ between two :meth:`RunOptions.key` dicts, as text."""
+    a, b = _flat(old), _flat(new)
+    diff = [k for k in sorted(set(a) | set(b)) if a.get(k, "(absent)") != b.get(k, "(absent)")]
+    return ", ".join(
+        f"{k} {a.get(k, '(absent)')!r} there, {b.get(k, '(absent)')!r} now" for k in diff
+    )
+
+
+def _check_study_options(out: Path, options: RunOptions) -> None:
+    """Refuse a study folder whose ``study.json`` records other options; record them if new."""
+    path = out / "study.json"
+    key = options.key()
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))["options"]
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, RecursionError):
+            raise InputError(
+                f"{path}: not a study record; remove it or use another --out folder"
+            ) from None
+        if isinstance(old, dict) and old != key:
+            raise InputError(
+                f"{out}: the study there was run with other options ({options_difference(old, key)}); "
+                "rerun with the same options to resume, or use another --out folder"
+            )
+        return
+    atomic_write_json(path, {"format": "mjlos.study/1", "options": key})
 
 
 def run_study(
@@ -226,21 +303,30 @@ def run_study(
 ) -> list[dict]:
     """Run every seed; with ``out``, append each finished row to ``out/results.jsonl`` at once
     and reuse the rows already there that have the same ``run_key`` (same scenario, same
-    options). Rows made with other options are refused, naming the difference.
+    options). The options are recorded in ``out/study.json``; a rerun with other options is
+    refused before anything runs, naming the difference, and a row of another scenario is
+    refused when its seed comes up. An interruption keeps every finished row.
 
     ``on_row(row, reused)`` is called as each seed is done.
     """
     done: dict[int, dict] = {}
-    log = None
+    log_file = path = None
     if out is not None:
-        path = Path(out) / "results.jsonl"
+        out = Path(out)
+        path = out / "results.jsonl"
         if path.exists():
-            rows, _notes = load_rows(path)
+            rows, notes = load_rows(path)
+            for note in notes:
+                log.warning("%s: %s: skipped, its seed runs again", path, note)
             for r in rows:
                 done[r["seed"]] = r
-        log = path.open("a", encoding="utf-8")
-        if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-            log.write("\n")  # close a line cut short by an interruption
+        _check_study_options(out, options)
+        try:
+            log_file = path.open("a", encoding="utf-8")
+            if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+                log_file.write("\n")  # close a line cut short by an interruption
+        except OSError as e:
+            raise write_error(path, e) from None
     results = []
     try:
         for s in seeds:
@@ -248,24 +334,146 @@ def run_study(
             key = run_key(world, options)
             row = done.get(s)
             if row is not None and row["run_key"] != key:
-                raise InputError(
-                    f"{out}/results.jsonl: seed {s} was run with other options or another "
-                    f"scenario (run_key {row['run_key']} != {key}); use another --out folder"
+                what = (
+                    "another scenario (world_key "
+                    f"{row.get('world_key')} there, {world_key(world)} now: another --preset or --mission?)"
+                    if row.get("world_key") not in (None, world_key(world))
+                    else f"other options or another scenario (run_key {row['run_key']} there, {key} now)"
                 )
+                raise InputError(f"{path}: seed {s} was run in {what}; use another --out folder")
             reused = row is not None
             if not reused:
                 row = run(world, options).metrics
                 done[s] = row
-                if log is not None:
-                    log.write(to_json(row, indent=None) + "\n")
-                    log.flush()
+                if log_file is not None:
+                    try:
+                        log_file.write(to_json(row, indent=None) + "\n")
+                        log_file.flush()
+                    except OSError as e:
+                        raise write_error(path, e) from None
             results.append(row)
             if on_row is not None:
                 on_row(row, reused)
     finally:
-        if log is not None:
-            log.close()
+        if log_file is not None:
+            try:
+                log_file.close()
+            except OSError:
+                pass  # the write that failed has been reported
     return results
+
+
+class Seeds(Sequence):
+    """A lazy, duplicate-free list of seeds: the concatenation of ``ranges`` (built from text by
+    :func:`parse_seeds`). Its length and items are computed, never stored."""
+
+    def __init__(self, ranges: Sequence[range], text: str = ""):
+        self.ranges = tuple(ranges)
+        self.text = text or ",".join(
+            str(r.start) if len(r) == 1 else f"{r.start}-{r.stop - 1}" for r in self.ranges
+        )
+        self._ends = list(itertools.accumulate(len(r) for r in self.ranges))
+
+    def __len__(self) -> int:
+        return self._ends[-1] if self._ends else 0
+
+    def __iter__(self) -> Iterator[int]:
+        return itertools.chain.from_iterable(self.ranges)
+
+    def __contains__(self, x) -> bool:
+        return any(x in r for r in self.ranges)
+
+    def __getitem__(self, i: int) -> int:
+        if isinstance(i, slice):
+            raise TypeError("Seeds: slicing is not supported; iterate instead")
+        n = len(self)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError("Seeds index out of range")
+        k = bisect.bisect_right(self._ends, i)
+        return self.ranges[k][i - (self._ends[k - 1] if k else 0)]
+
+    def __str__(self) -> str:
+        return self.text
+
+    def __repr__(self) -> str:
+        return f"Seeds({self.text!r})"
+
+
+def parse_seeds(text: str, option: str = "--seeds") -> Seeds:
+    """``"7"``, ``"0-49"`` or ``"1,4,9-12"`` -> :class:`Seeds`, lazily (``0-100000000`` builds no
+    list). Each seed in [0, :data:`MAX_SEED`], each range ascending, no seed twice; otherwise an
+    :class:`InputError` saying which part is wrong."""
+    if not isinstance(text, str) or not text.strip():
+        raise InputError(f"{option}: expected N, A-B or a comma list, got {text!r}")
+    ranges = []
+    for part in text.split(","):
+        bounds = part.split("-")
+        try:
+            if len(bounds) > 2:
+                raise ValueError
+            a, b = int(bounds[0]), int(bounds[-1])
+        except ValueError:
+            raise InputError(
+                f"{option}: expected N, A-B or a comma list of non-negative integers, got {text!r} "
+                f"(part {part!r})"
+            ) from None
+        if not 0 <= a <= MAX_SEED or not 0 <= b <= MAX_SEED:
+            raise InputError(f"{option}: seeds must lie in [0, {MAX_SEED}], got {part!r}")
+        if a > b:
+            raise InputError(
+                f"{option}: the range {part!r} runs backwards; expected A-B with A <= B ({b}-{a}?)"
+            )
+        ranges.append(range(a, b + 1))
+    order = sorted(ranges, key=lambda r: r.start)
+    for r, q in zip(order, order[1:]):
+        if q.start < r.stop:
+            raise InputError(
+                f"{option}: seed {q.start} is listed twice in {text!r}; expected each seed once"
+            )
+    return Seeds(ranges, text)
+
+
+def default_folder(
+    world: World, options: RunOptions, tag: str, root: str | os.PathLike = "runs",
+    input_path: str | os.PathLike | None = None,
+) -> Path:  # fmt: skip
+    """``root/<tag>_<method>_<fidelity>``, or that name with ``-2``, ``-3``, … when the folder
+    holds a finished run of another scenario or other options (its ``metrics.json`` has another
+    ``run_key``) or holds ``input_path``: a default folder is only ever rewritten by the same
+    run, and never over its input."""
+    key = run_key(world, options)
+    base = f"{tag}_{options.method}_{options.fidelity}"
+    for i in itertools.count(1):
+        folder = Path(root) / (base if i == 1 else f"{base}-{i}")
+        if input_path is not None and output_clash(folder, input_path):
+            continue
+        try:
+            old = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            return folder  # new, or an unfinished run (the metrics are written last)
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            continue
+        if isinstance(old, dict) and old.get("run_key") == key:
+            return folder
+    raise AssertionError("unreachable")
+
+
+def output_clash(folder: str | os.PathLike, input_path: str | os.PathLike) -> str | None:
+    """The output file of :func:`save` in ``folder`` that is ``input_path`` itself, or ``None``."""
+    src = Path(input_path)
+    for name in OUTPUT_FILES:
+        target = Path(folder) / name
+        try:
+            same = target.resolve() == src.resolve() or (
+                target.exists() and src.exists() and os.path.samefile(target, src)
+            )
+        except (OSError, RuntimeError):
+            same = False
+        if same:
+            return str(target)
+    return None
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,49 @@ from mjlos.io import atomic_write_text
 __all__ = ["PRESETS", "World", "WorldConfig", "sample_world"]
 
 FORMAT = "mjlos.world/1"
+MAX_SCENARIO_BYTES = 16 * 2**20  # World.load reads at most this much (16 MiB)
+MAX_OBSTACLES = 10_000  # per world, sampled or loaded
+MAX_COORD = 1e6  # m: every coordinate, radius, height and bound lies in [-MAX_COORD, MAX_COORD]
+_MAX_LENGTH = 1e5  # m: every WorldConfig number (its worlds then stay within MAX_COORD)
 _ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
 _GRID = 0.25  # m, spacing of the fallback grid of candidate centres
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(
+        x, (bool, np.bool_)
+    )
+
+
+def _number(value, name: str) -> float:
+    """A JSON number as a float in [-MAX_COORD, MAX_COORD]; strings, bools, NaN refused."""
+    if not _is_number(value):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise InputError(f"{name}: must be finite, got {value!r}")
+    if abs(x) > MAX_COORD:
+        raise InputError(
+            f"{name}: expected a number in [-{MAX_COORD:g}, {MAX_COORD:g}] m, got {x!r}"
+        )
+    return x
+
+
+def _box(cfg: WorldConfig) -> tuple[float, float, float, float, float, float]:
+    """The workspace: the field and both rover ends grown by the margin, z up to twice the
+    tallest of ``h_max`` and the altitude."""
+    (sx, sy), (gx, gy), L, m = cfg.start_v, cfg.goal_v, cfg.field_size, cfg.margin
+    return (
+        min(0.0, sx, gx) - m,
+        max(L, sx, gx) + m,
+        min(0.0, sy, gy) - m,
+        max(L, sy, gy) + m,
+        0.0,
+        2.0 * max(cfg.h_max, cfg.altitude),
+    )
 
 
 @dataclass(frozen=True)
@@ -52,13 +93,31 @@ class WorldConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            vals = v if isinstance(v, tuple) else (v,)
-            if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals):
-                raise InputError(f"WorldConfig.{f.name}: expected finite numbers, got {v!r}")
-        for name in ("n_obstacles", "n_elevated", "max_tries"):
+            pair = "tuple" in str(f.type)
+            if pair and not (isinstance(v, (tuple, list)) and len(v) == 2):
+                raise InputError(f"WorldConfig.{f.name}: expected 2 numbers, got {v!r}")
+            if pair:
+                object.__setattr__(self, f.name, v := tuple(v))
+            vals = v if pair else (v,)
+            if f.type == "int":
+                continue  # checked below
+            if not all(_is_number(x) and abs(x) <= _MAX_LENGTH for x in vals):  # NaN fails too
+                raise InputError(
+                    f"WorldConfig.{f.name}: expected finite numbers in [-{_MAX_LENGTH:g}, "
+                    f"{_MAX_LENGTH:g}], got {v!r}"
+                )
+        for name, top in (("n_obstacles", MAX_OBSTACLES), ("n_elevated", MAX_OBSTACLES),
+                          ("max_tries", 10**6)):  # fmt: skip
             v = getattr(self, name)
-            if not isinstance(v, int) or v < 0:
-                raise InputError(f"WorldConfig.{name}: expected an integer >= 0, got {v!r}")
+            if not (_is_number(v) and isinstance(v, (int, np.integer))) or not 0 <= v <= top:
+                raise InputError(
+                    f"WorldConfig.{name}: expected an integer in [0, {top}], got {v!r}"
+                )
+        if self.n_obstacles + self.n_elevated > MAX_OBSTACLES:
+            raise InputError(
+                f"WorldConfig.n_obstacles: expected n_obstacles + n_elevated <= {MAX_OBSTACLES}, "
+                f"got {self.n_obstacles} + {self.n_elevated}"
+            )
         if not 0 < self.r_min <= self.r_max:
             raise InputError(
                 f"WorldConfig.r_min: expected 0 < r_min <= r_max={self.r_max}, got {self.r_min!r}"
@@ -77,6 +136,16 @@ class WorldConfig:
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise InputError(f"WorldConfig.{name}: expected 0 < low <= high, got {(lo, hi)!r}")
+        (sx, sy), (gx, gy) = self.start_v, self.goal_v
+        length = max(math.hypot(gx - sx, gy - sy), 1e-12)
+        su = (sx + self.uav_ahead * (gx - sx) / length, sy + self.uav_ahead * (gy - sy) / length)
+        box = _box(self)
+        if not (box[0] <= su[0] <= box[1] and box[2] <= su[1] <= box[3]):
+            raise InputError(
+                f"WorldConfig.uav_ahead: the UAV would start at {list(su)}, outside the workspace "
+                f"{box[:4]}; expected at most the mission length plus the margin, got "
+                f"{self.uav_ahead!r}"
+            )
 
 
 PRESETS: dict[str, WorldConfig] = {
@@ -86,14 +155,12 @@ PRESETS: dict[str, WorldConfig] = {
 
 
 def _vec3(value, name: str) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected 3 numbers, got {value!r}") from None
-    if a.shape != (3,):
+    """Three numbers (a list, tuple or array; not strings or bools) as a read-only (3,) array."""
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise InputError(f"{name}: expected 3 numbers, got {value!r}")
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: must be finite, got {a.tolist()}")
+    a = np.array([_number(x, name) for x in value], dtype=float)
     a.setflags(write=False)
     return a
 
@@ -122,12 +189,13 @@ class World:
             )
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
             object.__setattr__(self, name, _vec3(getattr(self, name), f"World.{name}"))
-        b = tuple(float(x) for x in self.bounds)
-        if (
-            len(b) != 6
-            or not all(math.isfinite(x) for x in b)
-            or not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5])
-        ):
+        raw = self.bounds
+        if not isinstance(raw, (list, tuple, np.ndarray)) or len(raw) != 6:
+            raise InputError(
+                f"World.bounds: expected (x_min, x_max, y_min, y_max, z_min, z_max), got {raw!r}"
+            )
+        b = tuple(_number(x, "World.bounds") for x in raw)
+        if not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
             raise InputError(
                 f"World.bounds: expected (x_min, x_max, y_min, y_max, z_min, z_max) increasing, got {self.bounds!r}"
             )
@@ -188,6 +256,10 @@ class World:
             raise InputError(
                 f"{source}: field 'obstacles' must be a list, got {type(obs).__name__}"
             )
+        if len(obs) > MAX_OBSTACLES:
+            raise InputError(
+                f"{source}: field 'obstacles': expected at most {MAX_OBSTACLES}, got {len(obs)}"
+            )
         centers, radii, heights = [], [], []
         for i, o in enumerate(obs):
             if not isinstance(o, dict):
@@ -198,9 +270,9 @@ class World:
             centers.append(_vec3(o["center"], f"{source}: obstacles[{i}].center"))
             for key, out in (("radius", radii), ("height", heights)):
                 v = o[key]
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                if not _is_number(v):
                     raise InputError(f"{source}: obstacles[{i}].{key} must be a number, got {v!r}")
-                out.append(float(v))
+                out.append(_number(v, f"{source}: obstacles[{i}].{key}"))
         try:
             cyl = Cylinders(np.array(centers).reshape(-1, 3), np.array(radii), np.array(heights))
         except ValueError as e:
@@ -209,8 +281,17 @@ class World:
         if not isinstance(bounds, list) or len(bounds) != 6:
             raise InputError(f"{source}: field 'bounds' must be 6 numbers, got {bounds!r}")
         seed = data.get("seed")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-            raise InputError(f"{source}: field 'seed' must be an integer or null, got {seed!r}")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63
+        ):
+            raise InputError(
+                f"{source}: field 'seed' must be an integer in [0, 2**63) or null, got {seed!r}"
+            )
+        preset, meta = data.get("preset", "custom"), data.get("meta", {})
+        if not isinstance(preset, str):
+            raise InputError(f"{source}: field 'preset' must be a string, got {preset!r}")
+        if not isinstance(meta, dict):
+            raise InputError(f"{source}: field 'meta' must be an object, got {meta!r}")
         try:
             return cls(
                 obstacles=cyl,
@@ -219,9 +300,9 @@ class World:
                 goal_u=data["goal_u"],
                 goal_v=data["goal_v"],
                 bounds=tuple(bounds),
-                preset=str(data.get("preset", "custom")),
+                preset=preset,
                 seed=seed,
-                meta=dict(data.get("meta", {})),
+                meta=dict(meta),
             )
         except (ValueError, TypeError) as e:
             raise InputError(f"{source}: {e}") from None
@@ -235,15 +316,27 @@ class World:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> World:
+        """Read a scenario file (UTF-8 JSON, at most :data:`MAX_SCENARIO_BYTES`); every problem
+        is an :class:`InputError` naming the file and the field."""
         path = Path(path)
         try:
-            text = path.read_text()
+            with path.open("rb") as fh:
+                raw = fh.read(MAX_SCENARIO_BYTES + 1)
         except OSError as e:
-            raise InputError(f"{path}: cannot read scenario ({e.strerror})") from None
+            raise InputError(f"{path}: cannot read scenario ({e.strerror or e})") from None
+        if len(raw) > MAX_SCENARIO_BYTES:
+            raise InputError(
+                f"{path}: a scenario file holds at most {MAX_SCENARIO_BYTES // 2**20} MiB; "
+                "this one is larger (is it a scenario?)"
+            )
         try:
-            data = json.loads(text)
+            data = json.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError as e:
+            raise InputError(f"{path}: not UTF-8 text (byte {e.start})") from None
         except json.JSONDecodeError as e:
             raise InputError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+        except RecursionError:
+            raise InputError(f"{path}: not a scenario (JSON nested too deeply)") from None
         return cls.from_dict(data, source=str(path))
 
 
@@ -351,14 +444,6 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
             "attempts); lower n_obstacles or min_gap"
         )
     cyl = Cylinders(np.column_stack([xy, bases]), radii, heights)
-    L, m = cfg.field_size, cfg.margin
-    bounds = (
-        min(0.0, sv[0], gv[0]) - m,
-        max(L, sv[0], gv[0]) + m,
-        min(0.0, sv[1], gv[1]) - m,
-        max(L, sv[1], gv[1]) + m,
-        0.0,
-        2.0 * max(cfg.h_max, cfg.altitude),
-    )
+    bounds = _box(cfg)
     meta = {"config": asdict(cfg), "attempt": attempt}
     return World(cyl, su, sv, gu, gv, bounds, preset=name, seed=int(seed), meta=meta)

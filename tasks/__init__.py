@@ -2,15 +2,19 @@
 
 ``load(name, seed=None, **overrides) -> dm_env.Environment``; ``ALL_TASKS`` lists the names and
 ``SUITE.tagged(tag)`` filters them (tags: the preset, the fidelity). ``seed`` selects the world
-(``sample_world(preset, seed)``, default 0) and seeds the task's random state.
+(``sample_world(preset, seed)``, default 0) and seeds the task's random state. With
+``new_world_per_episode=True`` every reset draws the preset's world for a seed taken from that
+random state instead (so a seeded reset selects the world).
 """
 
 from __future__ import annotations
 
 import functools
+import inspect
+from collections.abc import Callable
 
-from dm_control.rl import control
 from dm_control.utils import containers
+from mjlos.tasks.environment import Environment
 from mjlos.tasks.reconnaissance import Reconnaissance
 
 from mjlos.config import ControllerConfig
@@ -18,10 +22,11 @@ from mjlos.errors import InputError
 from mjlos.sim import LOSPhysics
 from mjlos.world import World, sample_world
 
-__all__ = ["ALL_TASKS", "SUITE", "load", "make_environment"]
+__all__ = ["ALL_TASKS", "SUITE", "Environment", "load", "make_environment"]
 
 SUITE = containers.TaggedTasks()
 DEFAULT_MAX_STEPS = 4000  # Section 3.3
+FIDELITIES = ("kinematic", "dynamic")
 
 
 def make_environment(
@@ -33,32 +38,50 @@ def make_environment(
     stop_on_collision: bool = False,
     k_nearest: int = 5,
     random=None,
-) -> control.Environment:
-    """The reconnaissance task on ``world`` as a ``dm_env.Environment`` (Δt = ``config.dt``)."""
+    world_sampler: Callable[[int], World] | None = None,
+    auto_reset: bool = True,
+) -> Environment:
+    """The reconnaissance task on ``world`` as a ``dm_env.Environment`` (Δt = ``config.dt``):
+    exactly ``max_steps`` steps per episode; ``world_sampler(seed) -> World`` draws a new world
+    per episode; ``auto_reset=False`` refuses a step after the episode's end (see
+    :mod:`mjlos.tasks.environment`)."""
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
         raise InputError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
     if not isinstance(world, World):
         raise InputError(f"world: expected an mjlos World, got {type(world).__name__}")
+    if fidelity not in FIDELITIES:
+        raise InputError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
+    if config is not None and not isinstance(config, ControllerConfig):
+        raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
     cfg = config if config is not None else ControllerConfig()
     world.validate(0.0)
+    task = Reconnaissance(world, cfg, goal_tol, stop_on_collision, k_nearest, random, world_sampler)
     physics = LOSPhysics.from_world(world, fidelity)
-    task = Reconnaissance(world, cfg, goal_tol, stop_on_collision, k_nearest, random=random)
-    # Half a control period short of max_steps: the physics clock, summed substep by substep,
-    # must not round past the limit and allow one step more.
-    return control.Environment(
-        physics,
-        task,
-        time_limit=(max_steps - 0.5) * cfg.dt,
-        control_timestep=cfg.dt,
-        flat_observation=False,
-    )
+    return Environment(physics, task, max_steps, cfg.dt, auto_reset)
 
 
-def _factory(
-    preset: str, fidelity: str, seed: int | None = None, **overrides
-) -> control.Environment:
+_OPTIONS = tuple(p for p in inspect.signature(make_environment).parameters if p != "fidelity")
+
+
+def _factory(preset: str, fidelity: str, seed: int | None = None, **overrides) -> Environment:
+    unknown = sorted(set(overrides) - {*_OPTIONS, "new_world_per_episode"})
+    if unknown:
+        raise InputError(
+            f"task option {unknown[0]!r}: expected one of {', '.join(_OPTIONS)}, new_world_per_episode"
+        )
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise InputError(f"seed: expected an integer in [0, 2**32) or None, got {seed!r}")
     s = 0 if seed is None else seed
+    if not 0 <= s < 2**32:  # the task's random state is a numpy RandomState
+        raise InputError(f"seed: expected an integer in [0, 2**32) or None, got {seed!r}")
+    fresh = overrides.pop("new_world_per_episode", False)
+    if not isinstance(fresh, bool):
+        raise InputError(f"new_world_per_episode: expected True or False, got {fresh!r}")
     world = overrides.pop("world", None)
+    if fresh:
+        if world is not None:
+            raise InputError("world: cannot be combined with new_world_per_episode=True")
+        overrides.setdefault("world_sampler", functools.partial(sample_world, preset))
     world = sample_world(preset, s) if world is None else world
     overrides.setdefault("random", s)
     return make_environment(world, fidelity, **overrides)
@@ -73,8 +96,9 @@ for _preset in ("sparse", "dense"):
 ALL_TASKS = tuple(SUITE)
 
 
-def load(name: str, seed: int | None = None, **overrides) -> control.Environment:
-    """The named task; ``overrides`` go to :func:`make_environment` (``world=`` replaces the preset)."""
+def load(name: str, seed: int | None = None, **overrides) -> Environment:
+    """The named task; ``overrides`` go to :func:`make_environment` (``world=`` replaces the
+    preset's world; ``new_world_per_episode=True`` draws a new one of the preset every episode)."""
     if name not in SUITE:
         raise InputError(f"task: unknown name {name!r}; expected one of {', '.join(ALL_TASKS)}")
     return SUITE[name](seed=seed, **overrides)

@@ -4,9 +4,15 @@ Importing this module registers one id per task, ``mjlos/<task name>-v0``::
 
     import gymnasium, mjlos.tasks.gym
     env = gymnasium.make("mjlos/recon_dense_kinematic-v0", seed=3)
+    env = gymnasium.make("mjlos/recon_dense_kinematic-v0", new_world_per_episode=True)
+    obs, info = env.reset(seed=7)  # with new_world_per_episode: seed 7 selects the world
 
 Observations are a ``gymnasium.spaces.Dict`` of the task's named arrays; actions the same
-``[v_u (3), v_v (2)]`` box. Keyword arguments reach :func:`mjlos.tasks.load`.
+``[v_u (3), v_v (2)]`` box. Keyword arguments reach :func:`mjlos.tasks.load`. ``info`` carries
+``cost`` (1.0 when the step had a vehicle–obstacle contact or the ray finds LOS blocked, else
+0.0, as safety-gymnasium users expect), ``los_ray_clear``, ``contact`` and ``world_seed``.
+``step()`` after ``terminated`` or ``truncated`` raises :class:`ResetNeeded` (no silent
+auto-reset); any call after ``close()`` raises too.
 """
 
 from __future__ import annotations
@@ -15,14 +21,77 @@ import gymnasium
 from mjlos.tasks import ALL_TASKS, load
 from shimmy import DmControlCompatibilityV0
 
-__all__ = ["GYM_IDS", "make"]
+from mjlos import gl
+from mjlos.errors import InputError
+
+__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "make"]
+
+
+class ResetNeeded(gymnasium.error.ResetNeeded, InputError):
+    """``step()`` with no episode running: call ``reset()`` first."""
+
+
+class GymEnvironment(DmControlCompatibilityV0):
+    """shimmy's converter with the episode's end enforced and the task's safety signals in ``info``."""
+
+    def __init__(self, env, render_mode: str | None = None, render_kwargs: dict | None = None):
+        # set first: shimmy forwards unknown attributes to the dm_env environment
+        self._running = False
+        self._closed = False
+        super().__init__(env, render_mode=render_mode, render_kwargs=render_kwargs)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open("reset")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+            raise InputError(f"seed: expected an integer or None, got {seed!r}")
+        if seed is not None and not 0 <= seed < 2**32:
+            raise InputError(f"seed: expected an integer in [0, 2**32), got {seed!r}")
+        obs, info = super().reset(seed=seed, options=options)
+        self._running = True
+        return obs, self._info(info)
+
+    def step(self, action):
+        self._check_open("step")
+        if not self._running:
+            raise ResetNeeded(
+                "step(): the episode has ended (terminated or truncated) or never began; "
+                "call reset() first"
+            )
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._running = not (terminated or truncated)
+        return obs, reward, terminated, truncated, self._info(info)
+
+    def render(self):
+        self._check_open("render")
+        gl.check_rendering()
+        return super().render()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._running = False
+            super().close()
+
+    def _info(self, info: dict) -> dict:
+        task = self._env.task
+        return {
+            **info,
+            "cost": task.cost,
+            "los_ray_clear": bool(task.ray_clear),
+            "contact": bool(task.contact),
+            "world_seed": task.world_seed,
+        }
+
+    def _check_open(self, what: str) -> None:
+        if self._closed:
+            raise InputError(f"{what}(): the environment is closed; make a new one")
 
 
 def make(
     name: str, seed: int | None = None, render_mode: str | None = None, **overrides
 ) -> gymnasium.Env:
     """The named task as a Gymnasium environment (``render_mode`` ``"rgb_array"`` renders offscreen)."""
-    return DmControlCompatibilityV0(load(name, seed=seed, **overrides), render_mode=render_mode)
+    return GymEnvironment(load(name, seed=seed, **overrides), render_mode=render_mode)
 
 
 GYM_IDS = tuple(f"mjlos/{name}-v0" for name in ALL_TASKS)

@@ -1,14 +1,17 @@
 """Forward reconnaissance: the UAV scouts ahead of the rover to both goals while keeping LOS.
 
-One world per task instance, fixed by its seed: ``initialize_episode`` restores the start
-keyframe of the compiled model instead of recompiling (a reset costs a ``mj_forward``, not a
-compile). Different worlds are different tasks: ``mjlos.tasks.load(name, seed=s)``.
+By default one world per task instance, fixed by its seed: ``initialize_episode`` restores the
+start keyframe of the compiled model instead of recompiling (a reset costs a ``mj_forward``, not
+a compile). With a ``world_sampler`` the task draws a new world every episode from its own
+random state (:meth:`Reconnaissance.initialize_episode_mjcf`, dm_control's composer pattern),
+and :class:`mjlos.tasks.environment.Environment` recompiles the physics for it.
 """
 
 from __future__ import annotations
 
 import collections
 import math
+from collections.abc import Callable
 
 import numpy as np
 from dm_control.suite import base
@@ -60,6 +63,8 @@ _OBS_SHAPES = (
     ("los_phi_bar", (1,)),
     ("los_delta_min", (1,)),
     ("los_ray_clear", (1,)),
+    ("contact", (1,)),
+    ("cost", (1,)),
 )
 
 
@@ -67,9 +72,14 @@ class Reconnaissance(base.Task):
     """Action: velocity commands ``[v_u (3), v_v planar (2)]`` m/s, bounded per axis by the speed
     limits. Observations (an ``OrderedDict`` of new float64 arrays): both vehicles' positions and
     velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min, with the LOS
-    parameters of ``config``, whatever policy runs), the ray's verdict, and the ``k_nearest``
+    parameters of ``config``, whatever policy runs), the ray's verdict, the contact flag (a
+    vehicle touched an obstacle during the step), the safety ``cost`` (1 when the step had a
+    contact or the ray finds LOS blocked, else 0; at a reset: LOS alone), and the ``k_nearest``
     obstacles relative to each vehicle. Reward in [0, 1]: the mean progress of the two vehicles
     towards their goals, given only while the ray sees LOS.
+
+    ``world_sampler(seed) -> World``: draw a new world at every episode (see
+    :meth:`initialize_episode_mjcf`); ``world`` is then only the first one compiled.
     """
 
     def __init__(
@@ -80,6 +90,7 @@ class Reconnaissance(base.Task):
         stop_on_collision: bool = False,
         k_nearest: int = 5,
         random=None,
+        world_sampler: Callable[[int], World] | None = None,
     ):
         if isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0:
             raise InputError(f"goal_tol: expected a number > 0, got {goal_tol!r}")
@@ -89,12 +100,22 @@ class Reconnaissance(base.Task):
             or not 0 <= k_nearest <= 64
         ):
             raise InputError(f"k_nearest: expected an integer in [0, 64], got {k_nearest!r}")
+        if world_sampler is not None and not callable(world_sampler):
+            raise InputError(f"world_sampler: expected a function of a seed, got {world_sampler!r}")
         super().__init__(random=random)
-        self.world = world
         self.config = config if config is not None else ControllerConfig()
         self.goal_tol = float(goal_tol)
         self.stop_on_collision = bool(stop_on_collision)
         self.k_nearest = k_nearest
+        self.world_sampler = world_sampler
+        self.world_seed = world.seed  # the seed of the current world (drawn ones included)
+        self._set_world(world)
+        self.contact_steps = 0  # control steps with a vehicle-obstacle contact since the reset
+        self.contact = False  # a contact during the last control step
+
+    def _set_world(self, world: World) -> None:
+        """Everything the task derives from its world."""
+        self.world = world
         self._assessor = Assessor(world.obstacles, self.config)
         self._table = world.obstacles.table()
         self._goals = np.concatenate([world.goal_u, world.goal_v])
@@ -102,8 +123,21 @@ class Reconnaissance(base.Task):
             max(float(np.linalg.norm(world.start_u - world.goal_u)), 1e-9),
             max(float(np.linalg.norm(world.start_v - world.goal_v)), 1e-9),
         )
-        self.contact_steps = 0  # control steps with a vehicle-obstacle contact since the reset
-        self.contact = False  # a contact during the last control step
+
+    def initialize_episode_mjcf(self, random_state: np.random.RandomState) -> World:
+        """Draw this episode's world: ``world_sampler(seed)`` for a seed drawn from
+        ``random_state`` (the task's own, so a seeded reset selects the world); the caller
+        compiles it. Without a sampler, the current world."""
+        if self.world_sampler is None:
+            return self.world
+        seed = int(random_state.randint(0, 2**31 - 1))
+        world = self.world_sampler(seed)
+        if not isinstance(world, World):
+            raise InputError(f"world_sampler: expected a World, got {type(world).__name__}")
+        world.validate(0.0)
+        self.world_seed = seed
+        self._set_world(world)
+        return world
 
     # --- dm_control.rl.control.Task ----------------------------------------------------------
     def action_spec(self, physics: LOSPhysics) -> specs.BoundedArray:
@@ -176,6 +210,8 @@ class Reconnaissance(base.Task):
         obs["los_phi_bar"] = v[_PHI_BAR : _PHI_BAR + 1]
         obs["los_delta_min"] = v[_DELTA_MIN : _DELTA_MIN + 1]
         obs["los_ray_clear"] = v[_RAY : _RAY + 1]
+        obs["contact"] = np.array([float(self.contact)])
+        obs["cost"] = np.array([self.cost])
         if self.k_nearest:
             k = self.k_nearest
             obs["obstacles_near_uav"] = v[_N_SCALARS : _N_SCALARS + 5 * k].reshape(k, 5)
@@ -188,6 +224,12 @@ class Reconnaissance(base.Task):
         out = np.zeros((self.k_nearest, 5))
         nearest_rows(self._table, np.asarray(x, dtype=float), planar, out)
         return out
+
+    @property
+    def cost(self) -> float:
+        """The safety cost of the current step: 1.0 if a vehicle touched an obstacle during it
+        or the ray finds LOS blocked now, else 0.0."""
+        return float(self.contact or not self._ray_clear)
 
     @property
     def ray_clear(self) -> bool:

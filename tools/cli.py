@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import errno
 import importlib
+import os
 import sys
 
 from mjlos.errors import InputError
+
+# OSErrors that are the machine's state, not a bug: reported in one line like bad input.
+_ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EIO}
 
 COMMANDS = {
     "run": (
@@ -71,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    # The tool (and numba, MuJoCo) are imported in here, so Ctrl-C while they load is caught too.
     try:
         module = importlib.import_module(COMMANDS[name][0])
         return int(module.main(rest))
@@ -80,6 +86,26 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"mjlos {name}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `mjlos ... | head`: the reader left; stop quietly
+        _silence_stdout()
+        return 141
+    except OSError as e:
+        if e.errno not in _ENVIRONMENT_ERRNOS:
+            raise
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"mjlos {name}: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 2
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush does not fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (captured): nothing is flushed to the closed pipe
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import json
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, Mission, get_mission
+from mjlos.study import parse_seeds
 from mjlos.world import PRESETS
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -31,12 +32,12 @@ COLUMNS = (
 
 def add_episode_args(p: argparse.ArgumentParser) -> None:
     """The options ``mjlos run`` and ``mjlos rollout`` share."""
-    p.add_argument(
-        "--preset", choices=sorted(PRESETS), default="dense", help="world preset (default dense)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    p.add_argument("--preset", choices=sorted(PRESETS), help="world preset (default dense)")
+    p.add_argument("--seed", type=int, help="world seed (default 0)")
     p.add_argument("--seeds", help="a study over seeds: N, A-B or a comma list (instead of --seed)")
-    p.add_argument("--scenario", help="a World JSON file instead of a preset")
+    p.add_argument(
+        "--scenario", help="a World JSON file instead of a preset and seed (at most 16 MiB)"
+    )
     p.add_argument("--method", choices=tuple(METHODS), default="proposed")
     p.add_argument(
         "--mission", choices=tuple(MISSIONS), default="forward",
@@ -63,21 +64,25 @@ def mission_of(args) -> Mission:
     return m
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"7"``, ``"0-49"`` or ``"1,4,9"`` -> a list of seeds."""
-    seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            if "-" in part:
-                a, b = part.split("-")
-                seeds.extend(range(int(a), int(b) + 1))
-            else:
-                seeds.append(int(part))
-    except ValueError:
-        raise InputError(f"--seeds: expected N, A-B or a comma list, got {text!r}") from None
-    if not seeds or min(seeds) < 0:
-        raise InputError(f"--seeds: expected non-negative seeds, got {text!r}")
-    return seeds
+def check_episode_args(args) -> None:
+    """Refuse what :func:`add_episode_args` parsed but would ignore or misread (an
+    :class:`InputError` naming the options); fill in the defaults of ``--preset`` and ``--seed``."""
+    if args.scenario is not None:
+        if not args.scenario.strip():
+            raise InputError("--scenario: expected a scenario file, got ''")
+        given = [o for o, v in (("--seeds", args.seeds), ("--seed", args.seed),
+                                ("--preset", args.preset)) if v is not None]  # fmt: skip
+        if given:
+            raise InputError(
+                f"{given[0]}: cannot be combined with --scenario (a scenario file is one world; "
+                "a study over seeds needs --preset)"
+            )
+    if args.seeds is not None and args.seed is not None:
+        raise InputError("--seed: cannot be combined with --seeds (use one of them)")
+    if args.seed is not None:
+        parse_seeds(str(args.seed), "--seed")  # the same range as a study's seeds
+    args.preset = args.preset or "dense"
+    args.seed = 0 if args.seed is None else args.seed
 
 
 def header(keys: tuple[str, ...]) -> str:
@@ -131,6 +136,7 @@ def dump_json(obj) -> str:
 
 __all__ = [
     "add_episode_args",
+    "check_episode_args",
     "dump_json",
     "header",
     "json",

@@ -7,6 +7,8 @@ through the dm_control task, LOS checked by ``mj_ray``; results in
 written atomically. ``--fidelity rollout`` is the pure kinematic rollout (no MuJoCo).
 ``--seeds A-B`` runs a study (rows, summary, failures with causes); with ``--out`` every finished
 seed is appended to ``results.jsonl`` at once and a rerun with the same options resumes.
+A default folder is never shared by two different runs (a ``-2``, ``-3`` … suffix) and no
+output is written over the input scenario.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 
 from mjlos.tools.common import (
     add_episode_args,
+    check_episode_args,
     dump_json,
     header,
     mission_of,
@@ -25,8 +28,17 @@ from mjlos.tools.common import (
     summary_line,
 )
 
+from mjlos.errors import InputError
 from mjlos.io import ensure_writable_dir
-from mjlos.study import FIDELITIES, RunOptions, run, run_study, save
+from mjlos.study import (
+    FIDELITIES,
+    RunOptions,
+    default_folder,
+    output_clash,
+    run,
+    run_study,
+    save,
+)
 from mjlos.world import World
 
 KEYS = (
@@ -55,26 +67,49 @@ def build_parser(prog: str = "mjlos run", fidelity: str = "kinematic") -> argpar
     return p
 
 
-def main(
+def parse(
     argv: list[str] | None = None, prog: str = "mjlos run", fidelity: str = "kinematic"
-) -> int:
+) -> argparse.Namespace:
+    """The options, checked, without running anything: adds ``mission``, ``options`` (the
+    :class:`~mjlos.study.RunOptions`) and ``seed_list`` (lazy; ``None`` for one episode).
+    Raises :class:`InputError` (or argparse's ``SystemExit(2)``)."""
     args = build_parser(prog, fidelity).parse_args(argv)
-    mission = mission_of(args)
-    opts = RunOptions(
+    check_episode_args(args)
+    if args.out is not None and not args.out.strip():
+        raise InputError("--out: expected a folder, got ''")
+    if args.out is not None and args.scenario is not None:
+        clash = output_clash(args.out, args.scenario)
+        if clash:
+            raise InputError(
+                f"--out: {args.out!r} would write {clash} over the input scenario; choose another folder"
+            )
+    args.mission = mission_of(args)
+    args.options = RunOptions(
         method=args.method,
         fidelity=args.fidelity,
         max_steps=args.max_steps,
         stop_on_collision=args.stop_on_collision,
-        config=mission.config(),
+        config=args.mission.config(),
     )
-    if args.seeds is None or args.scenario:
+    args.seed_list = parse_seeds(args.seeds) if args.seeds is not None else None
+    return args
+
+
+def main(
+    argv: list[str] | None = None, prog: str = "mjlos run", fidelity: str = "kinematic"
+) -> int:
+    args = parse(argv, prog, fidelity)
+    mission, opts = args.mission, args.options
+    if args.seed_list is None:
         if args.scenario:
             world = World.load(args.scenario).validate(0.0)
             tag = Path(args.scenario).stem
         else:
             world = mission.world(args.preset, args.seed)
             tag = f"{world.preset}_s{world.seed}"
-        out = ensure_writable_dir(args.out or f"runs/{tag}_{args.method}_{args.fidelity}")
+        out = ensure_writable_dir(
+            args.out or default_folder(world, opts, tag, input_path=args.scenario)
+        )
         ep = run(world, opts)
         save(ep, out)
         m = ep.metrics
@@ -108,9 +143,7 @@ def main(
         if not args.json:
             print(row(r, keys) + ("  (kept)" if reused else ""), flush=True)
 
-    rows = run_study(
-        parse_seeds(args.seeds), lambda s: mission.world(args.preset, s), opts, out, on_row
-    )
+    rows = run_study(args.seed_list, lambda s: mission.world(args.preset, s), opts, out, on_row)
     if args.json:
         print(dump_json(rows))
         return 0

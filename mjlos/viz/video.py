@@ -27,7 +27,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjlos import mjcf
+from mjlos import gl, mjcf
+from mjlos.errors import InputError
 from mjlos.viz.poses import VehicleIds, qpos_sequence
 from mjlos.viz.rundir import RunDir, load_run
 
@@ -69,8 +70,9 @@ INSTALL_HINT = (
 )
 
 
-class GLBackendError(ValueError):
-    """No OpenGL backend could render offscreen; the message names what was tried and the fix."""
+class GLBackendError(InputError):
+    """No OpenGL backend could render offscreen; the message names what was tried and the fix
+    (an :class:`~mjlos.errors.InputError`: the command line reports it in one line)."""
 
 
 @dataclass(frozen=True)
@@ -183,6 +185,7 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
 
     Raises :class:`GLBackendError` when no GL context can be made.
     """
+    gl.check_rendering()
     g = model.vis.global_
     g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
     wanted, used = os.environ.get("MUJOCO_GL", ""), _backend_in_use()
