@@ -130,7 +130,7 @@ def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
     return best
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="mjlos bench",
         description=__doc__,
@@ -145,11 +145,21 @@ def main(argv: list[str] | None = None) -> int:
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     args = p.parse_args(argv)
-    if args.steps < 10 or args.repeat < 1 or args.episode < 0 or args.interpreted < 0:
+    if not (
+        10 <= args.steps <= 10**6
+        and 1 <= args.repeat <= 100
+        and 0 <= args.episode <= 10**6
+        and 0 <= args.interpreted <= 10**5
+    ):
         raise InputError(
-            f"--steps >= 10, --repeat >= 1, --episode/--interpreted >= 0 expected, got "
-            f"{args.steps}/{args.repeat}/{args.episode}/{args.interpreted}"
+            "--steps in [10, 10^6], --repeat in [1, 100], --episode in [0, 10^6], --interpreted "
+            f"in [0, 10^5] expected, got {args.steps}/{args.repeat}/{args.episode}/{args.interpreted}"
         )
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     x_u, x_v = replay_states(args.steps)
     world = sample_world("dense", 0)
     cfg = ControllerConfig()

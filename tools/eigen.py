@@ -13,7 +13,7 @@ from mjlos.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eig
 NAMES = ("lambda_u1", "lambda_u2", "lambda_u3", "lambda_v1", "lambda_v2")
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos eigen", description=__doc__)
     p.add_argument(
         "--design",
@@ -22,7 +22,11 @@ def main(argv: list[str] | None = None) -> int:
         help="anchor design (default table2)",
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     cfg = ControllerConfig(eigen_design=args.design)
     lam = interpolate_eigenvalues(
         np.array(TABLE2_ANCHORS), cfg.anchors, anchor_designs(cfg), cfg.eta, cfg.delta_lambda

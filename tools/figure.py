@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import argparse
 
+from mjlos.errors import InputError
 from mjlos.viz.figures import KINDS, eigen_figure, save_figure, timeseries, topview
 from mjlos.viz.rundir import load_run
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="mjlos figure",
         description=__doc__,
@@ -27,6 +28,13 @@ def main(argv: list[str] | None = None) -> int:
         "--turns", type=int, default=6, help="turning points to mark (topview; default 6)"
     )
     args = p.parse_args(argv)
+    if not 0 <= args.turns <= 100:
+        raise InputError(f"--turns: expected an integer in [0, 100], got {args.turns}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     run = load_run(args.run_dir)
     m = run.properties()
     title = f"{m['preset']} seed {m['seed']}, {m['method']}, {m['fidelity']} ({run.steps} steps)"

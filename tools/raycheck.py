@@ -18,6 +18,7 @@ from mjlos.errors import InputError
 from mjlos.geometry import segment_clearance, segment_intersects, signed_distance
 from mjlos.los import assess_los
 from mjlos.sim import LOSPhysics
+from mjlos.study import parse_seeds
 from mjlos.world import WorldConfig, sample_world
 
 
@@ -94,15 +95,24 @@ def check(
     }
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos raycheck", description=__doc__)
     p.add_argument("--worlds", type=int, default=10, help="random worlds (default 10)")
     p.add_argument("--segments", type=int, default=1000, help="segments per world (default 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    if args.worlds < 1 or args.segments < 1:
-        raise InputError(f"--worlds/--segments: expected >= 1, got {args.worlds}/{args.segments}")
+    if not 1 <= args.worlds <= 10_000 or not 1 <= args.segments <= 10**6:
+        raise InputError(
+            f"--worlds/--segments: expected integers in [1, 10000]/[1, 10^6], got "
+            f"{args.worlds}/{args.segments}"
+        )
+    parse_seeds(str(args.seed), "--seed")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     r = check(args.worlds, args.segments, args.seed)
     if args.json:
         print(json.dumps(r, indent=1))

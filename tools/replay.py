@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from mjlos.errors import InputError
 from mjlos.viz.rerun_log import (
     add_rerun_args,
     replay_run,
@@ -21,7 +22,7 @@ from mjlos.viz.rerun_log import (
 from mjlos.viz.rundir import load_run
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="mjlos replay",
         description=__doc__,
@@ -31,9 +32,14 @@ def main(argv: list[str] | None = None) -> int:
     add_rerun_args(p)
     args = p.parse_args(argv)
     if not rerun_wanted(args):
-        raise ValueError(
+        raise InputError(
             "no Rerun sink: give --save OUT.rrd, --spawn, --connect [--url URL], --serve or --stdout"
         )
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     t0 = time.perf_counter()
     run = load_run(args.run_dir)
     rec = rerun_setup(args, run.world, recording_id=f"{run.path.resolve().name}")

@@ -5,7 +5,13 @@
 
 from __future__ import annotations
 
+import argparse
+
 from mjlos.tools import run
+
+
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    return run.parse(argv, prog="mjlos rollout", fidelity="rollout")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,8 +24,10 @@ def _floats(text: str, option: str) -> list[float]:
         vals = [float(x) for x in text.split(",")]
     except ValueError:
         raise InputError(f"{option}: expected comma-separated numbers, got {text!r}") from None
-    if not vals or min(vals) < 0:
-        raise InputError(f"{option}: expected numbers >= 0, got {text!r}")
+    if not vals or not all(0 <= v <= 1000 for v in vals):  # NaN fails too
+        raise InputError(f"{option}: expected numbers in [0, 1000] m, got {text!r}")
+    if len(set(vals)) != len(vals):
+        raise InputError(f"{option}: expected each value once, got {text!r}")
     return vals
 
 
@@ -50,7 +52,8 @@ def table(rows: list[dict], leads, altitudes) -> str:
     return "\n".join(out)
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    """The options, checked (``leads``, ``altitudes``, ``seed_list``, ``jobs_list`` added)."""
     p = argparse.ArgumentParser(prog="mjlos tradeoff", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--preset", choices=sorted(PRESETS), default="dense")
@@ -62,16 +65,33 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout")
     p.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
     args = p.parse_args(argv)
-    leads = _floats(args.leads, "--leads")
-    alts = _floats(args.altitudes, "--altitudes")
-    jobs = []
-    for lead in leads:
-        for alt in alts:
+    if not 1 <= args.jobs <= 256:
+        raise InputError(f"--jobs: expected an integer in [1, 256], got {args.jobs}")
+    args.leads = _floats(args.leads, "--leads")
+    args.altitudes = _floats(args.altitudes, "--altitudes")
+    args.seed_list = parse_seeds(args.seeds)
+    cells = len(args.leads) * len(args.altitudes)
+    if cells * len(args.seed_list) > 10**6:
+        raise InputError(
+            f"--seeds/--leads/--altitudes: expected at most 10^6 episodes, got {cells} cells x "
+            f"{len(args.seed_list)} seeds"
+        )
+    args.cells = []
+    for lead in args.leads:
+        for alt in args.altitudes:
             m = Mission(f"lead{lead:g}_alt{alt:g}", lead, alt, 5.0)
-            opts = RunOptions(fidelity=args.fidelity, config=m.config())
-            jobs += [
-                Job(args.preset, s, m, opts, {"cell": [lead, alt]}) for s in parse_seeds(args.seeds)
-            ]
+            args.cells.append((lead, alt, m, RunOptions(fidelity=args.fidelity, config=m.config())))
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    leads, alts = args.leads, args.altitudes
+    jobs = [
+        Job(args.preset, s, m, opts, {"cell": [lead, alt]})
+        for lead, alt, m, opts in args.cells
+        for s in args.seed_list
+    ]
     rows = run_jobs(jobs, args.jobs)
     for r in rows:
         if "error" in r:

@@ -73,10 +73,14 @@ def rover_tracking(fidelity: str = "dynamic") -> dict:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos vehicles", description=__doc__)
     p.add_argument("--json", action="store_true")
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     res = {f: {"quadrotor": quadrotor_response(f), "rover": rover_tracking(f)} for f in FIDELITIES}
     if args.json:
         print(json.dumps(res, indent=1))

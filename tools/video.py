@@ -12,11 +12,13 @@ import time
 
 import imageio.v2 as iio
 
+from mjlos.errors import InputError
 from mjlos.viz.rundir import load_run
 from mjlos.viz.video import CAMERAS, VideoConfig, frame_at, frame_steps, render_run
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    """The options, checked (``config``, a :class:`VideoConfig`, added)."""
     d = VideoConfig()
     p = argparse.ArgumentParser(
         prog="mjlos video",
@@ -38,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frame", type=int, help="write this one step as a PNG instead (-1: the last)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
-    cfg = VideoConfig(
+    if args.frame is not None and not args.out.lower().endswith(".png"):
+        raise InputError(f"--out: with --frame, expected a .png file, got {args.out!r}")
+    args.config = VideoConfig(
         camera=args.camera,
         width=args.width,
         height=args.height,
@@ -48,10 +52,14 @@ def main(argv: list[str] | None = None) -> int:
         overlay=not args.no_overlay,
         trails=not args.no_trails,
     )
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    cfg = args.config
     run = load_run(args.run_dir)
     if args.frame is not None:
-        if not args.out.lower().endswith(".png"):
-            raise ValueError(f"--out: with --frame, expected a .png file, got {args.out!r}")
         iio.imwrite(args.out, frame_at(run, args.frame, cfg))
         print(
             f"wrote {args.out}: step {args.frame} of {run.path}, {cfg.width}x{cfg.height} ({cfg.camera})"

@@ -49,7 +49,7 @@ def _use_glfw() -> None:
         )
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="mjlos view", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -57,7 +57,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     p.add_argument("--method", choices=tuple(METHODS), default="proposed")
     args = p.parse_args(argv)
+    # the task name is checked by mjlos.tasks.load, after the GL backend is chosen
+    if not 0 <= args.seed < 2**32:
+        raise InputError(f"--seed: expected an integer in [0, 2**32), got {args.seed}")
+    return args
 
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     _use_glfw()
     from dm_control import viewer
     from mjlos.tasks import load

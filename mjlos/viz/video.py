@@ -94,22 +94,22 @@ class VideoConfig:
 
     def __post_init__(self) -> None:
         if self.camera not in CAMERAS:
-            raise ValueError(f"camera: expected one of {CAMERAS}, got {self.camera!r}")
+            raise InputError(f"camera: expected one of {CAMERAS}, got {self.camera!r}")
         for name in ("width", "height"):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < 16 or v % 2:
-                raise ValueError(
-                    f"{name}: expected an even integer >= 16 (H.264, yuv420p), got {v!r}"
+            if not isinstance(v, int) or not 16 <= v <= 8192 or v % 2:
+                raise InputError(
+                    f"{name}: expected an even integer in [16, 8192] (H.264, yuv420p), got {v!r}"
                 )
         for name in ("fps", "stride"):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+            if not isinstance(v, int) or not 1 <= v <= 10**6:
+                raise InputError(f"{name}: expected an integer in [1, 10^6], got {v!r}")
         for name in ("line_px", "trail_px", "marker_px"):
             if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}: expected >= 0, got {getattr(self, name)!r}")
+                raise InputError(f"{name}: expected >= 0, got {getattr(self, name)!r}")
         if not 0 <= self.crf <= 51:
-            raise ValueError(f"crf: expected 0..51, got {self.crf!r}")
+            raise InputError(f"crf: expected 0..51, got {self.crf!r}")
 
 
 # --- GL ------------------------------------------------------------------------------------------
@@ -325,7 +325,7 @@ class FrameRenderer:
             c.camera != "follow"
             and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, c.camera) < 0
         ):
-            raise ValueError(f"camera: the model has no camera {c.camera!r}")
+            raise InputError(f"camera: the model has no camera {c.camera!r}")
         self.renderer = make_renderer(model, c.width, c.height)
         self._free = mujoco.MjvCamera()
         self._free.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -474,7 +474,7 @@ def frame_at(
     T = len(run.arrays["t"])
     k = step + T if step < 0 else step
     if not 0 <= k < T:
-        raise ValueError(
+        raise InputError(
             f"--frame: expected a step in [0, {T - 1}] (or negative from the end), got {step}"
         )
     frames = run_frames(run, config, steps=[k])
@@ -493,9 +493,9 @@ def _writer(path: Path, config: VideoConfig):
     import imageio.v2 as iio
 
     if not path.parent.is_dir():
-        raise ValueError(f"--out: folder {str(path.parent)!r} does not exist")
+        raise InputError(f"--out: folder {str(path.parent)!r} does not exist")
     if path.suffix.lower() != ".mp4":
-        raise ValueError(f"--out: expected a .mp4 file, got {str(path)!r}")
+        raise InputError(f"--out: expected a .mp4 file, got {str(path)!r}")
     return iio.get_writer(
         str(path),
         format="FFMPEG",
@@ -553,9 +553,9 @@ def render_qpos(
     model, _ = _raw(physics)
     q = np.asarray(qpos, dtype=float)
     if q.ndim != 2 or q.shape[1] != model.nq:
-        raise ValueError(f"qpos: expected shape (T, {model.nq}), got {q.shape}")
+        raise InputError(f"qpos: expected shape (T, {model.nq}), got {q.shape}")
     if los_clear is not None and len(los_clear) != len(q):
-        raise ValueError(f"los_clear: expected {len(q)} verdicts, got {len(los_clear)}")
+        raise InputError(f"los_clear: expected {len(q)} verdicts, got {len(los_clear)}")
     data = mujoco.MjData(model)
     fr = FrameRenderer(model, config, heading=heading)
     steps = frame_steps(len(q), config.stride)
@@ -655,7 +655,7 @@ def _raw(physics) -> tuple[mujoco.MjModel, mujoco.MjData]:
     model = getattr(model, "ptr", model)  # dm_control wraps them
     data = getattr(data, "ptr", data)
     if not isinstance(model, mujoco.MjModel) or not isinstance(data, mujoco.MjData):
-        raise ValueError(
+        raise InputError(
             f"physics: expected a dm_control Physics or model/data, got {type(physics).__name__}"
         )
     return model, data
