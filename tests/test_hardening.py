@@ -45,6 +45,12 @@ def strict_json(path: Path):
     return json.loads(path.read_text(), parse_constant=refuse)
 
 
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    """A run that should have been refused writes its default folder here, not in the repo."""
+    monkeypatch.chdir(tmp_path)
+
+
 @pytest.fixture
 def scenario(tmp_path) -> Path:
     p = tmp_path / "a" / "scenario.json"
@@ -92,6 +98,7 @@ def old_limit_steps(n: int, dt: float, timestep: float) -> int:
 @pytest.mark.parametrize("fidelity,timestep", [("kinematic", 0.02), ("dynamic", 0.01)])
 def test_max_steps_is_exact_in_mujoco_and_gymnasium(fidelity, timestep):
     import mjlos.tasks.gym
+
     from mjlos import tasks
 
     broken = [n for n in range(1, 60) if old_limit_steps(n, 0.1, timestep) != n]
@@ -113,10 +120,7 @@ def test_max_steps_is_exact_in_mujoco_and_gymnasium(fidelity, timestep):
     assert m["steps"] == 3
 
 
-def test_default_folders_never_collide_and_are_reused_by_the_same_run(
-    tmp_path, monkeypatch, capsys
-):
-    monkeypatch.chdir(tmp_path)
+def test_default_folders_never_collide_and_are_reused_by_the_same_run(capsys):
     a, b = Path("a/scenario.json"), Path("b/scenario.json")
     for p, seed in ((a, 0), (b, 1)):
         p.parent.mkdir()
@@ -126,18 +130,23 @@ def test_default_folders_never_collide_and_are_reused_by_the_same_run(
     out = capsys.readouterr().out
     assert "wrote runs/scenario_proposed_rollout/" in out
     assert "wrote runs/scenario_proposed_rollout-2/" in out
-    assert sorted(os.listdir("runs")) == ["scenario_proposed_rollout", "scenario_proposed_rollout-2"]
-    for folder, src in (("runs/scenario_proposed_rollout", a), ("runs/scenario_proposed_rollout-2", b)):
+    assert sorted(os.listdir("runs")) == [
+        "scenario_proposed_rollout",
+        "scenario_proposed_rollout-2",
+    ]
+    for folder, src in (
+        ("runs/scenario_proposed_rollout", a),
+        ("runs/scenario_proposed_rollout-2", b),
+    ):
         assert Path(folder, "scenario.json").read_text() == src.read_text()
 
 
-def test_out_never_writes_over_the_input_scenario(scenario, tmp_path, monkeypatch, capsys):
+def test_out_never_writes_over_the_input_scenario(scenario, capsys):
     before = scenario.read_bytes()
     assert main(["rollout", "--scenario", str(scenario), "--out", str(scenario.parent)]) == 2
     one_line_error(capsys, "--out", "over the input scenario")
     assert scenario.read_bytes() == before and os.listdir(scenario.parent) == ["scenario.json"]
     # a default folder holding the input is passed over too
-    monkeypatch.chdir(tmp_path)
     assert main(["rollout", "--max-steps", "2"]) == 0
     src = Path("runs/dense_s0_proposed_rollout/scenario.json")
     stamp = src.stat().st_mtime_ns
@@ -238,7 +247,8 @@ def test_ctrl_c_while_a_tool_loads_is_one_line(monkeypatch, capsys):
 
 def test_the_command_line_entry_imports_nothing_heavy():
     """Ctrl-C can only be caught once main runs: everything slow loads inside it."""
-    code = "import sys, mjlos.tools.cli; print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'numpy', 'mujoco', 'dm_control')))"
+    heavy = ("numba", "numpy", "mujoco", "dm_control")
+    code = f"import sys, mjlos.tools.cli; print(sorted(m for m in sys.modules if m.split('.')[0] in {heavy}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -309,7 +319,9 @@ def test_mujoco_gl_troubles_only_where_rendering_is_needed(tmp_path, backend):
     if backend == "bogus":
         assert "video 2" in r.stdout
         errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
-        assert errors == ["mjlos video: error: MUJOCO_GL: expected one of egl, osmesa, glfw to render, got 'bogus'"]
+        assert errors == [
+            "mjlos video: error: MUJOCO_GL: expected one of egl, osmesa, glfw to render, got 'bogus'"
+        ]
     else:  # a valid name: it renders, or says in one line why not
         assert "video 0" in r.stdout or "video 2" in r.stdout
 
@@ -368,7 +380,10 @@ def test_an_environment_oserror_anywhere_is_one_line(monkeypatch, capsys):
         (lambda d: d["obstacles"][0].update(radius=True), "obstacles[0].radius must be a number"),
         (lambda d: d["obstacles"][0].update(center=[1, True, 0]), "obstacles[0].center"),
         (lambda d: d["obstacles"][0].update(radius=10**400), "obstacles[0].radius: must be finite"),
-        (lambda d: d["obstacles"][0].update(height=1e300), "obstacles[0].height: expected a number in"),
+        (
+            lambda d: d["obstacles"][0].update(height=1e300),
+            "obstacles[0].height: expected a number in",
+        ),
         (lambda d: d.update(preset=["dense"]), "field 'preset' must be a string"),
         (lambda d: d.update(meta="x"), "field 'meta' must be an object"),
         (lambda d: d.update(seed=-1), "field 'seed' must be an integer"),

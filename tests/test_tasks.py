@@ -1,5 +1,6 @@
 """The dm_control tasks, parameterised over the registry: conformance, specs, determinism."""
 
+import dataclasses
 import unittest
 
 import gymnasium
@@ -13,7 +14,10 @@ from mjlos.tasks.plants import TaskPlant
 from mjlos import tasks
 from mjlos.controller import Controller
 from mjlos.episode import run_episode
+from mjlos.errors import InputError
+from mjlos.geometry import Cylinders
 from mjlos.study import RunOptions, run
+from mjlos.world import sample_world
 
 SHORT = 25  # steps per episode in the conformance runs, so that episodes also end
 
@@ -179,3 +183,147 @@ def test_physics_copy_and_pickle_step_like_the_original(fidelity):
         assert np.array_equal(t.data.qvel, ph.data.qvel)
         assert t.command()[0].tolist() == [1.5, 1.0, 0.3]
         assert t.contact_substeps() == ph.contact_substeps()
+
+
+# --- for RL users: the episode's end, closing, the safety signals, a world per episode (issue 9)
+def _gym(name="recon_sparse_kinematic", **kw):
+    return mjlos_gym.make(name, **kw)
+
+
+def test_gymnasium_step_after_the_end_raises_instead_of_resetting():
+    env = _gym(seed=0, max_steps=2)
+    with pytest.raises(mjlos_gym.ResetNeeded, match="call reset"):
+        env.step(np.zeros(5))  # before the first reset
+    env.reset(seed=0)
+    for _ in range(2):
+        *_, truncated, _ = env.step(np.zeros(5))
+    assert truncated
+    with pytest.raises(gymnasium.error.ResetNeeded, match="has ended"):
+        env.step(np.zeros(5))
+    with pytest.raises(InputError):  # the same error is the documented type too
+        env.step(np.zeros(5))
+    env.reset()
+    env.step(np.zeros(5))
+
+
+def test_calls_after_close_raise_clearly():
+    g = _gym(seed=0, max_steps=5)
+    g.reset(seed=0)
+    g.close()
+    g.close()  # twice is fine
+    for call in (lambda: g.step(np.zeros(5)), lambda: g.reset(seed=0)):
+        with pytest.raises(InputError, match="the environment is closed"):
+            call()
+    env = tasks.load("recon_sparse_kinematic", seed=0, max_steps=5)
+    env.reset()
+    env.close()
+    for call in (lambda: env.step(np.zeros(5)), env.reset):
+        with pytest.raises(InputError, match="the environment is closed"):
+            call()
+
+
+def test_dm_env_keeps_its_auto_reset_and_can_refuse_it():
+    env = tasks.load("recon_sparse_kinematic", seed=0, max_steps=2)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.zeros(5))
+    assert env.step(np.zeros(5)).first()  # dm_env's contract: this step is a reset
+    strict = tasks.load("recon_sparse_kinematic", seed=0, max_steps=2, auto_reset=False)
+    with pytest.raises(InputError, match="no episode has begun; call reset"):
+        strict.step(np.zeros(5))
+    ts = strict.reset()
+    while not ts.last():
+        ts = strict.step(np.zeros(5))
+    with pytest.raises(InputError, match="episode 1 ended after 2 steps; call reset"):
+        strict.step(np.zeros(5))
+
+
+def _probe_world(block_los: bool):
+    """The sparse seed-0 mission with one thin cylinder: between the starts (LOS blocked), or
+    0.37 m ahead of the rover's hull (it touches when driven forward)."""
+    w = sample_world("sparse", 0)
+    c = (w.start_u[:2] + w.start_v[:2]) / 2 if block_los else w.start_v[:2] + [1.2, 0.0]
+    height = 30.0 if block_los else 2.0
+    extra = Cylinders(np.array([[*c, 0.0]]), np.array([0.5]), np.array([height]))
+    obs = Cylinders(
+        np.vstack([w.obstacles.centers, extra.centers]),
+        np.concatenate([w.obstacles.radii, extra.radii]),
+        np.concatenate([w.obstacles.heights, extra.heights]),
+    )
+    return dataclasses.replace(w, obstacles=obs)
+
+
+def test_cost_is_one_when_los_is_lost_in_observation_and_info():
+    env = _gym(world=_probe_world(block_los=True))
+    obs, info = env.reset(seed=0)
+    assert obs["los_ray_clear"][0] == 0.0 and obs["contact"][0] == 0.0
+    assert obs["cost"][0] == 1.0
+    assert info["cost"] == 1.0 and info["los_ray_clear"] is False and info["contact"] is False
+    clear = _gym(seed=0)
+    obs, info = clear.reset(seed=0)
+    assert (obs["cost"][0], info["cost"], info["los_ray_clear"]) == (0.0, 0.0, True)
+
+
+def test_cost_is_one_on_a_step_with_a_contact():
+    env = tasks.load("recon_sparse_kinematic", world=_probe_world(block_los=False), max_steps=20)
+    ts = env.reset()
+    assert ts.observation["cost"][0] == 0.0
+    costs, contacts = [], []
+    for _ in range(15):
+        ts = env.step(np.array([0.0, 0.0, 0.0, 2.0, 0.0]))  # the rover drives into the cylinder
+        o = ts.observation
+        assert o["cost"][0] == max(o["contact"][0], 1.0 - o["los_ray_clear"][0])
+        costs.append(o["cost"][0])
+        contacts.append(o["contact"][0])
+    assert contacts[0] == 0.0 and max(contacts) == 1.0  # free at first, then touching
+    assert costs == contacts  # LOS stays clear: the cost here is the contact's
+
+
+def _obstacle_xy(env):
+    m = env.physics.model
+    i = m.name2id("obstacle_000", "geom")
+    return m.geom_pos[i][:2].copy()
+
+
+def test_a_new_world_per_episode_is_selected_by_the_reset_seed():
+    from mjlos.geometry import segment_intersects
+
+    env = _gym("recon_dense_kinematic", new_world_per_episode=True, max_steps=3)
+    worlds = {}
+    for seed in (5, 6, 5):
+        obs, info = env.reset(seed=seed)
+        task = env.unwrapped._env.task
+        w = task.world
+        assert info["world_seed"] == task.world_seed
+        worlds.setdefault(seed, []).append(w.obstacles.centers)
+        # the physics was recompiled for this world: its geoms and its ray agree with it
+        assert np.allclose(_obstacle_xy(env.unwrapped._env), w.obstacles.centers[0][:2])
+        blocked = segment_intersects(w.start_u, w.start_v, w.obstacles).any()
+        assert obs["los_ray_clear"][0] == (0.0 if blocked else 1.0)
+        assert np.array_equal(obs["goal_uav"], w.goal_u)
+        env.step(env.action_space.sample())
+    assert np.array_equal(worlds[5][0], worlds[5][1])
+    assert not np.array_equal(worlds[5][0], worlds[6][0])
+    fixed = _gym("recon_dense_kinematic", seed=0)
+    fixed.reset(seed=5)
+    a = fixed.unwrapped._env.task.world.obstacles.centers
+    fixed.reset(seed=6)
+    assert np.array_equal(a, fixed.unwrapped._env.task.world.obstacles.centers)  # off: one world
+    check_env(env.unwrapped, skip_render_check=True)  # seeded resets are deterministic
+
+
+def test_dm_env_new_world_per_episode_draws_from_the_task_random_state():
+    def sequence():
+        env = tasks.load("recon_sparse_dynamic", seed=3, new_world_per_episode=True, max_steps=2)
+        out = []
+        for _ in range(3):
+            env.reset()
+            out.append(env.task.world_seed)
+        return out
+
+    a = sequence()
+    assert a == sequence() and len(set(a)) == 3
+    with pytest.raises(InputError, match="cannot be combined with new_world_per_episode"):
+        tasks.load(
+            "recon_sparse_kinematic", world=sample_world("sparse", 1), new_world_per_episode=True
+        )
