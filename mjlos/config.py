@@ -25,6 +25,16 @@ _CHOICES = {
 }
 
 
+def _finite(x) -> bool:
+    """A real number (not a bool) that is finite as a float (a huge int is not)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 def check_fields(obj, choices: dict[str, tuple] | None = None) -> None:
     """Check every field of a config dataclass against its annotation; :class:`InputError` names
     the field, the value and what was expected. ``float`` fields take real numbers (not bools),
@@ -45,15 +55,12 @@ def check_fields(obj, choices: dict[str, tuple] | None = None) -> None:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise InputError(f"{where}: expected an integer, got {v!r}")
         elif "tuple" in hint:
-            if not isinstance(v, tuple) or not all(
-                not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x)
-                for x in v
-            ):
+            if not isinstance(v, tuple) or not all(_finite(x) for x in v):
                 raise InputError(f"{where}: expected a tuple of finite numbers, got {v!r}")
         elif "float" in hint:
             if v is None and "None" in hint:
                 continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            if not _finite(v):
                 raise InputError(f"{where}: expected a finite number, got {v!r}")
 
 

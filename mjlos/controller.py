@@ -36,7 +36,7 @@ class ControlOutput(NamedTuple):
 def _goal(g, name: str) -> np.ndarray:
     try:
         a = np.array(g, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: expected 3 finite numbers, got {g!r}") from None
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")

@@ -111,8 +111,8 @@ def check_positions(x_u, x_v) -> tuple[np.ndarray, np.ndarray]:
     for name, x in (("x_u", x_u), ("x_v", x_v)):
         try:
             a = np.asarray(x, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{name}: expected 3 numbers, got {x!r}") from None
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{name}: expected 3 finite numbers, got {x!r}") from None
         if a.shape != (3,):
             raise InputError(f"{name}: expected shape (3,), got {a.shape}")
         out.append(a)

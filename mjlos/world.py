@@ -27,6 +27,7 @@ MAX_SCENARIO_BYTES = 16 * 2**20  # World.load reads at most this much (16 MiB)
 MAX_OBSTACLES = 10_000  # per world, sampled or loaded
 MAX_COORD = 1e6  # m: every coordinate, radius, height and bound lies in [-MAX_COORD, MAX_COORD]
 _MAX_LENGTH = 1e5  # m: every WorldConfig number (its worlds then stay within MAX_COORD)
+MAX_FIELD = 1000.0  # m: the largest WorldConfig.field_size
 _ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
 _GRID = 0.25  # m, spacing of the fallback grid of candidate centres
 
@@ -129,6 +130,10 @@ class WorldConfig:
         for name in ("field_size", "altitude"):
             if getattr(self, name) <= 0:
                 raise InputError(f"WorldConfig.{name}: expected > 0, got {getattr(self, name)!r}")
+        if self.field_size > MAX_FIELD:  # the placement's fallback grid grows with its square
+            raise InputError(
+                f"WorldConfig.field_size: expected at most {MAX_FIELD:g} m, got {self.field_size!r}"
+            )
         for name in ("min_gap", "keep_out", "uav_ahead", "margin"):
             if getattr(self, name) < 0:
                 raise InputError(f"WorldConfig.{name}: expected >= 0, got {getattr(self, name)!r}")

@@ -431,6 +431,8 @@ def test_options_a_scenario_would_ignore_are_refused(scenario, argv, needle, cap
 def test_seed_and_seeds_together_are_refused(capsys):
     assert main(["rollout", "--seed", "1", "--seeds", "0-3"]) == 2
     one_line_error(capsys, "--seed: cannot be combined with --seeds")
+    assert main(["rollout", "--seed", "-1"]) == 2
+    one_line_error(capsys, "--seed: expected an integer in [0, 9223372036854775807], got -1")
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,7 @@ import json
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, Mission, get_mission
-from mjlos.study import parse_seeds
+from mjlos.study import MAX_SEED, parse_seeds
 from mjlos.world import PRESETS
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -79,8 +79,8 @@ def check_episode_args(args) -> None:
             )
     if args.seeds is not None and args.seed is not None:
         raise InputError("--seed: cannot be combined with --seeds (use one of them)")
-    if args.seed is not None:
-        parse_seeds(str(args.seed), "--seed")  # the same range as a study's seeds
+    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed: expected an integer in [0, {MAX_SEED}], got {args.seed}")
     args.preset = args.preset or "dense"
     args.seed = 0 if args.seed is None else args.seed
 

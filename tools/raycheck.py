@@ -18,7 +18,7 @@ from mjlos.errors import InputError
 from mjlos.geometry import segment_clearance, segment_intersects, signed_distance
 from mjlos.los import assess_los
 from mjlos.sim import LOSPhysics
-from mjlos.study import parse_seeds
+from mjlos.study import MAX_SEED
 from mjlos.world import WorldConfig, sample_world
 
 
@@ -107,7 +107,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
             f"--worlds/--segments: expected integers in [1, 10000]/[1, 10^6], got "
             f"{args.worlds}/{args.segments}"
         )
-    parse_seeds(str(args.seed), "--seed")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed: expected an integer in [0, {MAX_SEED}], got {args.seed}")
     return args
 
 
