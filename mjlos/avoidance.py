@@ -26,13 +26,29 @@ from mjlos.geometry import (
 from mjlos.jit import njit
 from mjlos.vec3 import dot, norm
 
-__all__ = ["approach_limit", "avoidance_weights", "modulate_obstacles"]
+__all__ = ["approach_limit", "avoidance_weights", "barrier_filter", "modulate_obstacles"]
 
 # Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
 # when the flow's own tangential part is smaller than that (a near head-on approach).
 _CCW_PREFERENCE = 0.1
 # A factor whose gain h is below this changes v by less than h‖v‖ and is not applied.
 _H_NEGLIGIBLE = 1e-15
+
+
+@njit
+def _sdf(x, tab, i: int, inflate: float, planar: bool, top: float) -> float:
+    """The clearance a vehicle keeps: the rover's horizontal one from the cylinders based below
+    its ``top``, grown sideways by ``inflate``; the UAV's from the cylinder grown by ``inflate``
+    in every direction (``sdf − inflate``: its hull is a ball, so the top face gets the margin
+    too)."""
+    if planar:
+        return cylinder_planar_sdf(x, tab, i, inflate, top)
+    return cylinder_sdf(x, tab, i, 0.0) - inflate
+
+
+@njit
+def _normal(x, tab, i: int, planar: bool):
+    return horizontal_normal(x, tab, i) if planar else cylinder_normal(x, tab, i, 0.0)
 
 
 @njit
@@ -79,9 +95,10 @@ def obstacle_modulation(
     tangent_bias: float,
     away_taper: float,
     planar: bool,
+    top: float = 0.0,
 ):
-    """``M^obs(x) f`` (spec §7) for the UAV (3D) or the rover (``planar``: horizontal, ground-
-    standing cylinders only, vertical velocity 0), cylinders grown by ``inflate``.
+    """``M^obs(x) f`` (spec §7) for the UAV (3D) or the rover (``planar``: horizontal, the
+    cylinders based below ``top`` only, vertical velocity 0), cylinders grown by ``inflate``.
 
     Distances and weights are computed for every cylinder; normals, taper and bias only for the
     ones whose gain ``w_i/Γ_i`` can exceed :data:`_H_NEGLIGIBLE` (the taper is at most 1).
@@ -92,7 +109,7 @@ def obstacle_modulation(
         return (f[0], f[1], 0.0 if planar else f[2])
     g = np.empty(n)
     for i in range(n):
-        d = cylinder_planar_sdf(x, tab, i, inflate) if planar else cylinder_sdf(x, tab, i, inflate)
+        d = _sdf(x, tab, i, inflate, planar, top)
         g[i] = max(d, 0.0) / gamma_scale  # Γ − 1 (inf for an elevated one in planar mode)
     w = np.empty(n)
     avoidance_weights_into(g, w)
@@ -104,7 +121,7 @@ def obstacle_modulation(
     for i in range(n):
         if not (math.isfinite(g[i]) and w[i] / (1.0 + g[i]) > _H_NEGLIGIBLE):
             continue
-        ni = horizontal_normal(x, tab, i) if planar else cylinder_normal(x, tab, i, inflate)
+        ni = _normal(x, tab, i, planar)
         fnorm = dot(ni, f)
         cos = fnorm / fn
         taper = 1.0 if cos <= 0.0 else min(max(1.0 - cos / away_taper, 0.0), 1.0)
@@ -148,7 +165,9 @@ def obstacle_modulation(
 
 
 @njit
-def approach_limit(x, v, tab, inflate: float, accel: float, delay: float, planar: bool):
+def approach_limit(
+    x, v, tab, inflate: float, accel: float, delay: float, planar: bool, top: float = 0.0
+):
     """Cap the speed towards each cylinder so a vehicle that answers a command ``delay``
     seconds late and brakes at ``accel`` stops before its grown surface (spec §7, the dynamic
     vehicles): ``v·n >= −a (sqrt(τ² + 2 d/a) − τ)`` at distance ``d``, the largest approach
@@ -157,10 +176,10 @@ def approach_limit(x, v, tab, inflate: float, accel: float, delay: float, planar
     if accel <= 0.0:
         return (vx, vy, vz)
     for i in range(tab.shape[1]):
-        d = cylinder_planar_sdf(x, tab, i, inflate) if planar else cylinder_sdf(x, tab, i, inflate)
+        d = _sdf(x, tab, i, inflate, planar, top)
         if not math.isfinite(d):
             continue
-        n = horizontal_normal(x, tab, i) if planar else cylinder_normal(x, tab, i, inflate)
+        n = _normal(x, tab, i, planar)
         allow = accel * (math.sqrt(delay * delay + 2.0 * max(d, 0.0) / accel) - delay)
         vn = vx * n[0] + vy * n[1] + vz * n[2]
         if vn < -allow:
@@ -169,6 +188,141 @@ def approach_limit(x, v, tab, inflate: float, accel: float, delay: float, planar
             vy += k * n[1]
             vz += k * n[2]
     return (vx, vy, 0.0 if planar else vz)
+
+
+_BARRIER_MAX = 6  # constraints considered at once (the nearest); more never bind together here
+_BARRIER_TOL = 1e-12
+
+
+@njit
+def _satisfies(w, nrm, b, m: int) -> bool:
+    for k in range(m):
+        if nrm[k, 0] * w[0] + nrm[k, 1] * w[1] + nrm[k, 2] * w[2] < b[k] - _BARRIER_TOL:
+            return False
+    return True
+
+
+@njit
+def _on_planes(v, nrm, b, idx, k: int):
+    """The point nearest ``v`` on the planes ``n_j·w = b_j`` for ``j`` in ``idx[:k]``
+    (``k`` = 1, 2 or 3), and whether they were independent enough to define it."""
+    g = np.zeros((3, 3))
+    r = np.zeros(3)
+    for a in range(k):
+        ia = idx[a]
+        r[a] = b[ia] - (nrm[ia, 0] * v[0] + nrm[ia, 1] * v[1] + nrm[ia, 2] * v[2])
+        for c in range(k):
+            ic = idx[c]
+            g[a, c] = nrm[ia, 0] * nrm[ic, 0] + nrm[ia, 1] * nrm[ic, 1] + nrm[ia, 2] * nrm[ic, 2]
+    det = 1.0
+    if k == 1:
+        det = g[0, 0]
+        mult = (r[0] / det, 0.0, 0.0) if det > 1e-12 else (0.0, 0.0, 0.0)
+    elif k == 2:
+        det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+        if det > 1e-9:
+            mult = ((r[0] * g[1, 1] - r[1] * g[0, 1]) / det, (r[1] * g[0, 0] - r[0] * g[1, 0]) / det, 0.0)
+        else:
+            mult = (0.0, 0.0, 0.0)
+    else:  # Cramer's rule
+        c0 = g[1, 1] * g[2, 2] - g[1, 2] * g[2, 1]
+        c1 = g[1, 2] * g[2, 0] - g[1, 0] * g[2, 2]
+        c2 = g[1, 0] * g[2, 1] - g[1, 1] * g[2, 0]
+        det = g[0, 0] * c0 + g[0, 1] * c1 + g[0, 2] * c2
+        mult = (0.0, 0.0, 0.0)
+        if abs(det) > 1e-9:
+            m0 = r[0] * c0 + g[0, 1] * (g[1, 2] * r[2] - r[1] * g[2, 2]) + g[0, 2] * (
+                r[1] * g[2, 1] - g[1, 1] * r[2]
+            )
+            m1 = g[0, 0] * (r[1] * g[2, 2] - g[1, 2] * r[2]) + r[0] * c1 + g[0, 2] * (
+                g[1, 0] * r[2] - r[1] * g[2, 0]
+            )
+            m2 = g[0, 0] * (g[1, 1] * r[2] - r[1] * g[2, 1]) + g[0, 1] * (
+                r[1] * g[2, 0] - g[1, 0] * r[2]
+            ) + r[0] * c2
+            mult = (m0 / det, m1 / det, m2 / det)
+    w = np.empty(3)
+    for c in range(3):
+        w[c] = v[c]
+        for a in range(k):
+            w[c] += mult[a] * nrm[idx[a], c]
+    return w, abs(det) > 1e-9
+
+
+@njit
+def _closer(w0, nrm, b, m: int, idx, k: int, best, gap):
+    """``(best, gap)`` updated with the projection on the active set ``idx[:k]`` if it is
+    feasible and closer to ``w0``."""
+    w, ok = _on_planes(w0, nrm, b, idx, k)
+    if not (ok and _satisfies(w, nrm, b, m)):
+        return best, gap
+    g = (w[0] - w0[0]) ** 2 + (w[1] - w0[1]) ** 2 + (w[2] - w0[2]) ** 2
+    return (w, g) if g < gap else (best, gap)
+
+
+@njit
+def barrier_filter(
+    x, v, tab, inflate: float, rate: float, dt: float, planar: bool, top: float = 0.0
+):
+    """The command nearest ``v`` that keeps every step outside every cylinder grown by
+    ``inflate`` (spec §7, a discrete-time barrier): ``n_i·w >= −rate·sdf_i/Δt`` for each.
+
+    A convex body's signed distance is a convex function, so ``sdf_i(x + Δt w) >= sdf_i(x) +
+    Δt n_i·w >= (1 − rate) sdf_i(x)``: the next state keeps a share of the clearance, exactly,
+    whatever the modulations of several touching or overlapping cylinders did. The projection
+    onto the constraints is found by enumerating their active sets (at most 2 in the plane, 3 in
+    space, among the :data:`_BARRIER_MAX` nearest that can bind); it never lengthens ``v``.
+    """
+    speed = norm(v)
+    w0 = np.array([v[0], v[1], 0.0 if planar else v[2]])
+    if speed == 0.0 or rate <= 0.0:
+        return (w0[0], w0[1], w0[2])
+    nrm = np.empty((_BARRIER_MAX, 3))
+    b = np.empty(_BARRIER_MAX)
+    dist = np.empty(_BARRIER_MAX)
+    m = 0
+    reach = speed * dt / rate  # a cylinder farther than this cannot bind (|w| <= |v|)
+    for i in range(tab.shape[1]):
+        d = _sdf(x, tab, i, inflate, planar, top)
+        if not d < reach:
+            continue
+        if m == _BARRIER_MAX:  # keep the nearest
+            far = 0
+            for k in range(1, m):
+                if dist[k] > dist[far]:
+                    far = k
+            if d >= dist[far]:
+                continue
+            slot = far
+        else:
+            slot = m
+            m += 1
+        n = _normal(x, tab, i, planar)
+        nrm[slot, 0], nrm[slot, 1], nrm[slot, 2] = n
+        b[slot] = -rate * d / dt
+        dist[slot] = d
+    if m == 0 or _satisfies(w0, nrm, b, m):
+        return (w0[0], w0[1], w0[2])
+    best = w0
+    gap = math.inf
+    idx = np.zeros(3, dtype=np.int64)
+    for i in range(m):  # the active sets {i}, {i, j} and (in space) {i, j, l}, i < j < l
+        idx[0] = i
+        best, gap = _closer(w0, nrm, b, m, idx, 1, best, gap)
+        for j in range(i + 1, m):
+            idx[1] = j
+            best, gap = _closer(w0, nrm, b, m, idx, 2, best, gap)
+            for q in range(j + 1, m if not planar else 0):
+                idx[2] = q
+                best, gap = _closer(w0, nrm, b, m, idx, 3, best, gap)
+    if gap == math.inf:  # no feasible command (inside several at once): out of the deepest
+        deep = 0
+        for k in range(1, m):
+            if dist[k] < dist[deep]:
+                deep = k
+        idx[0] = deep
+        best, _ = _on_planes(w0, nrm, b, idx, 1)
+    return (best[0], best[1], 0.0 if planar else best[2])
 
 
 def modulate_obstacles(

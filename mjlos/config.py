@@ -144,9 +144,19 @@ class ControllerConfig:
     leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
     leash_min: float = 0.15  # the least share of its field the leash leaves the rover
     pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
+    # the rover's route (spec §7): its field aims along a shortest path among the grown
+    # cylinders instead of straight at the goal, so concave clusters are no trap
+    route: bool = True
+    route_lookahead: float = 5.0  # the aim is this far along the route past the rover [m]
+    route_resolution: float = 0.5  # the planning grid [m]
+    route_margin: float = 2.0  # cells this close to a grown cylinder cost more ... [m]
+    route_weight: float = 4.0  # ... up to 1 + this times a free one
     los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
     avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
+    # the barrier: a step may close at most this share of the clearance to any grown cylinder
+    # (0: off), spec §7; it binds where several modulations meet (touching cylinders)
+    barrier_rate: float = 0.5
     tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7
     away_taper: float = 0.1  # modulation fades out over this range of f̂·n > 0 (moving away)
     # a UAV that answers late: its approach speed is capped so it can stop in time (0: off)
@@ -180,6 +190,11 @@ class ControllerConfig:
         _require(self, "altitude", lambda v: 0 < v <= 1000, "a number in (0, 1000] m")
         _require(self, "lead", lambda v: v <= 1000, "a number in [0, 1000] m")
         _require(self, "leash_min", lambda v: 0 < v <= 1, "a number in (0, 1]")
+        _require(self, "barrier_rate", lambda v: 0 <= v <= 1, "a number in [0, 1]")
+        _require(self, "route_lookahead", lambda v: 0 < v <= 100, "a number in (0, 100] m")
+        _require(self, "route_resolution", lambda v: 0.05 <= v <= 5, "a number in [0.05, 5] m")
+        _require(self, "route_margin", lambda v: 0 < v <= 50, "a number in (0, 50] m")
+        _require(self, "route_weight", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
         _require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
         _require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
         _require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
@@ -236,4 +251,6 @@ PAPER_OVERRIDES = dict(
     brake_timeout=1e9,
     leash_free=1e9,
     pace_steps=0,
+    route=False,
+    barrier_rate=0.0,
 )

@@ -20,11 +20,13 @@ from mjlos.jit import pin, records
 from mjlos.los import controller_table
 from mjlos.modulation import anchor_table
 from mjlos.params import pack_params
+from mjlos.route import plan_route
 from mjlos.step import STATE, controller_step
 
 __all__ = ["ControlOutput", "Controller"]
 
 _BLOCK = 512  # diagnostics records allocated at a time
+_NO_ROUTE = np.zeros((0, 3))  # (the compiled step then aims straight at the goal)
 
 
 class ControlOutput(NamedTuple):
@@ -53,6 +55,8 @@ class Controller:
       config: a :class:`ControllerConfig` (``ControllerConfig.paper()`` for Algorithm 1 as printed).
       radius_u, radius_v: the vehicles' own radii [m]; obstacle avoidance keeps their hulls
         ``buffer`` away from the cylinders.
+      height_v: the rover's height [m]: it avoids cylinders based lower than this plus the
+        buffer and drives under the others.
     """
 
     def __init__(
@@ -63,6 +67,7 @@ class Controller:
         config: ControllerConfig | None = None,
         radius_u: float = 0.0,
         radius_v: float = 0.0,
+        height_v: float = 0.0,
     ):
         if not isinstance(obstacles, Cylinders):
             raise InputError(
@@ -70,7 +75,7 @@ class Controller:
             )
         if config is not None and not isinstance(config, ControllerConfig):
             raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
-        for name, r in (("radius_u", radius_u), ("radius_v", radius_v)):
+        for name, r in (("radius_u", radius_u), ("radius_v", radius_v), ("height_v", height_v)):
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r < 1e3:
                 raise InputError(f"{name}: expected a number in [0, 1000) m, got {r!r}")
         self.config = config if config is not None else ControllerConfig()
@@ -83,18 +88,20 @@ class Controller:
             )
         cfg = self.config
         check_outside("goal_u", self.goal_u, obstacles, radius_u + cfg.buffer, planar=False)
-        check_outside("goal_v", self.goal_v, obstacles, radius_v + cfg.buffer, planar=True)
-        self.radius_u, self.radius_v = float(radius_u), float(radius_v)
+        top = height_v + cfg.buffer
+        check_outside("goal_v", self.goal_v, obstacles, radius_v + cfg.buffer, True, top)
+        self.radius_u, self.radius_v, self.height_v = float(radius_u), float(radius_v), float(height_v)
         self._table, self._order = controller_table(obstacles)
         self._anchors = anchor_table(cfg)
-        self._params = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v)
+        self._params = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v, height_v)
         self._state = records(1, STATE)
         self.reset()
         self._block = records(_BLOCK, DIAGNOSTICS)
         self._next = 0
         x = np.zeros(3)
         out = records(1, DIAGNOSTICS)
-        pin(controller_step, x, x, self._table, self._anchors, self._params, self._state, out)
+        self._route = _NO_ROUTE
+        pin(controller_step, x, x, *self.compiled_args(), out)
 
     @classmethod
     def from_world(cls, world, config: ControllerConfig | None = None, **kwargs) -> Controller:
@@ -105,6 +112,29 @@ class Controller:
         the link never blocked)."""
         self._state[:] = records(1, STATE)
         self._state["clear_time"] = np.inf
+        self._route = _NO_ROUTE  # planned again from where the rover is at the next step
+
+    @property
+    def route(self) -> np.ndarray | None:
+        """The rover's route ``(K, 3)`` (:mod:`mjlos.route`), planned at the first step after a
+        reset; None before that or with ``config.route`` off."""
+        return self._route if len(self._route) else None
+
+    def compiled_args(self) -> tuple:
+        """The arguments of :func:`~mjlos.step.controller_step` after the two positions and
+        before the output record (to time or call the compiled step directly)."""
+        return self._table, self._anchors, self._route, self._params, self._state
+
+    def _plan(self, x_v) -> None:
+        cfg, p = self.config, self._params[0]
+        start = np.asarray(x_v, dtype=float)
+        if not np.all(np.isfinite(start)):
+            return  # the step reports it
+        route = plan_route(
+            self._table, start, self.goal_v, p["inflate_v"], p["top_v"],
+            cfg.route_resolution, cfg.route_margin, cfg.route_weight,
+        )  # fmt: skip
+        self._route = np.ascontiguousarray(route)
 
     @property
     def state(self) -> np.void:
@@ -121,15 +151,13 @@ class Controller:
         out = self._record()
         if len(x_u) != 3 or len(x_v) != 3:
             check_positions(x_u, x_v)  # raises, naming the bad one
+        if self.config.route and not len(self._route):
+            self._plan(check_positions(x_u, x_v)[1])
         try:
-            status = controller_step(
-                x_u, x_v, self._table, self._anchors, self._params, self._state, out
-            )
+            status = controller_step(x_u, x_v, *self.compiled_args(), out)
         except TypeError:  # not writable float64 vectors: convert (copy) and retry
             x_u, x_v = (np.array(x) for x in check_positions(x_u, x_v))
-            status = controller_step(
-                x_u, x_v, self._table, self._anchors, self._params, self._state, out
-            )
+            status = controller_step(x_u, x_v, *self.compiled_args(), out)
         if status:
             raise_for_status(status, x_u, x_v)
         rec = out[0]

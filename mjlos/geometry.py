@@ -164,10 +164,11 @@ def cylinder_sdf(p, tab, i: int, inflate: float) -> float:
 
 
 @njit
-def cylinder_planar_sdf(p, tab, i: int, inflate: float) -> float:
-    """The rover's view: signed horizontal distance to a ground-standing cylinder (base ``z_i <= 0``);
-    an elevated occluder, which the rover drives under, reads ``+inf``."""
-    if tab[Z0, i] > 0.0:
+def cylinder_planar_sdf(p, tab, i: int, inflate: float, top: float = 0.0) -> float:
+    """The rover's view: signed horizontal distance to a cylinder whose base is below the rover's
+    ``top`` (its height, and a margin; ``top = 0``: ground-standing cylinders only); a cylinder
+    based higher, which the rover drives under, reads ``+inf``."""
+    if tab[Z0, i] > top:
         return math.inf
     return radial_gap(p[0], p[1], tab, i, inflate)
 
@@ -316,14 +317,14 @@ def softmax_neg_into(values, kappa: float, out) -> None:
 
 # --- batches: loops over the scalar functions ----------------------------------------------------
 @njit
-def _point_table(points, tab, inflate: float, kind: int, out) -> None:
+def _point_table(points, tab, inflate: float, kind: int, top: float, out) -> None:
     for k in range(points.shape[0]):
         p = (points[k, 0], points[k, 1], points[k, 2])
         for i in range(tab.shape[1]):
             if kind == 0:
                 out[k, i] = cylinder_sdf(p, tab, i, inflate)
             elif kind == 1:
-                out[k, i] = cylinder_planar_sdf(p, tab, i, inflate)
+                out[k, i] = cylinder_planar_sdf(p, tab, i, inflate, top)
             else:
                 d_r = radial_gap(p[0], p[1], tab, i, inflate)
                 out[k, i] = printed_from_gaps(d_r, axial_gap(p[2], tab, i))
@@ -364,11 +365,11 @@ def _points(points: np.ndarray, name: str = "points") -> np.ndarray:
     return p
 
 
-def _per_point(points, cyl: Cylinders, inflate: float, kind: int) -> np.ndarray:
+def _per_point(points, cyl: Cylinders, inflate: float, kind: int, top: float = 0.0) -> np.ndarray:
     p = _points(points)
     flat = np.ascontiguousarray(p.reshape(-1, 3))
     out = np.empty((flat.shape[0], len(cyl)))
-    _point_table(flat, cyl.table(), float(inflate), kind, out)
+    _point_table(flat, cyl.table(), float(inflate), kind, float(top), out)
     return out.reshape(p.shape[:-1] + (len(cyl),))
 
 
@@ -377,9 +378,12 @@ def signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> 
     return _per_point(points, cyl, buffer, 0)
 
 
-def planar_signed_distance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
-    """The rover's signed horizontal distance, ``(..., 3) -> (..., N)``; elevated ones ``+inf``."""
-    return _per_point(points, cyl, buffer, 1)
+def planar_signed_distance(
+    points: np.ndarray, cyl: Cylinders, buffer: float = 0.0, top: float = 0.0
+) -> np.ndarray:
+    """The rover's signed horizontal distance, ``(..., 3) -> (..., N)``; cylinders based above
+    ``top`` (the rover's height; 0: every elevated one) read ``+inf``."""
+    return _per_point(points, cyl, buffer, 1, top)
 
 
 def printed_clearance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
@@ -405,14 +409,17 @@ def horizontal_normals(points: np.ndarray, cyl: Cylinders) -> np.ndarray:
     return _normals(points, cyl, 0.0, True)
 
 
-def check_outside(name: str, p: np.ndarray, cyl: Cylinders, buffer: float, planar: bool) -> None:
+def check_outside(
+    name: str, p: np.ndarray, cyl: Cylinders, buffer: float, planar: bool, top: float = 0.0
+) -> None:
     """Raise :class:`InputError` naming ``name`` if ``p`` lies inside a cylinder grown by ``buffer``.
 
-    ``planar`` judges a rover position by its horizontal distance to ground-standing cylinders.
+    ``planar`` judges a rover position by its horizontal distance to the cylinders based below
+    ``top`` (its height).
     """
     if len(cyl) == 0:
         return
-    d = (planar_signed_distance if planar else signed_distance)(p, cyl, buffer)
+    d = planar_signed_distance(p, cyl, buffer, top) if planar else signed_distance(p, cyl, buffer)
     if np.min(d) <= 0.0:
         i = int(np.argmin(d))
         raise InputError(

@@ -33,10 +33,15 @@ class Method:
         base = config if config is not None else ControllerConfig()
         return dataclasses.replace(base, **self.overrides) if self.overrides else base
 
-    def make(self, world, config: ControllerConfig | None = None, radius_u=0.0, radius_v=0.0):
+    def make(
+        self, world, config: ControllerConfig | None = None, radius_u=0.0, radius_v=0.0, height_v=0.0
+    ):
+        """The policy for ``world``; the vehicles' sizes as in :class:`~mjlos.controller.Controller`."""
         cfg = self.configure(config)
         if self.build is None:
-            return Controller.from_world(world, cfg, radius_u=radius_u, radius_v=radius_v)
+            return Controller.from_world(
+                world, cfg, radius_u=radius_u, radius_v=radius_v, height_v=height_v
+            )
         return self.build(world, cfg, radius_u, radius_v)
 
 

@@ -19,6 +19,7 @@ __all__ = [
     "lead_along_heading",
     "los_clear",
     "path_length",
+    "rover_step_collisions",
     "smoothness_deg",
     "stall_windows",
     "step_collisions",
@@ -53,10 +54,20 @@ def los_clear(x_u: np.ndarray, x_v: np.ndarray, obstacles: Cylinders) -> np.ndar
 
 
 def step_collisions(x: np.ndarray, obstacles: Cylinders, radius: float = 0.0) -> np.ndarray:
-    """Per step, does the straight move ``x_k → x_{k+1}`` bring the hull (a ball of ``radius``
-    around ``x``) into a true cylinder? ``(T−1,) bool``. The whole swept segment is tested, so a
-    step that tunnels through a thin obstacle counts."""
+    """Per step, does the straight move ``x_k → x_{k+1}`` bring the UAV's hull (a ball of
+    ``radius`` around ``x``) into a true cylinder? ``(T−1,) bool``. The whole swept segment is
+    tested, so a step that tunnels through a thin obstacle counts."""
     return segment_intersects(x[:-1], x[1:], obstacles, radius, radius).any(axis=-1)
+
+
+def rover_step_collisions(
+    x: np.ndarray, obstacles: Cylinders, radius: float = 0.0, height: float = 0.0
+) -> np.ndarray:
+    """:func:`step_collisions` for the rover, whose hull is an upright cylinder of ``radius`` and
+    ``height`` standing on its ground point: the swept segment at half height, the cylinders
+    grown by ``radius`` sideways and ``height/2`` up and down. ``(T−1,) bool``."""
+    mid = x * [1.0, 1.0, 0.0] + [0.0, 0.0, 0.5 * height]
+    return segment_intersects(mid[:-1], mid[1:], obstacles, radius, 0.5 * height).any(axis=-1)
 
 
 def lead_along_heading(x_u: np.ndarray, x_v: np.ndarray, goal_v: np.ndarray) -> np.ndarray:
@@ -88,17 +99,19 @@ def stall_windows(x_u, x_v, away: np.ndarray, dt: float) -> list[tuple[int, int]
     return out
 
 
-def derived_columns(traj, world) -> dict[str, np.ndarray]:
+def derived_columns(traj, world, height_v: float = 0.0) -> dict[str, np.ndarray]:
     """Per-row columns judged by exact geometry: ``los_exact``, ``clearance_u``, ``clearance_v``
-    (signed distance of each vehicle to the nearest true cylinder, the rover's horizontal) and
-    ``lead`` (eq. 4 from the positions)."""
+    (signed distance of each vehicle to the nearest true cylinder, the rover's horizontal to
+    those based below its height ``height_v``) and ``lead`` (eq. 4 from the positions)."""
     obs = world.obstacles
     x_v = traj.x_v * [1.0, 1.0, 0.0]
     inf = np.full(len(traj.t), np.inf)
     return {
         "los_exact": los_clear(traj.x_u, x_v, obs),
         "clearance_u": signed_distance(traj.x_u, obs).min(axis=-1) if len(obs) else inf,
-        "clearance_v": planar_signed_distance(x_v, obs).min(axis=-1) if len(obs) else inf,
+        "clearance_v": planar_signed_distance(x_v, obs, 0.0, height_v).min(axis=-1)
+        if len(obs)
+        else inf,
         "lead": lead_along_heading(traj.x_u, x_v, world.goal_v),
     }
 
@@ -111,25 +124,27 @@ def episode_metrics(
     radius_v: float = 0.0,
     goal_tol: float = 1.0,
     eps_los: float = 1e-3,
+    height_v: float = 0.0,
 ) -> dict:
     """Every metric of one episode as a JSON-ready dict (units in the key names).
 
-    Collisions and clearances are measured from the vehicles' hulls (balls of ``radius_u``,
-    ``radius_v``). The lead metrics cover the cruise: the steps where the rover is farther than
-    ``target_lead`` from its goal (beyond that the UAV, waiting above the final goal, cannot
+    Collisions and clearances are measured from the vehicles' hulls (a ball of ``radius_u``; an
+    upright cylinder of ``radius_v`` and ``height_v``, :func:`rover_step_collisions`). The lead
+    metrics cover the cruise: the steps where the rover is farther than ``target_lead`` from its
+    goal (beyond that the UAV, waiting above the final goal, cannot
     lead by the target). ``stalled``: both vehicles below 0.1 m/s for 5 s or more while not both
     at their goals.
     """
     obs = world.obstacles
     steps = traj.steps
     x_v = traj.x_v * [1.0, 1.0, 0.0]
-    cols = derived_columns(traj, world)
+    cols = derived_columns(traj, world, height_v)
     l_u, l_v = path_length(traj.x_u), path_length(x_v)
     ct = traj.diagnostics["compute_time"]
     ct = ct[:-1] if steps > 0 else ct
     t_exec = float(np.sum(ct))
     col_u = step_collisions(traj.x_u, obs, radius_u)
-    col_v = step_collisions(x_v, obs, radius_v)
+    col_v = rover_step_collisions(x_v, obs, radius_v, height_v)
     los = cols["los_exact"]
     length = l_u + l_v
     dist_v = np.linalg.norm(world.goal_v[:2] - x_v[:, :2], axis=1)
@@ -186,19 +201,25 @@ def _runs(mask: np.ndarray) -> list[int]:
     return runs
 
 
-def failure_cause(traj, world, metrics: dict, radius_u: float = 0.0, radius_v: float = 0.0) -> str:
+def failure_cause(
+    traj, world, metrics: dict, radius_u: float = 0.0, radius_v: float = 0.0, height_v: float = 0.0
+) -> str:
     """A one-line cause for an episode that collided, stalled or missed a goal ('' if fine)."""
     obs = world.obstacles
     causes = []
     x_v = traj.x_v * [1.0, 1.0, 0.0]
     if metrics["collisions"]:
-        for who, x, r in (("UAV", traj.x_u, radius_u), ("UGV", x_v, radius_v)):
-            hits = step_collisions(x, obs, r)
+        lift = np.array([0.0, 0.0, 0.5 * height_v])
+        for who, at, x, r, pad in (
+            ("UAV", traj.x_u, traj.x_u, radius_u, radius_u),
+            ("UGV", x_v, x_v + lift, radius_v, 0.5 * height_v),
+        ):
+            hits = segment_intersects(x[:-1], x[1:], obs, r, pad).any(axis=-1)
             if hits.any():
                 k = int(np.argmax(hits))
-                i = int(np.argmax(segment_intersects(x[k], x[k + 1], obs, r, r)))
+                i = int(np.argmax(segment_intersects(x[k], x[k + 1], obs, r, pad)))
                 causes.append(
-                    f"{who} entered obstacle {i} at step {k} (x = {np.round(x[k], 1).tolist()})"
+                    f"{who} entered obstacle {i} at step {k} (x = {np.round(at[k], 1).tolist()})"
                 )
     dist_v = np.linalg.norm(world.goal_v[:2] - x_v[:, :2], axis=1)
     away = (np.linalg.norm(traj.x_u - world.goal_u, axis=1) > 1.0) | (dist_v > 1.0)
@@ -221,7 +242,11 @@ def failure_cause(traj, world, metrics: dict, radius_u: float = 0.0, radius_v: f
             speed = path_length(tail) / max(len(tail) - 1, 1) / traj.dt
             where = ""
             if len(obs):
-                dd = (planar_signed_distance if planar else signed_distance)(x[-1], obs)
+                dd = (
+                    planar_signed_distance(x[-1], obs, 0.0, height_v)
+                    if planar
+                    else signed_distance(x[-1], obs)
+                )
                 i = int(np.argmin(dd))
                 where = f", nearest obstacle {i} at {dd[i]:.2f} m"
             state = "stopped" if speed < STALL_SPEED else f"still moving ({speed:.2f} m/s)"

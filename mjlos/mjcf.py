@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 from importlib import resources
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -23,10 +24,11 @@ __all__ = [
     "OBSTACLE_GROUP",
     "START_KEY",
     "USERDATA",
+    "VehicleSizes",
     "build_spec",
     "obstacle_name",
     "to_xml",
-    "vehicle_radii",
+    "vehicle_sizes",
 ]
 
 FIDELITIES = ("kinematic", "dynamic")
@@ -160,14 +162,18 @@ def _add_start_key(spec: mujoco.MjSpec, fidelity: str, yaw: float) -> None:
     spec.add_key(name=START_KEY, qpos=qpos.tolist(), act=act.tolist(), ctrl=ctrl.tolist())
 
 
-@lru_cache(maxsize=4)
-def vehicle_radii(fidelity: str = "kinematic") -> tuple[float, float]:
-    """``(r_u, r_v)``: how far each vehicle's collision geoms reach from its reference site [m].
+class VehicleSizes(NamedTuple):
+    """How far each vehicle's collision geoms reach [m] (spec §7, vehicles have size)."""
 
-    The UAV's is a sphere radius about its centre (it moves in 3D); the rover's a horizontal
-    radius about its ground point (it moves in the plane). Read from the compiled vehicle models,
-    so a changed asset changes the margins the controller keeps (spec §7, vehicles have size).
-    """
+    radius_u: float  # the UAV's: a ball about its centre (it moves in 3D)
+    radius_v: float  # the rover's: a horizontal radius about its ground point
+    height_v: float  # the rover's top above the ground: it drives under anything based higher
+
+
+@lru_cache(maxsize=4)
+def vehicle_sizes(fidelity: str = "kinematic") -> VehicleSizes:
+    """The vehicles' sizes of a MuJoCo fidelity, read from the compiled vehicle models, so a
+    changed asset changes the margins the controller keeps and the hull the metrics judge."""
     if fidelity not in FIDELITIES:
         raise InputError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
     out = []
@@ -176,23 +182,37 @@ def vehicle_radii(fidelity: str = "kinematic") -> tuple[float, float]:
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         c = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "center")]
-        reach = 0.0
+        reach = top = 0.0
         for g in range(m.ngeom):
             if not (m.geom_contype[g] or m.geom_conaffinity[g]):
                 continue  # visual only
             off = d.geom_xpos[g] - c
             if planar:
                 reach = max(reach, float(np.hypot(off[0], off[1]) + _planar_bound(m, g)))
+                top = max(top, float(off[2] + _upper_bound(m, g)))
             else:
                 reach = max(reach, float(np.linalg.norm(off) + m.geom_rbound[g]))
-        out.append(reach)
-    return out[0], out[1]
+        out += [reach] if not planar else [reach, top]
+    return VehicleSizes(*out)
 
 
 def _planar_bound(m: mujoco.MjModel, g: int) -> float:
     """Horizontal bounding radius of an upright geom (a box's half-diagonal, else rbound)."""
     if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
         return float(np.hypot(m.geom_size[g, 0], m.geom_size[g, 1]))
+    return float(m.geom_rbound[g])
+
+
+def _upper_bound(m: mujoco.MjModel, g: int) -> float:
+    """How far an upright geom reaches above its centre (a box's or cylinder's half-height, a
+    sphere's radius, else rbound)."""
+    t, size = m.geom_type[g], m.geom_size[g]
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        return float(size[2])
+    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        return float(size[1])
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(size[0])
     return float(m.geom_rbound[g])
 
 

@@ -29,6 +29,7 @@ PARAMS = np.dtype(
         ("buffer", _F),
         ("inflate_u", _F),  # UAV: cylinders grow by its radius + buffer for avoidance [m]
         ("inflate_v", _F),  # rover: the same with its footprint radius [m]
+        ("top_v", _F),  # rover: it avoids cylinders based below its height + buffer [m]
         ("blockage_buffer", _F),
         ("kappa", _F),
         ("kappa_c", _F),
@@ -77,12 +78,15 @@ PARAMS = np.dtype(
         ("leash_span", _F),
         ("leash_min", _F),
         ("pace_steps", _I),
+        ("route", _B),
+        ("route_lookahead", _F),
         ("los_modulation", _B),
         ("avoidance", _B),
         ("approach_accel_u", _F),
         ("approach_delay_u", _F),
         ("accel_limit_u", _F),
         ("gamma_scale", _F),
+        ("barrier_rate", _F),
         ("tangent_bias", _F),
         ("away_taper", _F),
         ("k_l", _F),
@@ -101,8 +105,9 @@ def pack_params(
     goal_v=(0.0, 0.0, 0.0),
     radius_u: float = 0.0,
     radius_v: float = 0.0,
+    height_v: float = 0.0,
 ) -> np.ndarray:
-    """A one-element :data:`PARAMS` array for ``config``, the final goals and the vehicles' radii."""
+    """A one-element :data:`PARAMS` array for ``config``, the final goals and the vehicles' sizes."""
     c = config
     rec = records(1, PARAMS)
     r = rec[0]
@@ -113,6 +118,7 @@ def pack_params(
     r["cruise_v"] = np.inf if c.cruise_v is None else c.cruise_v
     r["inflate_u"] = radius_u + c.buffer
     r["inflate_v"] = radius_v + c.buffer
+    r["top_v"] = height_v + c.buffer
     r["printed_clearance"] = c.clearance == "printed"
     r["centroid_reference"] = c.reference == "centroid"
     r["softmin_blockage"] = c.blockage == "softmin"

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import approach_limit, obstacle_modulation
+from mjlos.avoidance import approach_limit, barrier_filter, obstacle_modulation
 from mjlos.fields import (
     ahead_push,
     ahead_score,
@@ -28,6 +28,7 @@ from mjlos.fields import (
 from mjlos.jit import njit
 from mjlos.los import assess
 from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
+from mjlos.route import route_carrot
 from mjlos.vec3 import add, dot, norm, scale, sub
 from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
@@ -47,6 +48,7 @@ STATE = np.dtype(
         ("v_v", np.float64, (3,)),  # the last rover command, for the prediction [m/s]
         ("v_set", np.bool_),  # a command has been given ...
         ("v_u", np.float64, (3,)),  # ... this UAV command last [m/s] (the accel limit)
+        ("route_seg", np.int64),  # the route segment the rover was last projected on
     ],
     align=True,
 )
@@ -69,9 +71,10 @@ def _finite(v) -> bool:
 
 
 @njit
-def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
+def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> int:
     """One step of the proposed controller into ``out[0]``; returns a status (0: ok, see
-    :data:`mjlos.diagnostics.STATUS`). ``state[0]`` is read and, on success, updated."""
+    :data:`mjlos.diagnostics.STATUS`). ``state[0]`` is read and, on success, updated.
+    ``route (K, 3)`` is the rover's (:mod:`mjlos.route`; used when ``p.route`` and K >= 2)."""
     p = params[0]
     s = state[0]
     d = out[0]
@@ -83,7 +86,12 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
         return 2
     goal_u = (p.goal_u[0], p.goal_u[1], p.goal_u[2])
     goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
-    t_hat = ugv_forward(x_v, goal_v)  # eq. 3
+    aim, ahead, seg = goal_v, goal_v, s.route_seg
+    if p.route and route.shape[0] >= 2:  # spec §7: along the route, not straight at the goal
+        aim, seg, _ = route_carrot(route, x_v, s.route_seg, p.route_lookahead)
+        # the heading: towards where the rover will be a lead on, so the UAV scouts its way
+        ahead, _, _ = route_carrot(route, x_v, seg, max(p.lead, p.route_lookahead))
+    t_hat = ugv_forward(x_v, ahead)  # eq. 3 (towards the route a lead on)
     n = tab.shape[1]
     clr = np.empty((p.n_samples, n))
     delta_min = np.empty(n)
@@ -108,7 +116,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
             ahead = p.predict_steps * p.predict_dt * p.v_max_v
             reach = math.hypot(lead, p.search_lateral * p.lateral_step) + ahead
             near = near_table(x_v, tab, reach + p.inflate_u + p.los_margin)
-            predict_rover(x_v, goal_v, near, p, path)
+            predict_rover(x_v, goal_v, near, route, seg, p, path)
             current = (s.vp_index[0], s.vp_index[1], s.vp_index[2], s.vp_valid)
             vp = choose_viewpoint(x_u, x_v, path, t_hat, lead, recovering, current, p, near)
         else:
@@ -149,7 +157,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
         x_next = (path[q, 0], path[q, 1], 0.0)
         c = link_clearance(x_u, x_next, near, p.los_margin)
         leash = min(leash, max(p.leash_min, min(1.0, c / p.los_margin)))
-    f_v = scale(nominal_field(x_v, goal_v, p.mu_v, p.cruise_v), keep * leash)
+    f_v = scale(nominal_field(x_v, aim, p.mu_v, p.cruise_v), keep * leash)
 
     if p.los_modulation:
         lam = eigenvalues(los.phi_bar, anchors, p.eta, p.delta_lambda)  # eqs. 37-38
@@ -164,7 +172,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
             x_u, v_u, tab, p.inflate_u, p.gamma_scale, p.tangent_bias, p.away_taper, False
         )
         v_v = obstacle_modulation(
-            x_v, v_v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True
+            x_v, v_v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
         )
     v_u = saturate(v_u, p.v_max_u)
     if p.approach_accel_u > 0.0:  # a UAV that answers late (spec §7, the dynamic vehicles)
@@ -176,9 +184,13 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
             v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
     v_v = saturate(v_v, p.v_max_v)
     v_v = (v_v[0], v_v[1], 0.0)
+    if p.barrier_rate > 0.0:  # spec §7: no step enters a grown cylinder, whatever came before
+        v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, p.barrier_rate, p.dt, False)
+        v_v = barrier_filter(x_v, v_v, tab, p.inflate_v, p.barrier_rate, p.dt, True, p.top_v)
     if not (_finite(v_u) and _finite(v_v)):
         return 3
 
+    s.route_seg = seg
     s.fallback_u = fb_u
     s.fallback_v = fb_v
     s.vp_valid = vp[4] and not p.fixed_uav_goal

@@ -124,17 +124,18 @@ def run(
 ) -> Episode:
     """Run ``options.method`` in ``world`` at ``options.fidelity`` and measure the episode."""
     opts = options if options is not None else RunOptions()
-    world.validate(0.0)
+    size = vehicle_sizes(opts.fidelity)
+    r_u, r_v, h_v = size
+    world.validate(0.0, r_u, r_v, h_v)  # no vehicle starts or ends inside an obstacle
     shared = fidelity_config(opts.config, opts.fidelity)
     cfg = method_config(opts.method, shared)
-    r_u, r_v = vehicle_radii("kinematic" if opts.fidelity == "rollout" else opts.fidelity)
-    policy = make_policy(opts.method, world, shared, radius_u=r_u, radius_v=r_v)
+    policy = make_policy(opts.method, world, shared, radius_u=r_u, radius_v=r_v, height_v=h_v)
     plant = _plant(world, opts, cfg)
     traj = run_episode(
         policy, plant, world.goal_u, world.goal_v, opts.max_steps, opts.goal_tol, on_step
     )
     m = episode_metrics(
-        traj, world, _target_lead(cfg), radius_u=r_u, radius_v=r_v, goal_tol=opts.goal_tol
+        traj, world, _target_lead(cfg), r_u, r_v, goal_tol=opts.goal_tol, height_v=h_v
     )
     m.update(plant.summary())
     if "los_ray" in traj.extras:
@@ -146,7 +147,7 @@ def run(
         fidelity=opts.fidelity,
         run_key=run_key(world, opts),
     )
-    m["failure"] = failure_cause(traj, world, m, r_u, r_v)
+    m["failure"] = failure_cause(traj, world, m, r_u, r_v, h_v)
     return Episode(world, opts, traj, m)
 
 
@@ -161,12 +162,12 @@ def fidelity_config(config: ControllerConfig, fidelity: str) -> ControllerConfig
     return dataclasses.replace(config, **QuadrotorGains().command_limits())
 
 
-def vehicle_radii(fidelity: str) -> tuple[float, float]:
-    """The vehicles' radii of a MuJoCo fidelity, read from its models (:func:`mjlos.mjcf.vehicle_radii`;
+def vehicle_sizes(fidelity: str):
+    """The vehicles' sizes at a fidelity, read from its models (:func:`mjlos.mjcf.vehicle_sizes`;
     the rollout uses the kinematic ones)."""
     from mjlos import mjcf  # reads the vehicle assets with MuJoCo
 
-    return mjcf.vehicle_radii(fidelity)
+    return mjcf.vehicle_sizes("kinematic" if fidelity == "rollout" else fidelity)
 
 
 def _target_lead(cfg: ControllerConfig) -> float:
@@ -185,7 +186,8 @@ def save(episode: Episode, folder: str | os.PathLike) -> Path:
         from mjlos import mjcf
 
         atomic_write_text(out / "world.xml", mjcf.to_xml(world, opts.fidelity))
-    atomic_savez(out / "trajectory.npz", **{**traj.columns(), **derived_columns(traj, world)})
+    derived = derived_columns(traj, world, vehicle_sizes(opts.fidelity).height_v)
+    atomic_savez(out / "trajectory.npz", **{**traj.columns(), **derived})
     atomic_write_json(
         out / "metrics.json",
         {**episode.metrics, "options": opts.key(), "config": dataclasses.asdict(used)},

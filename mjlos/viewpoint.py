@@ -28,10 +28,11 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import obstacle_modulation
+from mjlos.avoidance import barrier_filter, obstacle_modulation
 from mjlos.fields import nominal_field, saturate
 from mjlos.geometry import CX, CY, R, cylinder_sdf, segment_xy_clearance, xy_gap
 from mjlos.jit import njit
+from mjlos.route import route_carrot
 
 __all__ = [
     "choose_viewpoint",
@@ -68,17 +69,22 @@ def near_table(x_v, tab, reach: float) -> np.ndarray:
 
 
 @njit
-def predict_rover(x_v, goal_v, near, p, out) -> None:
+def predict_rover(x_v, goal_v, near, route, seg: int, p, out) -> None:
     """The rover's path ``out (K, 3)``: ``K`` steps of ``p.predict_dt`` seconds of its own field
-    (eq. 1 at cruise speed, then its obstacle modulation), from ``x_v``. The LOS terms that would
-    slow it are left out: a guide to where it goes, not how fast."""
+    (eq. 1 at cruise speed towards its aim on the route, or the goal, then its obstacle
+    modulation and barrier), from ``x_v``. The LOS terms that would slow it are left out: a
+    guide to where it goes, not how fast."""
     x = (x_v[0], x_v[1], 0.0)
+    aim = (goal_v[0], goal_v[1], goal_v[2])
     for k in range(out.shape[0]):
-        f = nominal_field(x, goal_v, p.mu_v, p.cruise_v)
+        if p.route and route.shape[0] >= 2:
+            aim, seg, _ = route_carrot(route, x, seg, p.route_lookahead)
+        f = nominal_field(x, aim, p.mu_v, p.cruise_v)
         v = obstacle_modulation(
-            x, f, near, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True
+            x, f, near, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
         )
         v = saturate(v, p.v_max_v)
+        v = barrier_filter(x, v, near, p.inflate_v, p.barrier_rate, p.predict_dt, True, p.top_v)
         x = (x[0] + p.predict_dt * v[0], x[1] + p.predict_dt * v[1], 0.0)
         out[k, 0], out[k, 1], out[k, 2] = x
 
@@ -97,7 +103,7 @@ def link_clearance(a, b, near, pad: float) -> float:
 def _fits(c, near, inflate: float) -> bool:
     """A hull of radius ``inflate`` at ``c`` is clear of every cylinder."""
     for i in range(near.shape[1]):
-        if cylinder_sdf(c, near, i, inflate) <= 0.0:
+        if cylinder_sdf(c, near, i, 0.0) <= inflate:  # a ball: the top face gets the margin too
             return False
     return True
 

@@ -37,7 +37,8 @@ class WorldConfig:
     h_min: float = 10.0  # Table 3
     h_max: float = 30.0  # Table 3
     field_size: float = 100.0  # obstacle centres drawn in [0, L]² (spec §7: ~100 m field)
-    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (spec §7)
+    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (spec §7); < 0: overlaps
+    cluster: float = 0.0  # share of cylinders set against one already placed (clutter), [0, 1]
     keep_out: float = 8.0  # minimum edge distance from any start or goal
     start_v: tuple[float, float] = (0.0, 0.0)  # UGV start (x, y), z = 0
     goal_v: tuple[float, float] = (100.0, 100.0)  # UGV goal (x, y): a ~141 m mission
@@ -70,7 +71,14 @@ class WorldConfig:
         for name in ("field_size", "altitude"):
             if getattr(self, name) <= 0:
                 raise InputError(f"WorldConfig.{name}: expected > 0, got {getattr(self, name)!r}")
-        for name in ("min_gap", "keep_out", "uav_ahead", "margin"):
+        if not -self.r_min <= self.min_gap:
+            raise InputError(
+                f"WorldConfig.min_gap: expected >= -r_min={-self.r_min} (overlaps shallower "
+                f"than the smallest radius), got {self.min_gap!r}"
+            )
+        if not 0.0 <= self.cluster <= 1.0:
+            raise InputError(f"WorldConfig.cluster: expected a share in [0, 1], got {self.cluster!r}")
+        for name in ("keep_out", "uav_ahead", "margin"):
             if getattr(self, name) < 0:
                 raise InputError(f"WorldConfig.{name}: expected >= 0, got {getattr(self, name)!r}")
         for name in ("elevated_base", "elevated_height"):
@@ -82,6 +90,8 @@ class WorldConfig:
 PRESETS: dict[str, WorldConfig] = {
     "sparse": WorldConfig(n_obstacles=30),
     "dense": WorldConfig(n_obstacles=45),
+    # touching and overlapping cylinders: half of them set against another, up to 2 m deep
+    "clutter": WorldConfig(n_obstacles=45, min_gap=-2.0, cluster=0.5),
 }
 
 
@@ -138,8 +148,12 @@ class World:
                     f"World.{name}: the rover lives on z = 0, got z = {getattr(self, name)[2]}"
                 )
 
-    def validate(self, buffer: float = 0.0) -> World:
-        """Raise ``ValueError`` if a start or goal lies outside the box or inside an obstacle."""
+    def validate(
+        self, buffer: float = 0.0, radius_u: float = 0.0, radius_v: float = 0.0, height_v: float = 0.0
+    ) -> World:
+        """Raise :class:`InputError` if a start or goal lies outside the box, or if a vehicle
+        there (the UAV a ball of ``radius_u``, the rover an upright cylinder of ``radius_v`` and
+        ``height_v``) would be closer than ``buffer`` to an obstacle."""
         lo = np.array(self.bounds[0::2])
         hi = np.array(self.bounds[1::2])
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
@@ -148,7 +162,9 @@ class World:
                 raise InputError(
                     f"World.{name}: {p.tolist()} lies outside the workspace bounds {self.bounds}"
                 )
-            check_outside(f"World.{name}", p, self.obstacles, buffer, planar=name.endswith("_v"))
+            rover = name.endswith("_v")
+            margin = buffer + (radius_v if rover else radius_u)
+            check_outside(f"World.{name}", p, self.obstacles, margin, rover, height_v + buffer)
         return self
 
     # --- JSON -----------------------------------------------------------------------------
@@ -270,11 +286,23 @@ def _free(c: np.ndarray, r: float, keep: np.ndarray, cfg: WorldConfig, xy, rad) 
 
 
 def _place(rng, r: float, keep, cfg: WorldConfig, xy, rad):
-    """A centre for a cylinder of radius ``r``: the first free one of up to ``cfg.max_tries``
+    """A centre for a cylinder of radius ``r``: with probability ``cfg.cluster`` the first free
+    one of 64 spots against placed cylinders; else the first free one of up to ``cfg.max_tries``
     uniform draws (drawn 64 at a time), else a uniform pick among the free nodes of a
     :data:`_GRID` grid over the field (the same stream); None if there is no room at that
     resolution."""
     L = cfg.field_size
+    if cfg.cluster > 0.0 and len(rad) and rng.random() < cfg.cluster:
+        # against a placed cylinder: edge gap uniform in [min_gap, 0] (touching or overlapping)
+        j = rng.integers(len(rad), size=64)
+        theta = rng.random(64) * (2.0 * np.pi)
+        gap = cfg.min_gap * rng.random(64) if cfg.min_gap < 0 else np.full(64, cfg.min_gap)
+        dist = rad[j] + r + gap + 1e-9  # (no rounding below the minimum gap)
+        c = xy[j] + dist[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
+        inside = np.all((c >= 0.0) & (c <= L), axis=1)
+        ok = np.flatnonzero(inside & _free(c, r, keep, cfg, xy, rad))
+        if len(ok):
+            return c[ok[0]]
     for _ in range(max(1, cfg.max_tries // 64)):
         c = rng.random((64, 2)) * L
         ok = np.flatnonzero(_free(c, r, keep, cfg, xy, rad))

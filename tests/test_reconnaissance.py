@@ -31,10 +31,12 @@ def _episode(world, **config):
 
 def test_straight_ahead_blocked_a_lateral_spot_is_taken():
     """The spot 10 m straight ahead lies inside a tower in the rover's way: the UAV scouts from
-    the side instead, never enters the tower, and the link holds while the rover passes it."""
+    the side instead, never enters the tower, and the link holds while the rover passes it.
+    (Without the route, so the rover's heading keeps pointing through the tower as it slides
+    round it; with the route the heading bends round it and the spot ahead is clear.)"""
     world = _scene((5.0, 0.0, 20.0))
     assert signed_distance(np.array([10.0, 0.0, 20.0]), TOWER)[0] < 0  # straight ahead: inside
-    ep = _episode(world)
+    ep = _episode(world, route=False)
     tr, m = ep.trajectory, ep.metrics
     assert m["reached"] and m["collisions"] == 0 and not m["stalled"], m["failure"]
     near = np.linalg.norm(tr.x_v[:, :2] - [12.0, 0.0], axis=1) < 12.0  # the rover passing
@@ -108,23 +110,14 @@ def _study(preset, mission, seeds=range(20)):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("preset", "mission", "los_mean", "lead_ratio"),
-    [
-        ("dense", "forward", 0.99, 0.8),
-        ("sparse", "forward", 0.99, 0.8),
-        ("sparse", "lead15", 0.99, 0.8),
-        ("sparse", "fig8", 0.99, 0.8),
-        ("dense", "fig8", 0.99, 0.7),
-        ("dense", "lead15", 0.985, 0.6),
-    ],
-)
-def test_forward_reconnaissance_closed_loop(preset, mission, los_mean, lead_ratio):
-    """Both goals on every seed, 0 collisions, 0 stalls, exact LOS on >= 95 % of the steps of
-    every seed and on ``los_mean`` of them on average, and the median lead (over seeds, of each
-    episode's median) at least ``lead_ratio`` × the target. Issue 8 asks 99 % and 0.8×; dense
-    lead-15 and dense Fig. 8 fall short (over seeds 0-99: LOS 99.3 %, lead 0.64× and 0.78×; on
-    these 20 seeds dense lead-15 keeps LOS on 98.97 %): pinned at what they do."""
+@pytest.mark.parametrize("mission", ["forward", "lead15", "fig8"])
+@pytest.mark.parametrize("preset", ["dense", "sparse"])
+def test_forward_reconnaissance_closed_loop(preset, mission):
+    """Issue 8's bar: both goals on every seed, 0 collisions, 0 stalls, exact LOS on >= 95 % of
+    the steps of every seed and on >= 99 % of them on average, and the median lead (over seeds,
+    of each episode's median) at least 0.8 × the target. (On these 20 seeds the worst case,
+    dense lead-15, keeps LOS on 99.7 % with a lead of 13.6 m; seeds 0-99 are in the docs.)"""
+    los_mean, lead_ratio = 0.99, 0.8
     rows = _study(preset, mission)
     target = MISSIONS[mission].lead
     failures = [f"seed {r['seed']}: {r['failure']}" for r in rows if r["failure"]]

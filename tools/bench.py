@@ -66,7 +66,7 @@ def time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int = 
 def time_compiled(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
     """Per-step wall time of the bare compiled call (one preallocated record) [µs]."""
     out = np.zeros(1, DIAGNOSTICS)
-    args = (ctl._table, ctl._anchors, ctl._params, ctl._state, out)
+    args = (*ctl.compiled_args(), out)
     clock = time.perf_counter_ns
     res = np.empty(len(x_u))
     for k, (a, b) in enumerate(zip(x_u, x_v)):
