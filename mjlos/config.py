@@ -12,7 +12,7 @@ from dataclasses import dataclass, fields
 
 from mjlos.errors import InputError
 
-__all__ = ["PAPER_OVERRIDES", "TABLE2_ANCHORS", "ControllerConfig", "check_fields"]
+__all__ = ["MAX_NUMBER", "PAPER_OVERRIDES", "TABLE2_ANCHORS", "ControllerConfig", "check_fields"]
 
 TABLE2_ANCHORS = (0.0, 0.2, 0.5, 0.8, 0.99)
 
@@ -25,20 +25,22 @@ _CHOICES = {
 }
 
 
+MAX_NUMBER = 1e9  # every real field lies within ±MAX_NUMBER (1e9 also stands for "never")
+
+
 def _finite(x) -> bool:
-    """A real number (not a bool) that is finite as a float (a huge int is not)."""
+    """A real number (not a bool) within ±:data:`MAX_NUMBER` (so NaN, ±inf, huge ints fail):
+    beyond it products of gains and distances overflow and the step has no finite answer."""
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         return False
-    try:
-        return math.isfinite(x)
-    except OverflowError:
-        return False
+    return abs(x) <= MAX_NUMBER  # exact for ints; False for NaN
 
 
 def check_fields(obj, choices: dict[str, tuple] | None = None) -> None:
     """Check every field of a config dataclass against its annotation; :class:`InputError` names
-    the field, the value and what was expected. ``float`` fields take real numbers (not bools),
-    ``int`` fields integers, ``bool`` fields ``True``/``False``, tuples finite numbers."""
+    the field, the value and what was expected. ``float`` fields take real numbers (not bools)
+    within ±:data:`MAX_NUMBER`, ``int`` fields integers, ``bool`` fields ``True``/``False``, tuples
+    such numbers."""
     cls = type(obj).__name__
     hints = typing.get_type_hints(type(obj))
     for f in fields(obj):
@@ -56,12 +58,16 @@ def check_fields(obj, choices: dict[str, tuple] | None = None) -> None:
                 raise InputError(f"{where}: expected an integer, got {v!r}")
         elif "tuple" in hint:
             if not isinstance(v, tuple) or not all(_finite(x) for x in v):
-                raise InputError(f"{where}: expected a tuple of finite numbers, got {v!r}")
+                raise InputError(
+                    f"{where}: expected a tuple of finite numbers within ±{MAX_NUMBER:g}, got {v!r}"
+                )
         elif "float" in hint:
             if v is None and "None" in hint:
                 continue
             if not _finite(v):
-                raise InputError(f"{where}: expected a finite number, got {v!r}")
+                raise InputError(
+                    f"{where}: expected a finite number within ±{MAX_NUMBER:g}, got {v!r}"
+                )
 
 
 def _require(obj, names: str, test, expected: str) -> None:

@@ -302,3 +302,11 @@ def test_found_commands_keep_the_speed_limits(x_u, x_v):
     out = ctl.step(np.array(x_u), np.array(x_v))
     assert np.linalg.norm(out.v_u) <= ctl.config.v_max_u * (1 + 1e-9)
     assert np.linalg.norm(out.v_v) <= ctl.config.v_max_v * (1 + 1e-9)
+
+
+def test_found_a_huge_gain_is_refused_not_an_overflowing_step():
+    with pytest.raises(InputError, match=r"ControllerConfig.mu_u: expected a finite number within"):
+        ControllerConfig(mu_u=4.66820149302163e307)
+    ctl = Controller.from_world(WORLD0, ControllerConfig(mu_u=1e9, kappa=1e9))  # the limit: finite
+    out = ctl.step(WORLD0.start_u, WORLD0.start_v)
+    assert np.all(np.isfinite(out.v_u)) and np.all(np.isfinite(out.v_v))

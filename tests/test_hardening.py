@@ -438,7 +438,7 @@ def test_seed_and_seeds_together_are_refused(capsys):
 @pytest.mark.parametrize(
     "make,needle",
     [
-        (lambda: ControllerConfig(dt=True), "ControllerConfig.dt: expected a finite number, got True"),
+        (lambda: ControllerConfig(dt=True), "ControllerConfig.dt: expected a finite number within ±1e+09, got True"),
         (lambda: ControllerConfig(avoidance="no"), "ControllerConfig.avoidance: expected True or False"),
         (lambda: ControllerConfig(n_samples=10**6), "ControllerConfig.n_samples: expected an integer in [2, 10000]"),
         (lambda: WorldConfig(uav_ahead=1e6), "WorldConfig.uav_ahead"),
