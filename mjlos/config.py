@@ -151,6 +151,14 @@ class ControllerConfig:
     route_resolution: float = 0.5  # the planning grid [m]
     route_margin: float = 2.0  # cells this close to a grown cylinder cost more ... [m]
     route_weight: float = 4.0  # ... up to 1 + this times a free one
+    route_shade: float = 8.0  # ... and a cell under an elevated occluder this much more
+    # the UAV's escape from a local minimum (spec §7): no headway for a while -> a planned detour
+    detour: bool = True
+    detour_after: float = 0.5  # no headway this long [s] ...
+    detour_speed: float = 0.3  # ... meaning less than this towards the goal [m/s] ...
+    detour_far: float = 2.0  # ... while farther than this from it [m]
+    detour_lookahead: float = 3.0  # the UAV aims this far along the detour [m]
+    detour_border: float = 15.0  # the detour is planned on a window this much larger [m]
     los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
     avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
@@ -195,6 +203,12 @@ class ControllerConfig:
         _require(self, "route_resolution", lambda v: 0.05 <= v <= 5, "a number in [0.05, 5] m")
         _require(self, "route_margin", lambda v: 0 < v <= 50, "a number in (0, 50] m")
         _require(self, "route_weight", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
+        _require(self, "route_shade", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
+        _require(self, "detour_after", lambda v: 0 <= v <= 60, "a number in [0, 60] s")
+        _require(self, "detour_speed", lambda v: 0 <= v <= 10, "a number in [0, 10] m/s")
+        _require(self, "detour_far", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
+        _require(self, "detour_lookahead", lambda v: 0 < v <= 50, "a number in (0, 50] m")
+        _require(self, "detour_border", lambda v: 0 < v <= 100, "a number in (0, 100] m")
         _require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
         _require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
         _require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
@@ -252,5 +266,6 @@ PAPER_OVERRIDES = dict(
     leash_free=1e9,
     pace_steps=0,
     route=False,
+    detour=False,
     barrier_rate=0.0,
 )

@@ -20,7 +20,7 @@ from mjlos.jit import pin, records
 from mjlos.los import controller_table
 from mjlos.modulation import anchor_table
 from mjlos.params import pack_params
-from mjlos.route import plan_route
+from mjlos.route import plan_route, route_clear
 from mjlos.step import STATE, controller_step
 
 __all__ = ["ControlOutput", "Controller"]
@@ -114,6 +114,19 @@ class Controller:
         self._state["clear_time"] = np.inf
         self._route = _NO_ROUTE  # planned again from where the rover is at the next step
 
+    def set_obstacles(self, obstacles: Cylinders) -> None:
+        """The obstacles as they are now (some appeared or moved): the next step sees these, and
+        if they block the rover's route it is planned again from where the rover is then."""
+        if not isinstance(obstacles, Cylinders):
+            raise InputError(
+                f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
+            )
+        self.obstacles = obstacles
+        self._table, self._order = controller_table(obstacles)
+        p = self._params[0]
+        if len(self._route) and not route_clear(self._route, self._table, p["inflate_v"], p["top_v"]):
+            self._route = _NO_ROUTE
+
     @property
     def route(self) -> np.ndarray | None:
         """The rover's route ``(K, 3)`` (:mod:`mjlos.route`), planned at the first step after a
@@ -132,9 +145,10 @@ class Controller:
             return  # the step reports it
         route = plan_route(
             self._table, start, self.goal_v, p["inflate_v"], p["top_v"],
-            cfg.route_resolution, cfg.route_margin, cfg.route_weight,
+            cfg.route_resolution, cfg.route_margin, cfg.route_weight, cfg.route_shade,
         )  # fmt: skip
         self._route = np.ascontiguousarray(route)
+        self._state["route_seg"] = 0  # progress along the new route
 
     @property
     def state(self) -> np.void:

@@ -152,13 +152,21 @@ def run_episode(
     max_steps: int = 4000,
     goal_tol: float | None = 1.0,
     on_step: Callable | None = None,
+    scene=None,
 ) -> Trajectory:
     """Run ``policy`` on ``plant`` until both vehicles are within ``goal_tol`` m of their goals
     (``None``: never), ``max_steps`` control steps have been taken (Section 3.3: at most 4000),
     or the plant ends it.
 
     ``on_step(k, x_u, x_v, output, extras)`` is called at every row (a logger, a video).
+    ``scene`` (a :class:`mjlos.scenarios.Scene`) makes obstacles appear or move: whenever the
+    set changes, the policy's and the plant's ``set_obstacles`` are given it before the step.
     """
+    if scene is not None and not hasattr(policy, "set_obstacles"):
+        raise InputError(
+            f"scene: the policy {type(policy).__name__} cannot follow a changing obstacle set "
+            "(it has no set_obstacles)"
+        )
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
         raise InputError(f"max_steps: expected an integer >= 0, got {max_steps!r}")
     if goal_tol is not None and (
@@ -177,6 +185,10 @@ def run_episode(
     extras = {k: np.zeros((n, *shape), dtype) for k, (dtype, shape) in plant.columns.items()}
     k = 0
     while True:
+        if scene is not None and scene.update(k * plant.dt, x_u, x_v):
+            policy.set_obstacles(scene.obstacles)
+            if hasattr(plant, "set_obstacles"):
+                plant.set_obstacles(scene)
         out = policy.step(x_u, x_v)
         xs_u[k] = x_u
         xs_v[k] = x_v

@@ -6,6 +6,8 @@ never depends on what a policy chose to report.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from mjlos.geometry import Cylinders, planar_signed_distance, segment_intersects, signed_distance
@@ -16,8 +18,11 @@ __all__ = [
     "derived_columns",
     "episode_metrics",
     "failure_cause",
+    "hull_collisions",
     "lead_along_heading",
     "los_clear",
+    "los_recovery",
+    "obstacle_sets",
     "path_length",
     "rover_step_collisions",
     "smoothness_deg",
@@ -99,21 +104,76 @@ def stall_windows(x_u, x_v, away: np.ndarray, dt: float) -> list[tuple[int, int]
     return out
 
 
+def obstacle_sets(world, t: np.ndarray) -> list[tuple[int, int, Cylinders]]:
+    """``[(a, b, cylinders)]``: the rows ``a <= k < b`` of the times ``t`` that saw the same
+    obstacle set (one entry unless obstacles appear or move, :meth:`World.obstacles_at`)."""
+    if not world.dynamic:
+        return [(0, len(t), world.obstacles)]
+    out: list = []
+    prev = None
+    for k, tk in enumerate(t):
+        c = world.obstacles_at(float(tk))
+        key = (c.centers.tobytes(), c.radii.tobytes())
+        if key != prev:
+            out.append([k, k + 1, c])
+            prev = key
+        else:
+            out[-1][1] = k + 1
+    return [tuple(g) for g in out]
+
+
+def _per_row(sets, n: int, fn, fill) -> np.ndarray:
+    """``fn(rows, cylinders)`` over each set's rows, assembled into ``(n,)``."""
+    out = np.full(n, fill)
+    for a, b, c in sets:
+        out[a:b] = fn(slice(a, b), c) if len(c) else fill
+    return out
+
+
+def _per_step(sets, n: int, fn) -> np.ndarray:
+    """``fn(rows, cylinders) -> (len(rows) − 1,) bool`` for the steps ``k → k+1``, a step
+    counting if it meets the set of either end. ``(n − 1,)``."""
+    out = np.zeros(max(n - 1, 0), dtype=bool)
+    for a, b, c in sets:
+        lo, hi = max(a - 1, 0), min(b, n - 1)
+        if hi > lo and len(c):
+            out[lo:hi] |= fn(slice(lo, hi + 1), c)
+    return out
+
+
 def derived_columns(traj, world, height_v: float = 0.0) -> dict[str, np.ndarray]:
     """Per-row columns judged by exact geometry: ``los_exact``, ``clearance_u``, ``clearance_v``
     (signed distance of each vehicle to the nearest true cylinder, the rover's horizontal to
-    those based below its height ``height_v``) and ``lead`` (eq. 4 from the positions)."""
-    obs = world.obstacles
+    those based below its height ``height_v``) and ``lead`` (eq. 4 from the positions), each
+    against the obstacles present at the row's time."""
+    x_u = traj.x_u
     x_v = traj.x_v * [1.0, 1.0, 0.0]
-    inf = np.full(len(traj.t), np.inf)
+    n = len(traj.t)
+    sets = obstacle_sets(world, traj.t)
+
+    def clear_u(r, c):
+        return signed_distance(x_u[r], c).min(axis=-1)
+
+    def clear_v(r, c):
+        return planar_signed_distance(x_v[r], c, 0.0, height_v).min(axis=-1)
+
     return {
-        "los_exact": los_clear(traj.x_u, x_v, obs),
-        "clearance_u": signed_distance(traj.x_u, obs).min(axis=-1) if len(obs) else inf,
-        "clearance_v": planar_signed_distance(x_v, obs, 0.0, height_v).min(axis=-1)
-        if len(obs)
-        else inf,
-        "lead": lead_along_heading(traj.x_u, x_v, world.goal_v),
+        "los_exact": _per_row(sets, n, lambda r, c: los_clear(x_u[r], x_v[r], c), True),
+        "clearance_u": _per_row(sets, n, clear_u, np.inf),
+        "clearance_v": _per_row(sets, n, clear_v, np.inf),
+        "lead": lead_along_heading(x_u, x_v, world.goal_v),
     }
+
+
+def hull_collisions(traj, world, radius_u: float, radius_v: float, height_v: float):
+    """Per step, whether each vehicle's hull met a cylinder present then:
+    ``(uav (T−1,), ugv (T−1,))`` (:func:`step_collisions`, :func:`rover_step_collisions`)."""
+    x_v = traj.x_v * [1.0, 1.0, 0.0]
+    n = len(traj.t)
+    sets = obstacle_sets(world, traj.t)
+    col_u = _per_step(sets, n, lambda r, c: step_collisions(traj.x_u[r], c, radius_u))
+    col_v = _per_step(sets, n, lambda r, c: rover_step_collisions(x_v[r], c, radius_v, height_v))
+    return col_u, col_v
 
 
 def episode_metrics(
@@ -135,7 +195,6 @@ def episode_metrics(
     lead by the target). ``stalled``: both vehicles below 0.1 m/s for 5 s or more while not both
     at their goals.
     """
-    obs = world.obstacles
     steps = traj.steps
     x_v = traj.x_v * [1.0, 1.0, 0.0]
     cols = derived_columns(traj, world, height_v)
@@ -143,8 +202,7 @@ def episode_metrics(
     ct = traj.diagnostics["compute_time"]
     ct = ct[:-1] if steps > 0 else ct
     t_exec = float(np.sum(ct))
-    col_u = step_collisions(traj.x_u, obs, radius_u)
-    col_v = rover_step_collisions(x_v, obs, radius_v, height_v)
+    col_u, col_v = hull_collisions(traj, world, radius_u, radius_v, height_v)
     los = cols["los_exact"]
     length = l_u + l_v
     dist_v = np.linalg.norm(world.goal_v[:2] - x_v[:, :2], axis=1)
@@ -182,9 +240,27 @@ def episode_metrics(
         "lead_m_median": float(np.median(lead)),
         "lead_m_p10": float(np.percentile(lead, 10)),
         "lead_fraction_half": float(np.mean(lead >= 0.5 * target_lead)),
+        "los_recovery_s": los_recovery(traj.t, los, world),
         "stalled": bool(stalls),
         "stall_longest_s": float(max((b - a for a, b in stalls), default=0) * traj.dt),
     }
+
+
+def los_recovery(t: np.ndarray, los: np.ndarray, world) -> float | None:
+    """The longest time from an event that blocks the link (a blocked start; an obstacle
+    appearing, if the link is blocked once it is there) to the first row with exact LOS [s];
+    None without such an event, ``inf`` if LOS never came back."""
+    events = [0.0] if not los[0] else []
+    events += [m.appear for m in world.motions if m.appear > 0.0]
+    worst = None
+    for e in events:
+        after = np.flatnonzero(t >= e - 1e-9)
+        if not len(after) or los[after[0]]:
+            continue  # it did not block the link
+        back = after[los[after]]
+        took = float(t[back[0]] - e) if len(back) else math.inf
+        worst = took if worst is None else max(worst, took)
+    return worst
 
 
 def _runs(mask: np.ndarray) -> list[int]:
@@ -205,31 +281,32 @@ def failure_cause(
     traj, world, metrics: dict, radius_u: float = 0.0, radius_v: float = 0.0, height_v: float = 0.0
 ) -> str:
     """A one-line cause for an episode that collided, stalled or missed a goal ('' if fine)."""
-    obs = world.obstacles
     causes = []
     x_v = traj.x_v * [1.0, 1.0, 0.0]
     if metrics["collisions"]:
-        lift = np.array([0.0, 0.0, 0.5 * height_v])
-        for who, at, x, r, pad in (
-            ("UAV", traj.x_u, traj.x_u, radius_u, radius_u),
-            ("UGV", x_v, x_v + lift, radius_v, 0.5 * height_v),
+        for who, x, hits in zip(
+            ("UAV", "UGV"), (traj.x_u, x_v), hull_collisions(traj, world, radius_u, radius_v, height_v)
         ):
-            hits = segment_intersects(x[:-1], x[1:], obs, r, pad).any(axis=-1)
             if hits.any():
                 k = int(np.argmax(hits))
-                i = int(np.argmax(segment_intersects(x[k], x[k + 1], obs, r, pad)))
+                c = world.obstacles_at(float(traj.t[k + 1]))
+                d = planar_signed_distance(x[k + 1], c) if who == "UGV" else signed_distance(x[k + 1], c)
+                i = int(np.argmin(d))
                 causes.append(
-                    f"{who} entered obstacle {i} at step {k} (x = {np.round(at[k], 1).tolist()})"
+                    f"{who} entered the cylinder at {np.round(c.centers[i][:2], 1).tolist()} "
+                    f"(r = {c.radii[i]:.1f} m) at step {k} (x = {np.round(x[k], 1).tolist()})"
                 )
     dist_v = np.linalg.norm(world.goal_v[:2] - x_v[:, :2], axis=1)
     away = (np.linalg.norm(traj.x_u - world.goal_u, axis=1) > 1.0) | (dist_v > 1.0)
     for a, b in stall_windows(traj.x_u, x_v, away, traj.dt)[:1]:
+        obs = world.obstacles_at(float(traj.t[a]))
         los = "clear" if los_clear(traj.x_u[a : a + 1], x_v[a : a + 1], obs)[0] else "blocked"
         causes.append(
             f"deadlock: both vehicles below {STALL_SPEED} m/s for {(b - a) * traj.dt:.1f} s from "
             f"step {a} (UAV at {np.round(traj.x_u[a], 1).tolist()}, UGV at "
             f"{np.round(x_v[a], 1).tolist()}, LOS {los})"
         )
+    obs = world.obstacles_at(float(traj.t[-1]))
     if not metrics["reached"]:
         for who, x, g, planar in (
             ("UAV", traj.x_u, world.goal_u, False),

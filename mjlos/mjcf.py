@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from mjlos.errors import InputError
-from mjlos.world import World
+from mjlos.world import PARK, World
 
 __all__ = [
     "FIDELITIES",
@@ -82,12 +82,19 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     )
     spec.material("ground").texrepeat = [half / 5.0, half / 5.0]
     obs = world.obstacles
+    moving = {m.index: m for m in world.motions}
     for i, (c, r, h) in enumerate(zip(obs.centers, obs.radii, obs.heights)):
-        wb.add_geom(
+        pos = [float(c[0]), float(c[1]), float(c[2] + h / 2.0)]
+        parent = wb
+        if i in moving:  # it appears or moves: a mocap body the simulation places each step
+            at = pos if moving[i].appear <= 0.0 else [PARK, PARK, pos[2]]
+            parent = wb.add_body(name=obstacle_name(i) + "_body", mocap=True, pos=at)
+            pos = [0.0, 0.0, 0.0]
+        parent.add_geom(
             name=obstacle_name(i),
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[float(r), float(h) / 2.0, 0.0],
-            pos=[float(c[0]), float(c[1]), float(c[2] + h / 2.0)],
+            pos=pos,
             material="obstacle" if c[2] <= 0 else "elevated",
             contype=1,
             conaffinity=2,

@@ -17,24 +17,36 @@ import math
 
 import numpy as np
 
-from mjlos.geometry import CX, CY, Z0, R
+from mjlos.geometry import CX, CY, Z0, Z1, R
 from mjlos.jit import njit
 
-__all__ = ["plan_route", "route_carrot"]
+__all__ = ["plan_path", "plan_route", "route_carrot", "route_clear", "segment_gap"]
 
 _SQRT2 = math.sqrt(2.0)
 _WINDOW = 8  # route segments searched for the rover's projection, from its last one on
+_ESCAPE = 3  # cells round a blocked start that a path may cross ...
+_ESCAPE_COST = 50.0  # ... at this extra cost each
 
 
 @njit
-def _clearance_grid(tab, x0, y0, res, nx, ny, inflate, top, reach, out) -> None:
+def _blocks(tab, i: int, lo: float, hi: float) -> bool:
+    """Does cylinder ``i`` reach into the height band ``[lo, hi]`` a vehicle occupies?"""
+    return tab[Z0, i] <= hi and tab[Z1, i] >= lo
+
+
+@njit
+def _clearance_grid(tab, x0, y0, res, nx, ny, inflate, lo, hi, reach, shade, out, cost) -> None:
     """``out[iy, ix]``: the horizontal signed distance of the cell centre to the nearest
-    cylinder based below ``top``, grown by ``inflate``; ``reach`` where that is farther."""
+    cylinder reaching into the band ``[lo, hi]``, grown by ``inflate``; ``reach`` where that is
+    farther. Cells under a cylinder based above the band (the rover passes beneath it, but the
+    link cannot) add ``shade`` to ``cost``."""
     out[:, :] = reach
     for i in range(tab.shape[1]):
-        if tab[Z0, i] > top:
+        over = tab[Z0, i] > hi
+        if not (over or _blocks(tab, i, lo, hi)) or (over and shade <= 0.0):
             continue
-        cx, cy, r = tab[CX, i], tab[CY, i], tab[R, i] + inflate
+        cx, cy = tab[CX, i], tab[CY, i]
+        r = tab[R, i] + (0.0 if over else inflate)
         lo_x = max(math.floor((cx - r - reach - x0) / res), 0)
         hi_x = min(math.ceil((cx + r + reach - x0) / res), nx - 1)
         lo_y = max(math.floor((cy - r - reach - y0) / res), 0)
@@ -44,7 +56,10 @@ def _clearance_grid(tab, x0, y0, res, nx, ny, inflate, top, reach, out) -> None:
             for ix in range(lo_x, hi_x + 1):
                 px = x0 + ix * res - cx
                 d = math.sqrt(px * px + py * py) - r
-                if d < out[iy, ix]:
+                if over:
+                    if d < 0.0:
+                        cost[iy, ix] += shade
+                elif d < out[iy, ix]:
                     out[iy, ix] = d
 
 
@@ -143,14 +158,14 @@ def _astar(cost, start: int, goal: int, nx: int):
 
 
 @njit
-def _segment_gap(a, b, tab, inflate: float, top: float) -> float:
-    """Least horizontal clearance of the segment ``[a, b]`` from the cylinders based below
-    ``top``, grown by ``inflate``."""
+def segment_gap(a, b, tab, inflate: float, lo: float, hi: float, over: bool = False) -> float:
+    """Least horizontal clearance of the segment ``[a, b]`` from the cylinders reaching into the
+    band ``[lo, hi]``, grown by ``inflate`` (``over``: from those based above it instead)."""
     best = math.inf
     dx, dy = b[0] - a[0], b[1] - a[1]
     dd = dx * dx + dy * dy
     for i in range(tab.shape[1]):
-        if tab[Z0, i] > top:
+        if (tab[Z0, i] <= hi) if over else not _blocks(tab, i, lo, hi):
             continue
         wx, wy = tab[CX, i] - a[0], tab[CY, i] - a[1]
         s = min(max((wx * dx + wy * dy) / dd, 0.0), 1.0) if dd > 0.0 else 0.0
@@ -160,13 +175,16 @@ def _segment_gap(a, b, tab, inflate: float, top: float) -> float:
 
 
 @njit
-def _pull_taut(pts, tab, inflate: float, top: float, keep: float):
+def _pull_taut(pts, tab, inflate: float, lo: float, hi: float, keep: float, shade: bool):
     """Drop the vertices of the path ``pts (K, 3)`` that a straight piece can skip while keeping
-    ``min(keep, the least clearance of the skipped part)`` from the grown cylinders."""
+    ``min(keep, the least clearance of the skipped part)`` from the grown cylinders, and (with
+    ``shade``) without passing under a cylinder over the band where the skipped part did not."""
     k = pts.shape[0]
     gap = np.empty(k)
+    under = np.empty(k)
     for j in range(k):
-        gap[j] = _segment_gap(pts[j], pts[j], tab, inflate, top)
+        gap[j] = segment_gap(pts[j], pts[j], tab, inflate, lo, hi)
+        under[j] = segment_gap(pts[j], pts[j], tab, 0.0, lo, hi, True) if shade else math.inf
     out = np.empty((k, 3))
     out[0] = pts[0]
     m = 1
@@ -174,12 +192,16 @@ def _pull_taut(pts, tab, inflate: float, top: float, keep: float):
     while i < k - 1:
         j = i + 1
         need = min(keep, gap[i], gap[j])
+        need_u = min(0.0, under[i], under[j])
         while j + 1 < k:
             need_next = min(need, gap[j + 1])
-            if _segment_gap(pts[i], pts[j + 1], tab, inflate, top) < need_next - 1e-9:
+            need_u_next = min(need_u, under[j + 1])
+            if segment_gap(pts[i], pts[j + 1], tab, inflate, lo, hi) < need_next - 1e-9:
+                break
+            if shade and segment_gap(pts[i], pts[j + 1], tab, 0.0, lo, hi, True) < need_u_next - 1e-9:
                 break
             j += 1
-            need = need_next
+            need, need_u = need_next, need_u_next
         out[m] = pts[j]
         m += 1
         i = j
@@ -187,13 +209,17 @@ def _pull_taut(pts, tab, inflate: float, top: float, keep: float):
 
 
 @njit
-def _plan(tab, start, goal, inflate, top, bounds, res, margin, weight):
+def plan_path(tab, start, goal, inflate, lo, hi, bounds, res, margin, weight, shade):
+    """The planner: A* over the cells of ``bounds = (x0, x1, y0, y1)`` at ``res``, blocked
+    within ``inflate`` of a cylinder reaching into the height band ``[lo, hi]``, a cell within
+    ``margin`` of one costing up to ``1 + weight``, one under a cylinder over the band ``shade``
+    more; the path pulled taut. ``(K, 3)`` at z = 0, empty when the goal cannot be reached."""
     x0, x1, y0, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
     nx = math.ceil((x1 - x0) / res) + 1
     ny = math.ceil((y1 - y0) / res) + 1
     dist = np.empty((ny, nx))
-    _clearance_grid(tab, x0, y0, res, nx, ny, inflate, top, margin, dist)
-    cost = np.empty((ny, nx))
+    cost = np.ones((ny, nx))
+    _clearance_grid(tab, x0, y0, res, nx, ny, inflate, lo, hi, margin, shade, dist, cost)
     for iy in range(ny):
         for ix in range(nx):
             d = dist[iy, ix]
@@ -201,13 +227,18 @@ def _plan(tab, start, goal, inflate, top, bounds, res, margin, weight):
                 cost[iy, ix] = np.inf
             else:
                 q = max(1.0 - d / margin, 0.0)
-                cost[iy, ix] = 1.0 + weight * q * q
+                cost[iy, ix] += weight * q * q
     sx = min(max(round((start[0] - x0) / res), 0), nx - 1)
     sy = min(max(round((start[1] - y0) / res), 0), ny - 1)
     gx = min(max(round((goal[0] - x0) / res), 0), nx - 1)
     gy = min(max(round((goal[1] - y0) / res), 0), ny - 1)
-    cost[sy, sx] = max(1.0, min(cost[sy, sx], 1.0 + weight))  # the ends are always enterable
-    cost[gy, gx] = max(1.0, min(cost[gy, gx], 1.0 + weight))
+    # the ends are always enterable, and a start wedged between touching cylinders (where
+    # every neighbouring cell is blocked) can get out through a few costly cells
+    for cx, cy, reach in ((sx, sy, _ESCAPE), (gx, gy, 0)):
+        for iy in range(max(cy - reach, 0), min(cy + reach, ny - 1) + 1):
+            for ix in range(max(cx - reach, 0), min(cx + reach, nx - 1) + 1):
+                if not math.isfinite(cost[iy, ix]):
+                    cost[iy, ix] = 1.0 + weight + (_ESCAPE_COST if (ix, iy) != (cx, cy) else 0.0)
     cells = _astar(cost, sy * nx + sx, gy * nx + gx, nx)
     m = cells.shape[0]
     if m == 0:
@@ -218,7 +249,7 @@ def _plan(tab, start, goal, inflate, top, bounds, res, margin, weight):
         pts[j, 1] = y0 + (cells[j] // nx) * res
     pts[0, 0], pts[0, 1] = start[0], start[1]
     pts[m - 1, 0], pts[m - 1, 1] = goal[0], goal[1]
-    return _pull_taut(pts, tab, inflate, top, margin)
+    return _pull_taut(pts, tab, inflate, lo, hi, margin, shade > 0.0)
 
 
 def plan_route(
@@ -230,22 +261,23 @@ def plan_route(
     resolution: float = 0.5,
     margin: float = 2.0,
     weight: float = 4.0,
+    shade: float = 0.0,
     border: float = 20.0,
 ) -> np.ndarray:
     """The rover's route ``(K, 3)`` from ``start`` to ``goal`` (z = 0) among the cylinders of the
-    table ``tab`` based below ``top``, grown by ``inflate``: A* on a ``resolution`` grid over
-    the obstacles, start and goal grown by ``border``, a cell within ``margin`` of a grown
-    cylinder costing up to ``1 + weight`` times a free one; then pulled taut. With no path
-    (the goal walled in) the straight segment, so the reactive field is left to do what it can.
+    table ``tab`` based below ``top``, grown by ``inflate`` (:func:`plan_path` over the
+    obstacles, start and goal grown by ``border``; ``shade`` per cell under an elevated one,
+    where the link to the UAV would be cut). With no path (the goal walled in) the straight
+    segment, so the reactive field is left to do what it can.
     """
     s = np.array([float(start[0]), float(start[1]), 0.0])
     g = np.array([float(goal[0]), float(goal[1]), 0.0])
     xs = np.concatenate([tab[CX] - tab[R], tab[CX] + tab[R], [s[0], g[0]]])
     ys = np.concatenate([tab[CY] - tab[R], tab[CY] + tab[R], [s[1], g[1]]])
     bounds = np.array([xs.min() - border, xs.max() + border, ys.min() - border, ys.max() + border])
-    path = _plan(
-        np.ascontiguousarray(tab, dtype=float), s, g, float(inflate), float(top), bounds,
-        float(resolution), float(margin), float(weight),
+    path = plan_path(
+        np.ascontiguousarray(tab, dtype=float), s, g, float(inflate), 0.0, float(top), bounds,
+        float(resolution), float(margin), float(weight), float(shade),
     )  # fmt: skip
     return path if len(path) >= 2 else np.stack([s, g])
 
@@ -284,3 +316,13 @@ def route_carrot(route, x, first: int, lookahead: float):
         j += 1
         s = 0.0
     return (route[k - 1, 0], route[k - 1, 1], 0.0), seg, best
+
+
+@njit
+def route_clear(route, tab, inflate: float, top: float) -> bool:
+    """Does every piece of ``route`` keep clear of the cylinders of ``tab`` grown by
+    ``inflate`` (an obstacle set that changed may still leave it usable)?"""
+    for j in range(route.shape[0] - 1):
+        if segment_gap(route[j], route[j + 1], tab, inflate, 0.0, top) <= 0.0:
+            return False
+    return True

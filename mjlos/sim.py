@@ -19,7 +19,7 @@ from dm_control.mujoco import Physics
 
 from mjlos import mjcf
 from mjlos.vehicles import ROVER_WHEELS, UAV_ROTORS, DiffDriveOnboard, QuadrotorOnboard
-from mjlos.world import World
+from mjlos.world import PARK, World
 
 __all__ = ["LOSPhysics"]
 
@@ -60,8 +60,14 @@ class LOSPhysics(Physics):
             m, _OBJ.mjOBJ_BODY, (mjcf.UAV_BODY, mjcf.ROVER_BODY)
         )
         n = sum(1 for i in range(m.ngeom) if m.geom(i).name.startswith(mjcf.OBSTACLE_PREFIX))
-        first = mujoco.mj_name2id(m, _OBJ.mjOBJ_GEOM, mjcf.obstacle_name(0)) if n else 0
-        self._obstacle_geoms = (first, first + n)
+        self._obstacle_geoms = _ids(m, _OBJ.mjOBJ_GEOM, [mjcf.obstacle_name(i) for i in range(n)])
+        self._obstacle_of = np.full(m.ngeom, -1, dtype=np.int64)  # geom -> obstacle index
+        self._obstacle_of[self._obstacle_geoms] = np.arange(n)
+        self._mocap = {  # obstacle index -> mocap slot, for those that appear or move
+            i: int(m.body_mocapid[m.geom_bodyid[g]])
+            for i, g in enumerate(self._obstacle_geoms)
+            if m.body_mocapid[m.geom_bodyid[g]] >= 0
+        }
         self._ray_groups = np.zeros(6, dtype=np.uint8)
         self._ray_groups[mjcf.OBSTACLE_GROUP] = 1
         self._ray_geom = np.zeros(1, dtype=np.int32)
@@ -158,16 +164,16 @@ class LOSPhysics(Physics):
         return int(self._d.userdata[CONTACT_SUBSTEPS])
 
     def _touches_obstacle(self) -> bool:
-        lo, hi = self._obstacle_geoms
+        of = self._obstacle_of
         c = self._d.contact
         for k in range(self._d.ncon):
-            if lo <= c.geom1[k] < hi or lo <= c.geom2[k] < hi:
+            if of[c.geom1[k]] >= 0 or of[c.geom2[k]] >= 0:
                 return True
         return False
 
     def obstacle_contacts(self) -> list[tuple[str, int]]:
         """Active contacts between a vehicle and an obstacle: ``[("uav" | "rover", obstacle index)]``."""
-        lo, hi = self._obstacle_geoms
+        of = self._obstacle_of
         out = []
         d = self.data
         body = self.model.geom_bodyid
@@ -175,14 +181,31 @@ class LOSPhysics(Physics):
         for i in range(d.ncon):
             g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
             for og, vg in ((g1, g2), (g2, g1)):
-                if lo <= og < hi:
+                if of[og] >= 0:
                     r = root[body[vg]]
                     who = (
                         "uav" if r == self._uav_body else "rover" if r == self._rover_body else None
                     )
                     if who is not None:
-                        out.append((who, int(og - lo)))
+                        out.append((who, int(of[og])))
         return out
+
+    def set_obstacles(self, scene) -> None:
+        """Place the obstacles that appear or move where ``scene`` (a
+        :class:`mjlos.scenarios.Scene`) has them now: their mocap bodies (an absent one waits
+        far away), and the radius an occluder was given when it appeared."""
+        m, d = self._m, self._d
+        obs = scene.world.obstacles
+        for i, slot in self._mocap.items():
+            c = scene.centers[i]
+            z = obs.centers[i, 2] + 0.5 * obs.heights[i]
+            d.mocap_pos[slot] = (c[0], c[1], z) if scene.present[i] else (PARK, PARK, z)
+            g = self._obstacle_geoms[i]
+            r = scene.radius(i)
+            if m.geom_size[g, 0] != r:
+                m.geom_size[g, 0] = r
+                m.geom_rbound[g] = math.hypot(r, m.geom_size[g, 1])
+        mujoco.mj_kinematics(m, d)  # the ray and the next contacts see them there
 
     # --- actuation -------------------------------------------------------------------------
     def set_command(self, v_u, v_v) -> None:

@@ -28,7 +28,7 @@ from mjlos.fields import (
 from mjlos.jit import njit
 from mjlos.los import assess
 from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
-from mjlos.route import route_carrot
+from mjlos.route import plan_path, route_carrot, segment_gap
 from mjlos.vec3 import add, dot, norm, scale, sub
 from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
@@ -49,6 +49,8 @@ STATE = np.dtype(
         ("v_set", np.bool_),  # a command has been given ...
         ("v_u", np.float64, (3,)),  # ... this UAV command last [m/s] (the accel limit)
         ("route_seg", np.int64),  # the route segment the rover was last projected on
+        ("stuck_time", np.float64),  # how long the UAV has made no headway to its goal [s]
+        ("detour", np.bool_),  # ... and so follows a planned path round what blocks it
     ],
     align=True,
 )
@@ -68,6 +70,47 @@ def _put_basis(arr, e1, e2, e3) -> None:
 @njit
 def _finite(v) -> bool:
     return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+@njit
+def _stuck(x_u, g_u, s, p):
+    """``(stuck_time, detour)``: the UAV makes no headway (its last command gains less than
+    ``detour_speed`` towards a goal more than ``detour_far`` away) for ``detour_after`` s, or
+    is detouring already."""
+    if not p.detour:
+        return 0.0, False
+    d = sub(g_u, x_u)
+    dist = norm(d)
+    headway = dot((s.v_u[0], s.v_u[1], s.v_u[2]), d) / dist if dist > 0.0 else 0.0
+    stuck = s.v_set and dist > p.detour_far and headway < p.detour_speed
+    t = s.stuck_time + p.dt if stuck else 0.0
+    return t, s.detour or t >= p.detour_after
+
+
+@njit
+def uav_detour(x_u, g_u, tab, p):
+    """``(aim, detouring)``: while the straight way from ``x_u`` to ``g_u`` meets a cylinder at
+    the UAV's height, a point ``detour_lookahead`` along a path planned round them at that
+    height (:func:`mjlos.route.plan_path` on a window ``detour_border`` around both)."""
+    lo = min(x_u[2], g_u[2]) - p.inflate_u
+    hi = max(x_u[2], g_u[2]) + p.inflate_u
+    if segment_gap(x_u, g_u, tab, p.inflate_u, lo, hi) > 0.0:
+        return g_u, False  # the way is clear: the field and the modulation take it from here
+    a = np.array([x_u[0], x_u[1], 0.0])
+    b = np.array([g_u[0], g_u[1], 0.0])
+    path = np.empty((0, 3))
+    m = p.detour_border
+    for _ in range(3):  # a wall longer than the window: a window three times larger
+        bounds = np.array([min(a[0], b[0]) - m, max(a[0], b[0]) + m,
+                           min(a[1], b[1]) - m, max(a[1], b[1]) + m])  # fmt: skip
+        path = plan_path(tab, a, b, p.inflate_u, lo, hi, bounds, p.route_resolution, 1.0, 2.0, 0.0)
+        if path.shape[0] >= 2:
+            break
+        m *= 3.0
+    if path.shape[0] < 2:
+        return g_u, False  # walled in at this height: leave it to the field
+    c, _, _ = route_carrot(path, x_u, 0, p.detour_lookahead)
+    return (c[0], c[1], g_u[2]), True
 
 
 @njit
@@ -134,13 +177,21 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         g_u = add(scale(g, 1.0 - h), scale(goal_u, h))
         d_set = norm(sub(g_u, x_v))  # the setpoint follows the goal, so the two never fight
 
-    # eqs. 1, 4-7: the UAV field; in a hurry (v_max) while the link is blocked
-    f_u = nominal_field(x_u, g_u, p.mu_u, p.v_max_u if blocked else p.cruise_u)
+    # the UAV's escape from a local minimum (spec §7): stuck on its way to the goal behind
+    # touching cylinders, it follows a path planned round them at its altitude
+    stuck_time, detour = _stuck(x_u, g_u, s, p)
+    aim_u = g_u
+    if detour:
+        aim_u, detour = uav_detour(x_u, g_u, tab, p)
+
+    # eqs. 1, 4-7: the UAV field; in a hurry (v_max) while the link is blocked or detouring
+    f_u = nominal_field(x_u, aim_u, p.mu_u, p.v_max_u if blocked or detour else p.cruise_u)
     if p.feedforward:
         f_u = add(f_u, v_prev)  # its goal moves with the rover
     push, sigma_f = ahead_push(x_u, x_v, t_hat)  # eqs. 4-6
     f_dist, e_d = distance_term(x_u, x_v, d_set, p.k_d)  # spec §7
-    f_u = add(add(f_u, push), f_dist)  # eq. 7
+    if not detour:
+        f_u = add(add(f_u, push), f_dist)  # eq. 7
     if p.recovery_push:  # eqs. 25-28
         f_rec, _ = recovery_terms(delta_min, los.x_c, tab, los.sigma_blk, p.kappa, p.mu_u, p.eps_n)
         f_u = add(f_u, f_rec)
@@ -191,6 +242,8 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         return 3
 
     s.route_seg = seg
+    s.stuck_time = stuck_time
+    s.detour = detour
     s.fallback_u = fb_u
     s.fallback_v = fb_v
     s.vp_valid = vp[4] and not p.fixed_uav_goal

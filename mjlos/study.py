@@ -32,6 +32,7 @@ from mjlos.io import (
 from mjlos.methods import METHODS, make_policy, method_config
 from mjlos.metrics import derived_columns, episode_metrics, failure_cause
 from mjlos.missions import Mission
+from mjlos.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
 from mjlos.world import World
 
 __all__ = [
@@ -60,6 +61,7 @@ class RunOptions:
     goal_tol: float = 1.0  # m
     stop_on_collision: bool = False
     config: ControllerConfig = field(default_factory=ControllerConfig)  # shared by all methods
+    noise: float = 0.0  # localisation noise the policy sees, std per axis [m] (scenario "noisy")
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -72,6 +74,9 @@ class RunOptions:
         g = self.goal_tol
         if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0 < g < 1e3:
             raise InputError(f"goal_tol: expected a number in (0, 1000) m, got {g!r}")
+        n = self.noise
+        if isinstance(n, bool) or not isinstance(n, (int, float)) or not 0 <= n < 100:
+            raise InputError(f"noise: expected a std in [0, 100) m, got {n!r}")
         if not isinstance(self.config, ControllerConfig):
             raise InputError(
                 f"config: expected a ControllerConfig, got {type(self.config).__name__}"
@@ -128,12 +133,19 @@ def run(
     r_u, r_v, h_v = size
     world.validate(0.0, r_u, r_v, h_v)  # no vehicle starts or ends inside an obstacle
     shared = fidelity_config(opts.config, opts.fidelity)
+    if opts.noise:  # the buffer covers the noise bound (scenario "noisy")
+        shared = dataclasses.replace(shared, buffer=shared.buffer + noise_buffer(opts.noise))
     cfg = method_config(opts.method, shared)
     policy = make_policy(opts.method, world, shared, radius_u=r_u, radius_v=r_v, height_v=h_v)
+    if opts.noise:
+        policy = NoisyPolicy(policy, opts.noise, world.seed or 0)
     plant = _plant(world, opts, cfg)
+    scene = Scene(world) if world.dynamic else None
     traj = run_episode(
-        policy, plant, world.goal_u, world.goal_v, opts.max_steps, opts.goal_tol, on_step
+        policy, plant, world.goal_u, world.goal_v, opts.max_steps, opts.goal_tol, on_step, scene
     )
+    if scene is not None:  # where the occluders appeared: the world the episode happened in
+        world = scene.realised()
     m = episode_metrics(
         traj, world, _target_lead(cfg), r_u, r_v, goal_tol=opts.goal_tol, height_v=h_v
     )
@@ -279,20 +291,26 @@ class Job:
     mission: Mission
     options: RunOptions
     tag: dict = field(default_factory=dict)  # carried into the row (e.g. the sweep's cell)
+    kind: str = "plain"  # the scenario kind (:data:`mjlos.scenarios.KINDS`)
 
     def world(self) -> World:
-        return self.mission.world(self.preset, self.seed)
+        return scenario(self.kind, self.preset, self.seed, self.mission)[0]
+
+    def episode_options(self) -> RunOptions:
+        """The options with the kind's localisation noise."""
+        noise = scenario_noise(self.kind)
+        return dataclasses.replace(self.options, noise=noise) if noise else self.options
 
 
 def run_job(job: Job) -> dict:
     """The metrics row of one job; an exception is recorded in the row (``error``), not raised,
     so a sweep goes on."""
     try:
-        row = run(job.world(), job.options).metrics
+        row = run(job.world(), job.episode_options()).metrics
     except Exception as e:
         row = {"seed": job.seed, "preset": job.preset, "method": job.options.method,
                "error": f"{type(e).__name__}: {e}"}  # fmt: skip
-    return {**row, "mission": job.mission.name, **job.tag}
+    return {**row, "mission": job.mission.name, "kind": job.kind, **job.tag}
 
 
 def run_jobs(jobs: list[Job], n_jobs: int = 1, on_done: Callable | None = None) -> list[dict]:

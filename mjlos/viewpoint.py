@@ -30,7 +30,7 @@ import numpy as np
 
 from mjlos.avoidance import barrier_filter, obstacle_modulation
 from mjlos.fields import nominal_field, saturate
-from mjlos.geometry import CX, CY, R, cylinder_sdf, segment_xy_clearance, xy_gap
+from mjlos.geometry import CX, CY, Z0, R, cylinder_sdf, segment_xy_clearance, xy_gap
 from mjlos.jit import njit
 from mjlos.route import route_carrot
 
@@ -120,11 +120,13 @@ def _move_clear(a, b, near, inflate: float) -> bool:
 @njit
 def link_margin(x_v, near, los_margin: float) -> float:
     """The clearance a link from the rover at ``x_v`` must keep: ``los_margin``, or 90 % of the
-    rover's own horizontal clearance when it is closer than that to a cylinder (a link starts at
-    the rover and cannot be clearer than it); ``<= 0`` for a point inside a cylinder."""
+    rover's own horizontal clearance when it is closer than that to a ground-standing cylinder (a
+    link starts at the rover and cannot be clearer than it); ``<= 0`` for a point inside one.
+    Elevated cylinders do not lower it: a link must pass them with the full margin."""
     own = math.inf
     for i in range(near.shape[1]):
-        own = min(own, xy_gap(x_v[0], x_v[1], near[CX, i], near[CY, i], near[R, i]))
+        if near[Z0, i] <= 0.0:
+            own = min(own, xy_gap(x_v[0], x_v[1], near[CX, i], near[CY, i], near[R, i]))
     return min(los_margin, 0.9 * own)
 
 

@@ -20,11 +20,12 @@ from mjlos.errors import InputError
 from mjlos.geometry import Cylinders, check_outside
 from mjlos.io import atomic_write_text
 
-__all__ = ["PRESETS", "World", "WorldConfig", "sample_world"]
+__all__ = ["PRESETS", "Motion", "World", "WorldConfig", "sample_world"]
 
 FORMAT = "mjlos.world/1"
 _ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
 _GRID = 0.25  # m, spacing of the fallback grid of candidate centres
+PARK = 1.0e4  # m: where an obstacle waits before it appears (x = y = PARK, far outside any world)
 
 
 @dataclass(frozen=True)
@@ -108,11 +109,59 @@ def _vec3(value, name: str) -> np.ndarray:
     return a
 
 
+@dataclass(frozen=True)
+class Motion:
+    """How obstacle ``index`` changes during an episode: absent before ``appear`` seconds (a
+    sudden occluder), and its centre patrolling back and forth between where it stands and
+    ``to`` (x, y) at ``speed`` m/s (a moving obstacle). ``between``: where it appears is decided
+    during the run, midway between the vehicles (:class:`mjlos.scenarios.Scene` resolves it and
+    records the place, so the finished episode's world says where it was).
+    """
+
+    index: int
+    appear: float = 0.0  # [s]
+    to: tuple[float, float] | None = None  # [m]
+    speed: float = 0.0  # [m/s]
+    between: bool = False  # placed, when it appears, midway between the two vehicles
+
+    def __post_init__(self) -> None:
+        if isinstance(self.index, bool) or not isinstance(self.index, int) or self.index < 0:
+            raise InputError(f"Motion.index: expected an integer >= 0, got {self.index!r}")
+        for name in ("appear", "speed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < 1e6:
+                raise InputError(f"Motion.{name}: expected a number in [0, 1e6), got {v!r}")
+        if not isinstance(self.between, bool):
+            raise InputError(f"Motion.between: expected true or false, got {self.between!r}")
+        if self.to is not None:
+            to = tuple(self.to)
+            if len(to) != 2 or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                for x in to
+            ):
+                raise InputError(f"Motion.to: expected 2 finite numbers or null, got {self.to!r}")
+            object.__setattr__(self, "to", (float(to[0]), float(to[1])))
+
+    def centre(self, c0: np.ndarray, t: float) -> np.ndarray:
+        """The centre ``(x, y)`` at time ``t`` of a cylinder that starts at ``c0``: a triangle
+        wave between ``c0`` and ``to``."""
+        if self.to is None or self.speed == 0.0:
+            return c0[:2]
+        d = np.array(self.to) - c0[:2]
+        span = float(np.hypot(*d))
+        if span == 0.0:
+            return c0[:2]
+        s = (self.speed * t) % (2.0 * span)
+        return c0[:2] + min(s, 2.0 * span - s) / span * d
+
+
 @dataclass(frozen=True, eq=False)
 class World:
     """One scenario: obstacles, starts and goals (m), and the workspace box ``bounds``.
 
-    ``bounds = (x_min, x_max, y_min, y_max, z_min, z_max)``. The UGV's z is 0.
+    ``bounds = (x_min, x_max, y_min, y_max, z_min, z_max)``. The UGV's z is 0. ``motions``
+    make some obstacles appear or move (:class:`Motion`); :meth:`obstacles_at` gives the set
+    present at a time.
     """
 
     obstacles: Cylinders
@@ -124,12 +173,25 @@ class World:
     preset: str = "custom"
     seed: int | None = None
     meta: dict = field(default_factory=dict)
+    motions: tuple[Motion, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.obstacles, Cylinders):
             raise InputError(
                 f"World.obstacles: expected Cylinders, got {type(self.obstacles).__name__}"
             )
+        motions = tuple(self.motions)
+        seen = set()
+        for m in motions:
+            if not isinstance(m, Motion):
+                raise InputError(f"World.motions: expected Motion values, got {m!r}")
+            if m.index >= len(self.obstacles) or m.index in seen:
+                raise InputError(
+                    f"World.motions: index {m.index} is not one of the {len(self.obstacles)} "
+                    "obstacles, or appears twice"
+                )
+            seen.add(m.index)
+        object.__setattr__(self, "motions", motions)
         for name in ("start_u", "start_v", "goal_u", "goal_v"):
             object.__setattr__(self, name, _vec3(getattr(self, name), f"World.{name}"))
         b = tuple(float(x) for x in self.bounds)
@@ -167,6 +229,25 @@ class World:
             check_outside(f"World.{name}", p, self.obstacles, margin, rover, height_v + buffer)
         return self
 
+    # --- obstacles over time ---------------------------------------------------------------
+    @property
+    def dynamic(self) -> bool:
+        """Do some obstacles appear or move?"""
+        return bool(self.motions)
+
+    def obstacles_at(self, t: float) -> Cylinders:
+        """The obstacles present at time ``t`` [s], where they are then (the static set itself
+        when nothing moves)."""
+        if not self.motions:
+            return self.obstacles
+        obs = self.obstacles
+        centers = obs.centers.copy()
+        keep = np.ones(len(obs), dtype=bool)
+        for m in self.motions:
+            keep[m.index] = t >= m.appear
+            centers[m.index, :2] = m.centre(obs.centers[m.index], max(t - m.appear, 0.0))
+        return Cylinders(centers[keep], obs.radii[keep], obs.heights[keep])
+
     # --- JSON -----------------------------------------------------------------------------
     def to_dict(self) -> dict:
         return {
@@ -185,6 +266,7 @@ class World:
                 )
             ],
             "meta": self.meta,
+            **({"motions": [asdict(m) for m in self.motions]} if self.motions else {}),
         }
 
     @classmethod
@@ -227,9 +309,17 @@ class World:
         seed = data.get("seed")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
             raise InputError(f"{source}: field 'seed' must be an integer or null, got {seed!r}")
+        motions = data.get("motions", [])
+        if not isinstance(motions, list) or not all(isinstance(m, dict) for m in motions):
+            raise InputError(f"{source}: field 'motions' must be a list of objects, got {motions!r}")
+        try:
+            motions = tuple(Motion(**m) for m in motions)
+        except TypeError as e:
+            raise InputError(f"{source}: motions: {e}") from None
         try:
             return cls(
                 obstacles=cyl,
+                motions=motions,
                 start_u=data["start_u"],
                 start_v=data["start_v"],
                 goal_u=data["goal_u"],

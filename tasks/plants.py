@@ -49,7 +49,14 @@ class _MuJoCoPlant:
                     "obstacle": i,
                 }
 
+    def set_obstacles(self, scene) -> None:
+        """Obstacles appeared or moved (:class:`mjlos.scenarios.Scene`): place them in the
+        physics; the ray is then cast against them."""
+        self._physics().set_obstacles(scene)
+        self.scene = scene
+
     def _reset_counters(self) -> None:
+        self.scene = None
         self.contact = False
         self.contact_steps = 0
         self.first_contact = None
@@ -63,6 +70,9 @@ class TaskPlant(_MuJoCoPlant):
         self.env = env
         self.dt = float(env.control_timestep())
         self.columns = {**self._columns(env.physics), "reward": (np.float64, ())}
+
+    def _physics(self) -> LOSPhysics:
+        return self.env.physics
 
     def reset(self):
         self._reset_counters()
@@ -82,8 +92,10 @@ class TaskPlant(_MuJoCoPlant):
 
     def extras(self) -> dict:
         ts = self._ts
+        # with moving obstacles the observation's ray is from before they moved: cast it again
+        los = ts.observation["los_ray_clear"][0] if self.scene is None else self.env.physics.los_ray()
         return {
-            "los_ray": bool(ts.observation["los_ray_clear"][0]),
+            "los_ray": bool(los),
             "contact": self.contact,
             "qpos": self.env.physics.data.qpos,
             "reward": 0.0 if ts.reward is None else float(ts.reward),
@@ -101,6 +113,9 @@ class PhysicsPlant(_MuJoCoPlant):
         self.dt = float(dt)
         self.n_sub = max(1, round(self.dt / physics.model.opt.timestep))
         self.columns = self._columns(physics)
+
+    def _physics(self) -> LOSPhysics:
+        return self.physics
 
     def reset(self):
         self._reset_counters()

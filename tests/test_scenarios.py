@@ -1,0 +1,150 @@
+"""Scenario kinds (issue 9): each is what it says, seeded, and the controller's measured answer
+to it (recovery time, LOS, collisions), with and without noise; MuJoCo places what moves."""
+
+import numpy as np
+import pytest
+
+from mjlos.geometry import signed_distance
+from mjlos.metrics import derived_columns, los_clear
+from mjlos.missions import MISSIONS
+from mjlos.scenarios import KINDS, NOISE_STD, NoisyPolicy, Scene, noise_buffer, scenario
+from mjlos.study import Job, RunOptions, run, run_job
+from mjlos.world import World
+
+FORWARD = MISSIONS["forward"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_kind_is_seeded_and_round_trips(kind):
+    a, noise = scenario(kind, "dense", 4, FORWARD)
+    b, _ = scenario(kind, "dense", 4, FORWARD)
+    assert a.to_json() == b.to_json()
+    assert World.from_dict(a.to_dict()).to_json() == a.to_json()
+    assert noise == (NOISE_STD if kind == "noisy" else 0.0)
+    assert a.meta.get("kind", "plain") == kind
+
+
+def test_nlos_start_blocks_the_link_and_it_comes_back():
+    w, _ = scenario("nlos_start", "dense", 0, FORWARD)
+    assert not los_clear(w.start_u[None], w.start_v[None], w.obstacles)[0]
+    m = run(w, RunOptions(fidelity="rollout")).metrics
+    assert m["reached"] and m["collisions"] == 0, m["failure"]
+    assert 0 < m["los_recovery_s"] <= 3.0  # measured 1.5 s on seeds 0-49
+
+
+def test_the_sudden_occluder_appears_between_the_vehicles_and_blocks_them():
+    w, _ = scenario("sudden_occluder", "dense", 3, FORWARD)
+    (motion,) = w.motions
+    ep = run(w, RunOptions(fidelity="rollout"))
+    real = ep.world
+    assert not real.motions[0].between  # the place it took is written in the world
+    k = round(motion.appear / ep.trajectory.dt)
+    tower = real.obstacles_at(motion.appear)
+    assert len(tower) == len(real.obstacles_at(0.0)) + 1
+    t = ep.trajectory
+    mid = 0.5 * (t.x_u[k, :2] + t.x_v[k, :2])
+    np.testing.assert_allclose(real.obstacles.centers[motion.index, :2], mid, atol=1e-9)
+    assert not los_clear(t.x_u[k : k + 1], t.x_v[k : k + 1], tower)[0]  # it blocks the link
+    assert ep.metrics["collisions"] == 0 and ep.metrics["reached"], ep.metrics["failure"]
+    assert ep.metrics["los_recovery_s"] is not None and ep.metrics["los_recovery_s"] < 5.0
+
+
+def test_moving_obstacles_move_at_bounded_speed_and_are_never_entered():
+    w, _ = scenario("moving_obstacles", "dense", 2, FORWARD)
+    assert len(w.motions) == 6
+    a, b = w.obstacles_at(0.0), w.obstacles_at(1.0)
+    step = np.hypot(*(a.centers[:, :2] - b.centers[:, :2]).T)
+    assert step.max() <= 0.8 + 1e-9 and (step > 0).sum() == 6
+    ep = run(w, RunOptions(fidelity="rollout"))
+    assert ep.metrics["collisions"] == 0 and ep.metrics["reached"], ep.metrics["failure"]
+    cols = derived_columns(ep.trajectory, w)  # against the set present at each row
+    assert np.all(cols["clearance_u"] > 0) and np.all(cols["clearance_v"] > 0)
+
+
+def test_noise_grows_the_buffer_and_is_seeded():
+    assert noise_buffer(0.1) == pytest.approx(0.3)
+    calls = []
+
+    class Echo:
+        def reset(self):
+            pass
+
+        def step(self, x_u, x_v):
+            calls.append((np.array(x_u), np.array(x_v)))
+            return None
+
+    for _ in range(2):
+        p = NoisyPolicy(Echo(), 0.1, seed=7)
+        p.step(np.zeros(3), np.ones(3))
+    (u1, v1), (u2, _v2) = calls
+    np.testing.assert_array_equal(u1, u2)
+    assert v1[2] == 1.0 and np.linalg.norm(u1) > 0  # the rover stays on its plane (z as given)
+    job = Job("dense", 1, FORWARD, RunOptions(fidelity="rollout", config=FORWARD.config()), kind="noisy")
+    assert job.episode_options().noise == NOISE_STD
+    row = run_job(job)
+    assert row["collisions"] == 0 and row["reached"], row["failure"]
+
+
+def test_the_scene_reports_changes_only():
+    w, _ = scenario("sudden_occluder", "dense", 0, FORWARD)
+    s = Scene(w)
+    x_u, x_v = np.array([30.0, 30.0, 20.0]), np.array([22.0, 22.0, 0.0])
+    assert s.update(0.0, x_u, x_v) and not s.update(0.1, x_u, x_v)
+    assert s.update(20.0, x_u, x_v) and not s.update(20.1, x_u, x_v)
+    assert signed_distance(x_u, s.obstacles).min() > 1.5 - 1e-9
+
+
+def test_mujoco_places_what_moves_and_the_ray_sees_it():
+    """The mocap bodies follow the scene, and after the occluder appears mj_ray agrees with
+    the exact test on the set present then."""
+    from mjlos.sim import LOSPhysics
+
+    w, _ = scenario("moving_obstacles", "sparse", 5, FORWARD)
+    ph = LOSPhysics.from_world(w, "kinematic")
+    ph.reset_to_start()
+    s = Scene(w)
+    s.update(7.3, w.start_u, w.start_v)
+    ph.set_obstacles(s)
+    for m in w.motions:
+        gid = ph._obstacle_geoms[m.index]
+        np.testing.assert_allclose(ph.data.geom_xpos[gid][:2], s.centers[m.index, :2], atol=1e-9)
+    w2, _ = scenario("sudden_occluder", "dense", 0, FORWARD)
+    ph2 = LOSPhysics.from_world(w2, "kinematic")
+    ph2.reset_to_start()
+    s2 = Scene(w2)
+    x_u, x_v = np.array([30.0, 30.0, 20.0]), np.array([22.0, 22.0, 0.0])
+    s2.update(20.0, x_u, x_v)
+    ph2.set_obstacles(s2)
+    exact = los_clear(x_u[None], x_v[None], s2.obstacles)[0]
+    assert ph2.ray_clear(x_u, x_v) == exact and not exact
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("kind", "los_mean", "recovery_max"),
+    [
+        ("plain", 0.99, None),
+        ("nlos_start", 0.97, 3.0),
+        ("sudden_occluder", 0.93, 12.0),
+        ("moving_obstacles", 0.99, None),
+        ("elevated_occluders", 0.99, None),
+        ("noisy", 0.99, None),
+    ],
+)
+def test_scenario_kinds_closed_loop(kind, los_mean, recovery_max):
+    """Dense seeds 0-19, forward mission, rollouts: every goal, no collision, LOS and recovery
+    as measured (seeds 0-49 in docs/robustness.md). The sudden occluder is the hard one: where it
+    closes a wall with two big cylinders the UAV flies round the whole wall (up to 10.9 s
+    without LOS)."""
+    rows = [
+        run_job(Job("dense", s, FORWARD, RunOptions(fidelity="rollout", config=FORWARD.config()), kind=kind))
+        for s in range(20)
+    ]
+    bad = [r for r in rows if r.get("failure") or r.get("error")]
+    failures = [f"seed {r['seed']}: {r.get('failure') or r.get('error')}" for r in bad]
+    assert all(r["reached"] for r in rows), failures
+    assert sum(r["collisions"] for r in rows) == 0, failures
+    assert np.mean([r["los_fraction_exact"] for r in rows]) >= los_mean
+    if recovery_max is not None:
+        rec = [r["los_recovery_s"] for r in rows]
+        assert all(x is not None and x <= recovery_max for x in rec), rec
