@@ -57,16 +57,9 @@ def _episode(world, steps: int, logger=None, fidelity: str = "kinematic") -> flo
     ctl = Controller.from_world(world)
     ctl.step(world.start_u, world.start_v)  # compile (numba) outside the timing
 
-    def log(k, x_u, x_v, out, extras):
-        d = out.diagnostics
-        logger.log_step(
-            k, 0.1 * k, x_u=x_u, x_v=x_v, v_u=out.v_u, v_v=out.v_v, phi_bar=d.phi_bar,
-            phi_los=d.phi_los, sigma_blk=d.sigma_blk, eig_u=d.eig_u, eig_v=d.eig_v, m_u=d.m_u,
-            e_d=d.e_d, lyapunov=d.lyapunov, los_ray=extras["los_ray"],
-        )  # fmt: skip
-
     t0 = time.perf_counter()
-    run_episode(ctl, plant, world.goal_u, world.goal_v, steps, None, log if logger else None)
+    log = logger.on_step(0.1) if logger is not None else None
+    run_episode(ctl, plant, world.goal_u, world.goal_v, steps, None, log)
     if logger is not None:
         logger.flush()
     return time.perf_counter() - t0

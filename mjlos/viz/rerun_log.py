@@ -112,50 +112,40 @@ def _xyzw(wxyz: np.ndarray) -> np.ndarray:
 
 
 def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
-    """Rotation matrices (T, 3, 3) -> quaternions (T, 4) as x y z w; non-finite rows stay NaN."""
-    r = np.asarray(r, dtype=float)
-    T = len(r)
-    q = np.full((T, 4), np.nan)
-    for k in range(T):
-        m = r[k]
-        if not np.all(np.isfinite(m)):
+    """Rotation matrices (T, 3, 3) -> quaternions (T, 4) as x y z w; non-finite rows stay NaN.
+
+    A left-handed basis has its third axis flipped first (the same ellipsoid). Each row takes the
+    branch of the largest of ``trace, m00, m11, m22`` (Shepperd's method, numerically safe)."""
+    m = np.array(r, dtype=float).reshape(-1, 3, 3)
+    q = np.full((len(m), 4), np.nan)
+    ok = np.all(np.isfinite(m), axis=(1, 2))
+    if not ok.any():
+        return q
+    m = m[ok]
+    m[np.linalg.det(m) < 0, :, 2] *= -1.0
+    d = np.stack([np.trace(m, axis1=1, axis2=2), m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    case = np.argmax(d, axis=1)
+    out = np.empty((len(m), 4))  # x y z w
+    for c in range(4):
+        k = case == c
+        if not k.any():
             continue
-        if np.linalg.det(m) < 0:  # a left-handed basis: flip the third axis, same ellipsoid
-            m = m * np.array([1.0, 1.0, -1.0])
-        t = np.trace(m)
-        if t > 0:
-            s = 2.0 * math.sqrt(1.0 + t)
-            w, x, y, z = (
-                0.25 * s,
-                (m[2, 1] - m[1, 2]) / s,
-                (m[0, 2] - m[2, 0]) / s,
-                (m[1, 0] - m[0, 1]) / s,
-            )
-        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-            s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            w, x, y, z = (
-                (m[2, 1] - m[1, 2]) / s,
-                0.25 * s,
-                (m[0, 1] + m[1, 0]) / s,
-                (m[0, 2] + m[2, 0]) / s,
-            )
-        elif m[1, 1] > m[2, 2]:
-            s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-            w, x, y, z = (
-                (m[0, 2] - m[2, 0]) / s,
-                (m[0, 1] + m[1, 0]) / s,
-                0.25 * s,
-                (m[1, 2] + m[2, 1]) / s,
-            )
+        a = m[k]
+        if c == 0:
+            s = 2.0 * np.sqrt(1.0 + d[k, 0])
+            out[k] = np.column_stack([(a[:, 2, 1] - a[:, 1, 2]) / s, (a[:, 0, 2] - a[:, 2, 0]) / s,
+                                      (a[:, 1, 0] - a[:, 0, 1]) / s, 0.25 * s])  # fmt: skip
         else:
-            s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-            w, x, y, z = (
-                (m[1, 0] - m[0, 1]) / s,
-                (m[0, 2] + m[2, 0]) / s,
-                (m[1, 2] + m[2, 1]) / s,
-                0.25 * s,
-            )
-        q[k] = (x, y, z, w)
+            i = c - 1
+            j, l = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + a[:, i, i] - a[:, j, j] - a[:, l, l])
+            v = np.empty((len(a), 4))
+            v[:, i] = 0.25 * s
+            v[:, j] = (a[:, j, i] + a[:, i, j]) / s
+            v[:, l] = (a[:, l, i] + a[:, i, l]) / s
+            v[:, 3] = (a[:, l, j] - a[:, j, l]) / s
+            out[k] = v
+    q[ok] = out
     return q
 
 
@@ -462,6 +452,22 @@ class RunLogger:
             or time.perf_counter() - self._since >= self.max_latency
         ):
             self.flush()
+
+    def on_step(self, dt: float):
+        """A callback for :func:`mjlos.episode.run_episode` (``on_step``) that logs every step:
+        the positions, the policy's diagnostics the recording shows (commands, nominal fields,
+        Φ, σ_blk, eigenvalues and bases, e_d, V, lead) and the plant's ray verdict."""
+        fields = ("v_u", "v_v", "f_u", "f_v", "phi_los", "phi_bar", "sigma_blk",
+                  "delta_los_min", "e_d", "lyapunov", "eig_u", "eig_v", "basis_u", "m_u", "m_v")  # fmt: skip
+
+        def log(k, x_u, x_v, out, extras) -> None:
+            d = out.diagnostics
+            cols = {name: getattr(d, name) for name in fields}
+            if "los_ray" in extras:
+                cols["los_ray"] = extras["los_ray"]
+            self.log_step(k, dt * k, x_u=x_u, x_v=x_v, **cols)
+
+        return log
 
     def flush(self) -> None:
         """Send the buffered :meth:`log_step` rows."""
