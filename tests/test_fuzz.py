@@ -62,6 +62,20 @@ config_values = st.one_of(
 VALID = sample_world("sparse", 0).to_dict()
 
 
+def _moving_scenario() -> dict:
+    """A valid scenario with motions: moving obstacles and a sudden occluder."""
+    from mjlos.missions import MISSIONS
+    from mjlos.scenarios import scenario
+
+    forward = MISSIONS["forward"]
+    doc = json.loads(scenario("moving_obstacles", "sparse", 0, forward)[0].to_json())
+    sudden = json.loads(scenario("sudden_occluder", "sparse", 0, forward)[0].to_json())
+    return doc, sudden
+
+
+VALIDS = (json.loads(json.dumps(VALID)), *_moving_scenario())
+
+
 def _finite_world(w: World) -> None:
     for a in (w.start_u, w.start_v, w.goal_u, w.goal_v, w.obstacles.as_array(), w.bounds):
         assert np.all(np.isfinite(a))
@@ -89,7 +103,7 @@ def _paths(d, prefix=()):
             yield from _paths(v, (*prefix, i))
 
 
-ALL_PATHS = list(_paths(VALID))[1:]
+ALL_PATHS = [(k, path) for k, doc in enumerate(VALIDS) for path in list(_paths(doc))[1:]]
 
 
 @examples(150)
@@ -101,8 +115,10 @@ ALL_PATHS = list(_paths(VALID))[1:]
     )
 )
 def test_scenario_loader_mutations_of_a_valid_file(edits):
-    doc = copy.deepcopy(VALID)
-    for path, how, value in edits:
+    doc = copy.deepcopy(VALIDS[edits[0][0][0]])
+    for (k, path), how, value in edits:
+        if k != edits[0][0][0]:
+            continue  # a path of another document
         node = doc
         try:
             for key in path[:-1]:
@@ -310,3 +326,11 @@ def test_found_a_huge_gain_is_refused_not_an_overflowing_step():
     ctl = Controller.from_world(WORLD0, ControllerConfig(mu_u=1e9, kappa=1e9))  # the limit: finite
     out = ctl.step(WORLD0.start_u, WORLD0.start_v)
     assert np.all(np.isfinite(out.v_u)) and np.all(np.isfinite(out.v_v))
+
+
+@pytest.mark.parametrize("to", [[10**400, 1.0], [1e300, 0.0], ["1", 2.0]])
+def test_found_a_motion_target_out_of_range_is_refused(to):
+    doc = copy.deepcopy(VALIDS[1])
+    doc["motions"][0]["to"] = to
+    with pytest.raises(InputError, match=r"Motion\.to"):
+        World.from_dict(doc)
