@@ -74,3 +74,10 @@ register(
         overrides=PAPER_OVERRIDES,
     )
 )
+
+# The classical baselines of Section 3.4 (mjlos.baselines builds on the core above).
+from mjlos.baselines import apf, dwa, vo  # noqa: E402
+
+register(Method("apf", "APF-LOS: attraction, repulsion in ρ0, LOS deadband", build=apf.build))
+register(Method("dwa", "DWA-LOS: dynamic window, rollouts, LOS cost", build=dwa.build))
+register(Method("vo", "VO-LOS: 64 velocities, H-step rejection, LOS score", build=vo.build))

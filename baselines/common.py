@@ -1,0 +1,420 @@
+"""What the three baselines share (Section 3.4, spec §8): the mission, the unified LOS protocol,
+the obstacle model and the policy shell.
+
+- **Mission.** The UGV drives to its goal; the UAV's goal is the spot ``config.lead`` ahead of
+  the rover along its heading ``t̂_v`` (eq. 3) at ``config.altitude``, blending into the final
+  UAV goal within ``handover_radius`` of the rover's goal — the proposed method's "ahead" mode,
+  composed from the same functions (:func:`mission_goal`). ``uav_goal="independent"`` flies to
+  the fixed final goal instead.
+- **LOS protocol.** ``Φ̄_pred = (1/H) Σ_{j=1..H} Φ̄(x_u(j), x_v(j))``, ``H = 3``, over the
+  positions a candidate command reaches (:func:`phi_pred`); Φ̄ is :func:`mjlos.los.assess`
+  (eq. 36), the proposed controller's own metric.
+- **Obstacles.** Each cylinder grows by the vehicle's radius plus ``config.buffer`` (as the
+  proposed method's avoidance does); the UAV sees the exact signed distance, the rover the
+  horizontal one to ground-standing cylinders. A move collides when the exact segment test
+  (:func:`mjlos.geometry.segment_meets`) finds the step meeting a grown cylinder.
+- **Limits.** Every command is saturated at ``v_max_u`` / ``v_max_v``; the rover's z is 0.
+
+Compiled pieces are small functions of 3-tuples; each baseline's step composes them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from mjlos.config import ControllerConfig
+from mjlos.controller import ControlOutput
+from mjlos.diagnostics import DIAGNOSTICS, Diagnostics, check_positions, raise_for_status
+from mjlos.errors import InputError
+from mjlos.fields import ahead_score, handover_weight, ugv_forward
+from mjlos.geometry import (
+    Cylinders,
+    check_outside,
+    cylinder_planar_sdf,
+    cylinder_sdf,
+    segment_meets,
+)
+from mjlos.jit import njit, pin, records
+from mjlos.los import assess, controller_table
+from mjlos.params import pack_params
+from mjlos.vec3 import add, norm, scale, sub
+from mjlos.viewpoint import spot
+
+__all__ = [
+    "CANDIDATE",
+    "BaselinePolicy",
+    "H",
+    "LOSPredictor",
+    "mission_goal",
+    "phi_pred",
+    "require",
+]
+
+H = 3  # prediction horizon of the unified LOS protocol [steps], Section 3.4
+
+# One evaluated candidate command of a sampling baseline (DWA-LOS, VO-LOS).
+CANDIDATE = np.dtype(
+    [
+        ("vehicle", np.int64),  # 0: rover, 1: UAV, -1: unused row
+        ("command", np.float64, (3,)),  # DWA rover: (v, ω, 0); otherwise the velocity [m/s]
+        ("velocity", np.float64, (3,)),  # the velocity this step's command gives [m/s]
+        ("admissible", np.bool_),  # survives the collision test
+        ("clearance", np.float64),  # least hull clearance along its rollout [m]
+        ("phi_pred", np.float64),  # Φ̄_pred (NaN when not evaluated: not admissible)
+        ("objective", np.float64),  # DWA: cost (minimised); VO: score (maximised)
+    ],
+    align=True,
+)
+
+
+def require(obj, names: str, test, expected: str) -> None:
+    """:class:`InputError` naming the first of ``names`` whose value fails ``test``."""
+    for name in names.split():
+        v = getattr(obj, name)
+        if not test(v):
+            raise InputError(f"{type(obj).__name__}.{name}: expected {expected}, got {v!r}")
+
+
+def config_dtype(cls) -> np.dtype:
+    """The record layout of a baseline config: one float64, int64 or bool per scalar field."""
+    kinds = {"float": np.float64, "int": np.int64, "bool": np.bool_}
+    out = []
+    for f in dataclasses.fields(cls):
+        t = f.type if isinstance(f.type, str) else f.type.__name__
+        if t in kinds:
+            out.append((f.name, kinds[t]))
+    return np.dtype(out, align=True)
+
+
+def pack_config(cfg) -> np.ndarray:
+    """A one-element record of ``cfg``'s scalar fields (:func:`config_dtype`)."""
+    rec = records(1, config_dtype(type(cfg)))
+    for name in rec.dtype.names:
+        rec[0][name] = getattr(cfg, name)
+    return rec
+
+
+# --- the mission --------------------------------------------------------------------------------
+@njit
+def mission_goal(x_v, p):
+    """``(x_u^g, t̂_v)``: the UAV's goal this step and the rover's heading (eq. 3).
+
+    ``P x_v + min(ℓ, remaining) t̂_v + z_alt ẑ``, blended into the final UAV goal by
+    :func:`~mjlos.fields.handover_weight` (the proposed method's "ahead" mode, spec §7), or the
+    fixed final goal when ``p.fixed_uav_goal``.
+    """
+    goal_u = (p.goal_u[0], p.goal_u[1], p.goal_u[2])
+    goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
+    t_hat = ugv_forward(x_v, goal_v)
+    if p.fixed_uav_goal:
+        return goal_u, t_hat
+    remaining = math.sqrt((goal_v[0] - x_v[0]) ** 2 + (goal_v[1] - x_v[1]) ** 2)
+    g = spot(x_v, t_hat, min(p.lead, remaining), 0.0, p.altitude)
+    h = handover_weight(x_v, goal_v, p.handover_radius)
+    return add(scale(g, 1.0 - h), scale(goal_u, h)), t_hat
+
+
+# --- the unified LOS protocol -------------------------------------------------------------------
+@njit
+def phi_pred(path_u, path_v, tab, pp, clr, dmin, w) -> float:
+    """``Φ̄_pred = (1/H) Σ_j Φ̄(x_u(j), x_v(j))`` over the ``H`` rows of ``path_u``, ``path_v``
+    ``(H, 3)`` (Section 3.4); the rover's rows are taken on z = 0. Scratch: ``clr (S, N)``,
+    ``dmin``, ``w (N,)``."""
+    n = path_u.shape[0]
+    acc = 0.0
+    for j in range(n):
+        a = (path_u[j, 0], path_u[j, 1], path_u[j, 2])
+        b = (path_v[j, 0], path_v[j, 1], 0.0)
+        acc += assess(a, b, tab, pp, clr, dmin, w).phi_bar
+    return acc / n
+
+
+@njit
+def cv_path(x, v, dt: float, out) -> None:
+    """Constant-velocity rollout ``out[j − 1] = x + j Δt v``, j = 1..len(out)."""
+    for j in range(out.shape[0]):
+        s = (j + 1) * dt
+        out[j, 0], out[j, 1], out[j, 2] = x[0] + s * v[0], x[1] + s * v[1], x[2] + s * v[2]
+
+
+@njit
+def _phi_pred_cv(x_u, v_u, x_v, v_v, tab, pp, clr, dmin, w) -> float:
+    path_u = np.empty((H, 3))
+    path_v = np.empty((H, 3))
+    cv_path(x_u, v_u, pp[0].dt, path_u)
+    cv_path(x_v, v_v, pp[0].dt, path_v)
+    return phi_pred(path_u, path_v, tab, pp[0], clr, dmin, w)
+
+
+@njit
+def _phi_pred_paths(path_u, path_v, tab, pp, clr, dmin, w) -> float:
+    return phi_pred(path_u, path_v, tab, pp[0], clr, dmin, w)
+
+
+def prediction_params(config: ControllerConfig) -> np.ndarray:
+    """The parameter record the predictions assess with: ``config``'s, with eq. 24's cheap
+    blockage indicator (Φ̄ does not depend on it; the exact segment search would only cost)."""
+    return pack_params(dataclasses.replace(config, blockage="softmin"))
+
+
+class LOSPredictor:
+    """``Φ̄_pred`` (Section 3.4) for one obstacle set and config, from Python: what every baseline
+    computes for each candidate, here for analysis and tests."""
+
+    def __init__(self, obstacles: Cylinders, config: ControllerConfig | None = None):
+        cfg = config if config is not None else ControllerConfig()
+        self.config = cfg
+        self._table, _ = controller_table(obstacles)
+        self._pp = prediction_params(cfg)
+        n = len(obstacles)
+        self._scratch = (np.empty((cfg.n_samples, n)), np.empty(n), np.empty(n))
+
+    def __call__(self, x_u, v_u, x_v, v_v) -> float:
+        """Φ̄_pred of holding the velocities ``v_u``, ``v_v`` for ``H`` steps from ``x_u``, ``x_v``."""
+        a, b, c, d = (
+            _vec(x, n) for x, n in ((x_u, "x_u"), (v_u, "v_u"), (x_v, "x_v"), (v_v, "v_v"))
+        )
+        return float(_phi_pred_cv(a, b, c, d, self._table, self._pp, *self._scratch))
+
+    def along(self, path_u, path_v) -> float:
+        """Φ̄_pred over given predicted positions ``(H, 3)`` each."""
+        pu = np.ascontiguousarray(path_u, dtype=float)
+        pv = np.ascontiguousarray(path_v, dtype=float)
+        if pu.shape != pv.shape or pu.ndim != 2 or pu.shape[1] != 3 or len(pu) < 1:
+            raise InputError(f"paths: expected two (H, 3) arrays, got {pu.shape} and {pv.shape}")
+        return float(_phi_pred_paths(pu, pv, self._table, self._pp, *self._scratch))
+
+
+# --- the obstacle model ---------------------------------------------------------------------------
+@njit
+def hull_clearance(x, tab, inflate: float, planar: bool) -> float:
+    """Least signed distance from ``x`` to the cylinders grown by ``inflate`` (the rover:
+    horizontal, ground-standing cylinders only); for the UAV the ground is an obstacle too."""
+    c = math.inf if planar else x[2] - inflate
+    for i in range(tab.shape[1]):
+        if planar:
+            c = min(c, cylinder_planar_sdf(x, tab, i, inflate))
+        else:
+            c = min(c, cylinder_sdf(x, tab, i, inflate))
+    return c
+
+
+@njit
+def first_hit(x0, path, tab, inflate: float, ground: bool) -> int:
+    """Index ``j`` of the first move ``path[j − 1] → path[j]`` (``path[−1]`` = ``x0``) that meets
+    a cylinder grown by ``inflate`` (its slab grown alike), by the exact segment test, or with
+    ``ground`` ends within ``inflate`` of the ground (the UAV's floor); −1: none."""
+    a = (x0[0], x0[1], x0[2])
+    for j in range(path.shape[0]):
+        b = (path[j, 0], path[j, 1], path[j, 2])
+        if ground and b[2] <= inflate:
+            return j
+        for i in range(tab.shape[1]):
+            if segment_meets(a, b, tab, i, inflate, inflate):
+                return j
+        a = b
+    return -1
+
+
+@njit
+def path_clearance(path, tab, inflate: float, planar: bool) -> float:
+    """Least :func:`hull_clearance` over the rows of ``path``."""
+    c = math.inf
+    for j in range(path.shape[0]):
+        c = min(c, hull_clearance((path[j, 0], path[j, 1], path[j, 2]), tab, inflate, planar))
+    return c
+
+
+# --- diagnostics ------------------------------------------------------------------------------------
+@njit
+def _put(arr, v) -> None:
+    arr[0], arr[1], arr[2] = v[0], v[1], v[2]
+
+
+@njit
+def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
+    """The :data:`~mjlos.diagnostics.DIAGNOSTICS` fields a baseline has: the commands, its
+    preference ``f`` (APF: the force; VO: the desired velocity; DWA: 0), the UAV goal, the LOS
+    assessment of the current state (eqs. 10–24, 36), the lead (eq. 4) and ``e_d``. The
+    modulation fields read as no modulation (``M = I``)."""
+    n = tab.shape[1]
+    los = assess(x_u, x_v, tab, p, np.empty((p.n_samples, n)), np.empty(n), np.empty(n))
+    _put(d.v_u, v_u)
+    _put(d.v_v, v_v)
+    _put(d.f_u, f_u)
+    _put(d.f_v, f_v)
+    _put(d.goal_u, g_u)
+    d.phi_los = los.phi_los
+    d.phi_bar = los.phi_bar
+    d.delta_los_min = los.delta_los_min
+    d.sigma_blk = los.sigma_blk
+    d.d_min_u = los.d_min_u
+    d.d_min_v = los.d_min_v
+    d.rho = 0.0
+    d.leash = 1.0
+    d.sigma_f = max(0.0, -ahead_score(x_u, x_v, t_hat))
+    d.lead = ahead_score(x_u, x_v, t_hat)
+    d.e_d = norm(sub(x_u, x_v)) - p.d_d
+    for r in range(3):
+        d.eig_u[r] = 1.0
+        d.eig_v[r] = 1.0
+        for c in range(3):
+            one = 1.0 if r == c else 0.0
+            d.basis_u[r, c] = one
+            d.basis_v[r, c] = one
+            d.m_u[r, c] = one
+            d.m_v[r, c] = one
+    _put(d.viewpoint, (0.0 if p.fixed_uav_goal else p.lead, 0.0, p.altitude))
+    d.status = 0
+
+
+@njit
+def finite3(v) -> bool:
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+@njit
+def check_step_input(x_u_in, x_v_in):
+    """``(x_u, x_v, status)``: the positions as tuples, the rover's on z = 0, and the status the
+    proposed step would return (1: not finite, 2: coincident; :data:`mjlos.diagnostics.STATUS`)."""
+    x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
+    x_v = (x_v_in[0], x_v_in[1], 0.0)
+    if not (finite3(x_u) and finite3(x_v)):
+        return x_u, x_v, 1
+    if x_u[0] == x_v[0] and x_u[1] == x_v[1] and x_u[2] == x_v[2]:
+        return x_u, x_v, 2
+    return x_u, x_v, 0
+
+
+# --- the policy shell -------------------------------------------------------------------------------
+def _vec(x, name: str) -> np.ndarray:
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected 3 finite numbers, got {x!r}") from None
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
+    return a
+
+
+def _goal(g, name: str) -> np.ndarray:
+    a = _vec(g, name)
+    a.setflags(write=False)
+    return a
+
+
+class BaselinePolicy:
+    """A baseline as a policy (``reset()``, ``step(x_u, x_v)``), like
+    :class:`~mjlos.controller.Controller`: one compiled step per call, its carried state in a
+    record that ``reset()`` restores.
+
+    Subclasses set ``kernel`` (the compiled step, a staticmethod), ``STATE`` (the carried state's dtype),
+    ``CONFIG`` (their config class) and ``n_candidates(params)``.
+    """
+
+    kernel = None
+    STATE = np.dtype([("phi_pred", np.float64)])
+    CONFIG = None
+
+    def __init__(
+        self,
+        obstacles: Cylinders,
+        goal_u,
+        goal_v,
+        config: ControllerConfig | None = None,
+        params=None,
+        radius_u: float = 0.0,
+        radius_v: float = 0.0,
+    ):
+        if not isinstance(obstacles, Cylinders):
+            raise InputError(
+                f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
+            )
+        if config is not None and not isinstance(config, ControllerConfig):
+            raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
+        if params is not None and not isinstance(params, self.CONFIG):
+            raise InputError(
+                f"params: expected a {self.CONFIG.__name__}, got {type(params).__name__}"
+            )
+        for name, r in (("radius_u", radius_u), ("radius_v", radius_v)):
+            if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r < 1e3:
+                raise InputError(f"{name}: expected a number in [0, 1000) m, got {r!r}")
+        self.config = config if config is not None else ControllerConfig()
+        self.params = params if params is not None else self.CONFIG()
+        self.obstacles = obstacles
+        self.goal_u = _goal(goal_u, "goal_u")
+        self.goal_v = _goal(goal_v, "goal_v")
+        if self.goal_v[2] != 0.0:
+            raise InputError(
+                f"goal_v: the rover's goal must lie on z = 0, got z = {self.goal_v[2]}"
+            )
+        cfg = self.config
+        check_outside("goal_u", self.goal_u, obstacles, radius_u + cfg.buffer, planar=False)
+        check_outside("goal_v", self.goal_v, obstacles, radius_v + cfg.buffer, planar=True)
+        self.radius_u, self.radius_v = float(radius_u), float(radius_v)
+        self._table, _ = controller_table(obstacles)
+        self._p = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v)
+        self._pp = prediction_params(cfg)
+        self._c = pack_config(self.params)
+        self._state = records(1, self.STATE)
+        self._cand = records(max(self.n_candidates(self.params), 1), CANDIDATE)
+        self.reset()
+        self._args = self._extra_args()
+        x = np.array([0.0, 0.0, 1.0])
+        out = records(1, DIAGNOSTICS)
+        pin(self.kernel, x, x, self._table, self._p, self._pp, self._c, *self._args,
+            self._state, self._cand, out)  # fmt: skip
+        self.reset()
+
+    @classmethod
+    def from_world(cls, world, config=None, params=None, radius_u=0.0, radius_v=0.0):
+        return cls(world.obstacles, world.goal_u, world.goal_v, config, params, radius_u, radius_v)
+
+    @staticmethod
+    def n_candidates(params) -> int:
+        return 0
+
+    def _extra_args(self) -> tuple:
+        """Arrays the kernel takes after the config record (VO: its speed levels)."""
+        return ()
+
+    def reset(self) -> None:
+        """Forget the carried state: the next step is an episode's first."""
+        self._state[:] = records(1, self.STATE)
+        self._cand[:] = records(len(self._cand), CANDIDATE)
+        self._cand["vehicle"] = -1
+
+    @property
+    def state(self) -> np.void:
+        """A copy of the state carried to the next step."""
+        return self._state[0].copy()
+
+    def candidates(self) -> np.ndarray:
+        """A copy of the last step's evaluated candidates (:data:`CANDIDATE` rows; unused rows
+        dropped): rover rows first, then the UAV's."""
+        c = self._cand[self._cand["vehicle"] >= 0]
+        return np.array(c, dtype=CANDIDATE)
+
+    def step(self, x_u, x_v) -> ControlOutput:
+        """Velocity commands for the UAV at ``x_u`` and the UGV at ``x_v`` ((3,) m each); the
+        UGV's position is taken on z = 0. :class:`InputError` for non-finite or coincident
+        positions."""
+        t0 = time.perf_counter()
+        out = records(1, DIAGNOSTICS)
+        if len(x_u) != 3 or len(x_v) != 3:
+            check_positions(x_u, x_v)  # raises, naming the bad one
+        args = (self._table, self._p, self._pp, self._c, *self._args, self._state, self._cand)
+        try:
+            status = self.kernel(x_u, x_v, *args, out)
+        except TypeError:  # not writable float64 vectors: convert (copy) and retry
+            x_u, x_v = (np.array(x) for x in check_positions(x_u, x_v))
+            status = self.kernel(x_u, x_v, *args, out)
+        if status:
+            raise_for_status(status, x_u, x_v)
+        rec = out[0]
+        rec["compute_time"] = time.perf_counter() - t0
+        return ControlOutput(out["v_u"][0], out["v_v"][0], Diagnostics(rec))

@@ -1,0 +1,221 @@
+"""VO-LOS (Section 3.4): sampled candidate velocities around the goal direction at several speed
+levels; those whose H = 3-step rollout collides are rejected; the best score wins.
+
+For each vehicle, with its desired direction ``d̂`` (towards its goal; the rover's horizontal)
+and desired speed ``v_des = min(v_max, approach_gain ‖g − x‖)``:
+
+- **Candidates**: ``directions`` headings, ``d̂`` turned about ẑ by ``0, ±δ, ±2δ, …``
+  (``δ = fan / (directions // 2)``; the default 16 over ``fan = π`` covers the circle in 22.5°
+  steps), times ``speed_levels`` fractions of ``v_des`` — 16 × 4 = 64 (Section 3.4). The UAV's
+  turn keeps its climb angle.
+- **Rejection**: a candidate is rejected when a move of its constant-velocity rollout, H = 3
+  steps, meets a cylinder grown by the vehicle's radius + buffer (the exact segment test;
+  for the UAV the ground too). This sampled test is the velocity obstacle of the static
+  cylinders over the horizon ``H Δt``.
+- **Score** (maximised), each term in [0, 1]: ``w_align (1 + cos ∠(v, d̂))/2`` +
+  ``w_safety min(c, safety_range)/safety_range`` (``c`` the least hull clearance at the
+  rollout's positions) + ``w_speed ‖v‖/v_max`` + ``w_los (1 − Φ̄_pred)``; the paper gives no
+  weights, so DWA-LOS's 1.0/1.0/0.5/0.3 are used.
+- **Order**: the rover first, its LOS judged against the UAV holding its last velocity; then the
+  UAV against the rover's chosen velocity.
+- **Fallback** when every candidate is rejected: stop (``v = 0``), or, when the vehicle already
+  stands inside a grown cylinder (where stopping cannot be safe), the candidate whose rollout
+  ends with the most clearance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from mjlos.baselines.common import (
+    BaselinePolicy,
+    H,
+    check_step_input,
+    cv_path,
+    fill_record,
+    finite3,
+    first_hit,
+    hull_clearance,
+    mission_goal,
+    path_clearance,
+    phi_pred,
+    require,
+)
+
+from mjlos.config import check_fields
+from mjlos.errors import InputError
+from mjlos.jit import njit
+from mjlos.vec3 import dot, norm, scale, sub
+from mjlos.viewpoint import near_table
+
+__all__ = ["VO", "VOConfig", "build", "candidate_direction"]
+
+
+@dataclass(frozen=True)
+class VOConfig:
+    """VO-LOS parameters: the candidate set of Section 3.4 (64 velocities) and what the paper
+    leaves open."""
+
+    directions: int = 16  # headings around the goal direction
+    speed_levels: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)  # fractions of v_des (16 × 4 = 64)
+    fan: float = math.pi  # the headings span ±fan about the goal direction [rad]
+    approach_gain: float = 1.2  # v_des = min(v_max, gain · distance to the goal) [1/s] (μ, eq. 1)
+    safety_range: float = 3.0  # clearance beyond which the safety term is full [m]
+    w_align: float = 1.0  # direction alignment weight (DWA-LOS's goal weight)
+    w_safety: float = 1.0  # safety margin weight (DWA-LOS's obstacle weight)
+    w_speed: float = 0.5  # speed preference weight (DWA-LOS's velocity weight)
+    w_los: float = 0.3  # LOS score weight (DWA-LOS's LOS weight)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        require(self, "directions", lambda v: 2 <= v <= 256, "an integer in [2, 256]")
+        lv = self.speed_levels
+        if not 1 <= len(lv) <= 16 or any(not 0 < x <= 1 for x in lv):
+            raise InputError(
+                f"VOConfig.speed_levels: expected 1 to 16 fractions in (0, 1], got {lv!r}"
+            )
+        require(self, "fan", lambda v: 0 < v <= math.pi, "a number in (0, π] rad")
+        require(self, "approach_gain safety_range", lambda v: v > 0, "a number > 0")
+        require(self, "w_align w_safety w_speed w_los", lambda v: v >= 0, "a number >= 0")
+
+    @property
+    def size(self) -> int:
+        return self.directions * len(self.speed_levels)
+
+
+@njit
+def candidate_direction(d, m: int, n: int, fan: float):
+    """Heading ``m`` of ``n``: ``d`` turned about ẑ by ``0, +δ, −δ, +2δ, …``, ``δ = fan/(n//2)``;
+    returns ``(direction, angle)``."""
+    k = (m + 1) // 2
+    angle = (k if m % 2 else -k) * fan / (n // 2)
+    ca, sa = math.cos(angle), math.sin(angle)
+    return (ca * d[0] - sa * d[1], sa * d[0] + ca * d[1], d[2]), angle
+
+
+@njit
+def _choose(x, g, v_max, inflate, planar, x_other, v_other, levels, tab, near, q, c, cand, k0):
+    """Score one vehicle's candidates into ``cand[k0:]``: ``(velocity, desired, fell_back, k)``
+    with ``k`` the next free row. ``planar``: the rover (else the UAV, floored by the ground)."""
+    e = sub(g, x)
+    if planar:
+        e = (e[0], e[1], 0.0)
+    dist = norm(e)
+    d = scale(e, 1.0 / dist) if dist > 0.0 else (1.0, 0.0, 0.0)
+    v_des = min(v_max, c.approach_gain * dist)
+    n = tab.shape[1]
+    clr = np.empty((q.n_samples, n))
+    dmin = np.empty(n)
+    wts = np.empty(n)
+    path = np.empty((H, 3))
+    other = np.empty((H, 3))
+    cv_path(x_other, v_other, q.dt, other)
+    best = -math.inf
+    pick = (0.0, 0.0, 0.0)
+    escape = (0.0, 0.0, 0.0)
+    escape_clr = -math.inf
+    k = k0
+    for m in range(c.directions):
+        u, _ = candidate_direction(d, m, c.directions, c.fan)
+        align = 0.5 * (1.0 + dot(u, d))
+        for lv in range(levels.shape[0]):
+            v = scale(u, levels[lv] * v_des)
+            cv_path(x, v, q.dt, path)
+            row = cand[k]
+            k += 1
+            row.vehicle = 0 if planar else 1
+            for a in range(3):
+                row.command[a] = v[a]
+                row.velocity[a] = v[a]
+            hit = first_hit(x, path, near, inflate, not planar)
+            clear = path_clearance(path, near, inflate, planar)
+            row.clearance = clear
+            row.admissible = hit < 0
+            row.phi_pred = math.nan
+            row.objective = -math.inf
+            last = hull_clearance((path[H - 1, 0], path[H - 1, 1], path[H - 1, 2]), near,
+                                  inflate, planar)  # fmt: skip
+            if last > escape_clr:
+                escape_clr = last
+                escape = v
+            if hit >= 0:
+                continue
+            if planar:
+                row.phi_pred = phi_pred(other, path, tab, q, clr, dmin, wts)
+            else:
+                row.phi_pred = phi_pred(path, other, tab, q, clr, dmin, wts)
+            score = c.w_align * align
+            score += c.w_safety * min(clear, c.safety_range) / c.safety_range
+            score += c.w_speed * norm(v) / v_max
+            score += c.w_los * (1.0 - row.phi_pred)
+            row.objective = score
+            if score > best:
+                best = score
+                pick = v
+    fell_back = best == -math.inf
+    if fell_back and hull_clearance(x, near, inflate, planar) <= 0.0:
+        pick = escape  # standing inside a grown cylinder: get out
+    return pick, scale(d, v_des), fell_back, k
+
+
+@njit
+def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> int:
+    """One VO-LOS step into ``out[0]``: the rover's candidates, then the UAV's, into ``cand``;
+    returns a status (0: ok, see :data:`mjlos.diagnostics.STATUS`)."""
+    p = params[0]
+    q = pp[0]
+    c = cfg[0]
+    s = state[0]
+    x_u, x_v, status = check_step_input(x_u_in, x_v_in)
+    if status:
+        return status
+    g_u, t_hat = mission_goal(x_v, p)
+    g_v = (p.goal_v[0], p.goal_v[1], 0.0)
+    for r in range(cand.shape[0]):
+        cand[r].vehicle = -1
+    reach = H * p.dt
+    near_v = near_table(x_v, tab, p.v_max_v * reach + p.inflate_v + c.safety_range)
+    near_u = near_table(x_u, tab, p.v_max_u * reach + p.inflate_u + c.safety_range)
+    last_u = (s.vel_u[0], s.vel_u[1], s.vel_u[2])
+    v_v, f_v, fb_v, k = _choose(x_v, g_v, p.v_max_v, p.inflate_v, True, x_u, last_u, levels,
+                                tab, near_v, q, c, cand, 0)  # fmt: skip
+    v_v = (v_v[0], v_v[1], 0.0)
+    v_u, f_u, fb_u, k = _choose(x_u, g_u, p.v_max_u, p.inflate_u, False, x_v, v_v, levels,
+                                tab, near_u, q, c, cand, k)  # fmt: skip
+    if not (finite3(v_u) and finite3(v_v)):
+        return 3
+    s.vel_u[0], s.vel_u[1], s.vel_u[2] = v_u
+    s.fallback_v = fb_v
+    s.fallback_u = fb_u
+    fill_record(out[0], x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p)
+    return 0
+
+
+class VO(BaselinePolicy):
+    """VO-LOS as a policy. Its carried state (``state``): the UAV's last velocity (the rover's
+    LOS prediction holds it) and whether each vehicle fell back."""
+
+    kernel = staticmethod(vo_step)
+    STATE = np.dtype(
+        [
+            ("vel_u", np.float64, (3,)),
+            ("fallback_v", np.bool_),  # every candidate rejected: stopped (or escaped)
+            ("fallback_u", np.bool_),
+        ],
+        align=True,
+    )
+    CONFIG = VOConfig
+
+    @staticmethod
+    def n_candidates(params) -> int:
+        return 2 * params.size
+
+    def _extra_args(self) -> tuple:
+        return (np.array(self.params.speed_levels, dtype=float),)
+
+
+def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VO:
+    """The method registry's constructor (:mod:`mjlos.methods`)."""
+    return VO.from_world(world, config, None, radius_u, radius_v)
