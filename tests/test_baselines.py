@@ -414,6 +414,39 @@ def test_vo_all_rejected_stops_or_escapes():
     assert before < 0 < np.linalg.norm(out.v_v) and after > before
 
 
+# --- closed loop ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_closed_loop_smoke_in_a_dense_world(dense0, trajectories, name):
+    """300 steps in dense world 0: no collision (none in the 40 measured 4000-step episodes
+    either). DWA and VO test their rollouts against the grown cylinders, so their hulls keep the
+    buffer; APF stops short where its repulsion balances (measured >= 1.10 m over those 40). The
+    UAV trails its 10 m target lead (measured medians 9.3 / 7.0 / 7.7 m): no baseline feeds the
+    rover's velocity forward, so it lags its moving goal."""
+    pol, tr = trajectories[name]
+    m = episode_metrics(tr, dense0, 10.0, R_U, R_V)
+    assert m["collisions"] == 0 and not m["stalled"]
+    floor = 1.0 if name == "apf" else pol.config.buffer - 1e-9
+    assert min(m["min_clearance_m_uav"], m["min_clearance_m_ugv"]) >= floor
+    assert 5.0 < m["lead_m_median"] < 10.0
+
+
+def test_apf_stalls_in_a_local_minimum_between_two_cylinders():
+    """The APF failure seen in 7 of 20 dense worlds: the rover heads into the gap between two
+    cylinders towards its goal and stops where the two repulsions cancel the attraction (the
+    force vanishes), short of both (dense seed 2, from step 499)."""
+    from mjlos.world import sample_world
+
+    world = sample_world("dense", 2)
+    pol = APF.from_world(world, radius_u=R_U, radius_v=R_V)
+    tr = rollout(world, policy=pol, max_steps=900)
+    m = episode_metrics(tr, world, 10.0, R_U, R_V)
+    assert m["stalled"] and not m["reached"] and m["collisions"] == 0
+    assert np.linalg.norm(tr.f_v[-1]) < 1e-6
+    grown = planar_signed_distance(tr.x_v[-1], world.obstacles, R_V + pol.config.buffer)
+    assert np.sum(grown < APFConfig().rho0) >= 2 and grown.min() > 0
+    assert np.linalg.norm(tr.x_v[-1] - world.goal_v) > 50.0
+
+
 # --- the command line -----------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["apf", "vo"])
 def test_rollout_command_runs_a_baseline(capsys, name):
@@ -438,3 +471,29 @@ def test_metrics_of_a_baseline_rollout(dense0, trajectories):
     m = episode_metrics(tr, dense0, 10.0, R_U, R_V)
     assert m["steps"] == 300 and np.isfinite(m["lead_m_median"])
     assert dataclasses.asdict(pol.params)["directions"] == 16
+
+
+def test_bench_times_the_methods_side_by_side(capsys):
+    import json
+
+    from mjlos.tools.cli import main
+
+    argv = ["bench", "--steps", "10", "--repeat", "1", "--interpreted", "0", "--no-scaling",
+            "--episode", "0", "--methods", "proposed,apf", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert list(r["methods"]) == ["proposed", "apf"]
+    assert r["methods"]["proposed"]["over_proposed"] == 1.0
+    assert r["methods"]["apf"]["paper_ms"] == 4.32 and r["methods"]["apf"]["faster_than_paper"] > 0
+    assert r["phi_pred"]["median_us"] > 0
+
+
+def test_docs_python_block_runs():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "baselines.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "docs/baselines.md", "exec"), {"__name__": "__docs__"})

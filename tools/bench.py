@@ -5,6 +5,9 @@
   without the viewpoint search (``uav_goal="ahead"``, the goal straight ahead) for comparison.
 - The same code interpreted (``NUMBA_DISABLE_JIT=1``, in a subprocess) on a few states.
 - The step's cost as the obstacle count N, the segment samples S and the anchors M vary.
+- Every registered method's step on its own closed-loop rollouts (dense worlds 0, 1, 2): the
+  proposed controller beside the baselines APF-LOS, DWA-LOS and VO-LOS, with the ratios and the
+  paper's per-step times (Table 4); methods alternate and each keeps its fastest round.
 - A MuJoCo episode of ``--episode`` steps through the one episode loop, on the bare physics and
   through the dm_control task, both fidelities; the runs alternate and the fastest of
   ``--repeat`` is kept.
@@ -23,12 +26,14 @@ import sys
 import time
 
 import numpy as np
+from mjlos.baselines.common import LOSPredictor
 
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
 from mjlos.diagnostics import DIAGNOSTICS
 from mjlos.episode import rollout, run_episode
 from mjlos.errors import InputError
+from mjlos.methods import make_policy
 from mjlos.step import controller_step
 from mjlos.world import WorldConfig, sample_world
 
@@ -102,6 +107,55 @@ def interpreted(x_u: np.ndarray, x_v: np.ndarray) -> dict:
     return json.loads(r.stdout)
 
 
+# Table 4's per-step times [ms] (i7-12700H).
+PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}
+
+
+def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) -> dict:
+    """Per-step compute time [µs] of each method on its own kinematic rollouts of dense worlds
+    ``seeds`` (at most ``steps`` each): the methods alternate, ``repeat`` rounds, and each keeps
+    the round with the lowest median."""
+    worlds = [sample_world("dense", s) for s in seeds]
+    policies = {m: [make_policy(m, w) for w in worlds] for m in methods}
+    best: dict = {}
+    for _ in range(repeat + 1):  # the first round warms up
+        for m in methods:
+            ct = np.concatenate([
+                rollout(w, policy=p, max_steps=steps).diagnostics["compute_time"][:-1]
+                for w, p in zip(worlds, policies[m])
+            ]) * 1e6  # fmt: skip
+            r = {**stats(ct), "mean_us": float(np.mean(ct))}
+            if m not in best or r["median_us"] < best[m]["median_us"]:
+                best[m] = r
+    for m, r in best.items():
+        r["over_proposed"] = (
+            r["mean_us"] / best["proposed"]["mean_us"] if "proposed" in best else None
+        )
+        paper = PAPER_STEP_MS.get(m)
+        r["paper_ms"] = paper
+        r["faster_than_paper"] = 1e3 * paper / r["mean_us"] if paper else None
+    return best
+
+
+def phi_pred_cost(x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
+    """Per-call wall time [µs] of one Φ̄_pred (H = 3 assessments, Section 3.4) from Python on the
+    replayed states, each holding a 1 m/s command: what every sampled candidate of DWA-LOS and
+    VO-LOS costs at least."""
+    pred = LOSPredictor(sample_world("dense", 0).obstacles)
+    v = np.array([1.0, 0.0, 0.0])
+    pred(x_u[0], v, x_v[0], v)
+    clock = time.perf_counter_ns
+    out = np.empty(len(x_u) * repeat)
+    k = 0
+    for _ in range(repeat):
+        for a, b in zip(x_u, x_v):
+            t0 = clock()
+            pred(a, v, b, v)
+            out[k] = clock() - t0
+            k += 1
+    return out * 1e-3
+
+
 def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
     """The same episode on the bare physics and through the task, alternated; fastest kept."""
     from mjlos.tasks import make_environment
@@ -141,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--interpreted", type=int, default=20, metavar="STATES",
                    help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
+    p.add_argument("--methods", default="proposed,apf,dwa,vo",
+                   help="methods timed side by side on their own rollouts ('' to skip)")  # fmt: skip
     p.add_argument("--episode", type=int, default=462, metavar="STEPS",
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -188,6 +244,10 @@ def main(argv: list[str] | None = None) -> int:
                 eigen_design="eq35", anchors=tuple(np.round(np.linspace(0, 0.99, m), 4))
             )
             res["by_anchors"][m] = stats(time_steps(Controller.from_world(world, c), sub_u, sub_v))
+    methods = [m for m in args.methods.split(",") if m]
+    if methods:
+        res["methods"] = method_steps(methods, repeat=args.repeat)
+        res["phi_pred"] = stats(phi_pred_cost(x_u, x_v, args.repeat))
     if args.episode:
         res["episode"] = {
             f: episode_pair(world, f, args.episode, args.repeat) for f in ("kinematic", "dynamic")
@@ -220,6 +280,20 @@ def main(argv: list[str] | None = None) -> int:
                 for k, v in res[key].items()
             )
             print(f"median by {label:<12} {cells}")
+    if "methods" in res:
+        print("step time by method, own rollouts of dense worlds 0-2 (fastest of "
+              f"{args.repeat} rounds); paper: Table 4, i7-12700H")  # fmt: skip
+        print(f"{'':<10} {'steps':>6} {'mean µs':>9} {'median µs':>10} {'P95 µs':>9} "
+              f"{'x proposed':>10} {'paper ms':>9} {'x faster':>9}")  # fmt: skip
+        for m, r in res["methods"].items():
+            ratio = "-" if r["over_proposed"] is None else f"{r['over_proposed']:.1f}"
+            paper = "-" if r["paper_ms"] is None else f"{r['paper_ms']:.2f}"
+            fast = "-" if r["faster_than_paper"] is None else f"{r['faster_than_paper']:.0f}"
+            print(f"{m:<10} {r['steps']:>6} {r['mean_us']:>9.1f} {r['median_us']:>10.1f} "
+                  f"{r['p95_us']:>9.1f} {ratio:>10} {paper:>9} {fast:>9}")  # fmt: skip
+    if "phi_pred" in res:
+        print(f"one Φ̄_pred (3 LOS assessments, the least a sampled candidate costs): median "
+              f"{res['phi_pred']['median_us']:.1f} µs")  # fmt: skip
     for fidelity, r in res.get("episode", {}).items():
         b, t = r["bare"], r["task"]
         print(f"{b['steps']}-step {fidelity} episode, dense seed 0 (fastest of {args.repeat}): bare physics "
