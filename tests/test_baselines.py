@@ -414,6 +414,38 @@ def test_vo_all_rejected_stops_or_escapes():
     assert before < 0 < np.linalg.norm(out.v_v) and after > before
 
 
+_INTERPRETED = """
+import json, sys
+import numpy as np
+from mjlos.baselines.{mod} import {cls}
+from mjlos.episode import rollout
+from mjlos.world import sample_world
+w = sample_world("dense", 0)
+tr = rollout(w, policy={cls}.from_world(w, radius_u=0.3, radius_v=0.4), max_steps=6)
+print(json.dumps(np.hstack([tr.x_u, tr.x_v, tr.phi_bar[:, None]]).tolist()))
+"""
+
+
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_the_same_code_runs_as_plain_python(dense0, name):
+    """``NUMBA_DISABLE_JIT=1`` runs each baseline's step interpreted: the same trajectory."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    cls = POLICIES[name]
+    code = _INTERPRETED.replace("{mod}", name).replace("{cls}", cls.__name__)
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    slow = np.array(json.loads(r.stdout))
+    tr = rollout(dense0, policy=cls.from_world(dense0, radius_u=R_U, radius_v=R_V), max_steps=6)
+    fast = np.hstack([tr.x_u, tr.x_v, tr.phi_bar[:, None]])
+    np.testing.assert_allclose(fast, slow, rtol=1e-9, atol=1e-12)
+
+
 # --- closed loop ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", sorted(POLICIES))
 def test_closed_loop_smoke_in_a_dense_world(dense0, trajectories, name):
