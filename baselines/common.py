@@ -7,8 +7,8 @@ the obstacle model and the policy shell.
   composed from the same functions (:func:`mission_goal`). ``uav_goal="independent"`` flies to
   the fixed final goal instead.
 - **LOS protocol.** ``Φ̄_pred = (1/H) Σ_{j=1..H} Φ̄(x_u(j), x_v(j))``, ``H = 3``, over the
-  positions a candidate command reaches (:func:`phi_pred`); Φ̄ is :func:`mjlos.los.assess`
-  (eq. 36), the proposed controller's own metric.
+  positions a candidate command reaches (:func:`mjlos.los.phi_pred`); Φ̄ is
+  :func:`mjlos.los.assess` (eq. 36), the proposed controller's own metric.
 - **Obstacles.** Each cylinder grows by the vehicle's radius plus ``config.buffer`` (as the
   proposed method's avoidance does); the UAV sees the exact signed distance, the rover the
   horizontal one to ground-standing cylinders. A move collides when the exact segment test
@@ -39,7 +39,8 @@ from mjlos.geometry import (
     segment_meets,
 )
 from mjlos.jit import njit, pin, records
-from mjlos.los import assess, controller_table
+from mjlos.los import H_PRED as H
+from mjlos.los import assess, controller_table, cv_path, phi_pred, phi_pred_cv
 from mjlos.params import pack_params
 from mjlos.vec3 import add, norm, scale, sub
 from mjlos.viewpoint import spot
@@ -49,12 +50,11 @@ __all__ = [
     "BaselinePolicy",
     "H",
     "LOSPredictor",
+    "cv_path",
     "mission_goal",
     "phi_pred",
     "require",
 ]
-
-H = 3  # prediction horizon of the unified LOS protocol [steps], Section 3.4
 
 # One evaluated candidate command of a sampling baseline (DWA-LOS, VO-LOS).
 CANDIDATE = np.dtype(
@@ -120,34 +120,8 @@ def mission_goal(x_v, p):
 
 # --- the unified LOS protocol -------------------------------------------------------------------
 @njit
-def phi_pred(path_u, path_v, tab, pp, clr, dmin, w) -> float:
-    """``Φ̄_pred = (1/H) Σ_j Φ̄(x_u(j), x_v(j))`` over the ``H`` rows of ``path_u``, ``path_v``
-    ``(H, 3)`` (Section 3.4); the rover's rows are taken on z = 0. Scratch: ``clr (S, N)``,
-    ``dmin``, ``w (N,)``."""
-    n = path_u.shape[0]
-    acc = 0.0
-    for j in range(n):
-        a = (path_u[j, 0], path_u[j, 1], path_u[j, 2])
-        b = (path_v[j, 0], path_v[j, 1], 0.0)
-        acc += assess(a, b, tab, pp, clr, dmin, w).phi_bar
-    return acc / n
-
-
-@njit
-def cv_path(x, v, dt: float, out) -> None:
-    """Constant-velocity rollout ``out[j − 1] = x + j Δt v``, j = 1..len(out)."""
-    for j in range(out.shape[0]):
-        s = (j + 1) * dt
-        out[j, 0], out[j, 1], out[j, 2] = x[0] + s * v[0], x[1] + s * v[1], x[2] + s * v[2]
-
-
-@njit
 def _phi_pred_cv(x_u, v_u, x_v, v_v, tab, pp, clr, dmin, w) -> float:
-    path_u = np.empty((H, 3))
-    path_v = np.empty((H, 3))
-    cv_path(x_u, v_u, pp[0].dt, path_u)
-    cv_path(x_v, v_v, pp[0].dt, path_v)
-    return phi_pred(path_u, path_v, tab, pp[0], clr, dmin, w)
+    return phi_pred_cv(x_u, v_u, x_v, v_v, tab, pp[0], clr, dmin, w)
 
 
 @njit

@@ -22,6 +22,7 @@ _CHOICES = {
     "blockage": ("exact", "softmin"),
     "uav_goal": ("search", "ahead", "independent"),
     "eigen_design": ("table2", "eq35"),
+    "los_feedback": ("current", "predicted"),
 }
 
 
@@ -145,6 +146,9 @@ class ControllerConfig:
     leash_min: float = 0.15  # the least share of its field the leash leaves the rover
     pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
     los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
+    # the Φ̄ the eigenvalues follow: the current state's (eq. 36), or "predicted": Φ̄_pred of the
+    # command the current one gives, over H = 3 steps (Section 3.4's unified protocol)
+    los_feedback: str = "current"
     avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
     tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7

@@ -33,7 +33,19 @@ from mjlos.geometry import (
 from mjlos.jit import exp_fast, njit, pin, records
 from mjlos.params import pack_params
 
-__all__ = ["LOS_RECORD", "Assessor", "LOSAssessment", "assess_los", "controller_table"]
+__all__ = [
+    "H_PRED",
+    "LOS_RECORD",
+    "Assessor",
+    "LOSAssessment",
+    "assess_los",
+    "controller_table",
+    "cv_path",
+    "phi_pred",
+    "phi_pred_cv",
+]
+
+H_PRED = 3  # prediction horizon H of the unified LOS protocol [steps], Section 3.4
 
 
 def controller_table(cyl: Cylinders) -> tuple[np.ndarray, np.ndarray]:
@@ -190,6 +202,39 @@ def assess(x_u, x_v, tab, p, clr, delta_min, weights) -> LOSValues:
     else:
         sigma = blockage_exact(x_u, x_v, tab, p.blockage_buffer, p.eps_los)
     return LOSValues(phi, phi / (1.0 + phi), dlos, sigma, d_u, d_v, c_u, c_v, x_c)
+
+
+@njit
+def phi_pred(path_u, path_v, tab, p, clr, delta_min, weights) -> float:
+    """The unified LOS protocol (Section 3.4): ``Φ̄_pred = (1/H) Σ_j Φ̄(x_u(j), x_v(j))`` over the
+    ``H`` rows of the predicted positions ``path_u``, ``path_v`` ``(H, 3)``, the rover's rows on
+    z = 0; :func:`assess`'s scratch arrays as there."""
+    n = path_u.shape[0]
+    acc = 0.0
+    for j in range(n):
+        a = (path_u[j, 0], path_u[j, 1], path_u[j, 2])
+        b = (path_v[j, 0], path_v[j, 1], 0.0)
+        acc += assess(a, b, tab, p, clr, delta_min, weights).phi_bar
+    return acc / n
+
+
+@njit
+def cv_path(x, v, dt: float, out) -> None:
+    """Constant-velocity rollout ``out[j − 1] = x + j Δt v``, j = 1..len(out)."""
+    for j in range(out.shape[0]):
+        s = (j + 1) * dt
+        out[j, 0], out[j, 1], out[j, 2] = x[0] + s * v[0], x[1] + s * v[1], x[2] + s * v[2]
+
+
+@njit
+def phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, weights) -> float:
+    """:func:`phi_pred` of holding the velocities ``v_u``, ``v_v`` for ``H_PRED`` periods
+    ``p.dt`` from ``x_u``, ``x_v``."""
+    path_u = np.empty((H_PRED, 3))
+    path_v = np.empty((H_PRED, 3))
+    cv_path(x_u, v_u, p.dt, path_u)
+    cv_path(x_v, v_v, p.dt, path_v)
+    return phi_pred(path_u, path_v, tab, p, clr, delta_min, weights)
 
 
 # The LOS fields of one assessment, as the task's observation reads them.

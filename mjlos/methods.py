@@ -81,3 +81,10 @@ from mjlos.baselines import apf, dwa, vo  # noqa: E402
 register(Method("apf", "APF-LOS: attraction, repulsion in ρ0, LOS deadband", build=apf.build))
 register(Method("dwa", "DWA-LOS: dynamic window, rollouts, LOS cost", build=dwa.build))
 register(Method("vo", "VO-LOS: 64 velocities, H-step rejection, LOS score", build=vo.build))
+register(
+    Method(
+        "proposed_pred",
+        "proposed, its eigenvalues following Φ̄_pred of its command (Section 3.4)",
+        overrides={"los_feedback": "predicted"},
+    )
+)

@@ -78,6 +78,7 @@ PARAMS = np.dtype(
         ("leash_min", _F),
         ("pace_steps", _I),
         ("los_modulation", _B),
+        ("predicted_phi", _B),  # eigenvalues from Φ̄_pred (los_feedback="predicted")
         ("avoidance", _B),
         ("approach_accel_u", _F),
         ("approach_delay_u", _F),
@@ -118,6 +119,7 @@ def pack_params(
     r["softmin_blockage"] = c.blockage == "softmin"
     r["fixed_uav_goal"] = c.uav_goal == "independent"
     r["search"] = c.uav_goal == "search"
+    r["predicted_phi"] = c.los_feedback == "predicted"
     r["d_d"] = c.d_d
     r["goal_u"] = goal_u
     r["goal_v"] = goal_v

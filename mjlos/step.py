@@ -26,7 +26,7 @@ from mjlos.fields import (
     ugv_forward,
 )
 from mjlos.jit import njit
-from mjlos.los import assess
+from mjlos.los import assess, phi_pred_cv
 from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
 from mjlos.vec3 import add, dot, norm, scale, sub
 from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
@@ -66,6 +66,33 @@ def _put_basis(arr, e1, e2, e3) -> None:
 @njit
 def _finite(v) -> bool:
     return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+@njit
+def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
+    """``(v_u, v_v)``: the fields modulated by the eigenvalues ``lam`` on the bases (eqs. 30–31),
+    then by the obstacles (spec §7), saturated, and limited for a UAV that answers late."""
+    e_u1, e_u2, e_u3 = basis_u
+    e_v1, e_v2, e_v3 = basis_v
+    v_u = modulate(e_u1, e_u2, e_u3, lam[0], lam[1], lam[2], f_u)  # eqs. 30-31
+    v_v = modulate(e_v1, e_v2, e_v3, lam[3], lam[4], 1.0, f_v)
+    if p.avoidance:  # spec §7
+        v_u = obstacle_modulation(
+            x_u, v_u, tab, p.inflate_u, p.gamma_scale, p.tangent_bias, p.away_taper, False
+        )
+        v_v = obstacle_modulation(
+            x_v, v_v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True
+        )
+    v_u = saturate(v_u, p.v_max_u)
+    if p.approach_accel_u > 0.0:  # a UAV that answers late (spec §7, the dynamic vehicles)
+        lim = (p.approach_accel_u, p.approach_delay_u)
+        v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
+        if p.accel_limit_u > 0.0 and s.v_set:  # commands it can follow: a ramp, not a step
+            prev = (s.v_u[0], s.v_u[1], s.v_u[2])
+            v_u = add(prev, saturate(sub(v_u, prev), p.accel_limit_u * p.dt))
+            v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
+    v_v = saturate(v_v, p.v_max_v)
+    return v_u, (v_v[0], v_v[1], 0.0)
 
 
 @njit
@@ -157,25 +184,13 @@ def controller_step(x_u_in, x_v_in, tab, anchors, params, state, out) -> int:
         lam = (1.0, 1.0, 1.0, 1.0, 1.0)
     e_u1, e_u2, e_u3, fb_u = uav_basis(x_u, x_v, g_u, s.fallback_u, p.delta_in, p.delta_out)
     e_v1, e_v2, e_v3, fb_v = ugv_basis(x_u, x_v, t_hat, s.fallback_v, p.delta_in, p.delta_out)
-    v_u = modulate(e_u1, e_u2, e_u3, lam[0], lam[1], lam[2], f_u)  # eqs. 30-31
-    v_v = modulate(e_v1, e_v2, e_v3, lam[3], lam[4], 1.0, f_v)
-    if p.avoidance:  # spec §7
-        v_u = obstacle_modulation(
-            x_u, v_u, tab, p.inflate_u, p.gamma_scale, p.tangent_bias, p.away_taper, False
-        )
-        v_v = obstacle_modulation(
-            x_v, v_v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True
-        )
-    v_u = saturate(v_u, p.v_max_u)
-    if p.approach_accel_u > 0.0:  # a UAV that answers late (spec §7, the dynamic vehicles)
-        lim = (p.approach_accel_u, p.approach_delay_u)
-        v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
-        if p.accel_limit_u > 0.0 and s.v_set:  # commands it can follow: a ramp, not a step
-            prev = (s.v_u[0], s.v_u[1], s.v_u[2])
-            v_u = add(prev, saturate(sub(v_u, prev), p.accel_limit_u * p.dt))
-            v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
-    v_v = saturate(v_v, p.v_max_v)
-    v_v = (v_v[0], v_v[1], 0.0)
+    basis_u, basis_v = (e_u1, e_u2, e_u3), (e_v1, e_v2, e_v3)
+    v_u, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
+    if p.predicted_phi and p.los_modulation:
+        # Section 3.4: the eigenvalues follow Φ̄_pred of the command they first gave
+        phi_p = phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, np.empty(n))
+        lam = eigenvalues(phi_p, anchors, p.eta, p.delta_lambda)
+        v_u, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
     if not (_finite(v_u) and _finite(v_v)):
         return 3
 

@@ -163,6 +163,34 @@ def test_phi_pred_is_the_mean_of_assessor_calls(dense0, rng):
         assert pred.along(path_u, path_v) == pytest.approx(want, rel=1e-13, abs=1e-15)
 
 
+def test_proposed_with_predicted_phi_follows_phi_pred_of_its_first_command(dense0):
+    """``los_feedback="predicted"`` (the method ``proposed_pred``): the eigenvalues are eq. 38 at
+    Φ̄_pred of the command the current-state eigenvalues give; the reported Φ̄ stays the
+    current state's."""
+    from mjlos.methods import method_config
+    from mjlos.modulation import anchor_designs, interpolate_eigenvalues
+
+    cur = ControllerConfig()
+    pred_cfg = method_config("proposed_pred", cur)
+    assert pred_cfg == dataclasses.replace(cur, los_feedback="predicted")
+    predictor = LOSPredictor(dense0.obstacles, cur)
+    tr = rollout(dense0, cur, max_steps=200)
+    designs = anchor_designs(cur)
+    differs = 0
+    for k in range(0, 200, 23):
+        x_u, x_v = tr.x_u[k], tr.x_v[k]
+        a = Controller.from_world(dense0, cur).step(x_u, x_v)
+        b = Controller.from_world(dense0, pred_cfg).step(x_u, x_v)
+        phi = predictor(x_u, a.v_u, x_v, a.v_v)
+        lam = interpolate_eigenvalues(np.array([phi]), np.array(cur.anchors), designs, cur.eta,
+                                      cur.delta_lambda)[0]  # fmt: skip
+        assert np.allclose(b.diagnostics.eig_u, lam[:3], rtol=1e-12)
+        assert np.allclose(b.diagnostics.eig_v[:2], lam[3:], rtol=1e-12)
+        assert b.diagnostics.phi_bar == a.diagnostics.phi_bar
+        differs += not np.allclose(a.diagnostics.eig_u, b.diagnostics.eig_u, rtol=1e-6)
+    assert differs >= 3
+
+
 # --- APF-LOS ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("planar", [False, True], ids=["uav", "rover"])
 def test_apf_repulsion_acts_only_inside_rho0(planar):
