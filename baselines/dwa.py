@@ -139,6 +139,12 @@ def _arc_path(x, theta: float, v: float, w: float, dt: float, out) -> None:
 
 
 @njit
+def _towards_zero(v: float, step: float) -> float:
+    """``v`` moved towards 0 by at most ``step``."""
+    return max(0.0, v - step) if v > 0.0 else min(0.0, v + step)
+
+
+@njit
 def _goal_cost(x, end, g, span: float) -> float:
     """The change of the distance to ``g`` from ``x`` to ``end``, over ``span``, in [0, 1]."""
     d0 = math.sqrt((g[0] - x[0]) ** 2 + (g[1] - x[1]) ** 2 + (g[2] - x[2]) ** 2)
@@ -189,8 +195,8 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     g_u, t_hat = mission_goal(x_v, p)
     g_v = (p.goal_v[0], p.goal_v[1], 0.0)
     dt = p.dt
-    if not s.started:  # first step: the rover faces its goal, both at rest
-        s.heading_v = math.atan2(t_hat[1], t_hat[0])
+    # the first step: the rover faces its goal, both at rest
+    theta = s.heading_v if s.started else math.atan2(t_hat[1], t_hat[0])
     n = tab.shape[1]
     clr = np.empty((q.n_samples, n))
     dmin = np.empty(n)
@@ -214,15 +220,17 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
         v = _grid(v_lo, v_hi, i, c.n_v)
         for j in range(c.n_w):
             w = _grid(w_lo, w_hi, j, c.n_w)
-            _arc_path(x_v, s.heading_v, v, w, dt, path)
+            _arc_path(x_v, theta, v, w, dt, path)
             row = cand[k]
             k += 1
             row.vehicle = 0
             row.command[0], row.command[1], row.command[2] = v, w, 0.0
-            nx, _ = arc_step(x_v, s.heading_v, v, w, dt)
-            for a in range(3):
-                row.velocity[a] = (nx[a] - x_v[a]) / dt
-            row.velocity[2] = 0.0
+            nx, _ = arc_step(x_v, theta, v, w, dt)
+            row.velocity[0], row.velocity[1], row.velocity[2] = (
+                (nx[0] - x_v[0]) / dt,
+                (nx[1] - x_v[1]) / dt,
+                0.0,
+            )
             cost = _score(row, x_v, path, v, g_v, p.v_max_v, c.accel_v, near_v, p.inflate_v,
                           True, c, dt)  # fmt: skip
             row.phi_pred = math.nan
@@ -234,21 +242,20 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
                 best = cost
                 pick = (v, w)
                 fb_v = False
-    nx, heading = arc_step(x_v, s.heading_v, pick[0], pick[1], dt)
+    nx, heading = arc_step(x_v, theta, pick[0], pick[1], dt)
     v_v = ((nx[0] - x_v[0]) / dt, (nx[1] - x_v[1]) / dt, 0.0)
-    _arc_path(x_v, s.heading_v, pick[0], pick[1], dt, other)  # the rover's chosen arc
+    _arc_path(x_v, theta, pick[0], pick[1], dt, other)  # the rover's chosen arc
 
     # the UAV, against the rover's chosen arc
     e_u = unit(sub(g_u, x_u), (0.0, 0.0, 0.0))  # its "forward": towards its goal
     lo, hi = uav_window((s.vel_u[0], s.vel_u[1], s.vel_u[2]), dt, c)
     best = math.inf
-    a = (c.accel_u * dt, c.accel_u * dt, c.accel_z * dt)
-    pick_u = (0.0, 0.0, 0.0)
-    brake = np.empty(3)
-    for ax in range(3):  # the fallback: each component towards 0 at the bound
-        brake[ax] = min(max(0.0, s.vel_u[ax] - a[ax]), s.vel_u[ax] + a[ax])
-    brake[2] = min(max(brake[2], lo[2]), hi[2])
-    pick_u = (brake[0], brake[1], brake[2])
+    a_xy, a_z = c.accel_u * dt, c.accel_z * dt
+    pick_u = (  # the fallback: each component towards 0 at the bound
+        _towards_zero(s.vel_u[0], a_xy),
+        _towards_zero(s.vel_u[1], a_xy),
+        min(max(_towards_zero(s.vel_u[2], a_z), lo[2]), hi[2]),
+    )
     fb_u = True
     for ix in range(c.n_xy):
         for iy in range(c.n_xy):
