@@ -108,13 +108,14 @@ def interpreted(x_u: np.ndarray, x_v: np.ndarray) -> dict:
 
 
 # Table 4's per-step times [ms] (i7-12700H).
-PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}
+PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}  # Table 4
 
 
 def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) -> dict:
     """Per-step compute time [µs] of each method on its own kinematic rollouts of dense worlds
     ``seeds`` (at most ``steps`` each): the methods alternate, ``repeat`` rounds, and each keeps
-    the round with the lowest median."""
+    the round with the lowest median. The ratios are of medians, which a shared machine's
+    interruptions move far less than the means."""
     worlds = [sample_world("dense", s) for s in seeds]
     policies = {m: [make_policy(m, w) for w in worlds] for m in methods}
     best: dict = {}
@@ -129,11 +130,11 @@ def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) ->
                 best[m] = r
     for m, r in best.items():
         r["over_proposed"] = (
-            r["mean_us"] / best["proposed"]["mean_us"] if "proposed" in best else None
+            r["median_us"] / best["proposed"]["median_us"] if "proposed" in best else None
         )
         paper = PAPER_STEP_MS.get(m)
         r["paper_ms"] = paper
-        r["faster_than_paper"] = 1e3 * paper / r["mean_us"] if paper else None
+        r["faster_than_paper"] = 1e3 * paper / r["median_us"] if paper else None
     return best
 
 
@@ -195,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--interpreted", type=int, default=20, metavar="STATES",
                    help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
-    p.add_argument("--methods", default="proposed,apf,dwa,vo",
+    p.add_argument("--methods", default="proposed,proposed_pred,apf,dwa,vo",
                    help="methods timed side by side on their own rollouts ('' to skip)")  # fmt: skip
     p.add_argument("--episode", type=int, default=462, metavar="STEPS",
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
@@ -283,14 +284,15 @@ def main(argv: list[str] | None = None) -> int:
     if "methods" in res:
         print("step time by method, own rollouts of dense worlds 0-2 (fastest of "
               f"{args.repeat} rounds); paper: Table 4, i7-12700H")  # fmt: skip
-        print(f"{'':<10} {'steps':>6} {'mean µs':>9} {'median µs':>10} {'P95 µs':>9} "
+        print(f"{'':<14} {'steps':>6} {'mean µs':>9} {'median µs':>10} {'P95 µs':>9} "
               f"{'x proposed':>10} {'paper ms':>9} {'x faster':>9}")  # fmt: skip
         for m, r in res["methods"].items():
             ratio = "-" if r["over_proposed"] is None else f"{r['over_proposed']:.1f}"
             paper = "-" if r["paper_ms"] is None else f"{r['paper_ms']:.2f}"
-            fast = "-" if r["faster_than_paper"] is None else f"{r['faster_than_paper']:.0f}"
-            print(f"{m:<10} {r['steps']:>6} {r['mean_us']:>9.1f} {r['median_us']:>10.1f} "
+            fast = "-" if r["faster_than_paper"] is None else f"{r['faster_than_paper']:.1f}"
+            print(f"{m:<14} {r['steps']:>6} {r['mean_us']:>9.1f} {r['median_us']:>10.1f} "
                   f"{r['p95_us']:>9.1f} {ratio:>10} {paper:>9} {fast:>9}")  # fmt: skip
+        print("(x proposed, x faster: ratios of the medians)")
     if "phi_pred" in res:
         print(f"one Φ̄_pred (3 LOS assessments, the least a sampled candidate costs): median "
               f"{res['phi_pred']['median_us']:.1f} µs")  # fmt: skip
