@@ -22,6 +22,7 @@ _CHOICES = {
     "blockage": ("exact", "softmin"),
     "uav_goal": ("search", "ahead", "independent"),
     "eigen_design": ("table2", "eq35"),
+    "los_feedback": ("current", "predicted"),
 }
 
 
@@ -160,6 +161,9 @@ class ControllerConfig:
     detour_lookahead: float = 3.0  # the UAV aims this far along the detour [m]
     detour_border: float = 15.0  # the detour is planned on a window this much larger [m]
     los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
+    # the Φ̄ the eigenvalues follow: the current state's (eq. 36), or "predicted": Φ̄_pred of the
+    # command the current one gives, over H = 3 steps (Section 3.4's unified protocol)
+    los_feedback: str = "current"
     avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
     # the barrier: a step may close at most this share of the clearance to any grown cylinder

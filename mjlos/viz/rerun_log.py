@@ -137,13 +137,13 @@ def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
                                       (a[:, 1, 0] - a[:, 0, 1]) / s, 0.25 * s])  # fmt: skip
         else:
             i = c - 1
-            j, l = (i + 1) % 3, (i + 2) % 3
-            s = 2.0 * np.sqrt(1.0 + a[:, i, i] - a[:, j, j] - a[:, l, l])
+            j, n = (i + 1) % 3, (i + 2) % 3
+            s = 2.0 * np.sqrt(1.0 + a[:, i, i] - a[:, j, j] - a[:, n, n])
             v = np.empty((len(a), 4))
             v[:, i] = 0.25 * s
             v[:, j] = (a[:, j, i] + a[:, i, j]) / s
-            v[:, l] = (a[:, l, i] + a[:, i, l]) / s
-            v[:, 3] = (a[:, l, j] - a[:, j, l]) / s
+            v[:, n] = (a[:, n, i] + a[:, i, n]) / s
+            v[:, 3] = (a[:, n, j] - a[:, j, n]) / s
             out[k] = v
     q[ok] = out
     return q
