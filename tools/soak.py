@@ -1,0 +1,128 @@
+"""``mjlos soak``: many random seeds across presets and scenario kinds (a benchmark, not CI).
+
+Draws ``--episodes`` (preset, kind, seed) triples from one seeded stream, runs each (rollout by
+default, or ``--fidelity kinematic`` in MuJoCo) in a process pool, and reports crashes (an
+exception in a run), the failure rate (not reached, collision or stall), LOS statistics and the
+recovery times, per preset and kind. ``--worlds N`` first samples N worlds per preset and
+reports how many needed the grid fallback or a redraw and what one costs. Every failure is
+listed with its cause; ``--out DIR`` keeps every row in ``DIR/soak.jsonl``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from mjlos.errors import InputError
+from mjlos.io import ensure_writable_dir, to_json
+from mjlos.missions import MISSIONS
+from mjlos.scenarios import KINDS
+from mjlos.study import Job, RunOptions, run_jobs
+from mjlos.world import PRESETS, sample_world
+
+
+def _positive(text: str, option: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise InputError(f"{option}: expected an integer >= 0, got {text!r}") from None
+    if not 0 <= v <= 1_000_000:
+        raise InputError(f"{option}: expected an integer in [0, 1000000], got {v}")
+    return v
+
+
+def world_sweep(n: int, presets) -> list[str]:
+    """Sample ``n`` worlds per preset: lines with the time per world and the redraws."""
+    lines = []
+    for preset in presets:
+        t0 = time.perf_counter()
+        attempts = [sample_world(preset, s).meta["attempt"] for s in range(n)]
+        dt = (time.perf_counter() - t0) / max(n, 1)
+        redrawn = sum(a > 0 for a in attempts)
+        lines.append(f"  {preset:8s} {n} seeds: every one a world, {redrawn} redrawn from the "
+                     f"seed's next stream, {1e3 * dt:.2f} ms per world")  # fmt: skip
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="mjlos soak", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--episodes", default="1000", help="episodes to draw (default 1000)")
+    p.add_argument("--worlds", default="0", help="also sample this many worlds per preset")
+    p.add_argument("--seed", default="0", help="the stream the (preset, kind, seed) draws come from")
+    p.add_argument("--fidelity", choices=("rollout", "kinematic"), default="rollout")
+    p.add_argument("--jobs", default="2", help="processes (default 2)")
+    p.add_argument("--out", help="folder for soak.jsonl (every row)")
+    args = p.parse_args(argv)
+    n = _positive(args.episodes, "--episodes")
+    jobs_n = _positive(args.jobs, "--jobs")
+    if jobs_n < 1:
+        raise InputError("--jobs: expected an integer >= 1, got 0")
+    out = ensure_writable_dir(args.out) if args.out else None
+    presets = sorted(PRESETS)
+    if _positive(args.worlds, "--worlds"):
+        print("worlds:")
+        print("\n".join(world_sweep(int(args.worlds), presets)))
+    rng = np.random.default_rng(_positive(args.seed, "--seed"))
+    mission = MISSIONS["forward"]
+    opts = RunOptions(fidelity=args.fidelity, config=mission.config())
+    jobs = [
+        Job(str(rng.choice(presets)), int(rng.integers(0, 2**31 - 1)), mission, opts,
+            kind=str(rng.choice(KINDS)))
+        for _ in range(n)
+    ]  # fmt: skip
+    log = (Path(out) / "soak.jsonl").open("a", encoding="utf-8") if out else None
+    done = [0]
+    t0 = time.perf_counter()
+
+    def on_done(row: dict) -> None:
+        done[0] += 1
+        if log is not None:
+            log.write(to_json(row, indent=None) + "\n")
+            log.flush()
+        if done[0] % 50 == 0:
+            print(f"  {done[0]}/{n} episodes, {time.perf_counter() - t0:.0f} s", flush=True)
+
+    try:
+        rows = run_jobs(jobs, jobs_n, on_done)
+    finally:
+        if log is not None:
+            log.close()
+    print(f"{n} episodes ({args.fidelity}, mission forward) in {time.perf_counter() - t0:.0f} s")
+    print(summary(rows))
+    return 0
+
+
+def summary(rows: list[dict]) -> str:
+    """Crashes, failures, LOS and recovery per preset and kind, then every failure's cause."""
+    crashes = [r for r in rows if "error" in r]
+    ok = [r for r in rows if "error" not in r]
+    lines = [f"crashes: {len(crashes)}"]
+    lines += [f"  {r['preset']} {r.get('kind')} seed {r['seed']}: {r['error']}" for r in crashes]
+    groups: dict = defaultdict(list)
+    for r in ok:
+        groups[(r["preset"], r["kind"])].append(r)
+    lines.append("| preset | kind | episodes | failed | collisions | LOS mean | LOS worst | "
+                 "recovery median / max [s] |")  # fmt: skip
+    lines.append("|---|---|---|---|---|---|---|---|")
+    for (preset, kind), rs in sorted(groups.items()):
+        los = np.array([r["los_fraction_exact"] for r in rs])
+        rec = [r["los_recovery_s"] for r in rs if r.get("los_recovery_s") is not None]
+        rec_s = f"{np.median(rec):.1f} / {max(rec):.1f}" if rec else "—"
+        lines.append(
+            f"| {preset} | {kind} | {len(rs)} | {sum(bool(r['failure']) for r in rs)} | "
+            f"{sum(r['collisions'] > 0 for r in rs)} | {los.mean():.4f} | {los.min():.3f} | {rec_s} |"
+        )
+    failed = [r for r in ok if r["failure"]]
+    rate = len(failed) / max(len(ok), 1)
+    lines.append(f"failure rate {rate:.2%} ({len(failed)} of {len(ok)})")
+    lines += [f"  {r['preset']} {r['kind']} seed {r['seed']}: {r['failure']}" for r in failed]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
