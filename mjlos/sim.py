@@ -36,7 +36,7 @@ def _wrap(a: float) -> float:
 
 
 def _ids(model, kind, names) -> np.ndarray:
-    out = np.array([mujoco.mj_name2id(model, kind, n) for n in names])
+    out = np.array([mujoco.mj_name2id(model, kind, n) for n in names], dtype=np.int64)
     if (out < 0).any():
         missing = [n for n, i in zip(names, out) if i < 0]
         raise ValueError(f"model: missing {kind.name[6:].lower()} {missing}")
