@@ -38,7 +38,7 @@ class ControlOutput(NamedTuple):
 def _goal(g, name: str) -> np.ndarray:
     try:
         a = np.array(g, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: expected 3 finite numbers, got {g!r}") from None
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
@@ -163,7 +163,11 @@ class Controller:
         """
         t0 = time.perf_counter()
         out = self._record()
-        if len(x_u) != 3 or len(x_v) != 3:
+        try:
+            sized = len(x_u) == 3 and len(x_v) == 3
+        except TypeError:  # a scalar, None
+            sized = False
+        if not sized:
             check_positions(x_u, x_v)  # raises, naming the bad one
         if self.config.route and not len(self._route):
             self._plan(check_positions(x_u, x_v)[1])

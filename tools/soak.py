@@ -48,7 +48,8 @@ def world_sweep(n: int, presets) -> list[str]:
     return lines
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    """The options, checked (integers in place of their text), without running anything."""
     p = argparse.ArgumentParser(prog="mjlos soak", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--episodes", default="1000", help="episodes to draw (default 1000)")
@@ -58,16 +59,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", default="2", help="processes (default 2)")
     p.add_argument("--out", help="folder for soak.jsonl (every row)")
     args = p.parse_args(argv)
-    n = _positive(args.episodes, "--episodes")
-    jobs_n = _positive(args.jobs, "--jobs")
-    if jobs_n < 1:
+    args.episodes = _positive(args.episodes, "--episodes")
+    args.jobs = _positive(args.jobs, "--jobs")
+    if args.jobs < 1:
         raise InputError("--jobs: expected an integer >= 1, got 0")
+    args.worlds = _positive(args.worlds, "--worlds")
+    args.seed = _positive(args.seed, "--seed")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    n, jobs_n = args.episodes, args.jobs
     out = ensure_writable_dir(args.out) if args.out else None
     presets = sorted(PRESETS)
-    if _positive(args.worlds, "--worlds"):
+    if args.worlds:
         print("worlds:")
-        print("\n".join(world_sweep(int(args.worlds), presets)))
-    rng = np.random.default_rng(_positive(args.seed, "--seed"))
+        print("\n".join(world_sweep(args.worlds, presets)))
+    rng = np.random.default_rng(args.seed)
     mission = MISSIONS["forward"]
     opts = RunOptions(fidelity=args.fidelity, config=mission.config())
     jobs = [
