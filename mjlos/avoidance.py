@@ -262,8 +262,9 @@ def _closer(w0, nrm, b, m: int, idx, k: int, best, gap):
 
 @njit
 def barrier_filter(
-    x, v, tab, inflate: float, rate: float, dt: float, planar: bool, top: float = 0.0
-):
+    x, v, tab, inflate: float, rate: float, dt: float, planar: bool, top: float = 0.0,
+    v_max: float = math.inf,
+):  # fmt: skip
     """The command nearest ``v`` that keeps every step outside every cylinder grown by
     ``inflate`` (spec §7, a discrete-time barrier): ``n_i·w >= −rate·sdf_i/Δt`` for each.
 
@@ -271,7 +272,10 @@ def barrier_filter(
     Δt n_i·w >= (1 − rate) sdf_i(x)``: the next state keeps a share of the clearance, exactly,
     whatever the modulations of several touching or overlapping cylinders did. The projection
     onto the constraints is found by enumerating their active sets (at most 2 in the plane, 3 in
-    space, among the :data:`_BARRIER_MAX` nearest that can bind); it never lengthens ``v``.
+    space, among the :data:`_BARRIER_MAX` nearest that can bind); from outside every grown
+    cylinder it never lengthens ``v``. Inside one (in the buffer) the constraint asks for an
+    outward speed, capped at ``v_max``, and the result is saturated at ``v_max``: the vehicle
+    leaves as fast as it may, and no faster.
     """
     speed = norm(v)
     w0 = np.array([v[0], v[1], 0.0 if planar else v[2]])
@@ -299,7 +303,7 @@ def barrier_filter(
             m += 1
         n = _normal(x, tab, i, planar)
         nrm[slot, 0], nrm[slot, 1], nrm[slot, 2] = n
-        b[slot] = -rate * d / dt
+        b[slot] = min(-rate * d / dt, v_max)
         dist[slot] = d
     if m == 0 or _satisfies(w0, nrm, b, m):
         return (w0[0], w0[1], w0[2])
@@ -322,7 +326,9 @@ def barrier_filter(
                 deep = k
         idx[0] = deep
         best, _ = _on_planes(w0, nrm, b, idx, 1)
-    return (best[0], best[1], 0.0 if planar else best[2])
+    speed = math.sqrt(best[0] ** 2 + best[1] ** 2 + (0.0 if planar else best[2] ** 2))
+    k = min(1.0, v_max / speed) if speed > 0.0 else 1.0
+    return (k * best[0], k * best[1], 0.0 if planar else k * best[2])
 
 
 def modulate_obstacles(

@@ -140,8 +140,9 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
     v_v = saturate(v_v, p.v_max_v)
     v_v = (v_v[0], v_v[1], 0.0)
     if p.barrier_rate > 0.0:  # spec §7: no step enters a grown cylinder, whatever came before
-        v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, p.barrier_rate, p.dt, False)
-        v_v = barrier_filter(x_v, v_v, tab, p.inflate_v, p.barrier_rate, p.dt, True, p.top_v)
+        rate = p.barrier_rate
+        v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u)
+        v_v = barrier_filter(x_v, v_v, tab, p.inflate_v, rate, p.dt, True, p.top_v, p.v_max_v)
     return v_u, v_v
 
 

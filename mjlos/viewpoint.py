@@ -84,7 +84,9 @@ def predict_rover(x_v, goal_v, near, route, seg: int, p, out) -> None:
             x, f, near, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
         )
         v = saturate(v, p.v_max_v)
-        v = barrier_filter(x, v, near, p.inflate_v, p.barrier_rate, p.predict_dt, True, p.top_v)
+        v = barrier_filter(
+            x, v, near, p.inflate_v, p.barrier_rate, p.predict_dt, True, p.top_v, p.v_max_v
+        )
         x = (x[0] + p.predict_dt * v[0], x[1] + p.predict_dt * v[1], 0.0)
         out[k, 0], out[k, 1], out[k, 2] = x
 

@@ -238,6 +238,8 @@ def test_controller_step_random_positions(x_u, x_v, same):
     except InputError:
         return
     assert np.all(np.isfinite(out.v_u)) and np.all(np.isfinite(out.v_v)) and out.v_v[2] == 0.0
+    assert np.linalg.norm(out.v_u) <= CTL.config.v_max_u * (1 + 1e-9)  # the speed limits hold
+    assert np.linalg.norm(out.v_v) <= CTL.config.v_max_v * (1 + 1e-9)
 
 
 # --- the command-line parsers ------------------------------------------------------------------
@@ -301,11 +303,6 @@ def test_found_an_unsized_position_is_refused():
             CTL.step(bad, np.zeros(3))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="found by fuzzing after the barrier (main 02c4332): within a vehicle's buffer or inside "
-    "an obstacle the command exceeds v_max (up to 13x); before it, |v| <= v_max held everywhere",
-)
 @pytest.mark.parametrize(
     "x_u,x_v",
     [
@@ -314,6 +311,8 @@ def test_found_an_unsized_position_is_refused():
     ],
 )
 def test_found_commands_keep_the_speed_limits(x_u, x_v):
+    """Found by fuzzing after the barrier landed: inside a vehicle's buffer (or an obstacle) the
+    barrier's outward push exceeded v_max (up to 13×); it is now capped and saturated."""
     ctl = Controller.from_world(sample_world("dense", 0))
     out = ctl.step(np.array(x_u), np.array(x_v))
     assert np.linalg.norm(out.v_u) <= ctl.config.v_max_u * (1 + 1e-9)

@@ -50,6 +50,10 @@ COMMANDS = {
         "a finished run rendered offscreen to H.264 mp4 (or a step as PNG)",
     ),
     "figure": ("mjlos.tools.figure", "topview | timeseries | eigen figure of a finished run"),
+    "soak": (
+        "mjlos.tools.soak",
+        "many random seeds across presets and scenario kinds: crashes, failures, LOS",
+    ),
     "bench": ("mjlos.tools.bench", "what the controller step and an episode cost, side by side"),
 }
 
