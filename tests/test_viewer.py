@@ -20,7 +20,7 @@ pytestmark = pytest.mark.slow
 
 DEBIAN_PACKAGE = {"Xvfb": "xvfb", "xwd": "x11-apps", "xdotool": "xdotool"}
 SCREEN = (1280, 720)
-WINDOW_TIMEOUT_S = 45.0  # imports, world, MJCF, a cold numba compile (~10 s on 2 cores)
+WINDOW_TIMEOUT_S = 120.0  # imports, world, MJCF, a cold numba compile (~10 s idle, more loaded)
 # ``]`` cycles free -> overview -> uav_view -> chase (the model's camera order); the chase
 # camera tracks the rover, so the whole picture changes while the rover drives.
 PRESSES_TO_CHASE = 3
@@ -197,3 +197,7 @@ def test_viewer_shows_the_scene_and_it_moves(display, tmp_path):
     assert _changed(a, b) > MIN_CHANGED, (
         f"only {_changed(a, b):.2%} of the pixels changed in 2 s of the chase camera: nothing moves"
     )
+    # the LOS segment (drawn by the viewer's scene callback) shows in the chase view: green
+    px = _view(b).astype(int)
+    green = (px[..., 1] > 170) & (px[..., 0] < 110) & (px[..., 2] < 130)
+    assert green.sum() > 30, f"no LOS segment in the chase view ({green.sum()} green pixels)"

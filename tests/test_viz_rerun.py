@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import rerun as rr
 from mjlos.tools import replay
+from mjlos.tools import run as run_tool
 
 from mjlos.viz import demo, rerun_log
 from mjlos.viz.rerun_log import RunLogger
@@ -172,7 +173,8 @@ def _rerun_binary() -> Path:
 
 
 def test_live_stream_to_a_headless_rerun(world, tmp_path):
-    """``rerun --port P --save OUT.rrd`` without a display receives a live stream over gRPC."""
+    """``rerun --port P --save OUT.rrd`` without a display receives what ``mjlos run --connect
+    URL`` streams over gRPC, step for step."""
     port, out = _free_port(), tmp_path / "live.rrd"
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     log_file = (tmp_path / "rerun.log").open("wb")
@@ -191,15 +193,12 @@ def test_live_stream_to_a_headless_rerun(world, tmp_path):
                     log = (tmp_path / "rerun.log").read_text(errors="replace")
                     pytest.fail(f"rerun did not listen on port {port}: {log[-2000:]}")
                 time.sleep(0.1)
-        a = demo.straight_run(world, steps=50)
-        rec = rr.RecordingStream("mjlos_test", recording_id="grpc")
-        rec.connect_grpc(f"rerun+http://127.0.0.1:{port}/proxy")
-        with RunLogger(rec, flush_every=10) as logger:
-            logger.log_world(world, properties={"seed": 0, "preset": "dense"})
-            for k in range(len(a["t"])):
-                logger.log_step(k, a["t"][k], **{n: v[k] for n, v in a.items() if n != "t"})
-        rec.flush()
-        rec.disconnect()
+        run_dir = tmp_path / "run"
+        argv = ["--fidelity", "rollout", "--max-steps", "50", "--out", str(run_dir),
+                "--connect", f"rerun+http://127.0.0.1:{port}/proxy"]  # fmt: skip
+        assert run_tool.main(argv) == 0  # mjlos run streams every step as it goes
+        with np.load(run_dir / "trajectory.npz") as z:
+            a = {k: z[k] for k in z.files}
         deadline = time.monotonic() + 20
         while True:  # rerun writes as it receives: wait until the last step is in the file
             if out.is_file():
@@ -219,6 +218,20 @@ def test_live_stream_to_a_headless_rerun(world, tmp_path):
             proc.wait(timeout=10)
         log_file.close()
     check_recording(out, a, streamed=True)
+
+
+def test_mjlos_run_save_writes_the_run_it_saved(tmp_path):
+    """``mjlos run --save OUT.rrd``: the recording (written after the run) holds the run's own
+    columns step for step."""
+    out, run_dir = tmp_path / "run.rrd", tmp_path / "run"
+    assert run_tool.main(["--fidelity", "rollout", "--max-steps", "40", "--out", str(run_dir),
+                          "--save", str(out)]) == 0  # fmt: skip
+    with np.load(run_dir / "trajectory.npz") as z:
+        a = {k: z[k] for k in z.files}
+    s = rerun_log.read_series(out)
+    np.testing.assert_array_equal(s["/plots/los/phi_bar"][1][:, 0], a["phi_bar"])
+    np.testing.assert_array_equal(s["/plots/eigenvalues/uav"][1], a["eig_u"])
+    assert len(s["/plots/los/phi_bar"][0]) == 41
 
 
 def test_rerun_flags_are_opt_in(tmp_path):

@@ -221,3 +221,19 @@ def test_no_gl_backend_is_one_clear_error(blocking_run, tmp_path):
     msg = r.stdout.strip()
     assert len(msg.splitlines()) == 1 and "osmesa" in msg
     assert "MUJOCO_GL=egl works here" in msg or "install" in msg
+
+
+def test_mjlos_run_video_writes_the_episode(tmp_path):
+    """``mjlos run --video FILE.mp4``: one frame per ``--video-stride`` steps of the episode it
+    ran, at the size asked, not blank, and changing."""
+    from mjlos.tools import run as run_tool
+
+    out, run_dir = tmp_path / "ep.mp4", tmp_path / "run"
+    argv = ["--max-steps", "30", "--out", str(run_dir), "--video", str(out),
+            "--video-size", "320x240", "--video-stride", "3"]  # fmt: skip
+    assert run_tool.main(argv) == 0
+    with np.load(run_dir / "trajectory.npz") as z:
+        rows = len(z["t"])
+    frames = decode(out)
+    assert frames.shape == (len(video.frame_steps(rows, 3)), 240, 320, 3)
+    assert frames[0].std() > 10 and np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5

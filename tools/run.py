@@ -30,6 +30,7 @@ from mjlos.tools.common import (
 
 from mjlos.errors import InputError
 from mjlos.io import ensure_writable_dir
+from mjlos.scenarios import KINDS, scenario, scenario_noise
 from mjlos.study import (
     FIDELITIES,
     RunOptions,
@@ -39,6 +40,16 @@ from mjlos.study import (
     run_study,
     save,
 )
+from mjlos.viz.rerun_log import (
+    RunLogger,
+    add_rerun_args,
+    replay_run,
+    rerun_setup,
+    rerun_teardown,
+    rerun_wanted,
+)
+from mjlos.viz.rundir import load_run
+from mjlos.viz.video import CAMERAS, VideoConfig, render_run
 from mjlos.world import World
 
 KEYS = (
@@ -64,6 +75,20 @@ def build_parser(prog: str = "mjlos run", fidelity: str = "kinematic") -> argpar
     p.add_argument(
         "--out", help="output folder (default runs/<preset>_s<seed>_<method>_<fidelity>)"
     )
+    p.add_argument("--kind", choices=KINDS, default="plain",
+                   help="scenario kind (default plain; docs/robustness.md)")  # fmt: skip
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="localisation noise the controller sees, std per axis [m] (default 0)")  # fmt: skip
+    v = p.add_argument_group("video (one episode): an H.264 mp4 rendered offscreen after the run")
+    v.add_argument("--video", metavar="FILE.mp4", help="write the episode's video here")
+    v.add_argument("--video-camera", choices=CAMERAS, default=VideoConfig.camera)
+    v.add_argument("--video-size", default="640x480", help="WxH pixels (default 640x480)")
+    v.add_argument("--video-stride", type=int, default=1, help="control steps per frame")
+    r = p.add_argument_group(
+        "Rerun (one episode): --save writes the recording after the run, the live sinks stream "
+        "every step"
+    )
+    add_rerun_args(r)
     return p
 
 
@@ -84,14 +109,33 @@ def parse(
                 f"--out: {args.out!r} would write {clash} over the input scenario; choose another folder"
             )
     args.mission = mission_of(args)
+    noise = max(args.noise, scenario_noise(args.kind))
     args.options = RunOptions(
         method=args.method,
         fidelity=args.fidelity,
         max_steps=args.max_steps,
         stop_on_collision=args.stop_on_collision,
         config=args.mission.config(),
+        noise=noise,
     )
     args.seed_list = parse_seeds(args.seeds) if args.seeds is not None else None
+    if args.kind != "plain" and args.scenario:
+        raise InputError("--kind: a scenario file is its own kind; drop --kind or --scenario")
+    args.video_config = None
+    if args.video is not None:
+        if args.seed_list is not None:
+            raise InputError("--video: one episode only (drop --seeds)")
+        if not args.video.lower().endswith(".mp4"):
+            raise InputError(f"--video: expected a .mp4 file, got {args.video!r}")
+        try:
+            w, h = (int(x) for x in args.video_size.lower().split("x"))
+        except ValueError:
+            raise InputError(f"--video-size: expected WxH, got {args.video_size!r}") from None
+        args.video_config = VideoConfig(
+            camera=args.video_camera, width=w, height=h, stride=args.video_stride
+        )
+    if rerun_wanted(args) and args.seed_list is not None:
+        raise InputError("Rerun: one episode only (drop --seeds), or replay a saved run")
     return args
 
 
@@ -105,13 +149,34 @@ def main(
             world = World.load(args.scenario).validate(0.0)
             tag = Path(args.scenario).stem
         else:
-            world = mission.world(args.preset, args.seed)
-            tag = f"{world.preset}_s{world.seed}"
+            world = scenario(args.kind, args.preset, args.seed, mission)[0]
+            kind = "" if args.kind == "plain" else f"_{args.kind}"
+            tag = f"{world.preset}{kind}_s{world.seed}"
         out = ensure_writable_dir(
             args.out or default_folder(world, opts, tag, input_path=args.scenario)
         )
-        ep = run(world, opts)
-        save(ep, out)
+        live = rerun_wanted(args) and not (args.save and not (args.connect or args.serve
+                                                             or args.spawn or args.stdout))  # fmt: skip
+        rec = rerun_setup(args, world) if live else None
+        logger = RunLogger(rec, max_latency=0.25) if rec is not None else None
+        try:
+            if logger is not None:
+                logger.log_world(world)
+            ep = run(world, opts, logger.on_step(opts.config.dt) if logger is not None else None)
+            save(ep, out)
+            if logger is not None:
+                logger.flush()
+                logger.log_properties(load_run(out).properties())
+        finally:
+            rerun_teardown(args, rec)
+        if rerun_wanted(args) and not live:  # --save: the whole run at once, after it
+            rec = rerun_setup(args, world)
+            try:
+                replay_run(load_run(out), rec)
+            finally:
+                rerun_teardown(args, rec)
+        if args.video_config is not None:
+            render_run(load_run(out), args.video, args.video_config, progress=not args.json)
         m = ep.metrics
         if args.json:
             print(dump_json(m))
@@ -123,6 +188,10 @@ def main(
         print_metrics(m, KEYS)
         files = "scenario.json, trajectory.npz, metrics.json"
         print(f"  wrote {out}/{{{'world.xml, ' if args.fidelity != 'rollout' else ''}{files}}}")
+        if args.save:
+            print(f"  wrote {args.save} (Rerun recording; open it with: rerun {args.save})")
+        if args.video:
+            print(f"  wrote {args.video}")
         return 0
 
     out = ensure_writable_dir(args.out) if args.out else None
@@ -143,7 +212,9 @@ def main(
         if not args.json:
             print(row(r, keys) + ("  (kept)" if reused else ""), flush=True)
 
-    rows = run_study(args.seed_list, lambda s: mission.world(args.preset, s), opts, out, on_row)
+    rows = run_study(
+        args.seed_list, lambda s: scenario(args.kind, args.preset, s, mission)[0], opts, out, on_row
+    )
     if args.json:
         print(dump_json(rows))
         return 0

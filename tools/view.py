@@ -2,7 +2,9 @@
 
 Opens a window (GLFW, so it needs a display); the viewer starts paused: press space to run,
 ``]``/``[`` to cycle the cameras (free, overview, uav_view, chase), backspace to restart, F1 for
-help. Without a display: ``xvfb-run -s "-screen 0 1280x720x24" mjlos view``.
+help. The LOS segment is drawn between the vehicles, green while ``mj_ray`` finds it clear and
+red while a cylinder blocks it. Without a display:
+``xvfb-run -s "-screen 0 1280x720x24" mjlos view``.
 """
 
 from __future__ import annotations
@@ -66,9 +68,11 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     _use_glfw()
-    from dm_control import viewer
+    from dm_control.viewer import application
     from mjlos.tasks import load
     from mjlos.tasks.plants import ControllerPolicy
+
+    from mjlos.viz.video import draw_los
 
     cfg = method_config(args.method)
     env = load(args.task, seed=args.seed, config=cfg)
@@ -76,5 +80,14 @@ def main(argv: list[str] | None = None) -> int:
     policy(env.reset())  # compile the kernel now (seconds on a cold numba cache), not in frame 1
     policy.reset()
     title = f"mjlos: {args.task} seed {args.seed} ({args.method})"
-    viewer.launch(env, policy, title=title, width=1280, height=720)
+    app = application.Application(title=title, width=1280, height=720)
+    physics = env.physics
+
+    def draw_link(model, data, scene) -> None:  # the LOS segment, green clear / red blocked
+        draw_los(scene, physics.uav_position(), physics.rover_position(), physics.los_ray(),
+                 width_px=4.0, viewport_height=720, radius_m=0.15)  # fmt: skip
+
+    # dm_control's Viewer draws a scene callback; its Application has no argument for one
+    app._viewer._scene_callback = draw_link
+    app.launch(env, policy)
     return 0

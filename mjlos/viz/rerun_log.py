@@ -626,16 +626,20 @@ def replay_run(
 
 
 # --- the standard Rerun flags ------------------------------------------------------------------
-def add_rerun_args(parser: argparse.ArgumentParser) -> None:
-    """Rerun's standard flags (``rr.script_add_args``: ``--save FILE.rrd``, ``--connect``
-    ``[--url URL]``, ``--serve``, ``--stdout``, ``--headless``) plus ``--spawn``.
-
-    Unlike a Rerun example script, nothing is logged unless one of them is given.
-    """
-    rr.script_add_args(parser)
+def add_rerun_args(parser) -> None:
+    """Rerun's standard sinks, as ``rr.script_add_args`` names them: ``--save FILE.rrd``,
+    ``--connect [URL]`` (or ``--url URL``), ``--serve``, ``--stdout``, ``--headless``, plus
+    ``--spawn``. Unlike a Rerun example script, nothing is logged unless one of them is given."""
+    parser.add_argument("--save", metavar="FILE.rrd", help="write the recording to this file")
     parser.add_argument(
-        "--spawn", action="store_true", help="Spawn a Rerun Viewer and stream to it"
-    )
+        "--connect", nargs="?", const=True, default=False, metavar="URL",
+        help="stream to a Rerun viewer over gRPC (default URL rerun+http://127.0.0.1:9876/proxy)",
+    )  # fmt: skip
+    parser.add_argument("--url", help="the viewer's gRPC URL (the same as --connect URL)")
+    parser.add_argument("--serve", action="store_true", help="serve a web viewer and stream to it")
+    parser.add_argument("--stdout", action="store_true", help="write the recording to stdout")
+    parser.add_argument("--headless", action="store_true", help="do not open a browser (--serve)")
+    parser.add_argument("--spawn", action="store_true", help="spawn a Rerun viewer and stream to it")
 
 
 def rerun_wanted(args: argparse.Namespace) -> bool:
@@ -668,7 +672,8 @@ def rerun_setup(
         url = rec.serve_grpc(default_blueprint=bp)
         rr.serve_web_viewer(open_browser=not args.headless, connect_to=url)
     elif args.connect or args.url:
-        rec.connect_grpc(args.url, default_blueprint=bp)
+        url = args.connect if isinstance(args.connect, str) else args.url
+        rec.connect_grpc(url, default_blueprint=bp)
     elif args.save:
         path = Path(args.save)
         if not path.parent.is_dir():

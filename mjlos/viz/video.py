@@ -206,9 +206,8 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Rend
 def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
     if scene.ngeom >= scene.maxgeom:
         return None
-    g = scene.geoms[scene.ngeom]
-    scene.ngeom += 1
-    return g
+    scene.ngeom += 1  # first: dm_control's MjvScene lists only the first ngeom geoms
+    return scene.geoms[scene.ngeom - 1]
 
 
 def _metres_per_pixel(scene: mujoco.MjvScene, point: np.ndarray, height_px: int) -> float | None:
