@@ -106,19 +106,7 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     ):
         wb.add_site(name=name, pos=goal.tolist(), size=[0.8, 0, 0], material=mat, group=2)
 
-    heading = world.goal_v[:2] - world.start_v[:2]
-    yaw = math.atan2(heading[1], heading[0]) if np.any(heading) else 0.0
-    for prefix, start, fname in (
-        (UAV_PREFIX, world.start_u, f"uav_{fidelity}.xml"),
-        (ROVER_PREFIX, world.start_v, f"rover_{fidelity}.xml"),
-    ):
-        child = mujoco.MjSpec.from_string(_asset(fname))
-        # The dynamic rover's free body starts facing its goal; the kinematic rover's slides must
-        # stay world-aligned, so its yaw joint's reference (its qpos0) is the start heading.
-        turn = prefix == ROVER_PREFIX and fidelity == "dynamic"
-        quat = _yaw_quat(yaw) if turn else [1.0, 0.0, 0.0, 0.0]
-        frame = wb.add_frame(pos=start.tolist(), quat=quat)
-        spec.attach(child, prefix=prefix, frame=frame)
+    yaw = _attach_vehicles(spec, world, fidelity)
     spec.nuserdata = USERDATA
 
     span = max(x1 - x0, y1 - y0)
@@ -148,6 +136,35 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     spec.visual.map.zfar = float(4.0 * span + z1)
     _add_start_key(spec, fidelity, yaw)
     return spec
+
+
+def _attach_vehicles(spec: mujoco.MjSpec, world: World, fidelity: str) -> float:
+    """Attach both vehicles at their starts; returns the start heading (yaw, rad)."""
+    heading = world.goal_v[:2] - world.start_v[:2]
+    yaw = math.atan2(heading[1], heading[0]) if np.any(heading) else 0.0
+    for prefix, start, fname in (
+        (UAV_PREFIX, world.start_u, f"uav_{fidelity}.xml"),
+        (ROVER_PREFIX, world.start_v, f"rover_{fidelity}.xml"),
+    ):
+        child = mujoco.MjSpec.from_string(_asset(fname))
+        # The dynamic rover's free body starts facing its goal; the kinematic rover's slides must
+        # stay world-aligned, so its yaw joint's reference (its qpos0) is the start heading.
+        turn = prefix == ROVER_PREFIX and fidelity == "dynamic"
+        quat = _yaw_quat(yaw) if turn else [1.0, 0.0, 0.0, 0.0]
+        frame = spec.worldbody.add_frame(pos=start.tolist(), quat=quat)
+        spec.attach(child, prefix=prefix, frame=frame)
+    return yaw
+
+
+def vehicles_model(world: World, fidelity: str = "kinematic") -> mujoco.MjModel:
+    """The two vehicles alone, attached as in :func:`build_spec`: the same joints and ``qpos``
+    layout as the full scene, without the ground, the cylinders or the textures, so posing a
+    recorded ``qpos`` (a replay) compiles in a few milliseconds."""
+    if fidelity not in FIDELITIES:
+        raise InputError(f"fidelity: expected one of {FIDELITIES}, got {fidelity!r}")
+    spec = mujoco.MjSpec()
+    _attach_vehicles(spec, world, fidelity)
+    return spec.compile()
 
 
 def _add_start_key(spec: mujoco.MjSpec, fidelity: str, yaw: float) -> None:

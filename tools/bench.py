@@ -201,6 +201,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--episode", type=int, default=462, metavar="STEPS",
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--viz", action="store_true",
+                   help="instead: what the viz costs (video frames/s, mjlos run --save, live "
+                   "logging, replay; python -m mjlos.viz.bench)")  # fmt: skip
     args = p.parse_args(argv)
     if not (
         10 <= args.steps <= 10**6
@@ -217,6 +220,10 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    if args.viz:
+        from mjlos.viz import bench as viz_bench
+
+        return viz_bench.main([])
     x_u, x_v = replay_states(args.steps)
     world = sample_world("dense", 0)
     cfg = ControllerConfig()

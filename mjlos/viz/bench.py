@@ -2,8 +2,11 @@
 
 - video: frames per second of :func:`mjlos.viz.video.render_run` (pose, scene geoms, render,
   H.264 encode) at 640×480 and 1280×720, with and without shadows;
-- Rerun: a kinematic MuJoCo episode loop (controller + physics + ray) with a :class:`RunLogger`
-  saving every step to an .rrd, against the same loop without it (the ratio of wall times);
+- ``mjlos run --save``: the episode and its run directory, without and with the recording
+  written after it (the ratio of wall times; the issue's target is 1.3× for the kinematic
+  fidelity);
+- live logging: a MuJoCo episode loop (controller + physics + ray) with a :class:`RunLogger`
+  streaming every step, against the same loop without it;
 - replay: a 600-step run directory into an .rrd (load, pose, send, write), with and without qpos.
 """
 
@@ -18,7 +21,7 @@ import numpy as np
 
 from mjlos.viz import demo
 
-__all__ = ["bench_replay", "bench_rerun_overhead", "bench_video", "main"]
+__all__ = ["bench_replay", "bench_rerun_overhead", "bench_run_save", "bench_video", "main"]
 
 
 def bench_video(
@@ -95,6 +98,38 @@ def bench_rerun_overhead(
     return out
 
 
+def bench_run_save(world, fidelity: str = "kinematic", repeats: int = 3) -> dict:
+    """What ``mjlos run --save`` adds to a run: best-of-``repeats`` wall time of the episode
+    and its run directory (``run`` + ``save``, what ``mjlos run`` does), without and with the
+    recording written after it (load, pose, send, write)."""
+    import rerun as rr
+
+    from mjlos.study import RunOptions, run, save
+    from mjlos.viz.rerun_log import blueprint, replay_run
+    from mjlos.viz.rundir import load_run
+
+    opts = RunOptions(fidelity=fidelity)
+    run(world, RunOptions(fidelity=fidelity, max_steps=2))  # compile outside the timing
+    out = {"fidelity": fidelity}
+    best = {"run_s": np.inf, "run_save_s": np.inf}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):  # interleaved, so a shared machine's drift hits both alike
+            for name, record in (("run_s", False), ("run_save_s", True)):
+                t0 = time.perf_counter()
+                ep = run(world, opts)
+                folder = save(ep, Path(tmp) / f"{name}{i}")
+                if record:
+                    rec = rr.RecordingStream("mjlos_bench", recording_id=f"{name}{i}")
+                    rec.save(Path(tmp) / f"{name}{i}.rrd", default_blueprint=blueprint(world))
+                    replay_run(load_run(folder), rec)
+                    rec.flush()
+                    rec.disconnect()
+                best[name] = min(best[name], time.perf_counter() - t0)
+        out.update(best, steps=ep.metrics["steps"])
+    out["ratio"] = out["run_save_s"] / out["run_s"]
+    return out
+
+
 def bench_replay(world, steps: int = 600, repeats: int = 3) -> dict:
     """Best-of-``repeats`` time to replay a ``steps``-step run directory into an .rrd."""
     import rerun as rr
@@ -137,7 +172,11 @@ def main(argv: list[str] | None = None) -> int:
         f"  positions only {r['no_qpos_s']:.3f} s   with qpos (MuJoCo posing) {r['qpos_s']:.3f} s"
     )
     for fidelity in ("kinematic", "dynamic"):
-        print(f"Rerun logging, {fidelity} MuJoCo episode loop of {args.steps} steps (best of 3):")
+        r = bench_run_save(world, fidelity)
+        print(f"mjlos run --save, {fidelity} ({r['steps']} steps, best of 3): run + run directory "
+              f"{r['run_s']:.3f} s, with the recording {r['run_save_s']:.3f} s (×{r['ratio']:.2f})")  # fmt: skip
+    for fidelity in ("kinematic", "dynamic"):
+        print(f"live logging (--connect), {fidelity} MuJoCo loop of {args.steps} steps (best of 3):")
         o = bench_rerun_overhead(world, args.steps, fidelity=fidelity)
         print(f"  bare {o['bare_s']:.3f} s   logged to .rrd {o['logged_s']:.3f} s (×{o['ratio']:.2f}, "
               f"+{o['overhead_us_per_step']:.0f} µs/step)   one send per step "

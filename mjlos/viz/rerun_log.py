@@ -607,11 +607,10 @@ def replay_run(
         run = load_run(run)
     a = dict(run.arrays)
     if "qpos" in a:
-        import mujoco
-
+        from mjlos import mjcf
         from mjlos.viz.poses import body_poses, qpos_sequence
 
-        model = mujoco.MjModel.from_xml_string(run.model_xml())
+        model = mjcf.vehicles_model(run.world, run.fidelity)  # attitudes need the vehicles only
         p = body_poses(model, qpos_sequence(model, a, 0.0))
         a["quat_u"], a["quat_v"] = p["quat_u"], p["quat_v"]
     else:
