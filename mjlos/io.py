@@ -18,6 +18,7 @@ from mjlos.errors import InputError
 
 __all__ = [
     "atomic_savez",
+    "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
     "ensure_writable_dir",
@@ -51,6 +52,10 @@ def _replace(path: Path, write) -> Path:
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return _replace(Path(path), lambda fh: fh.write(text.encode()))
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    return _replace(Path(path), lambda fh: fh.write(data))
 
 
 def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> Path:

@@ -16,7 +16,7 @@ from mjlos.config import PAPER_OVERRIDES, ControllerConfig
 from mjlos.controller import Controller
 from mjlos.errors import InputError
 
-__all__ = ["METHODS", "Method", "make_policy", "method_config", "register"]
+__all__ = ["ABLATIONS", "METHODS", "Method", "make_policy", "method_config", "register"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,22 @@ register(
         overrides=PAPER_OVERRIDES,
     )
 )
+
+# Ablations of the proposed method (issue 11): each removes one part, everything else as `proposed`.
+ABLATIONS = (
+    ("no_los_mod", "ablation: no LOS modulation (M^LOS = I; the obstacle modulation only)",
+     dict(los_modulation=False)),
+    ("no_recovery", "ablation: no blockage recovery (a blocked link ignored: no brake, no "
+     "recovery search)", dict(recovery=False)),
+    ("no_dd", "ablation: no distance-setpoint term (k_d = 0, as Algorithm 1 prints it)",
+     dict(k_d=0.0)),
+    ("softmin_blockage", "ablation: the paper's soft-min blockage indicator (eq. 24) instead of "
+     "the exact segment test", dict(blockage="softmin")),
+    ("eq35", "ablation: eq. 35 anchor eigenvalues (alpha, beta, gamma of ControllerConfig) "
+     "instead of the Table 2 designs", dict(eigen_design="eq35")),
+)  # fmt: skip
+for _name, _doc, _overrides in ABLATIONS:
+    register(Method(_name, _doc, overrides=_overrides))
 
 # The classical baselines of Section 3.4 (mjlos.baselines builds on the core above).
 from mjlos.baselines import apf, dwa, vo  # noqa: E402

@@ -17,6 +17,7 @@ import hashlib
 import itertools
 import json
 import logging
+import math
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos.backends import imap_unordered
 from mjlos.config import ControllerConfig
 from mjlos.episode import KinematicPlant, Trajectory, run_episode
 from mjlos.errors import InputError
@@ -56,6 +58,7 @@ __all__ = [
     "run",
     "run_job",
     "run_jobs",
+    "run_key",
     "run_study",
     "save",
 ]
@@ -511,33 +514,38 @@ class Job:
 
 
 def run_job(job: Job) -> dict:
-    """The metrics row of one job; an exception is recorded in the row (``error``), not raised,
-    so a sweep goes on."""
+    """The metrics row of one job. A failure is recorded in the row's ``error`` (its cause), not
+    raised, so a sweep goes on: an exception, or metrics that came out non-finite (NaN physics).
+    The row carries the job's ``run_key`` either way."""
+    key = None
     try:
-        row = run(job.world(), job.episode_options()).metrics
+        world = job.world()
+        opts = job.episode_options()
+        key = run_key(world, opts)
+        row = run(world, opts).metrics
+        bad = sorted(k for k, v in row.items() if isinstance(v, float) and not math.isfinite(v))
+        if bad:
+            row["error"] = f"non-finite metrics: {', '.join(bad)}"
     except Exception as e:
         row = {"seed": job.seed, "preset": job.preset, "method": job.options.method,
+               "fidelity": job.options.fidelity, "run_key": key,
                "error": f"{type(e).__name__}: {e}"}  # fmt: skip
     return {**row, "mission": job.mission.name, "kind": job.kind, **job.tag}
 
 
-def run_jobs(jobs: list[Job], n_jobs: int = 1, on_done: Callable | None = None) -> list[dict]:
-    """Every job's row, in order; ``n_jobs > 1`` runs them in a local process pool.
-    ``on_done(row)`` is called as each finishes (in order)."""
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
-        raise InputError(f"jobs: expected an integer >= 1, got {n_jobs!r}")
-    rows = []
-    if n_jobs == 1:
-        for job in jobs:
-            rows.append(run_job(job))
-            if on_done is not None:
-                on_done(rows[-1])
-        return rows
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(n_jobs) as pool:
-        for row in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (8 * n_jobs))):
-            rows.append(row)
-            if on_done is not None:
-                on_done(row)
+def run_jobs(
+    jobs: list[Job],
+    n_jobs: int = 1,
+    on_done: Callable | None = None,
+    backend: str = "process",
+    address: str | None = None,
+) -> list[dict]:
+    """Every job's row, in the jobs' order; ``n_jobs > 1`` runs them in a local process pool,
+    ``backend="ray"`` as Ray tasks (:func:`mjlos.backends.imap_unordered`). ``on_done(row)`` is
+    called as each finishes (in the order they finish)."""
+    rows: list = [None] * len(jobs)
+    for i, row in imap_unordered(run_job, jobs, n_jobs, backend, address):
+        rows[i] = row
+        if on_done is not None:
+            on_done(row)
     return rows

@@ -29,6 +29,10 @@ COMMANDS = {
         "mjlos.tools.rollout",
         "mjlos run --fidelity rollout: the pure kinematic rollout, no MuJoCo",
     ),
+    "compare": (
+        "mjlos.tools.compare",
+        "methods x seeds: one row per run, summary with 95 % CIs, paired against proposed",
+    ),
     "eigen": (
         "mjlos.tools.eigen",
         "interpolated eigenvalues at the Table 2 anchors beside the paper",

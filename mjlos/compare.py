@@ -1,0 +1,455 @@
+"""Comparisons of methods over many seeds: the library behind ``mjlos compare``.
+
+A :class:`Sweep` is every (method, seed) pair of one preset, mission, fidelity and episode
+limit. :func:`run_sweep` runs the pairs not yet done (each through :func:`mjlos.study.run_job`,
+the one place an episode is run) on a backend of :mod:`mjlos.backends`, appends every finished
+row to ``OUT/results.jsonl`` at once, and writes the rows (``rows.csv``, ``rows.parquet`` when
+pyarrow is importable) and the summary (``summary.json``, ``summary.md``, :func:`summarize`).
+
+Resume rule: a row is reused when the journal holds one with the job's ``run_key`` (same
+scenario, same options). ``OUT/sweep.json`` records what the folder's rows were made with
+(preset, mission, fidelity, episode limit, the shared controller config); a sweep that differs
+in any of those is refused, naming the difference. Other seeds or methods may be added freely.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mjlos import stats
+from mjlos.backends import check_backend, imap_unordered
+from mjlos.errors import InputError
+from mjlos.io import (
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    ensure_writable_dir,
+    to_json,
+)
+from mjlos.methods import METHODS
+from mjlos.missions import MISSIONS, Mission
+from mjlos.study import Job, RunOptions, load_rows, run_job, run_key
+from mjlos.world import PRESETS
+
+__all__ = [
+    "COLUMNS",
+    "TIMING_KEYS",
+    "Column",
+    "Sweep",
+    "SweepResult",
+    "run_sweep",
+    "summarize",
+    "summary_markdown",
+    "table_columns",
+    "write_rows",
+]
+
+FORMAT = "mjlos.compare/1"
+REFERENCE = "proposed"
+# Wall-clock measures: they differ between two runs of the same episode.
+TIMING_KEYS = ("exec_time_s", "step_time_ms_mean", "step_time_ms_p95", "cost_per_meter_ms_per_m",
+               "plant_time_s")  # fmt: skip
+LEADING = ("method", "seed", "preset", "mission", "fidelity", "reached", "collisions",
+           "collisions_contact", "los_fraction_exact", "los_fraction_ray", "lead_m_median",
+           "stalled", "steps", "error", "failure", "run_key")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Column:
+    """One summary column: a rate (a yes/no per run) or a mean (a number per run)."""
+
+    name: str
+    label: str
+    kind: str  # "rate" | "mean"
+    get: Callable[[dict], object]
+
+
+def _key(k: str) -> Callable[[dict], object]:
+    return lambda r: r.get(k)
+
+
+def _positive(k: str) -> Callable[[dict], object]:
+    return lambda r: None if r.get(k) is None else r[k] > 0
+
+
+COLUMNS = (
+    Column("success", "success", "rate", _key("reached")),
+    Column("collided", "runs collided", "rate", _positive("collisions")),
+    Column("collisions", "collision steps", "mean", _key("collisions")),
+    Column("contacts", "contact steps", "mean", _key("collisions_contact")),
+    Column("los_exact", "LOS exact", "mean", _key("los_fraction_exact")),
+    Column("los_ray", "LOS ray", "mean", _key("los_fraction_ray")),
+    Column("lead_m", "lead [m]", "mean", _key("lead_m_median")),
+    Column("stalled", "stalled", "rate", _key("stalled")),
+    Column("exec_time_s", "T_exec [s]", "mean", _key("exec_time_s")),
+    Column("step_ms", "step [ms]", "mean", _key("step_time_ms_mean")),
+    Column("step_p95_ms", "step P95 [ms]", "mean", _key("step_time_ms_p95")),
+    Column("cost_ms_per_m", "C_m [ms/m]", "mean", _key("cost_per_meter_ms_per_m")),
+    Column("path_m", "path [m]", "mean", _key("path_length_m")),
+    Column("smooth_uav_deg", "smooth UAV [°]", "mean", _key("smoothness_deg_uav")),
+    Column("smooth_ugv_deg", "smooth UGV [°]", "mean", _key("smoothness_deg_ugv")),
+    Column("steps", "steps", "mean", _key("steps")),
+)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """Every (method, seed) pair of one preset, mission, fidelity and episode limit."""
+
+    preset: str = "dense"
+    seeds: tuple[int, ...] = tuple(range(20))
+    methods: tuple[str, ...] = (REFERENCE,)
+    mission: Mission = field(default_factory=lambda: MISSIONS["forward"])
+    fidelity: str = "rollout"
+    max_steps: int = 4000
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise InputError(f"--preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
+        if not self.methods:
+            raise InputError("--methods: expected at least one method, got none")
+        for m in self.methods:
+            if m not in METHODS:
+                raise InputError(f"--methods: expected names from {', '.join(METHODS)}, got {m!r}")
+        if len(set(self.methods)) != len(self.methods):
+            raise InputError(f"--methods: a method is named twice in {','.join(self.methods)!r}")
+        s = self.seeds
+        if not s or any(isinstance(x, bool) or not isinstance(x, int) or x < 0 for x in s):
+            raise InputError(f"--seeds: expected one or more seeds >= 0, got {list(s)!r}")
+        if len(set(s)) != len(s):
+            raise InputError("--seeds: a seed is listed twice")
+        if not isinstance(self.mission, Mission):
+            raise InputError(f"--mission: expected a Mission, got {type(self.mission).__name__}")
+        self.options(self.methods[0])  # validates fidelity and max_steps
+
+    def options(self, method: str) -> RunOptions:
+        """The run options of ``method`` in this sweep (the mission sets the shared config)."""
+        return RunOptions(method=method, fidelity=self.fidelity, max_steps=self.max_steps,
+                          config=self.mission.config())  # fmt: skip
+
+    def jobs(self) -> list[Job]:
+        """One job per (method, seed), methods outermost."""
+        return [Job(self.preset, s, self.mission, self.options(m)) for m in self.methods
+                for s in self.seeds]  # fmt: skip
+
+    def manifest(self) -> dict:
+        """What every row of an output folder must share: all but the seeds and methods."""
+        shared = self.options(REFERENCE).key()
+        shared.pop("method")
+        return json.loads(to_json({"format": FORMAT, "preset": self.preset,
+                                   "mission": dataclasses.asdict(self.mission),
+                                   "options": shared}, indent=None))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The sweep's rows (jobs' order), how many were kept from the journal and how many run, and
+    the wall time of the new runs [s]."""
+
+    rows: list[dict]
+    kept: int
+    ran: int
+    wall_s: float
+
+    @property
+    def runs_per_s(self) -> float | None:
+        return self.ran / self.wall_s if self.ran and self.wall_s > 0 else None
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _check_manifest(path: Path, want: dict) -> None:
+    try:
+        have = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InputError(f"{path}: not a sweep manifest ({e}); use another --out folder") from None
+    a, b = _flat(have) if isinstance(have, dict) else {}, _flat(want)
+    diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+    if diff:
+        shown = ", ".join(f"{k}={a.get(k)!r} (now {b.get(k)!r})" for k in diff[:3])
+        more = f" and {len(diff) - 3} more" if len(diff) > 3 else ""
+        raise InputError(
+            f"--out {path.parent}: its rows were made with other options: {shown}{more}; "
+            "use another --out folder or the same options"
+        )
+
+
+def _journal(out: Path, jobs: list[Job], keys: list[str], retry_errors: bool) -> dict[str, dict]:
+    """The reusable rows of ``out/results.jsonl`` by run_key; a row of the same (method, seed)
+    under another key is refused."""
+    path = out / "results.jsonl"
+    if not path.exists():
+        return {}
+    rows, _notes = load_rows(path)
+    done = {r["run_key"]: r for r in rows if r.get("run_key")}  # the last one of a key wins
+    by_pair = {(r.get("method"), r["seed"]): r["run_key"] for r in rows if r.get("run_key")}
+    for job, key in zip(jobs, keys):
+        old = by_pair.get((job.options.method, job.seed))
+        if old is not None and old != key:
+            raise InputError(
+                f"--out {out}: seed {job.seed} of {job.options.method} was run on another scenario "
+                f"or with other options (run_key {old} != {key}); use another --out folder"
+            )
+    if retry_errors:
+        done = {k: r for k, r in done.items() if not r.get("error")}
+    return done
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    n_jobs: int = 1,
+    backend: str = "process",
+    address: str | None = None,
+    on_row: Callable[[dict, bool], None] | None = None,
+    retry_errors: bool = False,
+) -> SweepResult:
+    """Run every pair of ``sweep`` not yet in ``out/results.jsonl``; write rows and summary.
+
+    ``on_row(row, kept)`` is called for each row kept from the journal, then for each new row as
+    it finishes. A failing run is recorded with its cause (the row's ``error``) and the sweep
+    goes on; ``retry_errors`` runs those again. Interrupted, the journal keeps every finished
+    row and a rerun skips them.
+    """
+    check_backend(backend, n_jobs, address)
+    folder = ensure_writable_dir(out, "--out")
+    jobs = sweep.jobs()
+    keys = [run_key(j.world(), j.episode_options()) for j in jobs]
+    manifest = folder / "sweep.json"
+    if manifest.exists():
+        _check_manifest(manifest, sweep.manifest())
+    done = _journal(folder, jobs, keys, retry_errors)
+    if not manifest.exists():
+        atomic_write_json(manifest, sweep.manifest())
+    rows: list = [done.get(k) for k in keys]
+    kept = sum(r is not None for r in rows)
+    if on_row is not None:
+        for r in rows:
+            if r is not None:
+                on_row(r, True)
+    todo = [i for i, r in enumerate(rows) if r is None]
+    t0 = time.perf_counter()
+    path = folder / "results.jsonl"
+    with path.open("a", encoding="utf-8") as log:
+        if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
+            log.write("\n")  # close a line cut short by an interruption
+        for j, row in imap_unordered(run_job, [jobs[i] for i in todo], n_jobs, backend, address):
+            rows[todo[j]] = row
+            log.write(to_json(row, indent=None) + "\n")
+            log.flush()
+            if on_row is not None:
+                on_row(row, False)
+    result = SweepResult(rows, kept, len(todo), time.perf_counter() - t0)
+    write_rows(folder, rows)
+    summary = summarize(rows, sweep)
+    summary["throughput"] = {"backend": backend, "jobs": n_jobs, "address": address,
+                             "ran": result.ran, "kept": kept, "wall_s": result.wall_s,
+                             "runs_per_s": result.runs_per_s}  # fmt: skip
+    atomic_write_json(folder / "summary.json", summary)
+    atomic_write_text(folder / "summary.md", summary_markdown(summary))
+    return result
+
+
+# --- rows ---------------------------------------------------------------------------------------
+def _cell(v):
+    return to_json(v, indent=None) if isinstance(v, (dict, list, tuple)) else v
+
+
+def table_columns(rows: Sequence[dict]) -> list[str]:
+    """The rows' keys: :data:`LEADING` first, then the others sorted."""
+    keys = set().union(*(r.keys() for r in rows)) if rows else set()
+    return [k for k in LEADING if k in keys] + sorted(keys - set(LEADING))
+
+
+def write_rows(folder: Path, rows: Sequence[dict]) -> list[Path]:
+    """``rows.csv`` and, when pyarrow is importable, ``rows.parquet``: one row per run, nested
+    values as JSON text, missing values empty (CSV) or null (Parquet)."""
+    cols = table_columns(rows)
+    records = [{k: _cell(r.get(k)) for k in cols} for r in rows]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    w.writerows(records)
+    written = [atomic_write_text(folder / "rows.csv", buf.getvalue())]
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return written
+    table = pa.Table.from_pylist(records)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    written.append(atomic_write_bytes(folder / "rows.parquet", sink.getvalue().to_pybytes()))
+    return written
+
+
+# --- summary ------------------------------------------------------------------------------------
+def _interval(iv: stats.Interval) -> dict:
+    return {"value": iv.value, "lo": iv.lo, "hi": iv.hi, "n": iv.n}
+
+
+def _column_stats(col: Column, rows: list[dict], level: float) -> dict:
+    vals = [col.get(r) for r in rows]
+    vals = [v for v in vals if v is not None]
+    if col.kind == "rate":
+        return {"kind": "rate", "k": int(sum(bool(v) for v in vals)),
+                **_interval(stats.wilson_ci(int(sum(bool(v) for v in vals)), len(vals), level))}  # fmt: skip
+    return {"kind": "mean", **_interval(stats.mean_ci([float(v) for v in vals], level))}
+
+
+def _paired_stats(col: Column, pairs: list[tuple[dict, dict]], level: float) -> dict:
+    both = [(col.get(a), col.get(b)) for a, b in pairs]
+    both = [(x, y) for x, y in both if x is not None and y is not None]
+    if col.kind == "rate":
+        iv = stats.paired_rate_ci([bool(x) for x, _ in both], [bool(y) for _, y in both], level)
+    else:
+        iv = stats.paired_mean_ci([float(x) for x, _ in both], [float(y) for _, y in both], level)
+    return _interval(iv)
+
+
+def summarize(rows: Sequence[dict], sweep: Sweep | None = None, level: float = 0.95) -> dict:
+    """Per method, every :data:`COLUMNS` figure with its confidence interval, and its paired
+    difference against ``proposed`` on the same seeds.
+
+    Means: the Student t-interval over seeds; rates: the Wilson score interval; paired
+    differences: the t-interval of the per-seed differences (means) or Newcombe's hybrid score
+    interval (rates). A run that failed (``error``) counts as not reaching its goals and is left
+    out of every other figure; a pair is used only where both runs completed.
+    """
+    methods = list(sweep.methods) if sweep else list(dict.fromkeys(r["method"] for r in rows))
+    by_method = {m: [r for r in rows if r.get("method") == m] for m in methods}
+    ref = {r["seed"]: r for r in by_method.get(REFERENCE, []) if not r.get("error")}
+    out: dict = {
+        "format": FORMAT,
+        "level": level,
+        "intervals": {"mean": "Student t-interval over seeds", "rate": "Wilson score interval",
+                      "paired_mean": "t-interval of the per-seed differences",
+                      "paired_rate": "Newcombe hybrid score interval (paired)"},  # fmt: skip
+        "reference": REFERENCE if ref else None,
+        "methods": {},
+        "failures": [],
+    }
+    if sweep is not None:
+        out["setup"] = {"preset": sweep.preset, "mission": dataclasses.asdict(sweep.mission),
+                        "fidelity": sweep.fidelity, "max_steps": sweep.max_steps,
+                        "seeds": list(sweep.seeds), "methods": methods}  # fmt: skip
+    for m, rs in by_method.items():
+        ok = [r for r in rs if not r.get("error")]
+        cols = {}
+        for col in COLUMNS:
+            cols[col.name] = _column_stats(col, rs if col.name == "success" else ok, level)
+        if rs and cols["success"]["n"] != len(rs):  # an errored run counts as not reached
+            k = sum(bool(r.get("reached")) for r in rs)
+            cols["success"] = {"kind": "rate", "k": k, **_interval(stats.wilson_ci(k, len(rs), level))}
+        entry = {"runs": len(rs), "errors": len(rs) - len(ok), "columns": cols}
+        if ref and m != REFERENCE:
+            pairs = [(r, ref[r["seed"]]) for r in ok if r["seed"] in ref]
+            entry["vs_reference"] = {c.name: _paired_stats(c, pairs, level) for c in COLUMNS}
+        out["methods"][m] = entry
+        for r in rs:
+            cause = r.get("error") or r.get("failure")
+            if cause:
+                out["failures"].append({"method": m, "seed": r["seed"], "error": bool(r.get("error")),
+                                        "cause": cause})  # fmt: skip
+    return out
+
+
+def _decimals(half: float | None, value: float) -> int:
+    scale = half if half else abs(value)
+    if not scale or not np.isfinite(scale):
+        return 2
+    return int(min(6, max(0, 1 - np.floor(np.log10(scale)))))
+
+
+def _fmt_mean(c: dict) -> str:
+    v = c.get("value")
+    if v is None:
+        return "–"
+    if v == 0 and not c.get("hi"):
+        return "0"
+    if c.get("lo") is None:
+        return f"{v:.{_decimals(None, v)}f}"
+    half = (c["hi"] - c["lo"]) / 2
+    d = _decimals(half, v)
+    return f"{v:.{d}f} ± {half:.{d}f}"
+
+
+def _fmt_rate(c: dict) -> str:
+    if c.get("value") is None:
+        return "–"
+    return f"{100 * c['value']:.0f} % [{100 * c['lo']:.0f}, {100 * c['hi']:.0f}]"
+
+
+def _fmt_diff(c: dict, kind: str) -> str:
+    v = c.get("value")
+    if v is None:
+        return "–"
+    if c.get("lo") is None:
+        return f"{v:+.3g}"
+    star = "*" if c["lo"] > 0 or c["hi"] < 0 else ""
+    if kind == "rate":
+        return f"{100 * v:+.0f} pp [{100 * c['lo']:+.0f}, {100 * c['hi']:+.0f}]{star}"
+    d = _decimals((c["hi"] - c["lo"]) / 2, v)
+    return f"{v:+.{d}f} [{c['lo']:+.{d}f}, {c['hi']:+.{d}f}]{star}"
+
+
+def summary_markdown(summary: dict, max_failures: int = 5) -> str:
+    """The summary as Markdown: a per-method table, the paired differences, the failures."""
+    lvl = f"{100 * summary['level']:g} %"
+    lines = []
+    s = summary.get("setup")
+    if s:
+        m = s["mission"]
+        seeds = s["seeds"]
+        span = f"{seeds[0]}–{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ",".join(map(str, seeds))
+        lines += [f"# {s['preset']}, mission {m['name']} (lead {m['lead']:g} m, altitude {m['altitude']:.3g} m), "
+                  f"{s['fidelity']}, seeds {span} ({len(seeds)}), at most {s['max_steps']} steps", ""]  # fmt: skip
+    lines += [f"Per method: mean ± half-width of the {lvl} t-interval over seeds; rates (success, runs "
+              f"collided, stalled): % with the {lvl} Wilson interval. – : not measured at this "
+              "fidelity.", ""]  # fmt: skip
+    head = ["method", "runs", "errors", *(c.label for c in COLUMNS)]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, e in summary["methods"].items():
+        cells = [_fmt_rate(e["columns"][c.name]) if c.kind == "rate" else _fmt_mean(e["columns"][c.name])
+                 for c in COLUMNS]  # fmt: skip
+        lines.append("| " + " | ".join([name, str(e["runs"]), str(e["errors"]), *cells]) + " |")
+    diffs = {n: e["vs_reference"] for n, e in summary["methods"].items() if "vs_reference" in e}
+    if diffs:
+        lines += ["", f"Paired differences against {summary['reference']} on the same seeds: mean "
+                  f"difference [{lvl} CI] (t-interval of per-seed differences; rates in percentage "
+                  "points, Newcombe's paired interval); * the interval excludes 0.", ""]  # fmt: skip
+        head = ["method", "pairs", *(c.label for c in COLUMNS)]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for name, d in diffs.items():
+            cells = [_fmt_diff(d[c.name], c.kind) for c in COLUMNS]
+            lines.append("| " + " | ".join([name, str(d["success"]["n"]), *cells]) + " |")
+    fails = summary.get("failures", [])
+    if fails:
+        lines += ["", "Failures (errors, collisions, stalls, goals missed), the first "
+                  f"{max_failures} of each method:", ""]  # fmt: skip
+        for name in summary["methods"]:
+            mine = [f for f in fails if f["method"] == name]
+            for f in mine[:max_failures]:
+                kind = "error" if f["error"] else "failure"
+                lines.append(f"- {name} seed {f['seed']} ({kind}): {f['cause']}")
+            if len(mine) > max_failures:
+                lines.append(f"- {name}: {len(mine) - max_failures} more")
+    return "\n".join(lines) + "\n"
+

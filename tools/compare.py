@@ -1,0 +1,85 @@
+"""``mjlos compare``: every method on every seed, one row per run, a summary with confidence intervals.
+
+Runs each (method, seed) pair of ``--methods`` × ``--seeds`` in the preset's worlds for the
+mission, at the fidelity, on ``--jobs`` local processes or through Ray (``--backend ray``, with
+``--address auto`` for an existing cluster). Writes to ``--out``:
+
+- ``results.jsonl``: the journal, one row appended as each run finishes; an interrupted sweep
+  keeps every finished run and a rerun skips them (same scenario and options: the run_key);
+- ``sweep.json``: what the rows were made with; a rerun with other options is refused;
+- ``rows.csv`` (and ``rows.parquet`` with pyarrow): one row per run of this sweep;
+- ``summary.md`` and ``summary.json``: per method the success rate, collisions and contacts,
+  LOS fraction, lead, stalls and the paper's Table 4 columns, each the mean with its 95 %
+  confidence interval over seeds, and the paired differences against ``proposed``.
+
+A failing run (an exception, NaN physics) is recorded with its cause and the sweep goes on.
+``docs/compare.md`` describes every column and the intervals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from mjlos.tools.common import parse_seeds
+
+from mjlos.backends import BACKENDS
+from mjlos.compare import Sweep, run_sweep
+from mjlos.errors import InputError
+from mjlos.methods import METHODS
+from mjlos.missions import MISSIONS, get_mission
+from mjlos.study import FIDELITIES
+from mjlos.world import PRESETS
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="mjlos compare", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--preset", choices=sorted(PRESETS), default="dense", help="(default dense)")
+    p.add_argument("--seeds", default="0-19", help="N, A-B or a comma list (default 0-19)")
+    p.add_argument("--methods", default="proposed,paper",
+                   help=f"comma list of {', '.join(METHODS)} (default proposed,paper)")  # fmt: skip
+    p.add_argument("--mission", choices=tuple(MISSIONS), default="forward", help="(default forward)")
+    p.add_argument("--fidelity", choices=FIDELITIES, default="rollout", help="(default rollout)")
+    p.add_argument("--max-steps", type=int, default=4000, help="episode limit (default 4000)")
+    p.add_argument("--jobs", type=int, default=1, help="processes, or local Ray CPUs (default 1)")
+    p.add_argument("--backend", choices=BACKENDS, default="process", help="(default process)")
+    p.add_argument("--address", help="--backend ray: an existing cluster (auto, HOST:PORT, ray://...)")
+    p.add_argument("--out", help="output folder (default runs/compare_<preset>_<mission>_<fidelity>)")
+    p.add_argument("--retry-errors", action="store_true", help="rerun the journal's failed runs")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    if not methods:
+        raise InputError(f"--methods: expected a comma list of method names, got {args.methods!r}")
+    sweep = Sweep(preset=args.preset, seeds=tuple(parse_seeds(args.seeds)), methods=methods,
+                  mission=get_mission(args.mission), fidelity=args.fidelity,
+                  max_steps=args.max_steps)  # fmt: skip
+    out = args.out or f"runs/compare_{args.preset}_{args.mission}_{args.fidelity}"
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(methods) * len(sweep.seeds), unit="run", file=sys.stderr,
+               disable=args.no_progress, dynamic_ncols=True)  # fmt: skip
+    failed = []
+
+    def on_row(row: dict, kept: bool) -> None:
+        if row.get("error"):
+            failed.append(row)
+        bar.update(1)
+        bar.set_postfix_str(f"{row.get('method')} seed {row.get('seed')}" + (" (kept)" if kept else ""))
+
+    try:
+        res = run_sweep(sweep, out, args.jobs, args.backend, args.address, on_row, args.retry_errors)
+    finally:
+        bar.close()
+    print(open(f"{out}/summary.md", encoding="utf-8").read(), end="")
+    for r in failed:
+        print(f"run failed: {r.get('method')} seed {r.get('seed')}: {r['error']}", file=sys.stderr)
+    rate = f" = {res.runs_per_s:.2f} runs/s" if res.runs_per_s else ""
+    print(f"\n{res.ran} runs in {res.wall_s:.1f} s{rate} ({args.backend}, --jobs {args.jobs}); "
+          f"{res.kept} kept from {out}/results.jsonl; wrote {out}/{{rows.csv, summary.md, summary.json}}")  # fmt: skip
+    return 0
