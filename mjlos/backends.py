@@ -61,7 +61,9 @@ def _pool(fn: Callable, items: Sequence, n_jobs: int) -> Iterator[tuple[int, obj
         for f in as_completed(futures):
             yield futures[f], f.result()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)  # the running ones finish, the rest never start
+        pool.shutdown(
+            wait=True, cancel_futures=True
+        )  # the running ones finish, the rest never start
 
 
 def _ray(fn: Callable, items: Sequence, n_jobs: int, address: str | None):
@@ -79,7 +81,9 @@ def _ray(fn: Callable, items: Sequence, n_jobs: int, address: str | None):
             else:
                 ray.init(address=address)
         except ConnectionError as e:
-            raise InputError(f"--address: cannot reach a Ray cluster at {address!r} ({e})") from None
+            raise InputError(
+                f"--address: cannot reach a Ray cluster at {address!r} ({e})"
+            ) from None
     return _ray_results(ray, fn, items, started)
 
 

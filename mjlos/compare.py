@@ -339,9 +339,12 @@ def summarize(rows: Sequence[dict], sweep: Sweep | None = None, level: float = 0
     out: dict = {
         "format": FORMAT,
         "level": level,
-        "intervals": {"mean": "Student t-interval over seeds", "rate": "Wilson score interval",
-                      "paired_mean": "t-interval of the per-seed differences",
-                      "paired_rate": "Newcombe hybrid score interval (paired)"},  # fmt: skip
+        "intervals": {
+            "mean": "Student t-interval over seeds",
+            "rate": "Wilson score interval",
+            "paired_mean": "t-interval of the per-seed differences",
+            "paired_rate": "Newcombe hybrid score interval (paired)",
+        },
         "reference": REFERENCE if ref else None,
         "methods": {},
         "failures": [],
@@ -357,7 +360,11 @@ def summarize(rows: Sequence[dict], sweep: Sweep | None = None, level: float = 0
             cols[col.name] = _column_stats(col, rs if col.name == "success" else ok, level)
         if rs and cols["success"]["n"] != len(rs):  # an errored run counts as not reached
             k = sum(bool(r.get("reached")) for r in rs)
-            cols["success"] = {"kind": "rate", "k": k, **_interval(stats.wilson_ci(k, len(rs), level))}
+            cols["success"] = {
+                "kind": "rate",
+                "k": k,
+                **_interval(stats.wilson_ci(k, len(rs), level)),
+            }
         entry = {"runs": len(rs), "errors": len(rs) - len(ok), "columns": cols}
         if ref and m != REFERENCE:
             pairs = [(r, ref[r["seed"]]) for r in ok if r["seed"] in ref]
@@ -418,7 +425,11 @@ def summary_markdown(summary: dict, max_failures: int = 5) -> str:
     if s:
         m = s["mission"]
         seeds = s["seeds"]
-        span = f"{seeds[0]}–{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ",".join(map(str, seeds))
+        span = (
+            f"{seeds[0]}–{seeds[-1]}"
+            if seeds == list(range(seeds[0], seeds[-1] + 1))
+            else ",".join(map(str, seeds))
+        )
         lines += [f"# {s['preset']}, mission {m['name']} (lead {m['lead']:g} m, altitude {m['altitude']:.3g} m), "
                   f"{s['fidelity']}, seeds {span} ({len(seeds)}), at most {s['max_steps']} steps", ""]  # fmt: skip
     lines += [f"Per method: mean ± half-width of the {lvl} t-interval over seeds; rates (success, runs "
@@ -452,4 +463,3 @@ def summary_markdown(summary: dict, max_failures: int = 5) -> str:
             if len(mine) > max_failures:
                 lines.append(f"- {name}: {len(mine) - max_failures} more")
     return "\n".join(lines) + "\n"
-

@@ -39,13 +39,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", default="0-19", help="N, A-B or a comma list (default 0-19)")
     p.add_argument("--methods", default="proposed,paper",
                    help=f"comma list of {', '.join(METHODS)} (default proposed,paper)")  # fmt: skip
-    p.add_argument("--mission", choices=tuple(MISSIONS), default="forward", help="(default forward)")
+    p.add_argument(
+        "--mission", choices=tuple(MISSIONS), default="forward", help="(default forward)"
+    )
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout", help="(default rollout)")
     p.add_argument("--max-steps", type=int, default=4000, help="episode limit (default 4000)")
     p.add_argument("--jobs", type=int, default=1, help="processes, or local Ray CPUs (default 1)")
     p.add_argument("--backend", choices=BACKENDS, default="process", help="(default process)")
-    p.add_argument("--address", help="--backend ray: an existing cluster (auto, HOST:PORT, ray://...)")
-    p.add_argument("--out", help="output folder (default runs/compare_<preset>_<mission>_<fidelity>)")
+    p.add_argument(
+        "--address", help="--backend ray: an existing cluster (auto, HOST:PORT, ray://...)"
+    )
+    p.add_argument(
+        "--out", help="output folder (default runs/compare_<preset>_<mission>_<fidelity>)"
+    )
     p.add_argument("--retry-errors", action="store_true", help="rerun the journal's failed runs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     return p
@@ -70,10 +76,14 @@ def main(argv: list[str] | None = None) -> int:
         if row.get("error"):
             failed.append(row)
         bar.update(1)
-        bar.set_postfix_str(f"{row.get('method')} seed {row.get('seed')}" + (" (kept)" if kept else ""))
+        bar.set_postfix_str(
+            f"{row.get('method')} seed {row.get('seed')}" + (" (kept)" if kept else "")
+        )
 
     try:
-        res = run_sweep(sweep, out, args.jobs, args.backend, args.address, on_row, args.retry_errors)
+        res = run_sweep(
+            sweep, out, args.jobs, args.backend, args.address, on_row, args.retry_errors
+        )
     finally:
         bar.close()
     print(open(f"{out}/summary.md", encoding="utf-8").read(), end="")

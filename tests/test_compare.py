@@ -1,0 +1,214 @@
+"""``mjlos compare`` and its library: the 20-seed comparison, resume, failures, bad input, Ray."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from mjlos.tools.cli import main
+
+from mjlos import compare
+from mjlos.compare import COLUMNS, TIMING_KEYS, Sweep, run_sweep, summarize
+from mjlos.episode import ScriptedPolicy
+from mjlos.methods import ABLATIONS, METHODS, Method
+from mjlos.missions import MISSIONS
+
+ABLATION_NAMES = [name for name, _, _ in ABLATIONS]
+CI_METHODS = ["proposed", "paper", *ABLATION_NAMES]
+
+
+def _untimed(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING_KEYS} for r in rows]
+
+
+def test_ablations_are_registered_and_change_one_thing():
+    base = METHODS["proposed"].configure()
+    for name, _doc, overrides in ABLATIONS:
+        cfg = METHODS[name].configure()
+        changed = {k for k in overrides if getattr(cfg, k) != getattr(base, k)}
+        assert changed == set(overrides), name
+        assert METHODS[name].description.startswith("ablation:")
+
+
+def test_twenty_seed_dense_comparison_has_every_column(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    argv = ["compare", "--preset", "dense", "--seeds", "0-19", "--methods", ",".join(CI_METHODS),
+            "--fidelity", "rollout", "--jobs", "2", "--no-progress", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    md = (out / "summary.md").read_text()
+    assert md in printed
+    table = [line for line in md.splitlines() if line.startswith("| ")]
+    header = [c.strip() for c in table[0].strip("|").split("|")]
+    assert header == ["method", "runs", "errors", *(c.label for c in COLUMNS)]
+    rows_md = {line.split("|")[1].strip(): line for line in table[1 : 1 + len(CI_METHODS)]}
+    assert list(rows_md) == CI_METHODS
+    for line in rows_md.values():
+        assert len(line.strip("|").split("|")) == len(header)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["setup"]["seeds"] == list(range(20)) and s["setup"]["fidelity"] == "rollout"
+    rollout_only = {"contacts", "los_ray"}  # measured in MuJoCo only
+    for name in CI_METHODS:
+        m = s["methods"][name]
+        assert m["runs"] == 20 and m["errors"] == 0, name
+        for c in COLUMNS:
+            cell = m["columns"][c.name]
+            if c.name in rollout_only:
+                assert cell["value"] is None
+                continue
+            assert cell["n"] == 20 and cell["value"] is not None, (name, c.name)
+            assert cell["lo"] <= cell["value"] <= cell["hi"], (name, c.name)
+        if name != "proposed":
+            assert m["vs_reference"]["steps"]["n"] == 20
+    # the proposed controller: every seed reached, no collision
+    prop = s["methods"]["proposed"]["columns"]
+    assert prop["success"]["k"] == 20 and prop["collided"]["k"] == 0
+    # paper's Algorithm 1 drives through cylinders: the paired difference says so
+    assert s["methods"]["paper"]["vs_reference"]["collided"]["lo"] > 0
+    with (out / "rows.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 20 * len(CI_METHODS)
+    assert {(r["method"], int(r["seed"])) for r in rows} == {
+        (m, s) for m in CI_METHODS for s in range(20)
+    }
+    pq = pytest.importorskip("pyarrow.parquet")
+    t = pq.read_table(out / "rows.parquet")
+    assert t.num_rows == len(rows) and "step_time_ms_p95" in t.column_names
+
+
+def test_mujoco_fidelity_fills_the_ray_and_contact_columns(tmp_path):
+    sweep = Sweep(preset="sparse", seeds=(0, 1), methods=("proposed",), fidelity="kinematic",
+                  max_steps=40)  # fmt: skip
+    run_sweep(sweep, tmp_path)
+    cols = json.loads((tmp_path / "summary.json").read_text())["methods"]["proposed"]["columns"]
+    assert cols["los_ray"]["n"] == 2 and cols["contacts"]["n"] == 2
+    assert "±" in (tmp_path / "summary.md").read_text()
+
+
+def test_interrupted_sweep_resumes_with_the_same_rows(tmp_path):
+    sweep = Sweep(seeds=tuple(range(4)), methods=("proposed", "no_dd"), max_steps=150)
+    whole = run_sweep(sweep, tmp_path / "whole").rows
+    seen = []
+
+    def stop_after_three(row, kept):
+        seen.append(row)
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, tmp_path / "cut", on_row=stop_after_three)
+    journal = (tmp_path / "cut" / "results.jsonl").read_text().splitlines()
+    assert len(journal) == 3 and not (tmp_path / "cut" / "summary.json").exists()
+    kept = []
+    res = run_sweep(sweep, tmp_path / "cut", on_row=lambda r, k: kept.append(k))
+    assert (res.kept, res.ran) == (3, 5) and kept[:3] == [True] * 3 and not any(kept[3:])
+    assert _untimed(res.rows) == _untimed(whole)
+    again = run_sweep(sweep, tmp_path / "cut")
+    assert (again.kept, again.ran) == (8, 0)
+    # more seeds in the same folder: only the new pairs run
+    more = run_sweep(Sweep(seeds=tuple(range(5)), methods=("proposed", "no_dd"), max_steps=150),
+                     tmp_path / "cut")  # fmt: skip
+    assert (more.kept, more.ran) == (8, 2)
+
+
+def test_rerun_with_other_options_is_refused(tmp_path, capsys):
+    out = str(tmp_path / "o")
+    base = ["compare", "--seeds", "0-1", "--methods", "proposed", "--no-progress", "--out", out]
+    assert main([*base, "--max-steps", "30"]) == 0
+    capsys.readouterr()
+    assert main([*base, "--max-steps", "40"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "max_steps=30 (now 40)" in err and "--out" in err
+    assert main([*base, "--max-steps", "30", "--mission", "fig8"]) == 2
+    assert "mission" in capsys.readouterr().err
+
+
+def _nan_policy(world, cfg, r_u, r_v):
+    return ScriptedPolicy(lambda x_u, x_v: (np.full(3, np.nan), np.zeros(3)))
+
+
+def _raising_policy(world, cfg, r_u, r_v):
+    raise RuntimeError("the planner exploded")
+
+
+def test_failing_runs_are_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    monkeypatch.setitem(METHODS, "boom", Method("boom", "raises", build=_raising_policy))
+    monkeypatch.setitem(METHODS, "nanny", Method("nanny", "NaN velocities", build=_nan_policy))
+    sweep = Sweep(seeds=(0, 1), methods=("proposed", "boom", "nanny"), max_steps=60)
+    res = run_sweep(sweep, tmp_path)
+    by = {(r["method"], r["seed"]): r for r in res.rows}
+    assert by[("boom", 0)]["error"] == "RuntimeError: the planner exploded"
+    assert "finite" in by[("nanny", 1)]["error"]
+    assert all(by[("proposed", s)].get("error") is None for s in (0, 1))
+    assert all(by[k]["run_key"] for k in by)  # journaled under their key, skipped on a rerun
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert (
+        s["methods"]["boom"]["errors"] == 2 and s["methods"]["boom"]["columns"]["success"]["k"] == 0
+    )
+    assert s["methods"]["boom"]["columns"]["success"]["n"] == 2
+    assert "the planner exploded" in (tmp_path / "summary.md").read_text()
+    again = run_sweep(sweep, tmp_path)
+    assert again.ran == 0
+    retried = run_sweep(sweep, tmp_path, retry_errors=True)
+    assert retried.ran == 4 and retried.kept == 2
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--methods", "proposed,warp"], "--methods: expected names from"),
+        (["--seeds", ""], "--seeds"),
+        (["--seeds", "9-3"], "reversed"),
+        (["--jobs", "0"], "--jobs: expected an integer >= 1, got 0"),
+        (["--address", "auto"], "--address: only for --backend ray"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
+    assert main(["compare", "--out", str(tmp_path / "o"), "--no-progress", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "o" / "results.jsonl").exists()
+
+
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["compare", "--seeds", "0", "--no-progress", "--out", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--out: cannot write" in err and len(err.splitlines()) == 1
+
+
+def test_summary_statistics_on_known_rows():
+    rows = []
+    for seed, (a, b) in enumerate([(10, 12), (20, 21), (30, 33), (40, 40)]):
+        rows.append({"method": "proposed", "seed": seed, "steps": a, "reached": True})
+        rows.append({"method": "other", "seed": seed, "steps": b, "reached": seed % 2 == 0})
+    s = summarize(rows)
+    steps = s["methods"]["proposed"]["columns"]["steps"]
+    assert steps["value"] == 25 and steps["n"] == 4
+    half = 3.18244631 * np.std([10, 20, 30, 40], ddof=1) / 2
+    assert steps["hi"] == pytest.approx(25 + half)
+    d = s["methods"]["other"]["vs_reference"]["steps"]
+    assert d["value"] == pytest.approx(1.5) and d["n"] == 4  # differences 2, 1, 3, 0
+    assert s["methods"]["other"]["columns"]["success"]["k"] == 2
+    assert s["methods"]["other"]["vs_reference"]["success"]["value"] == pytest.approx(-0.5)
+
+
+def test_ray_gives_the_same_rows_as_the_process_pool(tmp_path):
+    ray = pytest.importorskip("ray")
+    sweep = Sweep(preset="sparse", seeds=(0, 1, 2), methods=("proposed", "paper"), max_steps=200,
+                  mission=MISSIONS["fig8"])  # fmt: skip
+    pool = run_sweep(sweep, tmp_path / "pool", n_jobs=2)
+    ray.init(num_cpus=2, include_dashboard=False)
+    try:
+        by_ray = run_sweep(sweep, tmp_path / "ray", n_jobs=2, backend="ray")
+        assert ray.is_initialized()  # a runtime the caller started is left running
+    finally:
+        ray.shutdown()
+    assert by_ray.ran == 6 and _untimed(by_ray.rows) == _untimed(pool.rows)
+    assert (tmp_path / "ray" / "rows.csv").read_text().count("\n") == 7
+
+
+def test_table_columns_lead_with_the_identity():
+    cols = compare.table_columns([{"zeta": 1, "seed": 0, "method": "m"}, {"alpha": 2, "seed": 1}])
+    assert cols == ["method", "seed", "alpha", "zeta"]
