@@ -33,6 +33,10 @@ COMMANDS = {
         "mjlos.tools.compare",
         "methods x seeds: one row per run, summary with 95 % CIs, paired against proposed",
     ),
+    "reproduce": (
+        "mjlos.tools.reproduce",
+        "the paper's table1 | table2 | table4 | table5 | fig6, ours beside its values",
+    ),
     "eigen": (
         "mjlos.tools.eigen",
         "interpolated eigenvalues at the Table 2 anchors beside the paper",

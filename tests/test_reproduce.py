@@ -1,0 +1,85 @@
+"""``mjlos reproduce``: each experiment runs, prints ours beside the paper's values, and says
+what it chose where the paper is silent."""
+
+import json
+
+import numpy as np
+import pytest
+from mjlos.tools.cli import main
+
+from mjlos import reproduce as rp
+from mjlos.methods import METHODS
+
+
+def test_table2_gives_the_paper_back(capsys):
+    assert main(["reproduce", "table2"]) == 0
+    out = capsys.readouterr().out
+    assert "1.560 (1.56)" in out and "max |ours − Table 2|" in out
+    r = rp.table2()
+    assert r["max_abs_diff"] < 1e-9
+    assert r["rows"][0]["v_uav"][0] == pytest.approx(1.27 * 2.5)  # λ_u1(0) × cruise
+
+
+def test_table1_turning_points_and_many_seeds(capsys):
+    assert main(["reproduce", "table1", "--seeds", "0-1", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for v in ("uav", "ugv"):
+        turns = r["single"]["turns"][v]
+        assert len(turns) == 6 and [t["step"] for t in turns] == sorted(t["step"] for t in turns)
+        for t in turns:
+            assert t["v_mod"] <= (10.0 if v == "uav" else 8.0) + 1e-9  # the efficacy limits
+            assert t["change_pct"] == pytest.approx(100 * (t["v_mod"] / t["v_init"] - 1))
+        assert r["many"][v]["turns"] == 12 and r["many"][v]["seeds"] == 2
+    assert r["paper_summary"]["uav"]["decelerating"] == 1.0
+    assert r["paper_summary"]["uav"]["mean_change_pct"] == pytest.approx(-32.0, abs=0.1)
+    cfg = rp.efficacy_config()
+    assert (cfg.reference, cfg.v_max_u, cfg.v_max_v, cfg.cruise_u) == ("centroid", 10.0, 8.0, 10.0)
+
+
+def test_table4_reports_missing_methods_and_runs_the_rest(tmp_path, capsys):
+    out = tmp_path / "t4"
+    assert main(["reproduce", "table4", "--seeds", "0-2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| Proposed |" in text and "(275.22)" in text and "(462)" in text
+    missing = [m for m in ("apf", "dwa", "vo") if m not in METHODS]
+    for m in missing:
+        assert rp.TABLE4_METHODS[m] in text and "missing (" in text
+    r = rp.table4(out, seeds=range(3))  # the same sweep folder: every run kept
+    assert r["missing"] == missing
+    assert r["many"]["proposed"]["steps"]["n"] == 3
+    assert (out / "rows.csv").exists()
+
+
+def test_table5_anchor_counts(capsys):
+    assert main(["reproduce", "table5", "--repeat", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "| N_a/2 | 3 |" in out and "| 2N_a | 10 |" in out and "(6.581)" in out
+    cfg = rp.anchor_config(10)
+    assert len(cfg.anchors) == 10 and cfg.eigen_design == "eq35"
+    assert rp.anchor_config(5).anchors == (0.0, 0.2, 0.5, 0.8, 0.99)
+
+
+def test_fig6_draws(tmp_path, capsys):
+    path = tmp_path / "fig6.png"
+    assert main(["reproduce", "fig6", "--out", str(path)]) == 0
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_bad_input(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["reproduce", "table9"])  # argparse's own usage error
+    assert e.value.code == 2
+    assert main(["reproduce", "table5", "--repeat", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--repeat: expected an integer >= 1" in err
+
+
+def test_paper_tables_are_consistent():
+    # Table 4's C_m is 1000 T_exec / L
+    for name, (t, _step, cm, length, *_rest) in rp.PAPER_TABLE4.items():
+        assert 1000 * t / length == pytest.approx(cm, rel=0.01), name
+    for rows in rp.PAPER_TABLE1.values():
+        for _turn, _step, _pos, v0, v1, pct in rows:
+            assert abs(100 * (v1 / v0 - 1)) == pytest.approx(pct, abs=0.11)
+    assert np.all(rp.PAPER_TABLE2_VELOCITY[:, 0] > 0)
