@@ -50,6 +50,7 @@ __all__ = [
     "summarize",
     "summary_markdown",
     "table_columns",
+    "throughput",
     "write_rows",
 ]
 
@@ -267,6 +268,37 @@ def run_sweep(
     return result
 
 
+def throughput(
+    sweep: Sweep, settings: Sequence[tuple[str, int]], folder: str | Path, repeat: int = 1
+) -> list[dict]:
+    """Runs per second of the whole ``sweep`` for each ``(backend, n_jobs)``, measured side by
+    side: every repetition runs the sweep from nothing into its own subfolder of ``folder``,
+    the settings alternating, and the fastest is kept. The process pool's start is inside the
+    time (a sweep starts one); Ray's runtime is started before the clock (``init_s``) and the
+    tasks' time is ``wall_s``. One episode is run first so that the compiled code is cached."""
+    run_job(sweep.jobs()[0])
+    best: dict = {}
+    for rep in range(repeat):
+        for backend, n in settings:
+            init = 0.0
+            if backend == "ray":
+                import ray
+
+                t0 = time.perf_counter()
+                ray.init(num_cpus=n, include_dashboard=False)
+                init = time.perf_counter() - t0
+            try:
+                res = run_sweep(sweep, Path(folder) / f"{backend}{n}_{rep}", n, backend)
+            finally:
+                if backend == "ray":
+                    ray.shutdown()
+            r = {"backend": backend, "jobs": n, "runs": res.ran, "wall_s": res.wall_s,
+                 "runs_per_s": res.runs_per_s, "init_s": init}  # fmt: skip
+            if (backend, n) not in best or r["wall_s"] < best[backend, n]["wall_s"]:
+                best[backend, n] = r
+    return list(best.values())
+
+
 # --- rows ---------------------------------------------------------------------------------------
 def _cell(v):
     return to_json(v, indent=None) if isinstance(v, (dict, list, tuple)) else v
@@ -389,11 +421,16 @@ def _fmt_mean(c: dict) -> str:
     v = c.get("value")
     if v is None:
         return "–"
-    if v == 0 and not c.get("hi"):
+    half = None if c.get("lo") is None else (c["hi"] - c["lo"]) / 2
+    if half is not None and half <= 1e-9 * max(1.0, abs(v)):
+        half = 0.0  # every seed gave the same value
+    if abs(v) <= 1e-9 and not half:
         return "0"
-    if c.get("lo") is None:
-        return f"{v:.{_decimals(None, v)}f}"
-    half = (c["hi"] - c["lo"]) / 2
+    if 0 < abs(v) < 1e-4 and (half or 0) < 1e-4:
+        return f"{v:.2e}" + ("" if half is None else f" ± {half:.1e}")
+    if not half:
+        d = _decimals(None, v) + (half is None)
+        return f"{v:.{d}f}" + (" ± 0" if half == 0.0 else "")
     d = _decimals(half, v)
     return f"{v:.{d}f} ± {half:.{d}f}"
 
@@ -417,8 +454,12 @@ def _fmt_diff(c: dict, kind: str) -> str:
     return f"{v:+.{d}f} [{c['lo']:+.{d}f}, {c['hi']:+.{d}f}]{star}"
 
 
-def summary_markdown(summary: dict, max_failures: int = 5) -> str:
-    """The summary as Markdown: a per-method table, the paired differences, the failures."""
+def summary_markdown(
+    summary: dict, max_failures: int = 5, columns: Sequence[str] | None = None
+) -> str:
+    """The summary as Markdown: a per-method table, the paired differences, the failures
+    (``columns``: the names of the :data:`COLUMNS` to show, default all)."""
+    shown = [c for c in COLUMNS if columns is None or c.name in columns]
     lvl = f"{100 * summary['level']:g} %"
     lines = []
     s = summary.get("setup")
@@ -435,24 +476,24 @@ def summary_markdown(summary: dict, max_failures: int = 5) -> str:
     lines += [f"Per method: mean ± half-width of the {lvl} t-interval over seeds; rates (success, runs "
               f"collided, stalled): % with the {lvl} Wilson interval. – : not measured at this "
               "fidelity.", ""]  # fmt: skip
-    head = ["method", "runs", "errors", *(c.label for c in COLUMNS)]
+    head = ["method", "runs", "errors", *(c.label for c in shown)]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, e in summary["methods"].items():
         cells = [_fmt_rate(e["columns"][c.name]) if c.kind == "rate" else _fmt_mean(e["columns"][c.name])
-                 for c in COLUMNS]  # fmt: skip
+                 for c in shown]  # fmt: skip
         lines.append("| " + " | ".join([name, str(e["runs"]), str(e["errors"]), *cells]) + " |")
     diffs = {n: e["vs_reference"] for n, e in summary["methods"].items() if "vs_reference" in e}
     if diffs:
         lines += ["", f"Paired differences against {summary['reference']} on the same seeds: mean "
                   f"difference [{lvl} CI] (t-interval of per-seed differences; rates in percentage "
                   "points, Newcombe's paired interval); * the interval excludes 0.", ""]  # fmt: skip
-        head = ["method", "pairs", *(c.label for c in COLUMNS)]
+        head = ["method", "pairs", *(c.label for c in shown)]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for name, d in diffs.items():
-            cells = [_fmt_diff(d[c.name], c.kind) for c in COLUMNS]
+            cells = [_fmt_diff(d[c.name], c.kind) for c in shown]
             lines.append("| " + " | ".join([name, str(d["success"]["n"]), *cells]) + " |")
     fails = summary.get("failures", [])
-    if fails:
+    if fails and max_failures > 0:
         lines += ["", "Failures (errors, collisions, stalls, goals missed), the first "
                   f"{max_failures} of each method:", ""]  # fmt: skip
         for name in summary["methods"]:

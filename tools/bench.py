@@ -185,6 +185,41 @@ def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
     return best
 
 
+def _sweep_bench(args) -> int:
+    """Sweep throughput at --jobs 1, --jobs 2 and through a local Ray runtime of 2 CPUs."""
+    import importlib.util
+    import tempfile
+
+    from mjlos.compare import Sweep, throughput
+
+    if args.sweep < 1 or args.repeat < 1:
+        raise InputError(f"--sweep >= 1 and --repeat >= 1 expected, got {args.sweep}/{args.repeat}")
+    sweep = Sweep(seeds=tuple(range(args.sweep)), methods=("proposed", "no_los_mod"),
+                  fidelity=args.sweep_fidelity)  # fmt: skip
+    settings = [("process", 1), ("process", 2)]
+    if importlib.util.find_spec("ray") is not None:
+        settings.append(("ray", 2))
+    with tempfile.TemporaryDirectory() as tmp:
+        res = throughput(sweep, settings, tmp, args.repeat)
+    if args.json:
+        print(
+            json.dumps(
+                {"machine": platform.processor() or platform.machine(), "sweep": res}, indent=1
+            )
+        )
+        return 0
+    base = res[0]["runs_per_s"]
+    print(f"sweep throughput: dense seeds 0-{args.sweep - 1} x (proposed, no_los_mod), "
+          f"{args.sweep_fidelity}, {os.cpu_count()} cores (fastest of {args.repeat})")  # fmt: skip
+    for r in res:
+        extra = f", runtime start {r['init_s']:.1f} s not counted" if r["backend"] == "ray" else ""
+        print(f"  {r['backend']:<7} --jobs {r['jobs']}: {r['runs']} runs in {r['wall_s']:.2f} s = "
+              f"{r['runs_per_s']:.2f} runs/s ({r['runs_per_s'] / base:.2f}x --jobs 1){extra}")  # fmt: skip
+    if len(res) < 3:
+        print("  ray: not installed (pip install 'mjlos[ray]')")
+    return 0
+
+
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="mjlos bench",
@@ -200,11 +235,19 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    help="methods timed side by side on their own rollouts ('' to skip)")  # fmt: skip
     p.add_argument("--episode", type=int, default=462, metavar="STEPS",
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
+    p.add_argument("--sweep", type=int, default=0, metavar="SEEDS",
+                   help="instead: sweep throughput (runs/s) of mjlos compare on this many dense seeds "
+                   "x (proposed, no_los_mod) at --jobs 1, --jobs 2 and through Ray")  # fmt: skip
+    p.add_argument(
+        "--sweep-fidelity", choices=("rollout", "kinematic", "dynamic"), default="rollout"
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--viz", action="store_true",
                    help="instead: what the viz costs (video frames/s, mjlos run --save, live "
                    "logging, replay; python -m mjlos.viz.bench)")  # fmt: skip
     args = p.parse_args(argv)
+    if args.sweep:
+        return args  # mjlos bench --sweep: checked by _sweep_bench
     if not (
         10 <= args.steps <= 10**6
         and 1 <= args.repeat <= 100
@@ -220,6 +263,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    if args.sweep:
+        return _sweep_bench(args)
     if args.viz:
         from mjlos.viz import bench as viz_bench
 
