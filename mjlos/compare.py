@@ -213,6 +213,21 @@ def _journal(out: Path, jobs: list[Job], keys: list[str], retry_errors: bool) ->
     return done
 
 
+def _lock(log, folder: Path) -> None:
+    """Hold an exclusive lock on the open journal: two sweeps never append to one folder."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        return
+    try:
+        fcntl.flock(log.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        raise InputError(
+            f"--out {folder}: another sweep is writing to its results.jsonl; wait for it or use "
+            "another --out folder"
+        ) from None
+
+
 def run_sweep(
     sweep: Sweep,
     out: str | Path,
@@ -249,6 +264,7 @@ def run_sweep(
     t0 = time.perf_counter()
     path = folder / "results.jsonl"
     with path.open("a", encoding="utf-8") as log:
+        _lock(log, folder)
         if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
             log.write("\n")  # close a line cut short by an interruption
         for j, row in imap_unordered(run_job, [jobs[i] for i in todo], n_jobs, backend, address):

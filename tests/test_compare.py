@@ -212,3 +212,14 @@ def test_ray_gives_the_same_rows_as_the_process_pool(tmp_path):
 def test_table_columns_lead_with_the_identity():
     cols = compare.table_columns([{"zeta": 1, "seed": 0, "method": "m"}, {"alpha": 2, "seed": 1}])
     assert cols == ["method", "seed", "alpha", "zeta"]
+
+
+def test_two_sweeps_never_write_one_journal(tmp_path):
+    fcntl = pytest.importorskip("fcntl")
+    sweep = Sweep(seeds=(0,), max_steps=20)
+    run_sweep(sweep, tmp_path)
+    with (tmp_path / "results.jsonl").open("a") as other:
+        fcntl.flock(other.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # a sweep still running there
+        with pytest.raises(compare.InputError, match="another sweep is writing"):
+            run_sweep(Sweep(seeds=(0, 1), max_steps=20), tmp_path)
+    assert run_sweep(Sweep(seeds=(0, 1), max_steps=20), tmp_path).ran == 1

@@ -7,7 +7,8 @@ CORE = (
     "mjlos", "mjlos.errors", "mjlos.jit", "mjlos.vec3", "mjlos.config", "mjlos.params",
     "mjlos.diagnostics", "mjlos.geometry", "mjlos.los", "mjlos.fields", "mjlos.modulation",
     "mjlos.avoidance", "mjlos.step", "mjlos.controller", "mjlos.world", "mjlos.episode",
-    "mjlos.metrics", "mjlos.io", "mjlos.methods", "mjlos.study",
+    "mjlos.metrics", "mjlos.io", "mjlos.methods", "mjlos.study", "mjlos.stats", "mjlos.backends",
+    "mjlos.compare", "mjlos.reproduce",
 )  # fmt: skip
 
 
