@@ -37,6 +37,7 @@ from mjlos.io import (
 )
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, Mission
+from mjlos.scenarios import KINDS
 from mjlos.study import Job, RunOptions, load_rows, run_job, run_key
 from mjlos.world import PRESETS
 
@@ -59,7 +60,7 @@ REFERENCE = "proposed"
 # Wall-clock measures: they differ between two runs of the same episode.
 TIMING_KEYS = ("exec_time_s", "step_time_ms_mean", "step_time_ms_p95", "cost_per_meter_ms_per_m",
                "plant_time_s")  # fmt: skip
-LEADING = ("method", "seed", "preset", "mission", "fidelity", "reached", "collisions",
+LEADING = ("method", "seed", "preset", "kind", "mission", "fidelity", "reached", "collisions",
            "collisions_contact", "los_fraction_exact", "los_fraction_ray", "lead_m_median",
            "stalled", "steps", "error", "failure", "run_key")  # fmt: skip
 
@@ -112,8 +113,11 @@ class Sweep:
     mission: Mission = field(default_factory=lambda: MISSIONS["forward"])
     fidelity: str = "rollout"
     max_steps: int = 4000
+    kind: str = "plain"  # the scenario kind (:data:`mjlos.scenarios.KINDS`)
 
     def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise InputError(f"--kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.preset not in PRESETS:
             raise InputError(f"--preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
         if not self.methods:
@@ -139,14 +143,14 @@ class Sweep:
 
     def jobs(self) -> list[Job]:
         """One job per (method, seed), methods outermost."""
-        return [Job(self.preset, s, self.mission, self.options(m)) for m in self.methods
-                for s in self.seeds]  # fmt: skip
+        return [Job(self.preset, s, self.mission, self.options(m), kind=self.kind)
+                for m in self.methods for s in self.seeds]  # fmt: skip
 
     def manifest(self) -> dict:
         """What every row of an output folder must share: all but the seeds and methods."""
         shared = self.options(REFERENCE).key()
         shared.pop("method")
-        return json.loads(to_json({"format": FORMAT, "preset": self.preset,
+        return json.loads(to_json({"format": FORMAT, "preset": self.preset, "kind": self.kind,
                                    "mission": dataclasses.asdict(self.mission),
                                    "options": shared}, indent=None))  # fmt: skip
 
@@ -398,7 +402,7 @@ def summarize(rows: Sequence[dict], sweep: Sweep | None = None, level: float = 0
         "failures": [],
     }
     if sweep is not None:
-        out["setup"] = {"preset": sweep.preset, "mission": dataclasses.asdict(sweep.mission),
+        out["setup"] = {"preset": sweep.preset, "kind": sweep.kind, "mission": dataclasses.asdict(sweep.mission),
                         "fidelity": sweep.fidelity, "max_steps": sweep.max_steps,
                         "seeds": list(sweep.seeds), "methods": methods}  # fmt: skip
     for m, rs in by_method.items():
@@ -487,7 +491,8 @@ def summary_markdown(
             if seeds == list(range(seeds[0], seeds[-1] + 1))
             else ",".join(map(str, seeds))
         )
-        lines += [f"# {s['preset']}, mission {m['name']} (lead {m['lead']:g} m, altitude {m['altitude']:.3g} m), "
+        kind = "" if s.get("kind", "plain") == "plain" else f" ({s['kind']})"
+        lines += [f"# {s['preset']}{kind}, mission {m['name']} (lead {m['lead']:g} m, altitude {m['altitude']:.3g} m), "
                   f"{s['fidelity']}, seeds {span} ({len(seeds)}), at most {s['max_steps']} steps", ""]  # fmt: skip
     lines += [f"Per method: mean ± half-width of the {lvl} t-interval over seeds; rates (success, runs "
               f"collided, stalled): % with the {lvl} Wilson interval. – : not measured at this "

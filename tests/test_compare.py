@@ -223,3 +223,16 @@ def test_two_sweeps_never_write_one_journal(tmp_path):
         with pytest.raises(compare.InputError, match="another sweep is writing"):
             run_sweep(Sweep(seeds=(0, 1), max_steps=20), tmp_path)
     assert run_sweep(Sweep(seeds=(0, 1), max_steps=20), tmp_path).ran == 1
+
+
+def test_scenario_kind_is_part_of_the_sweep(tmp_path, capsys):
+    out = str(tmp_path / "k")
+    base = ["compare", "--seeds", "0-1", "--methods", "proposed", "--max-steps", "40", "--no-progress",
+            "--out", out]  # fmt: skip
+    assert main([*base, "--kind", "nlos_start"]) == 0
+    assert "(nlos_start)" in (tmp_path / "k" / "summary.md").read_text()
+    rows = list(csv.DictReader((tmp_path / "k" / "rows.csv").open()))
+    assert {r["kind"] for r in rows} == {"nlos_start"}
+    capsys.readouterr()
+    assert main(base) == 2  # the same folder, another scenario kind: refused
+    assert "kind='nlos_start' (now 'plain')" in capsys.readouterr().err

@@ -28,6 +28,7 @@ from mjlos.compare import Sweep, run_sweep
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, get_mission
+from mjlos.scenarios import KINDS
 from mjlos.study import FIDELITIES
 from mjlos.world import PRESETS
 
@@ -42,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--mission", choices=tuple(MISSIONS), default="forward", help="(default forward)"
     )
+    p.add_argument("--kind", choices=KINDS, default="plain", help="scenario kind (default plain)")
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout", help="(default rollout)")
     p.add_argument("--max-steps", type=int, default=4000, help="episode limit (default 4000)")
     p.add_argument("--jobs", type=int, default=1, help="processes, or local Ray CPUs (default 1)")
@@ -50,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--address", help="--backend ray: an existing cluster (auto, HOST:PORT, ray://...)"
     )
     p.add_argument(
-        "--out", help="output folder (default runs/compare_<preset>_<mission>_<fidelity>)"
+        "--out", help="output folder (default runs/compare_<preset>[_<kind>]_<mission>_<fidelity>)"
     )
     p.add_argument("--retry-errors", action="store_true", help="rerun the journal's failed runs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -64,8 +66,9 @@ def main(argv: list[str] | None = None) -> int:
         raise InputError(f"--methods: expected a comma list of method names, got {args.methods!r}")
     sweep = Sweep(preset=args.preset, seeds=tuple(parse_seeds(args.seeds)), methods=methods,
                   mission=get_mission(args.mission), fidelity=args.fidelity,
-                  max_steps=args.max_steps)  # fmt: skip
-    out = args.out or f"runs/compare_{args.preset}_{args.mission}_{args.fidelity}"
+                  max_steps=args.max_steps, kind=args.kind)  # fmt: skip
+    kind = "" if args.kind == "plain" else f"_{args.kind}"
+    out = args.out or f"runs/compare_{args.preset}{kind}_{args.mission}_{args.fidelity}"
     from tqdm import tqdm
 
     bar = tqdm(total=len(methods) * len(sweep.seeds), unit="run", file=sys.stderr,
