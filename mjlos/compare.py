@@ -203,7 +203,10 @@ def _journal(out: Path, jobs: list[Job], keys: list[str], retry_errors: bool) ->
     if not path.exists():
         return {}
     rows, _notes = load_rows(path)
-    done = {r["run_key"]: r for r in rows if r.get("run_key")}  # the last one of a key wins
+    # a finished row of a key wins over a recorded failure of it; else the last one wins
+    done = {r["run_key"]: r for r in _failed_rows(path)}
+    done.update({r["run_key"]: r for r in rows if r.get("run_key")})
+    rows = list(done.values())
     by_pair = {(r.get("method"), r["seed"]): r["run_key"] for r in rows if r.get("run_key")}
     for job, key in zip(jobs, keys):
         old = by_pair.get((job.options.method, job.seed))
@@ -215,6 +218,21 @@ def _journal(out: Path, jobs: list[Job], keys: list[str], retry_errors: bool) ->
     if retry_errors:
         done = {k: r for k, r in done.items() if not r.get("error")}
     return done
+
+
+def _failed_rows(path: Path) -> list[dict]:
+    """The journal's failed runs: rows with an ``error``, a seed and a run_key, which
+    :func:`mjlos.study.load_rows` skips for their missing metrics."""
+    out = []
+    for raw in path.read_bytes().split(b"\n"):
+        try:
+            r = json.loads(raw.decode("utf-8")) if raw.strip() else None
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+            continue
+        if (isinstance(r, dict) and isinstance(r.get("error"), str)
+                and isinstance(r.get("run_key"), str) and isinstance(r.get("seed"), int)):  # fmt: skip
+            out.append(r)
+    return out
 
 
 def _lock(log, folder: Path) -> None:
