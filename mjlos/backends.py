@@ -15,14 +15,15 @@ from mjlos.errors import InputError
 __all__ = ["BACKENDS", "check_backend", "imap_unordered"]
 
 BACKENDS = ("process", "ray")
+MAX_JOBS = 4096
 
 
 def check_backend(backend: str, n_jobs: int, address: str | None = None) -> None:
     """:class:`InputError` for a backend, job count or address that cannot work."""
     if backend not in BACKENDS:
         raise InputError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
-        raise InputError(f"--jobs: expected an integer >= 1, got {n_jobs!r}")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or not 1 <= n_jobs <= MAX_JOBS:
+        raise InputError(f"--jobs: expected an integer >= 1 (at most {MAX_JOBS}), got {n_jobs!r}")
     if address is not None and backend != "ray":
         raise InputError(f"--address: only for --backend ray, got --backend {backend}")
     if address is not None and not address.strip():

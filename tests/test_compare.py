@@ -159,7 +159,7 @@ def test_failing_runs_are_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
         (["--methods", "proposed,warp"], "--methods: expected names from"),
         (["--seeds", ""], "--seeds"),
         (["--seeds", "9-3"], "backwards"),
-        (["--jobs", "0"], "--jobs: expected an integer >= 1, got 0"),
+        (["--jobs", "0"], "--jobs: expected an integer >= 1 (at most 4096), got 0"),
         (["--address", "auto"], "--address: only for --backend ray"),
     ],
 )

@@ -23,7 +23,7 @@ import sys
 
 from mjlos.tools.common import parse_seeds
 
-from mjlos.backends import BACKENDS
+from mjlos.backends import BACKENDS, check_backend
 from mjlos.compare import Sweep, run_sweep
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
@@ -31,6 +31,8 @@ from mjlos.missions import MISSIONS, get_mission
 from mjlos.scenarios import KINDS
 from mjlos.study import FIDELITIES
 from mjlos.world import PRESETS
+
+MAX_RUNS = 1_000_000  # (method, seed) pairs in one sweep
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,16 +61,31 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    """The options, checked; ``args.sweep`` (a :class:`~mjlos.compare.Sweep`) and ``args.out``
+    (with its default) filled in. Nothing is run or written."""
     args = build_parser().parse_args(argv)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     if not methods:
         raise InputError(f"--methods: expected a comma list of method names, got {args.methods!r}")
-    sweep = Sweep(preset=args.preset, seeds=tuple(parse_seeds(args.seeds)), methods=methods,
-                  mission=get_mission(args.mission), fidelity=args.fidelity,
-                  max_steps=args.max_steps, kind=args.kind)  # fmt: skip
+    seeds = parse_seeds(args.seeds)
+    if len(seeds) * len(methods) > MAX_RUNS:
+        raise InputError(
+            f"--seeds: at most {MAX_RUNS} runs per sweep, got {len(seeds)} seeds x "
+            f"{len(methods)} methods; split the sweep (the journal keeps adding to one --out)"
+        )
+    check_backend(args.backend, args.jobs, args.address)
+    args.sweep = Sweep(preset=args.preset, seeds=tuple(seeds), methods=methods,
+                       mission=get_mission(args.mission), fidelity=args.fidelity,
+                       max_steps=args.max_steps, kind=args.kind)  # fmt: skip
     kind = "" if args.kind == "plain" else f"_{args.kind}"
-    out = args.out or f"runs/compare_{args.preset}{kind}_{args.mission}_{args.fidelity}"
+    args.out = args.out or f"runs/compare_{args.preset}{kind}_{args.mission}_{args.fidelity}"
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    sweep, out, methods = args.sweep, args.out, args.sweep.methods
     from tqdm import tqdm
 
     bar = tqdm(total=len(methods) * len(sweep.seeds), unit="run", file=sys.stderr,

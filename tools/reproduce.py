@@ -21,11 +21,12 @@ import argparse
 from mjlos.tools.common import dump_json, parse_seeds
 
 from mjlos import reproduce as rp
-from mjlos.backends import BACKENDS
+from mjlos.backends import BACKENDS, check_backend
 from mjlos.errors import InputError
 from mjlos.study import FIDELITIES
 from mjlos.world import PRESETS
 
+MAX_SEEDS = 100_000
 WHAT = ("table1", "table2", "table4", "table5", "fig6")
 DECIMALS = {"exec_time_s": 4, "step_ms": 4, "cost_ms_per_m": 4, "path_m": 1, "smooth_uav_deg": 2,
             "smooth_ugv_deg": 2, "steps": 0}  # fmt: skip
@@ -130,7 +131,8 @@ def _table5(r: dict) -> None:
               f"ratio to N_a {_ci(m['ratio_to_N_a'], 3)}")  # fmt: skip
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
+    """The options, checked (``args.seed_list`` added). Nothing is run or written."""
     p = argparse.ArgumentParser(prog="mjlos reproduce", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("what", choices=WHAT, metavar="WHAT", help=" | ".join(WHAT))
@@ -154,9 +156,19 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.seed < 0:
         raise InputError(f"--seed: expected a seed >= 0, got {args.seed}")
-    if args.repeat < 1:
-        raise InputError(f"--repeat: expected an integer >= 1, got {args.repeat}")
-    seeds = parse_seeds(args.seeds) if args.seeds else None
+    if not 1 <= args.repeat <= 100:
+        raise InputError(f"--repeat: expected an integer >= 1 (at most 100), got {args.repeat}")
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+    if seeds is not None and len(seeds) > MAX_SEEDS:
+        raise InputError(f"--seeds: at most {MAX_SEEDS} seeds, got {len(seeds)}")
+    check_backend(args.backend, args.jobs)
+    args.seed_list = list(seeds) if seeds is not None else None
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    seeds = args.seed_list
     if args.what == "table1":
         r = rp.table1(args.seed, seeds, args.preset)
     elif args.what == "table2":
