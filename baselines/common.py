@@ -27,13 +27,12 @@ import time
 import numpy as np
 
 from mjlos.config import ControllerConfig
-from mjlos.controller import ControlOutput
+from mjlos.controller import ControlOutput, policy_inputs
 from mjlos.diagnostics import DIAGNOSTICS, Diagnostics, check_positions, raise_for_status
 from mjlos.errors import InputError
 from mjlos.fields import ahead_score, handover_weight, ugv_forward
 from mjlos.geometry import (
     Cylinders,
-    check_outside,
     cylinder_planar_sdf,
     cylinder_sdf,
     segment_meets,
@@ -42,6 +41,7 @@ from mjlos.jit import njit, pin, records
 from mjlos.los import H_PRED as H
 from mjlos.los import assess, controller_table, cv_path, phi_pred, phi_pred_cv
 from mjlos.params import pack_params
+from mjlos.step import put_commands_and_los
 from mjlos.vec3 import add, norm, scale, sub
 from mjlos.viewpoint import spot
 
@@ -217,17 +217,7 @@ def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
     modulation fields read as no modulation (``M = I``)."""
     n = tab.shape[1]
     los = assess(x_u, x_v, tab, p, np.empty((p.n_samples, n)), np.empty(n), np.empty(n))
-    _put(d.v_u, v_u)
-    _put(d.v_v, v_v)
-    _put(d.f_u, f_u)
-    _put(d.f_v, f_v)
-    _put(d.goal_u, g_u)
-    d.phi_los = los.phi_los
-    d.phi_bar = los.phi_bar
-    d.delta_los_min = los.delta_los_min
-    d.sigma_blk = los.sigma_blk
-    d.d_min_u = los.d_min_u
-    d.d_min_v = los.d_min_v
+    put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los)
     d.rho = 0.0
     d.leash = 1.0
     d.sigma_f = max(0.0, -ahead_score(x_u, x_v, t_hat))
@@ -275,12 +265,6 @@ def _vec(x, name: str) -> np.ndarray:
     return a
 
 
-def _goal(g, name: str) -> np.ndarray:
-    a = _vec(g, name)
-    a.setflags(write=False)
-    return a
-
-
 class BaselinePolicy:
     """A baseline as a policy (``reset()``, ``step(x_u, x_v)``), like
     :class:`~mjlos.controller.Controller`: one compiled step per call, its carried state in a
@@ -304,31 +288,16 @@ class BaselinePolicy:
         radius_u: float = 0.0,
         radius_v: float = 0.0,
     ):
-        if not isinstance(obstacles, Cylinders):
-            raise InputError(
-                f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
-            )
-        if config is not None and not isinstance(config, ControllerConfig):
-            raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
+        cfg, self.goal_u, self.goal_v = policy_inputs(
+            obstacles, goal_u, goal_v, config, radius_u, radius_v
+        )
         if params is not None and not isinstance(params, self.CONFIG):
             raise InputError(
                 f"params: expected a {self.CONFIG.__name__}, got {type(params).__name__}"
             )
-        for name, r in (("radius_u", radius_u), ("radius_v", radius_v)):
-            if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r < 1e3:
-                raise InputError(f"{name}: expected a number in [0, 1000) m, got {r!r}")
-        self.config = config if config is not None else ControllerConfig()
+        self.config = cfg
         self.params = params if params is not None else self.CONFIG()
         self.obstacles = obstacles
-        self.goal_u = _goal(goal_u, "goal_u")
-        self.goal_v = _goal(goal_v, "goal_v")
-        if self.goal_v[2] != 0.0:
-            raise InputError(
-                f"goal_v: the rover's goal must lie on z = 0, got z = {self.goal_v[2]}"
-            )
-        cfg = self.config
-        check_outside("goal_u", self.goal_u, obstacles, radius_u + cfg.buffer, planar=False)
-        check_outside("goal_v", self.goal_v, obstacles, radius_v + cfg.buffer, planar=True)
         self.radius_u, self.radius_v = float(radius_u), float(radius_v)
         self._table, _ = controller_table(obstacles)
         self._p = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v)

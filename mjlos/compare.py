@@ -38,7 +38,7 @@ from mjlos.io import (
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, Mission
 from mjlos.scenarios import KINDS
-from mjlos.study import Job, RunOptions, load_rows, run_job, run_key
+from mjlos.study import Job, RunOptions, flat_keys, load_rows, run_job, run_key
 from mjlos.world import PRESETS
 
 __all__ = [
@@ -170,22 +170,12 @@ class SweepResult:
         return self.ran / self.wall_s if self.ran and self.wall_s > 0 else None
 
 
-def _flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def _check_manifest(path: Path, want: dict) -> None:
     try:
         have = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(f"{path}: not a sweep manifest ({e}); use another --out folder") from None
-    a, b = _flat(have) if isinstance(have, dict) else {}, _flat(want)
+    a, b = flat_keys(have) if isinstance(have, dict) else {}, flat_keys(want)
     diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
     if diff:
         shown = ", ".join(f"{k}={a.get(k)!r} (now {b.get(k)!r})" for k in diff[:3])

@@ -23,7 +23,7 @@ from mjlos.params import pack_params
 from mjlos.route import plan_route, route_clear
 from mjlos.step import STATE, controller_step
 
-__all__ = ["ControlOutput", "Controller"]
+__all__ = ["ControlOutput", "Controller", "policy_inputs"]
 
 _BLOCK = 512  # diagnostics records allocated at a time
 _NO_ROUTE = np.zeros((0, 3))  # (the compiled step then aims straight at the goal)
@@ -44,6 +44,28 @@ def _goal(g, name: str) -> np.ndarray:
         raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
     a.setflags(write=False)
     return a
+
+
+def policy_inputs(obstacles, goal_u, goal_v, config, radius_u=0.0, radius_v=0.0, height_v=0.0):
+    """The checked inputs every policy is built from: ``(config, goal_u, goal_v)``, the goals
+    read-only (3,) arrays outside the obstacles grown by the vehicles' sizes and the buffer (the
+    rover's on z = 0). :class:`InputError` names the first bad one."""
+    if not isinstance(obstacles, Cylinders):
+        raise InputError(
+            f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
+        )
+    if config is not None and not isinstance(config, ControllerConfig):
+        raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
+    for name, r in (("radius_u", radius_u), ("radius_v", radius_v), ("height_v", height_v)):
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r < 1e3:
+            raise InputError(f"{name}: expected a number in [0, 1000) m, got {r!r}")
+    cfg = config if config is not None else ControllerConfig()
+    g_u, g_v = _goal(goal_u, "goal_u"), _goal(goal_v, "goal_v")
+    if g_v[2] != 0.0:
+        raise InputError(f"goal_v: the rover's goal must lie on z = 0, got z = {g_v[2]}")
+    check_outside("goal_u", g_u, obstacles, radius_u + cfg.buffer, planar=False)
+    check_outside("goal_v", g_v, obstacles, radius_v + cfg.buffer, True, height_v + cfg.buffer)
+    return cfg, g_u, g_v
 
 
 class Controller:
@@ -69,27 +91,11 @@ class Controller:
         radius_v: float = 0.0,
         height_v: float = 0.0,
     ):
-        if not isinstance(obstacles, Cylinders):
-            raise InputError(
-                f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
-            )
-        if config is not None and not isinstance(config, ControllerConfig):
-            raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
-        for name, r in (("radius_u", radius_u), ("radius_v", radius_v), ("height_v", height_v)):
-            if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 <= r < 1e3:
-                raise InputError(f"{name}: expected a number in [0, 1000) m, got {r!r}")
-        self.config = config if config is not None else ControllerConfig()
+        cfg, self.goal_u, self.goal_v = policy_inputs(
+            obstacles, goal_u, goal_v, config, radius_u, radius_v, height_v
+        )
+        self.config = cfg
         self.obstacles = obstacles
-        self.goal_u = _goal(goal_u, "goal_u")
-        self.goal_v = _goal(goal_v, "goal_v")
-        if self.goal_v[2] != 0.0:
-            raise InputError(
-                f"goal_v: the rover's goal must lie on z = 0, got z = {self.goal_v[2]}"
-            )
-        cfg = self.config
-        check_outside("goal_u", self.goal_u, obstacles, radius_u + cfg.buffer, planar=False)
-        top = height_v + cfg.buffer
-        check_outside("goal_v", self.goal_v, obstacles, radius_v + cfg.buffer, True, top)
         self.radius_u, self.radius_v, self.height_v = float(radius_u), float(radius_v), float(height_v)
         self._table, self._order = controller_table(obstacles)
         self._anchors = anchor_table(cfg)

@@ -181,11 +181,7 @@ class Scene:
                 self._placed[m.index] = self._between(m.index, x_u, x_v)
         real = self.realised()
         obs = real.obstacles
-        centers = obs.centers.copy()
-        present = np.ones(len(obs), dtype=bool)
-        for m in real.motions:
-            present[m.index] = t >= m.appear
-            centers[m.index, :2] = m.centre(obs.centers[m.index], max(t - m.appear, 0.0))
+        centers, present = real.obstacle_state(t)
         key = (present.tobytes(), centers.tobytes())
         if key == self._key:
             return False

@@ -32,7 +32,7 @@ from mjlos.route import plan_path, route_carrot, segment_gap
 from mjlos.vec3 import add, dot, norm, scale, sub
 from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
-__all__ = ["STATE", "controller_step"]
+__all__ = ["STATE", "controller_step", "put_commands_and_los"]
 
 # What the controller carries from one step to the next.
 STATE = np.dtype(
@@ -65,6 +65,23 @@ def _put(arr, v) -> None:
 def _put_basis(arr, e1, e2, e3) -> None:
     for r in range(3):
         arr[r, 0], arr[r, 1], arr[r, 2] = e1[r], e2[r], e3[r]
+
+
+@njit
+def put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los) -> None:
+    """The fields every policy's record shares: the commands, the fields they came from, the
+    UAV goal and the LOS assessment of the state (a :class:`mjlos.los.LOSValues`)."""
+    _put(d.v_u, v_u)
+    _put(d.v_v, v_v)
+    _put(d.f_u, f_u)
+    _put(d.f_v, f_v)
+    _put(d.goal_u, g_u)
+    d.phi_los = los.phi_los
+    d.phi_bar = los.phi_bar
+    d.delta_los_min = los.delta_los_min
+    d.sigma_blk = los.sigma_blk
+    d.d_min_u = los.d_min_u
+    d.d_min_v = los.d_min_v
 
 
 @njit
@@ -278,17 +295,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     d.lyapunov = 0.5 * (
         dot(e_u, e_u) + dot(e_v, e_v) + p.k_l * e_d * e_d + p.k_o * los.sigma_blk**2
     )  # eq. 43
-    _put(d.v_u, v_u)
-    _put(d.v_v, v_v)
-    _put(d.f_u, f_u)
-    _put(d.f_v, f_v)
-    _put(d.goal_u, g_u)
-    d.phi_los = los.phi_los
-    d.phi_bar = los.phi_bar
-    d.delta_los_min = los.delta_los_min
-    d.sigma_blk = los.sigma_blk
-    d.d_min_u = los.d_min_u
-    d.d_min_v = los.d_min_v
+    put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los)
     d.rho = 1.0 - keep
     d.leash = leash
     d.sigma_f = sigma_f

@@ -52,6 +52,7 @@ __all__ = [
     "RunOptions",
     "Seeds",
     "default_folder",
+    "flat_keys",
     "load_rows",
     "output_clash",
     "parse_seeds",
@@ -272,11 +273,13 @@ def load_rows(path: Path) -> tuple[list[dict], list[str]]:
     return rows, notes
 
 
-def _flat(d: dict, prefix: str = "") -> dict:
+def flat_keys(d: dict, prefix: str = "") -> dict:
+    """A nested dict as one level, keys joined by dots (``{"config": {"lead": 10}}`` ->
+    ``{"config.lead": 10}``)."""
     out = {}
     for k, v in d.items():
         if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
+            out.update(flat_keys(v, f"{prefix}{k}."))
         else:
             out[f"{prefix}{k}"] = v
     return out
@@ -284,7 +287,7 @@ def _flat(d: dict, prefix: str = "") -> dict:
 
 def options_difference(old: dict, new: dict) -> str:
     """The options that differ between two :meth:`RunOptions.key` dicts, as text."""
-    a, b = _flat(old), _flat(new)
+    a, b = flat_keys(old), flat_keys(new)
     diff = [k for k in sorted(set(a) | set(b)) if a.get(k, "(absent)") != b.get(k, "(absent)")]
     return ", ".join(
         f"{k} {a.get(k, '(absent)')!r} there, {b.get(k, '(absent)')!r} now" for k in diff

@@ -311,17 +311,23 @@ class World:
         """Do some obstacles appear or move?"""
         return bool(self.motions)
 
+    def obstacle_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(centers (N, 3), present (N,))`` of every obstacle at time ``t`` [s]."""
+        obs = self.obstacles
+        centers = obs.centers.copy()
+        present = np.ones(len(obs), dtype=bool)
+        for m in self.motions:
+            present[m.index] = t >= m.appear
+            centers[m.index, :2] = m.centre(obs.centers[m.index], max(t - m.appear, 0.0))
+        return centers, present
+
     def obstacles_at(self, t: float) -> Cylinders:
         """The obstacles present at time ``t`` [s], where they are then (the static set itself
         when nothing moves)."""
         if not self.motions:
             return self.obstacles
+        centers, keep = self.obstacle_state(t)
         obs = self.obstacles
-        centers = obs.centers.copy()
-        keep = np.ones(len(obs), dtype=bool)
-        for m in self.motions:
-            keep[m.index] = t >= m.appear
-            centers[m.index, :2] = m.centre(obs.centers[m.index], max(t - m.appear, 0.0))
         return Cylinders(centers[keep], obs.radii[keep], obs.heights[keep])
 
     # --- JSON -----------------------------------------------------------------------------

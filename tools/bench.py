@@ -39,17 +39,12 @@ from mjlos.world import WorldConfig, sample_world
 
 
 def replay_states(n: int, config: ControllerConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` (x_u, x_v) states from rollouts of the proposed controller in dense worlds 0, 1, ..."""
-    xs_u, xs_v = [], []
-    seed = 0
-    while sum(len(x) for x in xs_u) < n:
-        tr = rollout(sample_world("dense", seed), config)
-        xs_u.append(tr.x_u)
-        xs_v.append(tr.x_v)
-        seed += 1
-    return np.ascontiguousarray(np.concatenate(xs_u)[:n]), np.ascontiguousarray(
-        np.concatenate(xs_v)[:n]
-    )
+    """``n`` (x_u, x_v) states of the proposed controller's own rollout of dense world 0, the
+    world it is timed in (repeated end to end when the rollout is shorter than ``n``)."""
+    tr = rollout(sample_world("dense", 0), config)
+    reps = -(-n // len(tr.x_u))
+    x_u, x_v = np.tile(tr.x_u, (reps, 1))[:n], np.tile(tr.x_v, (reps, 1))[:n]
+    return np.ascontiguousarray(x_u), np.ascontiguousarray(x_v)
 
 
 def time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
