@@ -121,3 +121,14 @@ def test_figure_cli(world, arrays, tmp_path, kind):
         assert out.stat().st_size > 5000
     with pytest.raises(ValueError, match=r"expected a \.png, \.svg or \.pdf"):
         figure_tool.main([kind, str(run), "--out", str(tmp_path / "x.jpg")])
+
+
+def test_mjlos_eigen_plot_draws_fig6(tmp_path):
+    """``mjlos eigen --plot FILE``: Fig. 6, a non-trivial image."""
+    import imageio.v2 as iio
+    from mjlos.tools import eigen
+
+    out = tmp_path / "fig6.png"
+    assert eigen.main(["--plot", str(out)]) == 0
+    img = iio.imread(out)
+    assert img.shape[0] > 200 and img.std() > 10

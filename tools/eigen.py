@@ -8,6 +8,7 @@ import json
 import numpy as np
 
 from mjlos.config import TABLE2_ANCHORS, ControllerConfig
+from mjlos.errors import InputError
 from mjlos.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eigenvalues
 
 NAMES = ("lambda_u1", "lambda_u2", "lambda_u3", "lambda_v1", "lambda_v2")
@@ -22,7 +23,11 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         help="anchor design (default table2)",
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    return p.parse_args(argv)
+    p.add_argument("--plot", metavar="FILE", help="also draw λ against Φ̄ (Fig. 6), .png or .svg")
+    args = p.parse_args(argv)
+    if args.plot is not None and not args.plot.lower().endswith((".png", ".svg", ".pdf")):
+        raise InputError(f"--plot: expected a .png, .svg or .pdf file, got {args.plot!r}")
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,6 +37,11 @@ def main(argv: list[str] | None = None) -> int:
         np.array(TABLE2_ANCHORS), cfg.anchors, anchor_designs(cfg), cfg.eta, cfg.delta_lambda
     )
     diff = lam - TABLE2_EIGENVALUES
+    if args.plot is not None:
+        from mjlos.viz.figures import eigen_figure, save_figure
+
+        save_figure(eigen_figure(config=cfg), args.plot)
+        print(f"wrote {args.plot}")
     if args.json:
         rows = [
             {
