@@ -173,6 +173,7 @@ class ControllerConfig:
     detour_far: float = 2.0  # ... while farther than this from it [m]
     detour_lookahead: float = 3.0  # the UAV aims this far along the detour [m]
     detour_border: float = 15.0  # the detour is planned on a window this much larger [m]
+    detour_replan: float = 3.0  # ... and kept until its goal has moved this far [m]
     los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
     # the Φ̄ the eigenvalues follow: the current state's (eq. 36), or "predicted": Φ̄_pred of the
     # command the current one gives, over H = 3 steps (Section 3.4's unified protocol)
@@ -226,6 +227,7 @@ class ControllerConfig:
         _require(self, "detour_far", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
         _require(self, "detour_lookahead", lambda v: 0 < v <= 50, "a number in (0, 50] m")
         _require(self, "detour_border", lambda v: 0 < v <= 100, "a number in (0, 100] m")
+        _require(self, "detour_replan", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
         _require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
         _require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
         _require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")

@@ -130,7 +130,8 @@ class Controller:
         self.obstacles = obstacles
         self._table, self._order = controller_table(obstacles)
         p = self._params[0]
-        if len(self._route) and not route_clear(self._route, self._table, p["inflate_v"], p["top_v"]):
+        clear = route_clear(self._route, self._table, p["inflate_v"], 0.0, p["top_v"])
+        if len(self._route) and not clear:
             self._route = _NO_ROUTE
 
     @property

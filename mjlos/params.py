@@ -87,6 +87,7 @@ PARAMS = np.dtype(
         ("detour_far", _F),
         ("detour_lookahead", _F),
         ("detour_border", _F),
+        ("detour_replan", _F),
         ("los_modulation", _B),
         ("predicted_phi", _B),  # eigenvalues from Φ̄_pred (los_feedback="predicted")
         ("avoidance", _B),

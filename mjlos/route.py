@@ -319,10 +319,11 @@ def route_carrot(route, x, first: int, lookahead: float):
 
 
 @njit
-def route_clear(route, tab, inflate: float, top: float) -> bool:
-    """Does every piece of ``route`` keep clear of the cylinders of ``tab`` grown by
-    ``inflate`` (an obstacle set that changed may still leave it usable)?"""
+def route_clear(route, tab, inflate: float, lo: float, hi: float) -> bool:
+    """Does every piece of ``route`` keep clear of the cylinders of ``tab`` reaching into the
+    height band ``[lo, hi]``, grown by ``inflate`` (an obstacle set that changed may still
+    leave it usable)?"""
     for j in range(route.shape[0] - 1):
-        if segment_gap(route[j], route[j + 1], tab, inflate, 0.0, top) <= 0.0:
+        if segment_gap(route[j], route[j + 1], tab, inflate, lo, hi) <= 0.0:
             return False
     return True

@@ -28,11 +28,20 @@ from mjlos.fields import (
 from mjlos.jit import njit
 from mjlos.los import assess, phi_pred_cv
 from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
-from mjlos.route import plan_path, route_carrot, segment_gap
+from mjlos.route import plan_path, route_carrot, route_clear, segment_gap
 from mjlos.vec3 import add, dot, norm, scale, sub
 from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
-__all__ = ["STATE", "controller_step", "put_commands_and_los"]
+__all__ = [
+    "DETOUR_POINTS",
+    "STATE",
+    "controller_step",
+    "keep_detour",
+    "put_commands_and_los",
+    "uav_detour",
+]
+
+DETOUR_POINTS = 64  # the longest detour kept from one step to the next (a longer one is replanned)
 
 # What the controller carries from one step to the next.
 STATE = np.dtype(
@@ -50,7 +59,11 @@ STATE = np.dtype(
         ("v_u", np.float64, (3,)),  # ... this UAV command last [m/s] (the accel limit)
         ("route_seg", np.int64),  # the route segment the rover was last projected on
         ("stuck_time", np.float64),  # how long the UAV has made no headway to its goal [s]
-        ("detour", np.bool_),  # ... and so follows a planned path round what blocks it
+        ("detour", np.bool_),  # ... and so follows a planned path round what blocks it:
+        ("detour_len", np.int64),  # this many points of it are kept (0: none) ...
+        ("detour_path", np.float64, (DETOUR_POINTS, 3)),
+        ("detour_goal", np.float64, (3,)),  # ... planned to this UAV goal ...
+        ("detour_seg", np.int64),  # ... the UAV last projected on this segment of it
     ],
     align=True,
 )
@@ -105,29 +118,66 @@ def _stuck(x_u, g_u, s, p):
 
 
 @njit
-def uav_detour(x_u, g_u, tab, p):
-    """``(aim, detouring)``: while the straight way from ``x_u`` to ``g_u`` meets a cylinder at
-    the UAV's height, a point ``detour_lookahead`` along a path planned round them at that
-    height (:func:`mjlos.route.plan_path` on a window ``detour_border`` around both)."""
+def _kept_detour(x_u, g_u, tab, lo, hi, p, s) -> bool:
+    """Does last step's detour still serve? It was planned to a goal less than
+    ``detour_replan`` from today's, the UAV is within ``detour_lookahead`` of it and the part
+    still ahead keeps clear of the grown cylinders. Replanning every step from positions that
+    jitter (noise) flips between two ways round a wall as their costs cross; this keeps one."""
+    k = s.detour_len
+    if k < 2 or norm(sub(g_u, (s.detour_goal[0], s.detour_goal[1], s.detour_goal[2]))) > (
+        p.detour_replan
+    ):
+        return False
+    path = s.detour_path[:k]
+    _, seg, off = route_carrot(path, x_u, s.detour_seg, 0.0)
+    return off <= p.detour_lookahead and route_clear(path[seg + 1 :], tab, p.inflate_u, lo, hi)
+
+
+@njit
+def uav_detour(x_u, g_u, tab, p, s):
+    """``(aim, detouring, path, segment)``: while the straight way from ``x_u`` to ``g_u`` meets a
+    cylinder at the UAV's height, a point ``detour_lookahead`` along a path round them at that
+    height: last step's while it serves (:func:`_kept_detour`), else one planned by
+    :func:`mjlos.route.plan_path` on a window ``detour_border`` around both. ``path`` is empty
+    when there is none."""
+    none = np.empty((0, 3))
     lo = min(x_u[2], g_u[2]) - p.inflate_u
     hi = max(x_u[2], g_u[2]) + p.inflate_u
     if segment_gap(x_u, g_u, tab, p.inflate_u, lo, hi) > 0.0:
-        return g_u, False  # the way is clear: the field and the modulation take it from here
-    a = np.array([x_u[0], x_u[1], 0.0])
-    b = np.array([g_u[0], g_u[1], 0.0])
-    path = np.empty((0, 3))
-    m = p.detour_border
-    for _ in range(3):  # a wall longer than the window: a window three times larger
-        bounds = np.array([min(a[0], b[0]) - m, max(a[0], b[0]) + m,
-                           min(a[1], b[1]) - m, max(a[1], b[1]) + m])  # fmt: skip
-        path = plan_path(tab, a, b, p.inflate_u, lo, hi, bounds, p.route_resolution, 1.0, 2.0, 0.0)
-        if path.shape[0] >= 2:
-            break
-        m *= 3.0
-    if path.shape[0] < 2:
-        return g_u, False  # walled in at this height: leave it to the field
-    c, _, _ = route_carrot(path, x_u, 0, p.detour_lookahead)
-    return (c[0], c[1], g_u[2]), True
+        return g_u, False, none, 0  # the way is clear: the field and the modulation take it on
+    if _kept_detour(x_u, g_u, tab, lo, hi, p, s):
+        path, first = s.detour_path[: s.detour_len].copy(), s.detour_seg
+    else:
+        a = np.array([x_u[0], x_u[1], 0.0])
+        b = np.array([g_u[0], g_u[1], 0.0])
+        path, first = none, 0
+        m = p.detour_border
+        for _ in range(3):  # a wall longer than the window: a window three times larger
+            bounds = np.array([min(a[0], b[0]) - m, max(a[0], b[0]) + m,
+                               min(a[1], b[1]) - m, max(a[1], b[1]) + m])  # fmt: skip
+            res = p.route_resolution
+            path = plan_path(tab, a, b, p.inflate_u, lo, hi, bounds, res, 1.0, 2.0, 0.0)
+            if path.shape[0] >= 2:
+                break
+            m *= 3.0
+        if path.shape[0] < 2:
+            return g_u, False, none, 0  # walled in at this height: leave it to the field
+    c, seg, _ = route_carrot(path, x_u, first, p.detour_lookahead)
+    return (c[0], c[1], g_u[2]), True, path, seg
+
+
+@njit
+def keep_detour(s, path, seg: int, g_u) -> None:
+    """Carry ``path`` (planned to ``g_u``) to the next step, unless it is empty or too long."""
+    k = path.shape[0]
+    if k == 0 or k > DETOUR_POINTS:
+        s.detour_len = 0
+        return
+    if k != s.detour_len or not np.array_equal(path, s.detour_path[:k]):
+        s.detour_path[:k] = path
+        _put(s.detour_goal, g_u)  # a new plan: the goal it was made for
+    s.detour_len = k
+    s.detour_seg = seg
 
 
 @njit
@@ -230,9 +280,9 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     # the UAV's escape from a local minimum (spec §7): stuck on its way to the goal behind
     # touching cylinders, it follows a path planned round them at its altitude
     stuck_time, detour = _stuck(x_u, g_u, s, p)
-    aim_u = g_u
+    aim_u, detour_path, detour_seg = g_u, np.empty((0, 3)), 0
     if detour:
-        aim_u, detour = uav_detour(x_u, g_u, tab, p)
+        aim_u, detour, detour_path, detour_seg = uav_detour(x_u, g_u, tab, p, s)
 
     # eqs. 1, 4-7: the UAV field; in a hurry (v_max) while the link is blocked or detouring
     f_u = nominal_field(x_u, aim_u, p.mu_u, p.v_max_u if blocked or detour else p.cruise_u)
@@ -279,6 +329,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     s.route_seg = seg
     s.stuck_time = stuck_time
     s.detour = detour
+    keep_detour(s, detour_path, detour_seg, g_u)
     s.fallback_u = fb_u
     s.fallback_v = fb_v
     s.vp_valid = vp[4] and not p.fixed_uav_goal

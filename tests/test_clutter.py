@@ -11,8 +11,12 @@ from mjlos.avoidance import barrier_filter
 from mjlos.config import ControllerConfig
 from mjlos.errors import InputError
 from mjlos.geometry import Cylinders, planar_signed_distance, signed_distance
+from mjlos.jit import records
+from mjlos.los import controller_table
 from mjlos.metrics import rover_step_collisions
-from mjlos.route import plan_route, route_carrot
+from mjlos.params import pack_params
+from mjlos.route import plan_route, route_carrot, route_clear
+from mjlos.step import STATE, keep_detour, uav_detour
 from mjlos.study import RunOptions, run
 from mjlos.world import World, WorldConfig
 
@@ -191,3 +195,63 @@ def test_a_rover_started_against_a_cylinder_is_refused():
                   bounds=(-20, 60, -30, 30, 0, 60), preset="scripted")  # fmt: skip
     with pytest.raises(InputError, match=r"World\.start_v"):
         run(world, RunOptions(fidelity="rollout"))
+
+
+def _wall_scene():
+    """A straight wall of touching 40 m towers across x ∈ [-7, 7] at y = 0, the UAV south of it
+    and its goal north: two ways round of about the same length."""
+    xs = np.arange(-6.0, 6.1, 1.5)
+    cyl = Cylinders(np.column_stack([xs, np.zeros_like(xs), np.zeros_like(xs)]),
+                    np.full(len(xs), 1.0), np.full(len(xs), 40.0))  # fmt: skip
+    tab, _ = controller_table(cyl)
+    return tab, pack_params(ControllerConfig(), radius_u=0.177)[0]
+
+
+def test_the_uav_keeps_its_detour_while_the_positions_jitter():
+    """Planned afresh from positions with 0.3 m of noise, the detour round a symmetric wall
+    changes side; kept from the last step (the detour hysteresis) it is the same path, every
+    time."""
+    tab, p = _wall_scene()
+    x, g = np.array([0.3, -8.0, 20.0]), np.array([0.0, 8.0, 20.0])
+    s = records(1, STATE)
+    _, detouring, path, seg = uav_detour(tuple(x), tuple(g), tab, p, s[0])
+    assert detouring and path.shape[0] >= 2
+    keep_detour(s[0], path, seg, tuple(g))
+    assert s[0]["detour_len"] == path.shape[0]
+    rng = np.random.default_rng(0)
+    fresh_sides, kept_sides = set(), set()
+    for _ in range(40):
+        xj, gj = tuple(x + rng.normal(0, 0.3, 3)), tuple(g + rng.normal(0, 0.3, 3))
+        aim, _, _, _ = uav_detour(xj, gj, tab, p, records(1, STATE)[0])
+        fresh_sides.add(np.sign(aim[0]))
+        aim, detouring, kept, _ = uav_detour(xj, gj, tab, p, s[0])
+        kept_sides.add(np.sign(aim[0]))
+        assert detouring and np.array_equal(kept, path)
+    assert fresh_sides == {-1.0, 1.0}  # the chatter the hysteresis removes
+    assert len(kept_sides) == 1
+
+
+def test_the_uav_replans_its_detour_when_it_no_longer_serves():
+    """A goal moved farther than ``detour_replan`` or a cylinder across the kept path ahead
+    brings a new plan, clear of it; a clear straight way ends the detour."""
+    tab, p = _wall_scene()
+    x, g = (0.3, -8.0, 20.0), (0.0, 8.0, 20.0)
+    s = records(1, STATE)
+    _, _, path, seg = uav_detour(x, g, tab, p, s[0])
+    keep_detour(s[0], path, seg, g)
+    moved = (0.0, 8.0 + p["detour_replan"] + 0.5, 20.0)
+    _, _, new, _ = uav_detour(x, moved, tab, p, s[0])
+    assert np.allclose(new[-1, :2], moved[:2], atol=p["route_resolution"])
+    # a tower on the kept path's far side: the new plan keeps clear of it
+    k = int(np.argmax(path[:, 1] > 1.0))
+    block = Cylinders(np.vstack([np.array([[x_, 0.0, 0.0] for x_ in np.arange(-6.0, 6.1, 1.5)]),
+                                 [[path[k, 0], path[k, 1], 0.0]]]),
+                      np.append(np.full(9, 1.0), 1.5), np.full(10, 40.0))  # fmt: skip
+    tab2, _ = controller_table(block)
+    _, detouring, new, _ = uav_detour(x, g, tab2, p, s[0])
+    assert detouring and not np.array_equal(new, path)
+    assert route_clear(new[1:], tab2, p["inflate_u"], 0.0, 40.0)
+    # round the wall's end the straight way is clear: no detour, nothing kept
+    aim, detouring, new, seg = uav_detour((8.0, 3.0, 20.0), g, tab, p, s[0])
+    keep_detour(s[0], new, seg, g)
+    assert not detouring and aim == g and s[0]["detour_len"] == 0

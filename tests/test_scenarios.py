@@ -1,6 +1,8 @@
 """Scenario kinds (issue 9): each is what it says, seeded, and the controller's measured answer
 to it (recovery time, LOS, collisions), with and without noise; MuJoCo places what moves."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -121,25 +123,28 @@ def test_mujoco_places_what_moves_and_the_ray_sees_it():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("kind", "los_mean", "recovery_max"),
+    ("kind", "noise", "los_mean", "recovery_max"),
     [
-        ("plain", 0.99, None),
-        ("nlos_start", 0.97, 3.0),
-        ("sudden_occluder", 0.93, 12.0),
-        ("moving_obstacles", 0.99, None),
-        ("elevated_occluders", 0.99, None),
-        ("noisy", 0.99, None),
+        ("plain", 0.0, 0.99, None),
+        ("nlos_start", 0.0, 0.97, 3.0),
+        ("sudden_occluder", 0.0, 0.95, 12.0),
+        ("moving_obstacles", 0.0, 0.99, None),
+        ("elevated_occluders", 0.0, 0.99, None),
+        ("noisy", 0.0, 0.99, None),
+        # every kind with the noisy kind's 0.1 m of localisation noise on top
+        ("nlos_start", 0.1, 0.97, 3.0),
+        ("sudden_occluder", 0.1, 0.94, 13.0),
+        ("moving_obstacles", 0.1, 0.99, None),
+        ("elevated_occluders", 0.1, 0.99, None),
     ],
 )
-def test_scenario_kinds_closed_loop(kind, los_mean, recovery_max):
+def test_scenario_kinds_closed_loop(kind, noise, los_mean, recovery_max):
     """Dense seeds 0-19, forward mission, rollouts: every goal, no collision, LOS and recovery
     as measured (seeds 0-49 in docs/robustness.md). The sudden occluder is the hard one: where it
     closes a wall with two big cylinders the UAV flies round the whole wall (up to 10.9 s
-    without LOS)."""
-    rows = [
-        run_job(Job("dense", s, FORWARD, RunOptions(fidelity="rollout", config=FORWARD.config()), kind=kind))
-        for s in range(20)
-    ]
+    without LOS; 12.0 s with noise)."""
+    opts = RunOptions(fidelity="rollout", config=FORWARD.config(), noise=noise)
+    rows = [run_job(Job("dense", s, FORWARD, opts, kind=kind)) for s in range(20)]
     bad = [r for r in rows if r.get("failure") or r.get("error")]
     failures = [f"seed {r['seed']}: {r.get('failure') or r.get('error')}" for r in bad]
     assert all(r["reached"] for r in rows), failures
@@ -148,3 +153,26 @@ def test_scenario_kinds_closed_loop(kind, los_mean, recovery_max):
     if recovery_max is not None:
         rec = [r["los_recovery_s"] for r in rows]
         assert all(x is not None and x <= recovery_max for x in rec), rec
+
+
+def test_soak_grid_runs_every_preset_and_kind_on_the_seeds(tmp_path, capsys):
+    """``mjlos soak --seeds``: one row per (preset, kind, seed), each the same episode a
+    :class:`Job` gives, and a table line per (preset, kind); a bad kind is refused in one line."""
+    from mjlos.tools.cli import main
+
+    argv = ["soak", "--seeds", "0-1", "--presets", "sparse", "--kinds", "plain,nlos_start",
+            "--jobs", "1", "--noise", "0.1", "--out", str(tmp_path)]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "crashes: 0" in out and "noise 0.1 m" in out
+    assert "| sparse | nlos_start | 2 | 0 | 0 |" in out and "| sparse | plain | 2 | 0 | 0 |" in out
+    rows = [json.loads(line) for line in (tmp_path / "soak.jsonl").read_text().splitlines()]
+    assert sorted((r["kind"], r["seed"]) for r in rows) == [
+        ("nlos_start", 0), ("nlos_start", 1), ("plain", 0), ("plain", 1)]  # fmt: skip
+    row = next(r for r in rows if (r["kind"], r["seed"]) == ("nlos_start", 1))
+    opts = RunOptions(fidelity="rollout", config=FORWARD.config(), noise=0.1)
+    again = run_job(Job("sparse", 1, FORWARD, opts, kind="nlos_start"))
+    assert again["los_fraction_exact"] == row["los_fraction_exact"]
+    assert again["steps"] == row["steps"]
+    assert main(["soak", "--seeds", "0", "--kinds", "plain,bogus"]) == 2
+    assert "--kinds" in capsys.readouterr().err

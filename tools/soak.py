@@ -3,7 +3,9 @@
 Draws ``--episodes`` (preset, kind, seed) triples from one seeded stream, runs each (rollout by
 default, or ``--fidelity kinematic`` in MuJoCo) in a process pool, and reports crashes (an
 exception in a run), the failure rate (not reached, collision or stall), LOS statistics and the
-recovery times, per preset and kind. ``--worlds N`` first samples N worlds per preset and
+recovery times, per preset and kind. ``--seeds A-B`` runs instead every preset and kind on
+those seeds (the robustness table of docs/robustness.md); ``--noise STD`` adds localisation
+noise to every kind. ``--worlds N`` first samples N worlds per preset and
 reports how many needed the grid fallback or a redraw and what one costs. Every failure is
 listed with its cause; ``--out DIR`` keeps every row in ``DIR/soak.jsonl``.
 """
@@ -21,7 +23,7 @@ from mjlos.errors import InputError
 from mjlos.io import ensure_writable_dir, to_json
 from mjlos.missions import MISSIONS
 from mjlos.scenarios import KINDS
-from mjlos.study import Job, RunOptions, run_jobs
+from mjlos.study import Job, RunOptions, parse_seeds, run_jobs
 from mjlos.world import PRESETS, sample_world
 
 
@@ -55,6 +57,12 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--episodes", default="1000", help="episodes to draw (default 1000)")
     p.add_argument("--worlds", default="0", help="also sample this many worlds per preset")
     p.add_argument("--seed", default="0", help="the stream the (preset, kind, seed) draws come from")
+    p.add_argument("--seeds", help="every preset and kind on these seeds (N, A-B or a list) "
+                   "instead of random draws")  # fmt: skip
+    p.add_argument("--presets", default=",".join(sorted(PRESETS)), help="with --seeds: which")
+    p.add_argument("--kinds", default=",".join(KINDS), help="with --seeds: which kinds")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="localisation noise std per axis for every kind [m] (default 0)")  # fmt: skip
     p.add_argument("--fidelity", choices=("rollout", "kinematic"), default="rollout")
     p.add_argument("--jobs", default="2", help="processes (default 2)")
     p.add_argument("--out", help="folder for soak.jsonl (every row)")
@@ -65,25 +73,41 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         raise InputError("--jobs: expected an integer >= 1, got 0")
     args.worlds = _positive(args.worlds, "--worlds")
     args.seed = _positive(args.seed, "--seed")
+    if args.seeds is not None:
+        args.seeds = parse_seeds(args.seeds)
+    args.presets = _names(args.presets, sorted(PRESETS), "--presets")
+    args.kinds = _names(args.kinds, KINDS, "--kinds")
     return args
+
+
+def _names(text: str, allowed, option: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in names if t not in allowed]
+    if bad or not names:
+        raise InputError(f"{option}: expected a comma list of {', '.join(allowed)}, got {text!r}")
+    return names
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
-    n, jobs_n = args.episodes, args.jobs
     out = ensure_writable_dir(args.out) if args.out else None
     presets = sorted(PRESETS)
     if args.worlds:
         print("worlds:")
         print("\n".join(world_sweep(args.worlds, presets)))
-    rng = np.random.default_rng(args.seed)
     mission = MISSIONS["forward"]
-    opts = RunOptions(fidelity=args.fidelity, config=mission.config())
-    jobs = [
-        Job(str(rng.choice(presets)), int(rng.integers(0, 2**31 - 1)), mission, opts,
-            kind=str(rng.choice(KINDS)))
-        for _ in range(n)
-    ]  # fmt: skip
+    opts = RunOptions(fidelity=args.fidelity, config=mission.config(), noise=args.noise)
+    if args.seeds is not None:  # the grid: every preset and kind on the same seeds
+        jobs = [Job(preset, seed, mission, opts, kind=kind)
+                for preset in args.presets for kind in args.kinds for seed in args.seeds]  # fmt: skip
+    else:
+        rng = np.random.default_rng(args.seed)
+        jobs = [
+            Job(str(rng.choice(presets)), int(rng.integers(0, 2**31 - 1)), mission, opts,
+                kind=str(rng.choice(KINDS)))
+            for _ in range(args.episodes)
+        ]  # fmt: skip
+    n, jobs_n = len(jobs), args.jobs
     log = (Path(out) / "soak.jsonl").open("a", encoding="utf-8") if out else None
     done = [0]
     t0 = time.perf_counter()
@@ -101,7 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if log is not None:
             log.close()
-    print(f"{n} episodes ({args.fidelity}, mission forward) in {time.perf_counter() - t0:.0f} s")
+    noise = f", noise {args.noise:g} m" if args.noise else ""
+    print(f"{n} episodes ({args.fidelity}, mission forward{noise}) in "
+          f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
     print(summary(rows))
     return 0
 
@@ -116,15 +142,17 @@ def summary(rows: list[dict]) -> str:
     for r in ok:
         groups[(r["preset"], r["kind"])].append(r)
     lines.append("| preset | kind | episodes | failed | collisions | LOS mean | LOS worst | "
-                 "recovery median / max [s] |")  # fmt: skip
-    lines.append("|---|---|---|---|---|---|---|---|")
+                 "recovery median / max [s] | least clearance UAV / rover [m] |")  # fmt: skip
+    lines.append("|---|---|---|---|---|---|---|---|---|")
     for (preset, kind), rs in sorted(groups.items()):
         los = np.array([r["los_fraction_exact"] for r in rs])
         rec = [r["los_recovery_s"] for r in rs if r.get("los_recovery_s") is not None]
         rec_s = f"{np.median(rec):.1f} / {max(rec):.1f}" if rec else "—"
         lines.append(
             f"| {preset} | {kind} | {len(rs)} | {sum(bool(r['failure']) for r in rs)} | "
-            f"{sum(r['collisions'] > 0 for r in rs)} | {los.mean():.4f} | {los.min():.3f} | {rec_s} |"
+            f"{sum(r['collisions'] > 0 for r in rs)} | {los.mean():.4f} | {los.min():.3f} | {rec_s} | "
+            f"{min(r['min_clearance_m_uav'] for r in rs):.2f} / "
+            f"{min(r['min_clearance_m_ugv'] for r in rs):.2f} |"
         )
     failed = [r for r in ok if r["failure"]]
     rate = len(failed) / max(len(ok), 1)
