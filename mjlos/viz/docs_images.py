@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         w_nlos, _ = scenario("nlos_start", "dense", 0, forward)
         nlos, _ = _run_dir(tmp, "nlos", w_nlos, forward.config(), 400)
         clear = np.flatnonzero(nlos.arrays["los_ray"])
-        cfg = VideoConfig(camera="chase", width=960, height=640)
+        cfg = VideoConfig(camera="follow", width=960, height=640)
         iio.imwrite(out / "viz_frame_blocked.png", frame_at(nlos, 0, cfg))
         iio.imwrite(out / "viz_frame_clear.png", frame_at(nlos, int(clear[0]) + 10, cfg))
 
