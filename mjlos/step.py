@@ -120,7 +120,7 @@ def _stuck(x_u, g_u, s, p):
 @njit
 def _kept_detour(x_u, g_u, tab, lo, hi, p, s) -> bool:
     """Does last step's detour still serve? It was planned to a goal less than
-    ``detour_replan`` from today's, the UAV is within ``detour_lookahead`` of it and the part
+    ``detour_replan`` from the current one, the UAV is within ``detour_lookahead`` of it and the part
     still ahead keeps clear of the grown cylinders. Replanning every step from positions that
     jitter (noise) flips between two ways round a wall as their costs cross; this keeps one."""
     k = s.detour_len
@@ -135,17 +135,18 @@ def _kept_detour(x_u, g_u, tab, lo, hi, p, s) -> bool:
 
 @njit
 def uav_detour(x_u, g_u, tab, p, s):
-    """``(aim, detouring, path, segment)``: while the straight way from ``x_u`` to ``g_u`` meets a
+    """``(aim, detouring, path, segment, fresh)``: while the straight way from ``x_u`` to ``g_u`` meets a
     cylinder at the UAV's height, a point ``detour_lookahead`` along a path round them at that
     height: last step's while it serves (:func:`_kept_detour`), else one planned by
-    :func:`mjlos.route.plan_path` on a window ``detour_border`` around both. ``path`` is empty
-    when there is none."""
+    :func:`mjlos.route.plan_path` on a window ``detour_border`` around both (``fresh``). ``path``
+    is empty when there is none."""
     none = np.empty((0, 3))
     lo = min(x_u[2], g_u[2]) - p.inflate_u
     hi = max(x_u[2], g_u[2]) + p.inflate_u
     if segment_gap(x_u, g_u, tab, p.inflate_u, lo, hi) > 0.0:
-        return g_u, False, none, 0  # the way is clear: the field and the modulation take it on
-    if _kept_detour(x_u, g_u, tab, lo, hi, p, s):
+        return g_u, False, none, 0, False  # the way is clear: the field and modulation take it on
+    fresh = not _kept_detour(x_u, g_u, tab, lo, hi, p, s)
+    if not fresh:
         path, first = s.detour_path[: s.detour_len].copy(), s.detour_seg
     else:
         a = np.array([x_u[0], x_u[1], 0.0])
@@ -161,21 +162,22 @@ def uav_detour(x_u, g_u, tab, p, s):
                 break
             m *= 3.0
         if path.shape[0] < 2:
-            return g_u, False, none, 0  # walled in at this height: leave it to the field
+            return g_u, False, none, 0, False  # walled in at this height: leave it to the field
     c, seg, _ = route_carrot(path, x_u, first, p.detour_lookahead)
-    return (c[0], c[1], g_u[2]), True, path, seg
+    return (c[0], c[1], g_u[2]), True, path, seg, fresh
 
 
 @njit
-def keep_detour(s, path, seg: int, g_u) -> None:
-    """Carry ``path`` (planned to ``g_u``) to the next step, unless it is empty or too long."""
+def keep_detour(s, path, seg: int, g_u, fresh: bool) -> None:
+    """Carry ``path`` to the next step, unless it is empty or too long; a ``fresh`` one with the
+    goal ``g_u`` it was planned for."""
     k = path.shape[0]
     if k == 0 or k > DETOUR_POINTS:
         s.detour_len = 0
         return
-    if k != s.detour_len or not np.array_equal(path, s.detour_path[:k]):
+    if fresh:
         s.detour_path[:k] = path
-        _put(s.detour_goal, g_u)  # a new plan: the goal it was made for
+        _put(s.detour_goal, g_u)
     s.detour_len = k
     s.detour_seg = seg
 
@@ -280,9 +282,9 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     # the UAV's escape from a local minimum (spec §7): stuck on its way to the goal behind
     # touching cylinders, it follows a path planned round them at its altitude
     stuck_time, detour = _stuck(x_u, g_u, s, p)
-    aim_u, detour_path, detour_seg = g_u, np.empty((0, 3)), 0
+    aim_u, detour_path, detour_seg, fresh = g_u, np.empty((0, 3)), 0, False
     if detour:
-        aim_u, detour, detour_path, detour_seg = uav_detour(x_u, g_u, tab, p, s)
+        aim_u, detour, detour_path, detour_seg, fresh = uav_detour(x_u, g_u, tab, p, s)
 
     # eqs. 1, 4-7: the UAV field; in a hurry (v_max) while the link is blocked or detouring
     f_u = nominal_field(x_u, aim_u, p.mu_u, p.v_max_u if blocked or detour else p.cruise_u)
@@ -329,7 +331,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     s.route_seg = seg
     s.stuck_time = stuck_time
     s.detour = detour
-    keep_detour(s, detour_path, detour_seg, g_u)
+    keep_detour(s, detour_path, detour_seg, g_u, fresh)
     s.fallback_u = fb_u
     s.fallback_v = fb_v
     s.vp_valid = vp[4] and not p.fixed_uav_goal

@@ -214,19 +214,19 @@ def test_the_uav_keeps_its_detour_while_the_positions_jitter():
     tab, p = _wall_scene()
     x, g = np.array([0.3, -8.0, 20.0]), np.array([0.0, 8.0, 20.0])
     s = records(1, STATE)
-    _, detouring, path, seg = uav_detour(tuple(x), tuple(g), tab, p, s[0])
-    assert detouring and path.shape[0] >= 2
-    keep_detour(s[0], path, seg, tuple(g))
+    _, detouring, path, seg, fresh = uav_detour(tuple(x), tuple(g), tab, p, s[0])
+    assert detouring and fresh and path.shape[0] >= 2
+    keep_detour(s[0], path, seg, tuple(g), fresh)
     assert s[0]["detour_len"] == path.shape[0]
     rng = np.random.default_rng(0)
     fresh_sides, kept_sides = set(), set()
     for _ in range(40):
         xj, gj = tuple(x + rng.normal(0, 0.3, 3)), tuple(g + rng.normal(0, 0.3, 3))
-        aim, _, _, _ = uav_detour(xj, gj, tab, p, records(1, STATE)[0])
+        aim = uav_detour(xj, gj, tab, p, records(1, STATE)[0])[0]
         fresh_sides.add(np.sign(aim[0]))
-        aim, detouring, kept, _ = uav_detour(xj, gj, tab, p, s[0])
+        aim, detouring, kept, _, fresh = uav_detour(xj, gj, tab, p, s[0])
         kept_sides.add(np.sign(aim[0]))
-        assert detouring and np.array_equal(kept, path)
+        assert detouring and not fresh and np.array_equal(kept, path)
     assert fresh_sides == {-1.0, 1.0}  # the chatter the hysteresis removes
     assert len(kept_sides) == 1
 
@@ -237,21 +237,24 @@ def test_the_uav_replans_its_detour_when_it_no_longer_serves():
     tab, p = _wall_scene()
     x, g = (0.3, -8.0, 20.0), (0.0, 8.0, 20.0)
     s = records(1, STATE)
-    _, _, path, seg = uav_detour(x, g, tab, p, s[0])
-    keep_detour(s[0], path, seg, g)
+    _, _, path, seg, fresh = uav_detour(x, g, tab, p, s[0])
+    keep_detour(s[0], path, seg, g, fresh)
     moved = (0.0, 8.0 + p["detour_replan"] + 0.5, 20.0)
-    _, _, new, _ = uav_detour(x, moved, tab, p, s[0])
-    assert np.allclose(new[-1, :2], moved[:2], atol=p["route_resolution"])
+    _, _, new, seg2, fresh = uav_detour(x, moved, tab, p, s[0])
+    assert fresh and np.allclose(new[-1, :2], moved[:2], atol=p["route_resolution"])
+    keep_detour(s[0], new, seg2, moved, fresh)
+    assert np.allclose(s[0]["detour_goal"], moved)  # the goal the new plan was made for
+    keep_detour(s[0], path, seg, g, True)  # back to the first plan
     # a tower on the kept path's far side: the new plan keeps clear of it
     k = int(np.argmax(path[:, 1] > 1.0))
     block = Cylinders(np.vstack([np.array([[x_, 0.0, 0.0] for x_ in np.arange(-6.0, 6.1, 1.5)]),
                                  [[path[k, 0], path[k, 1], 0.0]]]),
                       np.append(np.full(9, 1.0), 1.5), np.full(10, 40.0))  # fmt: skip
     tab2, _ = controller_table(block)
-    _, detouring, new, _ = uav_detour(x, g, tab2, p, s[0])
-    assert detouring and not np.array_equal(new, path)
+    _, detouring, new, _, fresh = uav_detour(x, g, tab2, p, s[0])
+    assert detouring and fresh and not np.array_equal(new, path)
     assert route_clear(new[1:], tab2, p["inflate_u"], 0.0, 40.0)
     # round the wall's end the straight way is clear: no detour, nothing kept
-    aim, detouring, new, seg = uav_detour((8.0, 3.0, 20.0), g, tab, p, s[0])
-    keep_detour(s[0], new, seg, g)
+    aim, detouring, new, seg, fresh = uav_detour((8.0, 3.0, 20.0), g, tab, p, s[0])
+    keep_detour(s[0], new, seg, g, fresh)
     assert not detouring and aim == g and s[0]["detour_len"] == 0
