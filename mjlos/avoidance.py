@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from mjlos.fields import saturate
 from mjlos.geometry import (
     Cylinders,
     cylinder_normal,
@@ -26,7 +27,13 @@ from mjlos.geometry import (
 from mjlos.jit import njit
 from mjlos.vec3 import dot, norm
 
-__all__ = ["approach_limit", "avoidance_weights", "barrier_filter", "modulate_obstacles"]
+__all__ = [
+    "approach_limit",
+    "avoidance_weights",
+    "barrier_filter",
+    "modulate_obstacles",
+    "rover_avoidance",
+]
 
 # Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
 # when the flow's own tangential part is smaller than that (a near head-on approach).
@@ -349,3 +356,20 @@ def modulate_obstacles(
         float(away_taper), bool(planar),
     )  # fmt: skip
     return np.array(v)
+
+
+@njit
+def rover_avoidance(x, v, tab, p, dt: float):
+    """The rover's command ``v`` at ``x`` made safe (spec §7), as the controller and its
+    prediction of the rover both apply it: the obstacle modulation (with ``p.avoidance``),
+    saturation at ``v_max_v`` on the ground plane, then the barrier over a step ``dt`` (with
+    ``p.barrier_rate > 0``)."""
+    if p.avoidance:
+        v = obstacle_modulation(
+            x, v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
+        )
+    v = saturate(v, p.v_max_v)
+    v = (v[0], v[1], 0.0)
+    if p.barrier_rate > 0.0:
+        v = barrier_filter(x, v, tab, p.inflate_v, p.barrier_rate, dt, True, p.top_v, p.v_max_v)
+    return v

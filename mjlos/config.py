@@ -140,8 +140,8 @@ class ControllerConfig:
     w_lateral: float = 0.25  # ... minus this per m of lateral offset
     w_climb: float = 0.1  # ... per m of climb
     w_move: float = 0.15  # ... per m from the UAV to the spot
-    w_predict: float = 6.0  # ... when the link to the rover `horizon` ahead fails
-    w_transit: float = 4.0  # ... when the link from half-way there fails
+    w_predict: float = 6.0  # ... spread over the predicted path where the spot stops working
+    w_transit: float = 4.0  # ... when a link from the way there fails (transit_*)
     w_reach: float = 8.0  # ... when the straight way there is obstructed
     w_keep: float = 5.0  # ... plus this for the current choice (hysteresis)
     transit_points: int = 1  # links checked on the way to a candidate (w_transit) ...

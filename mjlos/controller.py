@@ -46,14 +46,18 @@ def _goal(g, name: str) -> np.ndarray:
     return a
 
 
-def policy_inputs(obstacles, goal_u, goal_v, config, radius_u=0.0, radius_v=0.0, height_v=0.0):
-    """The checked inputs every policy is built from: ``(config, goal_u, goal_v)``, the goals
-    read-only (3,) arrays outside the obstacles grown by the vehicles' sizes and the buffer (the
-    rover's on z = 0). :class:`InputError` names the first bad one."""
+def _check_cylinders(obstacles) -> None:
     if not isinstance(obstacles, Cylinders):
         raise InputError(
             f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
         )
+
+
+def policy_inputs(obstacles, goal_u, goal_v, config, radius_u=0.0, radius_v=0.0, height_v=0.0):
+    """The checked inputs every policy is built from: ``(config, goal_u, goal_v)``, the goals
+    read-only (3,) arrays outside the obstacles grown by the vehicles' sizes and the buffer (the
+    rover's on z = 0). :class:`InputError` names the first bad one."""
+    _check_cylinders(obstacles)
     if config is not None and not isinstance(config, ControllerConfig):
         raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
     for name, r in (("radius_u", radius_u), ("radius_v", radius_v), ("height_v", height_v)):
@@ -123,15 +127,13 @@ class Controller:
     def set_obstacles(self, obstacles: Cylinders) -> None:
         """The obstacles as they are now (some appeared or moved): the next step sees these, and
         if they block the rover's route it is planned again from where the rover is then."""
-        if not isinstance(obstacles, Cylinders):
-            raise InputError(
-                f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
-            )
+        _check_cylinders(obstacles)
         self.obstacles = obstacles
         self._table, self._order = controller_table(obstacles)
         p = self._params[0]
-        clear = route_clear(self._route, self._table, p["inflate_v"], 0.0, p["top_v"])
-        if len(self._route) and not clear:
+        if len(self._route) and not route_clear(
+            self._route, self._table, p["inflate_v"], 0.0, p["top_v"]
+        ):
             self._route = _NO_ROUTE
 
     @property

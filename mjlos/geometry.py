@@ -26,7 +26,6 @@ __all__ = [
     "Cylinders",
     "R",
     "check_outside",
-    "horizontal_normals",
     "nearest_rows",
     "planar_signed_distance",
     "printed_clearance",
@@ -331,12 +330,11 @@ def _point_table(points, tab, inflate: float, kind: int, top: float, out) -> Non
 
 
 @njit
-def _point_normals(points, tab, inflate: float, horizontal: bool, out) -> None:
+def _point_normals(points, tab, inflate: float, out) -> None:
     for k in range(points.shape[0]):
         p = (points[k, 0], points[k, 1], points[k, 2])
         for i in range(tab.shape[1]):
-            n = horizontal_normal(p, tab, i) if horizontal else cylinder_normal(p, tab, i, inflate)
-            out[k, i, 0], out[k, i, 1], out[k, i, 2] = n
+            out[k, i, 0], out[k, i, 1], out[k, i, 2] = cylinder_normal(p, tab, i, inflate)
 
 
 @njit
@@ -391,22 +389,13 @@ def printed_clearance(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -
     return _per_point(points, cyl, buffer, 2)
 
 
-def _normals(points, cyl: Cylinders, buffer: float, horizontal: bool) -> np.ndarray:
+def signed_distance_gradient(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
+    """Unit outward normal ``∇sdf``, ``(..., 3) -> (..., N, 3)`` (``+x`` radially on the axis)."""
     p = _points(points)
     flat = np.ascontiguousarray(p.reshape(-1, 3))
     out = np.empty((flat.shape[0], len(cyl), 3))
-    _point_normals(flat, cyl.table(), float(buffer), horizontal, out)
+    _point_normals(flat, cyl.table(), float(buffer), out)
     return out.reshape(p.shape[:-1] + (len(cyl), 3))
-
-
-def signed_distance_gradient(points: np.ndarray, cyl: Cylinders, buffer: float = 0.0) -> np.ndarray:
-    """Unit outward normal ``∇sdf``, ``(..., 3) -> (..., N, 3)`` (``+x`` radially on the axis)."""
-    return _normals(points, cyl, buffer, False)
-
-
-def horizontal_normals(points: np.ndarray, cyl: Cylinders) -> np.ndarray:
-    """Horizontal outward unit normals of the cylinder sides, ``(..., 3) -> (..., N, 3)``."""
-    return _normals(points, cyl, 0.0, True)
 
 
 def check_outside(

@@ -307,7 +307,7 @@ class Assessor:
     def update(self, x_u, x_v) -> np.void:
         """Assess the UAV at ``x_u`` and the UGV at ``x_v``: this assessor's own
         :data:`LOS_RECORD`, overwritten by the next call (:meth:`record` returns a copy)."""
-        args = (self._table, self._params, self._out, self._dmin, self._w)
+        args = self.compiled_args
         if len(x_u) != 3 or len(x_v) != 3:
             _vec(x_u, "x_u"), _vec(x_v, "x_v")  # raises, naming the bad one
         try:

@@ -134,7 +134,6 @@ def pack_params(
     r["fixed_uav_goal"] = c.uav_goal == "independent"
     r["search"] = c.uav_goal == "search"
     r["predicted_phi"] = c.los_feedback == "predicted"
-    r["d_d"] = c.d_d
     r["goal_u"] = goal_u
     r["goal_v"] = goal_v
     return rec

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import approach_limit, barrier_filter, obstacle_modulation
+from mjlos.avoidance import approach_limit, barrier_filter, obstacle_modulation, rover_avoidance
 from mjlos.fields import (
     ahead_push,
     ahead_score,
@@ -195,9 +195,6 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
         v_u = obstacle_modulation(
             x_u, v_u, tab, p.inflate_u, p.gamma_scale, p.tangent_bias, p.away_taper, False
         )
-        v_v = obstacle_modulation(
-            x_v, v_v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
-        )
     v_u = saturate(v_u, p.v_max_u)
     if p.approach_accel_u > 0.0:  # a UAV that answers late (spec §7, the dynamic vehicles)
         lim = (p.approach_accel_u, p.approach_delay_u)
@@ -206,13 +203,10 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
             prev = (s.v_u[0], s.v_u[1], s.v_u[2])
             v_u = add(prev, saturate(sub(v_u, prev), p.accel_limit_u * p.dt))
             v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
-    v_v = saturate(v_v, p.v_max_v)
-    v_v = (v_v[0], v_v[1], 0.0)
     if p.barrier_rate > 0.0:  # spec §7: no step enters a grown cylinder, whatever came before
         rate = p.barrier_rate
         v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u)
-        v_v = barrier_filter(x_v, v_v, tab, p.inflate_v, rate, p.dt, True, p.top_v, p.v_max_v)
-    return v_u, v_v
+    return v_u, rover_avoidance(x_v, v_v, tab, p, p.dt)
 
 
 @njit

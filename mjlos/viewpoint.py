@@ -11,8 +11,9 @@ offsets on both sides, the cruise altitude and optionally one climb — by exact
 - *score*: lead gained, less lateral offset, climb and distance from the UAV; penalties if the
   same spot, carried along with the rover on its predicted path (:func:`predict_rover`: the
   rover's own field, eq. 1 and its obstacle modulation, a few seconds ahead), stops fitting or
-  seeing it, if the link from half-way there fails (a transit without LOS) or if the straight
-  way there is obstructed; a bonus for the current choice (hysteresis, so it does not chatter).
+  seeing it, if a link from the way there fails (one ``transit_near`` along it, then
+  ``transit_points`` evenly spaced: a transit without LOS) or if the straight way there is
+  obstructed; a bonus for the current choice (hysteresis, so it does not chatter).
 
 While the link is blocked the score is the distance from the UAV alone: recovery flies to the
 nearest visible spot. The spot straight above the rover is always among the candidates and its
@@ -28,9 +29,15 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import barrier_filter, obstacle_modulation
-from mjlos.fields import nominal_field, saturate
-from mjlos.geometry import CX, CY, Z0, R, cylinder_sdf, segment_xy_clearance, xy_gap
+from mjlos.avoidance import rover_avoidance
+from mjlos.fields import nominal_field
+from mjlos.geometry import (
+    cylinder_planar_sdf,
+    cylinder_sdf,
+    radial_gap,
+    segment_meets,
+    segment_xy_clearance,
+)
 from mjlos.jit import njit
 from mjlos.route import route_carrot
 
@@ -58,7 +65,7 @@ def near_table(x_v, tab, reach: float) -> np.ndarray:
     keep = np.empty(n, dtype=np.int64)
     m = 0
     for i in range(n):
-        if xy_gap(x_v[0], x_v[1], tab[CX, i], tab[CY, i], tab[R, i]) <= reach:
+        if radial_gap(x_v[0], x_v[1], tab, i, 0.0) <= reach:
             keep[m] = i
             m += 1
     out = np.empty((tab.shape[0], m))
@@ -71,22 +78,15 @@ def near_table(x_v, tab, reach: float) -> np.ndarray:
 @njit
 def predict_rover(x_v, goal_v, near, route, seg: int, p, out) -> None:
     """The rover's path ``out (K, 3)``: ``K`` steps of ``p.predict_dt`` seconds of its own field
-    (eq. 1 at cruise speed towards its aim on the route, or the goal, then its obstacle
-    modulation and barrier), from ``x_v``. The LOS terms that would slow it are left out: a
-    guide to where it goes, not how fast."""
+    (eq. 1 at cruise speed towards its aim on the route, or the goal, made safe as the
+    controller makes it: :func:`~mjlos.avoidance.rover_avoidance`), from ``x_v``. The LOS terms
+    that would slow it are left out: a guide to where it goes, not how fast."""
     x = (x_v[0], x_v[1], 0.0)
     aim = (goal_v[0], goal_v[1], goal_v[2])
     for k in range(out.shape[0]):
         if p.route and route.shape[0] >= 2:
             aim, seg, _ = route_carrot(route, x, seg, p.route_lookahead)
-        f = nominal_field(x, aim, p.mu_v, p.cruise_v)
-        v = obstacle_modulation(
-            x, f, near, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
-        )
-        v = saturate(v, p.v_max_v)
-        v = barrier_filter(
-            x, v, near, p.inflate_v, p.barrier_rate, p.predict_dt, True, p.top_v, p.v_max_v
-        )
+        v = rover_avoidance(x, nominal_field(x, aim, p.mu_v, p.cruise_v), near, p, p.predict_dt)
         x = (x[0] + p.predict_dt * v[0], x[1] + p.predict_dt * v[1], 0.0)
         out[k, 0], out[k, 1], out[k, 2] = x
 
@@ -114,7 +114,7 @@ def _fits(c, near, inflate: float) -> bool:
 def _move_clear(a, b, near, inflate: float) -> bool:
     """The straight move ``[a, b]`` keeps a hull of radius ``inflate`` off every cylinder."""
     for i in range(near.shape[1]):
-        if segment_xy_clearance(a, b, near, i, inflate) <= inflate:
+        if segment_meets(a, b, near, i, inflate, inflate):
             return False
     return True
 
@@ -127,8 +127,7 @@ def link_margin(x_v, near, los_margin: float) -> float:
     Elevated cylinders do not lower it: a link must pass them with the full margin."""
     own = math.inf
     for i in range(near.shape[1]):
-        if near[Z0, i] <= 0.0:
-            own = min(own, xy_gap(x_v[0], x_v[1], near[CX, i], near[CY, i], near[R, i]))
+        own = min(own, cylinder_planar_sdf(x_v, near, i, 0.0))  # +inf for elevated ones
     return min(los_margin, 0.9 * own)
 
 
@@ -147,8 +146,10 @@ def _candidate(ia: int, ib: int, iz: int, lead: float, n_a: int, p):
 
 
 @njit
-def _search(x_u, x_v, path, t_hat, lead, blocked, current, p, near, base, order, margin):
-    """Candidates in the order of their score before penalties: ``(best score, choice, tried)``."""
+def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, dist, order, margin):
+    """Candidates in the order of their score before penalties: ``(best score, choice, tried)``.
+    ``path_margin[q]``: :func:`link_margin` at the rover's predicted ``path[q]``; ``dist[k]``:
+    candidate ``k``'s distance from the UAV."""
     n_a = p.search_leads
     n_b = p.search_lateral
     n_z = 2 if p.search_climb > 0.0 else 1
@@ -174,13 +175,13 @@ def _search(x_u, x_v, path, t_hat, lead, blocked, current, p, near, base, order,
         if not blocked:
             for q in range(n_path):  # the same spot, carried along with the rover
                 xp = (path[q, 0], path[q, 1], 0.0)
-                mp = link_margin(xp, near, p.los_margin)
+                mp = path_margin[q]
                 if mp <= 0.0:
                     continue  # the prediction grazes a cylinder: no guide there
                 cp = spot(xp, t_hat, a, b, z)
                 if not (_fits(cp, near, p.inflate_u) and link_clearance(cp, xp, near, mp) >= mp):
                     score -= p.w_predict / n_path
-            d_move = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
+            d_move = dist[k]
             for t in range(p.transit_points + 1):  # the links on the way there: the next
                 # couple of metres, then evenly spaced points
                 f = (
@@ -228,17 +229,18 @@ def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current,
     n_z = 2 if p.search_climb > 0.0 else 1
     n = n_a * (2 * n_b + 1) * n_z
     base = np.empty(n)
+    dist = np.empty(n)
     order = np.empty(n, dtype=np.int64)
     for k in range(n):  # the scores before penalties, and their order (insertion sort)
         ia, ib, iz = _indices(k, n_b, n_z)
         a, b, z = _candidate(ia, ib, iz, lead, n_a, p)
         c = spot(x_v, t_hat, a, b, z)
-        dist = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
+        dist[k] = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
         if blocked:
-            base[k] = -dist
+            base[k] = -dist[k]
         else:
             base[k] = p.w_lead * a - p.w_lateral * abs(b) - p.w_climb * (z - p.altitude)
-            base[k] -= p.w_move * dist
+            base[k] -= p.w_move * dist[k]
         if current[3] and (ia, ib, iz) == (current[0], current[1], current[2]):
             base[k] += p.w_keep
         j = k
@@ -246,8 +248,12 @@ def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current,
             order[j] = order[j - 1]
             j -= 1
         order[j] = k
+    path_margin = np.empty(path.shape[0])
+    if not blocked:  # the margins along the rover's predicted path, the same for every candidate
+        for q in range(path.shape[0]):
+            path_margin[q] = link_margin((path[q, 0], path[q, 1], 0.0), near, p.los_margin)
     best, out, tried = _search(
-        x_u, x_v, path, t_hat, lead, blocked, current, p, near, base, order, margin
+        x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, dist, order, margin
     )
     if best == -math.inf:  # nothing feasible: the candidate whose link has the most clearance
         for k in range(n):
