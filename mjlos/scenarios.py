@@ -165,6 +165,7 @@ class Scene:
         self.clearance = float(clearance)  # an occluder's edge stays this far from a vehicle
         self._placed: dict[int, tuple[float, float, float]] = {}  # index -> (x, y, radius)
         self._key: tuple | None = None
+        self._real = world  # the world with the places so far (rebuilt only when one is added)
         self.obstacles = world.obstacles_at(0.0)
         self.centers = world.obstacles.centers.copy()
         self.present = np.ones(len(world.obstacles), dtype=bool)
@@ -175,11 +176,11 @@ class Scene:
 
     def update(self, t: float, x_u, x_v) -> bool:
         """The set at time ``t`` with the vehicles at ``x_u``, ``x_v``; True if it changed."""
-        w = self.world
-        for m in w.motions:
+        for m in self.world.motions:
             if m.between and t >= m.appear and m.index not in self._placed:
                 self._placed[m.index] = self._between(m.index, x_u, x_v)
-        real = self.realised()
+                self._real = self._realise()
+        real = self._real
         obs = real.obstacles
         centers, present = real.obstacle_state(t)
         key = (present.tobytes(), centers.tobytes())
@@ -208,6 +209,9 @@ class Scene:
 
     def realised(self) -> World:
         """The world with every placed occluder at its place (and its radius)."""
+        return self._real
+
+    def _realise(self) -> World:
         if not self._placed:
             return self.world
         obs = self.world.obstacles

@@ -155,6 +155,9 @@ def run(
     size = vehicle_sizes(opts.fidelity)
     r_u, r_v, h_v = size
     world.validate(0.0, r_u, r_v, h_v)  # no vehicle starts or ends inside an obstacle
+    # the keys of the scenario as given (a study's resume compares them before running it),
+    # not of the world it is realised as when occluders appear
+    keys = {"world_key": world_key(world), "run_key": run_key(world, opts)}
     shared = fidelity_config(opts.config, opts.fidelity)
     if opts.noise:  # the buffer covers the noise bound (scenario "noisy")
         shared = dataclasses.replace(shared, buffer=shared.buffer + noise_buffer(opts.noise))
@@ -180,8 +183,7 @@ def run(
         preset=world.preset,
         method=opts.method,
         fidelity=opts.fidelity,
-        world_key=world_key(world),
-        run_key=run_key(world, opts),
+        **keys,
     )
     m["failure"] = failure_cause(traj, world, m, r_u, r_v, h_v)
     return Episode(world, opts, traj, m)

@@ -160,3 +160,21 @@ def test_view_without_a_display_is_one_line_error(monkeypatch, capsys):
     err = capsys.readouterr().err.strip()
     assert "no display" in err and "xvfb-run" in err
     assert len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["figure", "topview", "{missing}", "--out", "{tmp}/x.png"],
+        ["video", "{missing}", "--out", "{tmp}/x.mp4"],
+        ["replay", "{missing}", "--save", "{tmp}/x.rrd"],
+    ],
+)
+def test_a_missing_run_directory_is_one_line(argv, tmp_path, capsys):
+    """The viz commands read run directories: a missing one is bad input (exit 2, one line
+    naming it), not a traceback."""
+    missing = tmp_path / "no_such_run"
+    args = [a.format(missing=missing, tmp=tmp_path) for a in argv]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(missing) in err[0]

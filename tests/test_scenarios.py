@@ -176,3 +176,19 @@ def test_soak_grid_runs_every_preset_and_kind_on_the_seeds(tmp_path, capsys):
     assert again["steps"] == row["steps"]
     assert main(["soak", "--seeds", "0", "--kinds", "plain,bogus"]) == 2
     assert "--kinds" in capsys.readouterr().err
+
+
+def test_a_study_of_a_world_that_changes_resumes(tmp_path):
+    """A row's keys are those of the scenario as given, not of the world the occluder's
+    appearance realised, so a rerun of a ``sudden_occluder`` study reuses the finished row."""
+    from mjlos.study import run_study
+
+    opts = RunOptions(fidelity="rollout", config=FORWARD.config(), max_steps=300)
+    def world_for(s):
+        return scenario("sudden_occluder", "dense", s, FORWARD)[0]
+    first = run_study([0], world_for, opts, out=tmp_path)
+    reused = []
+    again = run_study([0], world_for, opts, out=tmp_path, on_row=lambda r, u: reused.append(u))
+    assert reused == [True]
+    assert again[0]["run_key"] == first[0]["run_key"]
+    assert first[0]["world_key"] == run(world_for(0), opts).metrics["world_key"]

@@ -19,6 +19,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from mjlos.errors import InputError
 from mjlos.viz.rundir import check_arrays
 
 __all__ = [
@@ -246,7 +247,7 @@ def topview(
 def topview_grid(world, runs: Mapping[str, Mapping[str, np.ndarray]], n_turns: int = 0) -> Figure:
     """One top view per run, side by side (paper Fig. 9: one panel per algorithm)."""
     if not runs:
-        raise ValueError("runs: expected at least one run")
+        raise InputError("runs: expected at least one run")
     fig = Figure(figsize=(5.0 * len(runs) + 1.6, 5.2), layout="constrained")
     axes = fig.subplots(1, len(runs), squeeze=False)[0]
     for i, (ax, (name, arrays)) in enumerate(zip(axes, runs.items())):
@@ -424,8 +425,8 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> Path:
     """Write ``fig`` to ``path`` (.png, .svg or .pdf)."""
     p = Path(path)
     if p.suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise ValueError(f"--out: expected a .png, .svg or .pdf file, got {str(p)!r}")
+        raise InputError(f"--out: expected a .png, .svg or .pdf file, got {str(p)!r}")
     if not p.parent.is_dir():
-        raise ValueError(f"--out: folder {str(p.parent)!r} does not exist")
+        raise InputError(f"--out: folder {str(p.parent)!r} does not exist")
     fig.savefig(p, dpi=dpi)
     return p

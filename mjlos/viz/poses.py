@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from mjlos import mjcf
+from mjlos.errors import InputError
 
 __all__ = ["VehicleIds", "body_poses", "qpos_from_positions", "qpos_sequence", "rover_headings"]
 
@@ -25,7 +26,7 @@ class VehicleIds:
         def find(kind, name):
             i = mujoco.mj_name2id(model, kind, name)
             if i < 0:
-                raise ValueError(
+                raise InputError(
                     f"model: no {kind.name[6:].lower()} named {name!r} (not an mjlos model?)"
                 )
             return i
@@ -98,7 +99,7 @@ def qpos_sequence(
     if "qpos" in arrays:
         q = np.asarray(arrays["qpos"], dtype=float)
         if q.ndim != 2 or q.shape[1] != model.nq:
-            raise ValueError(
+            raise InputError(
                 f"trajectory: column 'qpos' has shape {q.shape}, but the model has nq={model.nq} "
                 "(world.xml and trajectory.npz from different runs?)"
             )

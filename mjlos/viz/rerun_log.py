@@ -37,6 +37,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from mjlos.errors import InputError
 from mjlos.viz.rundir import COLUMNS, RunDir, check_arrays, load_run
 
 __all__ = [
@@ -244,9 +245,9 @@ class RunLogger:
         max_latency: float = 0.1,
     ):
         if not isinstance(flush_every, int) or flush_every < 1:
-            raise ValueError(f"flush_every: expected an integer >= 1, got {flush_every!r}")
+            raise InputError(f"flush_every: expected an integer >= 1, got {flush_every!r}")
         if not max_latency >= 0:
-            raise ValueError(f"max_latency: expected >= 0 s, got {max_latency!r}")
+            raise InputError(f"max_latency: expected >= 0 s, got {max_latency!r}")
         self.recording = recording
         self.style = style if style is not None else Style()
         self.flush_every = flush_every
@@ -425,7 +426,7 @@ class RunLogger:
     def log_step(self, step: int, t: float, **columns) -> None:
         """One control step: ``x_u``, ``x_v`` (3,) required; any other ``trajectory.npz`` column of
         one row (``v_u``, ``eig_u``, ``basis_u``, ``los_ray``, ...) and ``quat_u``/``quat_v``
-        (w, x, y, z) optional. Unknown names raise ``ValueError``.
+        (w, x, y, z) optional. Unknown names raise ``InputError``.
 
         Rows are buffered and sent as columns once ``flush_every`` steps or ``max_latency``
         seconds (wall clock) have gathered, and by :meth:`flush`: the cost per step stays small
@@ -434,12 +435,12 @@ class RunLogger:
         """
         unknown = set(columns) - set(COLUMNS) - set(EXTRA_COLUMNS)
         if unknown:
-            raise ValueError(
+            raise InputError(
                 f"log_step: unknown column(s) {sorted(unknown)}; expected names from {sorted(COLUMNS)}"
             )
         for name in ("x_u", "x_v"):
             if name not in columns:
-                raise ValueError(f"log_step: missing column {name!r}")
+                raise InputError(f"log_step: missing column {name!r}")
         keys = tuple(sorted(columns))
         if self._rows and keys != self._keys:
             self.flush()
@@ -479,7 +480,7 @@ class RunLogger:
         a = check_arrays(a, source="log_step")
         for name, shape in EXTRA_COLUMNS.items():
             if name in a and a[name].shape[1:] != shape:
-                raise ValueError(
+                raise InputError(
                     f"log_step: column {name!r} has shape {a[name].shape[1:]}, expected {shape}"
                 )
         x_u, x_v = a["x_u"], a["x_v"]
@@ -509,7 +510,7 @@ class RunLogger:
         a = check_arrays(dict(arrays))
         for name, shape in EXTRA_COLUMNS.items():
             if name in a and a[name].shape != (len(a["t"]), *shape):
-                raise ValueError(
+                raise InputError(
                     f"trajectory: column {name!r} has shape {a[name].shape}, expected (T, 4)"
                 )
         if world is not None:
@@ -676,7 +677,7 @@ def rerun_setup(
     elif args.save:
         path = Path(args.save)
         if not path.parent.is_dir():
-            raise ValueError(f"--save: folder {str(path.parent)!r} does not exist")
+            raise InputError(f"--save: folder {str(path.parent)!r} does not exist")
         rec.save(str(path), default_blueprint=bp)
     else:
         rec.spawn(default_blueprint=bp)
@@ -701,7 +702,7 @@ def read_series(
     ``timeline``. Uses Rerun's own reader (``rerun.chunk.RrdReader``), no extra dependency."""
     p = Path(path)
     if not p.is_file():
-        raise ValueError(f"recording {str(p)!r} does not exist")
+        raise InputError(f"recording {str(p)!r} does not exist")
     parts: dict[str, list[tuple[np.ndarray, list]]] = {}
     for chunk in rr.chunk.RrdReader(p).stream():
         if chunk.is_static or timeline not in chunk.timeline_names:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos.errors import InputError
 from mjlos.world import World
 
 __all__ = ["COLUMNS", "REQUIRED", "RunDir", "check_arrays", "load_run", "require"]
@@ -57,14 +58,14 @@ def check_arrays(
 ) -> dict[str, np.ndarray]:
     """Check the required columns and the shape of every known one; return float/bool arrays.
 
-    Raises ``ValueError`` naming the column and its shape. Unknown columns pass through.
+    Raises ``InputError`` naming the column and its shape. Unknown columns pass through.
     """
     for name in REQUIRED:
         if name not in arrays:
-            raise ValueError(f"{source}: missing column {name!r} (needed: {', '.join(REQUIRED)})")
+            raise InputError(f"{source}: missing column {name!r} (needed: {', '.join(REQUIRED)})")
     T = len(np.asarray(arrays["t"]))
     if T == 0:
-        raise ValueError(f"{source}: column 't' is empty")
+        raise InputError(f"{source}: column 't' is empty")
     out: dict[str, np.ndarray] = {}
     for name, value in arrays.items():
         a = np.asarray(value)
@@ -74,7 +75,7 @@ def check_arrays(
             ok = ok and all(r == "nq" or s == r for s, r in zip(a.shape[1:], row))
             if not ok:
                 want = "x".join(["T", *(str(r) for r in row)])
-                raise ValueError(
+                raise InputError(
                     f"{source}: column {name!r} has shape {a.shape}, expected ({want}) with T={T}"
                 )
             if a.dtype != bool:
@@ -84,10 +85,10 @@ def check_arrays(
 
 
 def require(arrays: dict[str, np.ndarray], *names: str, source: str = "trajectory") -> None:
-    """``ValueError`` naming the first of ``names`` that ``arrays`` lacks."""
+    """``InputError`` naming the first of ``names`` that ``arrays`` lacks."""
     for name in names:
         if name not in arrays:
-            raise ValueError(f"{source}: missing column {name!r}")
+            raise InputError(f"{source}: missing column {name!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,27 +136,27 @@ class RunDir:
 
 
 def load_run(path: str | os.PathLike) -> RunDir:
-    """Read ``path`` (a run directory); ``ValueError`` naming the missing file or bad column."""
+    """Read ``path`` (a run directory); ``InputError`` naming the missing file or bad column."""
     p = Path(path)
     if not p.is_dir():
-        raise ValueError(f"run directory {str(p)!r} does not exist or is not a directory")
+        raise InputError(f"run directory {str(p)!r} does not exist or is not a directory")
     for name in ("scenario.json", "trajectory.npz"):
         if not (p / name).is_file():
-            raise ValueError(f"run directory {str(p)!r}: missing {name}")
+            raise InputError(f"run directory {str(p)!r}: missing {name}")
     world = World.load(p / "scenario.json")
     try:
         with np.load(p / "trajectory.npz", allow_pickle=False) as z:
             raw = {k: z[k] for k in z.files}
     except (OSError, ValueError) as e:
-        raise ValueError(f"{p / 'trajectory.npz'}: cannot read ({e})") from None
+        raise InputError(f"{p / 'trajectory.npz'}: cannot read ({e})") from None
     arrays = check_arrays(raw, source=str(p / "trajectory.npz"))
     metrics: dict = {}
     if (p / "metrics.json").is_file():
         try:
             metrics = json.loads((p / "metrics.json").read_text())
         except json.JSONDecodeError as e:
-            raise ValueError(f"{p / 'metrics.json'}: not valid JSON ({e.msg})") from None
+            raise InputError(f"{p / 'metrics.json'}: not valid JSON ({e.msg})") from None
         if not isinstance(metrics, dict):
-            raise ValueError(f"{p / 'metrics.json'}: expected a JSON object")
+            raise InputError(f"{p / 'metrics.json'}: expected a JSON object")
     xml = (p / "world.xml").read_text() if (p / "world.xml").is_file() else None
     return RunDir(p, world, arrays, metrics, xml)
