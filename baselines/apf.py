@@ -32,16 +32,14 @@ from mjlos.baselines.common import (
     check_step_input,
     cv_path,
     fill_record,
-    finite3,
     mission_goal,
     phi_pred,
-    require,
 )
 
-from mjlos.config import check_fields
+from mjlos.config import check_fields, require
 from mjlos.geometry import cylinder_normal, cylinder_planar_sdf, cylinder_sdf, horizontal_normal
 from mjlos.jit import njit
-from mjlos.vec3 import add, norm, scale, sub
+from mjlos.vec3 import add, finite, norm, scale, sub
 
 __all__ = ["APF", "APFConfig", "attraction", "build", "los_term", "repulsion", "synthesise"]
 
@@ -152,7 +150,7 @@ def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     v_u = synthesise(f_u, p.v_max_u)
     v_v = synthesise(f_v, p.v_max_v)
     v_v = (v_v[0], v_v[1], 0.0)
-    if not (finite3(v_u) and finite3(v_v)):
+    if not (finite(v_u) and finite(v_v)):
         return 3
     state[0].phi_pred = phi
     fill_record(out[0], x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p)

@@ -27,8 +27,11 @@ import time
 import numpy as np
 
 from mjlos.config import ControllerConfig
-from mjlos.controller import ControlOutput, policy_inputs
-from mjlos.diagnostics import DIAGNOSTICS, Diagnostics, check_positions, raise_for_status
+from mjlos.controller import ControlOutput, RecordBlock, check_sized, policy_inputs, run_kernel
+from mjlos.diagnostics import (
+    DIAGNOSTICS,
+    vector3,
+)
 from mjlos.errors import InputError
 from mjlos.fields import ahead_score, handover_weight, ugv_forward
 from mjlos.geometry import (
@@ -42,7 +45,7 @@ from mjlos.los import H_PRED as H
 from mjlos.los import assess, controller_table, cv_path, phi_pred, phi_pred_cv
 from mjlos.params import pack_params
 from mjlos.step import put_commands_and_los
-from mjlos.vec3 import add, norm, scale, sub
+from mjlos.vec3 import add, finite, norm, put, scale, sub
 from mjlos.viewpoint import spot
 
 __all__ = [
@@ -53,7 +56,6 @@ __all__ = [
     "cv_path",
     "mission_goal",
     "phi_pred",
-    "require",
 ]
 
 # One evaluated candidate command of a sampling baseline (DWA-LOS, VO-LOS).
@@ -69,14 +71,6 @@ CANDIDATE = np.dtype(
     ],
     align=True,
 )
-
-
-def require(obj, names: str, test, expected: str) -> None:
-    """:class:`InputError` naming the first of ``names`` whose value fails ``test``."""
-    for name in names.split():
-        v = getattr(obj, name)
-        if not test(v):
-            raise InputError(f"{type(obj).__name__}.{name}: expected {expected}, got {v!r}")
 
 
 def config_dtype(cls) -> np.dtype:
@@ -150,7 +144,7 @@ class LOSPredictor:
     def __call__(self, x_u, v_u, x_v, v_v) -> float:
         """Φ̄_pred of holding the velocities ``v_u``, ``v_v`` for ``H`` steps from ``x_u``, ``x_v``."""
         a, b, c, d = (
-            _vec(x, n) for x, n in ((x_u, "x_u"), (v_u, "v_u"), (x_v, "x_v"), (v_v, "v_v"))
+            vector3(x, n) for x, n in ((x_u, "x_u"), (v_u, "v_u"), (x_v, "x_v"), (v_v, "v_v"))
         )
         return float(_phi_pred_cv(a, b, c, d, self._table, self._pp, *self._scratch))
 
@@ -205,11 +199,6 @@ def path_clearance(path, tab, inflate: float, planar: bool) -> float:
 
 # --- diagnostics ------------------------------------------------------------------------------------
 @njit
-def _put(arr, v) -> None:
-    arr[0], arr[1], arr[2] = v[0], v[1], v[2]
-
-
-@njit
 def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
     """The :data:`~mjlos.diagnostics.DIAGNOSTICS` fields a baseline has: the commands, its
     preference ``f`` (APF: the force; VO: the desired velocity; DWA: 0), the UAV goal, the LOS
@@ -232,13 +221,8 @@ def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
             d.basis_v[r, c] = one
             d.m_u[r, c] = one
             d.m_v[r, c] = one
-    _put(d.viewpoint, (0.0 if p.fixed_uav_goal else p.lead, 0.0, p.altitude))
+    put(d.viewpoint, (0.0 if p.fixed_uav_goal else p.lead, 0.0, p.altitude))
     d.status = 0
-
-
-@njit
-def finite3(v) -> bool:
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
 
 @njit
@@ -247,7 +231,7 @@ def check_step_input(x_u_in, x_v_in):
     proposed step would return (1: not finite, 2: coincident; :data:`mjlos.diagnostics.STATUS`)."""
     x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
     x_v = (x_v_in[0], x_v_in[1], 0.0)
-    if not (finite3(x_u) and finite3(x_v)):
+    if not (finite(x_u) and finite(x_v)):
         return x_u, x_v, 1
     if x_u[0] == x_v[0] and x_u[1] == x_v[1] and x_u[2] == x_v[2]:
         return x_u, x_v, 2
@@ -255,16 +239,6 @@ def check_step_input(x_u_in, x_v_in):
 
 
 # --- the policy shell -------------------------------------------------------------------------------
-def _vec(x, name: str) -> np.ndarray:
-    try:
-        a = np.array(x, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected 3 finite numbers, got {x!r}") from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
-    return a
-
-
 class BaselinePolicy:
     """A baseline as a policy (``reset()``, ``step(x_u, x_v)``), like
     :class:`~mjlos.controller.Controller`: one compiled step per call, its carried state in a
@@ -305,6 +279,7 @@ class BaselinePolicy:
         self._c = pack_config(self.params)
         self._state = records(1, self.STATE)
         self._cand = records(max(self.n_candidates(self.params), 1), CANDIDATE)
+        self._records = RecordBlock()
         self.reset()
         self._args = self._extra_args()
         x = np.array([0.0, 0.0, 1.0])
@@ -347,17 +322,7 @@ class BaselinePolicy:
         UGV's position is taken on z = 0. :class:`InputError` for non-finite or coincident
         positions."""
         t0 = time.perf_counter()
-        out = records(1, DIAGNOSTICS)
-        if len(x_u) != 3 or len(x_v) != 3:
-            check_positions(x_u, x_v)  # raises, naming the bad one
+        out = self._records.next()
+        check_sized(x_u, x_v)
         args = (self._table, self._p, self._pp, self._c, *self._args, self._state, self._cand)
-        try:
-            status = self.kernel(x_u, x_v, *args, out)
-        except TypeError:  # not writable float64 vectors: convert (copy) and retry
-            x_u, x_v = (np.array(x) for x in check_positions(x_u, x_v))
-            status = self.kernel(x_u, x_v, *args, out)
-        if status:
-            raise_for_status(status, x_u, x_v)
-        rec = out[0]
-        rec["compute_time"] = time.perf_counter() - t0
-        return ControlOutput(out["v_u"][0], out["v_v"][0], Diagnostics(rec))
+        return run_kernel(self.kernel, x_u, x_v, args, out, t0)

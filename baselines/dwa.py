@@ -40,17 +40,15 @@ from mjlos.baselines.common import (
     check_step_input,
     cv_path,
     fill_record,
-    finite3,
     first_hit,
     mission_goal,
     path_clearance,
     phi_pred,
-    require,
 )
 
-from mjlos.config import check_fields
+from mjlos.config import check_fields, require
 from mjlos.jit import njit
-from mjlos.vec3 import dot, sub, unit
+from mjlos.vec3 import dot, finite, sub, unit
 from mjlos.viewpoint import near_table
 
 __all__ = ["DWA", "DWAConfig", "arc_step", "build", "rover_window", "uav_window"]
@@ -284,7 +282,7 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
                     pick_u = v
                     fb_u = False
     v_u = pick_u
-    if not (finite3(v_u) and finite3(v_v)):
+    if not (finite(v_u) and finite(v_v)):
         return 3
     s.started = True
     s.heading_v = heading

@@ -35,19 +35,17 @@ from mjlos.baselines.common import (
     check_step_input,
     cv_path,
     fill_record,
-    finite3,
     first_hit,
     hull_clearance,
     mission_goal,
     path_clearance,
     phi_pred,
-    require,
 )
 
-from mjlos.config import check_fields
+from mjlos.config import check_fields, require
 from mjlos.errors import InputError
 from mjlos.jit import njit
-from mjlos.vec3 import dot, norm, scale, sub
+from mjlos.vec3 import dot, finite, norm, scale, sub
 from mjlos.viewpoint import near_table
 
 __all__ = ["VO", "VOConfig", "build", "candidate_direction"]
@@ -184,7 +182,7 @@ def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> i
     v_v = (v_v[0], v_v[1], 0.0)
     v_u, f_u, fb_u, k = _choose(x_u, g_u, p.v_max_u, p.inflate_u, False, x_v, v_v, levels,
                                 tab, near_u, q, c, cand, k)  # fmt: skip
-    if not (finite3(v_u) and finite3(v_v)):
+    if not (finite(v_u) and finite(v_v)):
         return 3
     s.vel_u[0], s.vel_u[1], s.vel_u[2] = v_u
     s.fallback_v = fb_v

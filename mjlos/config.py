@@ -12,7 +12,14 @@ from dataclasses import dataclass, fields
 
 from mjlos.errors import InputError
 
-__all__ = ["MAX_NUMBER", "PAPER_OVERRIDES", "TABLE2_ANCHORS", "ControllerConfig", "check_fields"]
+__all__ = [
+    "MAX_NUMBER",
+    "PAPER_OVERRIDES",
+    "TABLE2_ANCHORS",
+    "ControllerConfig",
+    "check_fields",
+    "require",
+]
 
 TABLE2_ANCHORS = (0.0, 0.2, 0.5, 0.8, 0.99)
 
@@ -71,7 +78,9 @@ def check_fields(obj, choices: dict[str, tuple] | None = None) -> None:
                 )
 
 
-def _require(obj, names: str, test, expected: str) -> None:
+def require(obj, names: str, test, expected: str) -> None:
+    """:class:`InputError` naming the first of ``names`` (fields of ``obj``, None skipped) whose
+    value fails ``test``."""
     for name in names.split():
         v = getattr(obj, name)
         if v is not None and not test(v):
@@ -196,14 +205,14 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, _CHOICES)
-        _require(
+        require(
             self,
             "dt mu_u mu_v cruise_u cruise_v v_max_u v_max_v kappa kappa_c eps_c eps_los sigma_c "
             "eps_n eta delta_lambda delta_in delta_out gamma_scale away_taper beta gamma",
             lambda v: v > 0,
             "a number > 0",
         )
-        _require(
+        require(
             self,
             "buffer blockage_buffer lead handover_radius k_d tangent_bias k_l k_o lateral_step "
             "search_climb los_margin w_lead w_lateral w_climb w_move w_predict w_transit "
@@ -213,28 +222,28 @@ class ControllerConfig:
             lambda v: v >= 0,
             "a number >= 0",
         )
-        _require(self, "altitude", lambda v: 0 < v <= 1000, "a number in (0, 1000] m")
-        _require(self, "lead", lambda v: v <= 1000, "a number in [0, 1000] m")
-        _require(self, "leash_min", lambda v: 0 < v <= 1, "a number in (0, 1]")
-        _require(self, "barrier_rate", lambda v: 0 <= v <= 1, "a number in [0, 1]")
-        _require(self, "route_lookahead", lambda v: 0 < v <= 100, "a number in (0, 100] m")
-        _require(self, "route_resolution", lambda v: 0.05 <= v <= 5, "a number in [0.05, 5] m")
-        _require(self, "route_margin", lambda v: 0 < v <= 50, "a number in (0, 50] m")
-        _require(self, "route_weight", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
-        _require(self, "route_shade", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
-        _require(self, "detour_after", lambda v: 0 <= v <= 60, "a number in [0, 60] s")
-        _require(self, "detour_speed", lambda v: 0 <= v <= 10, "a number in [0, 10] m/s")
-        _require(self, "detour_far", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
-        _require(self, "detour_lookahead", lambda v: 0 < v <= 50, "a number in (0, 50] m")
-        _require(self, "detour_border", lambda v: 0 < v <= 100, "a number in (0, 100] m")
-        _require(self, "detour_replan", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
-        _require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
-        _require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
-        _require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
-        _require(self, "predict_steps", lambda v: 1 <= v <= 64, "an integer in [1, 64]")
-        _require(self, "pace_steps", lambda v: 0 <= v <= 64, "an integer in [0, 64]")
-        _require(self, "transit_points", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
-        _require(self, "predict_dt", lambda v: 0 < v <= 5, "a number in (0, 5] s")
+        require(self, "altitude", lambda v: 0 < v <= 1000, "a number in (0, 1000] m")
+        require(self, "lead", lambda v: v <= 1000, "a number in [0, 1000] m")
+        require(self, "leash_min", lambda v: 0 < v <= 1, "a number in (0, 1]")
+        require(self, "barrier_rate", lambda v: 0 <= v <= 1, "a number in [0, 1]")
+        require(self, "route_lookahead", lambda v: 0 < v <= 100, "a number in (0, 100] m")
+        require(self, "route_resolution", lambda v: 0.05 <= v <= 5, "a number in [0.05, 5] m")
+        require(self, "route_margin", lambda v: 0 < v <= 50, "a number in (0, 50] m")
+        require(self, "route_weight", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
+        require(self, "route_shade", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
+        require(self, "detour_after", lambda v: 0 <= v <= 60, "a number in [0, 60] s")
+        require(self, "detour_speed", lambda v: 0 <= v <= 10, "a number in [0, 10] m/s")
+        require(self, "detour_far", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
+        require(self, "detour_lookahead", lambda v: 0 < v <= 50, "a number in (0, 50] m")
+        require(self, "detour_border", lambda v: 0 < v <= 100, "a number in (0, 100] m")
+        require(self, "detour_replan", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
+        require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
+        require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
+        require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
+        require(self, "predict_steps", lambda v: 1 <= v <= 64, "an integer in [1, 64]")
+        require(self, "pace_steps", lambda v: 0 <= v <= 64, "an integer in [0, 64]")
+        require(self, "transit_points", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
+        require(self, "predict_dt", lambda v: 0 < v <= 5, "a number in (0, 5] s")
         if self.delta_in >= self.delta_out:
             raise InputError(
                 f"ControllerConfig.delta_in: expected < delta_out={self.delta_out}, got {self.delta_in}"

@@ -13,7 +13,13 @@ from typing import NamedTuple
 import numpy as np
 
 from mjlos.config import ControllerConfig
-from mjlos.diagnostics import DIAGNOSTICS, Diagnostics, check_positions, raise_for_status
+from mjlos.diagnostics import (
+    DIAGNOSTICS,
+    Diagnostics,
+    check_positions,
+    raise_for_status,
+    vector3,
+)
 from mjlos.errors import InputError
 from mjlos.geometry import Cylinders, check_outside
 from mjlos.jit import pin, records
@@ -23,7 +29,7 @@ from mjlos.params import pack_params
 from mjlos.route import plan_route, route_clear
 from mjlos.step import STATE, controller_step
 
-__all__ = ["ControlOutput", "Controller", "policy_inputs"]
+__all__ = ["ControlOutput", "Controller", "RecordBlock", "policy_inputs", "run_kernel"]
 
 _BLOCK = 512  # diagnostics records allocated at a time
 _NO_ROUTE = np.zeros((0, 3))  # (the compiled step then aims straight at the goal)
@@ -36,14 +42,52 @@ class ControlOutput(NamedTuple):
 
 
 def _goal(g, name: str) -> np.ndarray:
-    try:
-        a = np.array(g, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name}: expected 3 finite numbers, got {g!r}") from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
+    a = vector3(g, name)
     a.setflags(write=False)
     return a
+
+
+class RecordBlock:
+    """One-record slices of :data:`~mjlos.diagnostics.DIAGNOSTICS` for each step, handed out from
+    blocks (allocating a structured array costs more than a step); a slice stays valid."""
+
+    def __init__(self, size: int = _BLOCK):
+        self._size = size
+        self._block = records(size, DIAGNOSTICS)
+        self._next = 0
+
+    def next(self) -> np.ndarray:
+        if self._next == self._size:
+            self._block = records(self._size, DIAGNOSTICS)
+            self._next = 0
+        self._next += 1
+        return self._block[self._next - 1 : self._next]
+
+
+def check_sized(x_u, x_v) -> None:
+    """Both positions have three entries, or the :class:`InputError` naming the bad one."""
+    try:
+        sized = len(x_u) == 3 and len(x_v) == 3
+    except TypeError:  # a scalar, None
+        sized = False
+    if not sized:
+        check_positions(x_u, x_v)  # raises, naming the bad one
+
+
+def run_kernel(kernel, x_u, x_v, args: tuple, out: np.ndarray, t0: float) -> ControlOutput:
+    """A policy's compiled step ``kernel(x_u, x_v, *args, out)``: positions that are not writable
+    float64 vectors converted and retried, a nonzero status raised as the :class:`InputError`
+    naming it, the compute time since ``t0`` stamped into the record."""
+    try:
+        status = kernel(x_u, x_v, *args, out)
+    except TypeError:  # not writable float64 vectors: convert (copy) and retry
+        x_u, x_v = (np.array(x) for x in check_positions(x_u, x_v))
+        status = kernel(x_u, x_v, *args, out)
+    if status:
+        raise_for_status(status, x_u, x_v)
+    rec = out[0]
+    rec["compute_time"] = time.perf_counter() - t0
+    return ControlOutput(out["v_u"][0], out["v_v"][0], Diagnostics(rec))
 
 
 def _check_cylinders(obstacles) -> None:
@@ -106,8 +150,7 @@ class Controller:
         self._params = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v, height_v)
         self._state = records(1, STATE)
         self.reset()
-        self._block = records(_BLOCK, DIAGNOSTICS)
-        self._next = 0
+        self._records = RecordBlock()
         x = np.zeros(3)
         out = records(1, DIAGNOSTICS)
         self._route = _NO_ROUTE
@@ -171,31 +214,8 @@ class Controller:
         coincident positions.
         """
         t0 = time.perf_counter()
-        out = self._record()
-        try:
-            sized = len(x_u) == 3 and len(x_v) == 3
-        except TypeError:  # a scalar, None
-            sized = False
-        if not sized:
-            check_positions(x_u, x_v)  # raises, naming the bad one
+        out = self._records.next()
+        check_sized(x_u, x_v)
         if self.config.route and not len(self._route):
             self._plan(check_positions(x_u, x_v)[1])
-        try:
-            status = controller_step(x_u, x_v, *self.compiled_args(), out)
-        except TypeError:  # not writable float64 vectors: convert (copy) and retry
-            x_u, x_v = (np.array(x) for x in check_positions(x_u, x_v))
-            status = controller_step(x_u, x_v, *self.compiled_args(), out)
-        if status:
-            raise_for_status(status, x_u, x_v)
-        rec = out[0]
-        rec["compute_time"] = time.perf_counter() - t0
-        return ControlOutput(out["v_u"][0], out["v_v"][0], Diagnostics(rec))
-
-    def _record(self) -> np.ndarray:
-        """A fresh one-record slice for the next step's diagnostics (records are handed out from
-        blocks: allocating a structured array costs more than a step)."""
-        if self._next == len(self._block):
-            self._block = records(_BLOCK, DIAGNOSTICS)
-            self._next = 0
-        self._next += 1
-        return self._block[self._next - 1 : self._next]
+        return run_kernel(controller_step, x_u, x_v, self.compiled_args(), out, t0)

@@ -19,6 +19,7 @@ __all__ = [
     "Diagnostics",
     "check_positions",
     "raise_for_status",
+    "vector3",
 ]
 
 _F, _B, _I = np.float64, np.bool_, np.int64
@@ -103,6 +104,17 @@ class Diagnostics:
 
 for _name in DIAGNOSTICS.names:
     setattr(Diagnostics, _name, _field(_name))
+
+
+def vector3(x, name: str) -> np.ndarray:
+    """``x`` as a new float array of 3 finite numbers, or :class:`InputError` naming ``name``."""
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name}: expected 3 finite numbers, got {x!r}") from None
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
+    return a
 
 
 def check_positions(x_u, x_v) -> tuple[np.ndarray, np.ndarray]:

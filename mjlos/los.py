@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import uint64
 
-from mjlos.errors import InputError
+from mjlos.diagnostics import vector3
 from mjlos.geometry import (
     CX,
     CY,
@@ -339,10 +339,5 @@ def assess_los(x_u, x_v, obstacles: Cylinders, config) -> LOSAssessment:
 
 
 def _vec(x, name: str) -> tuple:
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected 3 finite numbers, got {x!r}") from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise InputError(f"{name}: expected 3 finite numbers, got {a.tolist()}")
+    a = vector3(x, name)
     return (float(a[0]), float(a[1]), float(a[2]))

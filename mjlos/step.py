@@ -29,7 +29,7 @@ from mjlos.jit import njit
 from mjlos.los import assess, phi_pred_cv
 from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
 from mjlos.route import plan_path, route_carrot, route_clear, segment_gap
-from mjlos.vec3 import add, dot, norm, scale, sub
+from mjlos.vec3 import add, dot, finite, norm, put, scale, sub
 from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
 __all__ = [
@@ -70,11 +70,6 @@ STATE = np.dtype(
 
 
 @njit
-def _put(arr, v) -> None:
-    arr[0], arr[1], arr[2] = v[0], v[1], v[2]
-
-
-@njit
 def _put_basis(arr, e1, e2, e3) -> None:
     for r in range(3):
         arr[r, 0], arr[r, 1], arr[r, 2] = e1[r], e2[r], e3[r]
@@ -84,22 +79,17 @@ def _put_basis(arr, e1, e2, e3) -> None:
 def put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los) -> None:
     """The fields every policy's record shares: the commands, the fields they came from, the
     UAV goal and the LOS assessment of the state (a :class:`mjlos.los.LOSValues`)."""
-    _put(d.v_u, v_u)
-    _put(d.v_v, v_v)
-    _put(d.f_u, f_u)
-    _put(d.f_v, f_v)
-    _put(d.goal_u, g_u)
+    put(d.v_u, v_u)
+    put(d.v_v, v_v)
+    put(d.f_u, f_u)
+    put(d.f_v, f_v)
+    put(d.goal_u, g_u)
     d.phi_los = los.phi_los
     d.phi_bar = los.phi_bar
     d.delta_los_min = los.delta_los_min
     d.sigma_blk = los.sigma_blk
     d.d_min_u = los.d_min_u
     d.d_min_v = los.d_min_v
-
-
-@njit
-def _finite(v) -> bool:
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
 
 
 @njit
@@ -177,7 +167,7 @@ def keep_detour(s, path, seg: int, g_u, fresh: bool) -> None:
         return
     if fresh:
         s.detour_path[:k] = path
-        _put(s.detour_goal, g_u)
+        put(s.detour_goal, g_u)
     s.detour_len = k
     s.detour_seg = seg
 
@@ -219,7 +209,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     d = out[0]
     x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
     x_v = (x_v_in[0], x_v_in[1], 0.0)  # the UGV lives on z = 0
-    if not (_finite(x_u) and _finite(x_v)):
+    if not (finite(x_u) and finite(x_v)):
         return 1
     if x_u[0] == x_v[0] and x_u[1] == x_v[1] and x_u[2] == x_v[2]:
         return 2
@@ -319,7 +309,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         phi_p = phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, np.empty(n))
         lam = eigenvalues(phi_p, anchors, p.eta, p.delta_lambda)
         v_u, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
-    if not (_finite(v_u) and _finite(v_v)):
+    if not (finite(v_u) and finite(v_v)):
         return 3
 
     s.route_seg = seg
@@ -332,10 +322,10 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     s.vp_index[0], s.vp_index[1], s.vp_index[2] = vp[3]
     s.blocked_time = blocked_time
     s.clear_time = clear_time
-    _put(s.goal_offset, goal_offset)
+    put(s.goal_offset, goal_offset)
     s.goal_set = not p.fixed_uav_goal
-    _put(s.v_v, v_v)
-    _put(s.v_u, v_u)
+    put(s.v_v, v_v)
+    put(s.v_u, v_u)
     s.v_set = True
     e_u = sub(x_u, g_u)
     e_v = sub(x_v, goal_v)
@@ -348,15 +338,15 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     d.sigma_f = sigma_f
     d.lead = ahead_score(x_u, x_v, t_hat)
     d.e_d = e_d
-    _put(d.eig_u, (lam[0], lam[1], lam[2]))
-    _put(d.eig_v, (lam[3], lam[4], 1.0))
+    put(d.eig_u, (lam[0], lam[1], lam[2]))
+    put(d.eig_v, (lam[3], lam[4], 1.0))
     _put_basis(d.basis_u, e_u1, e_u2, e_u3)
     _put_basis(d.basis_v, e_v1, e_v2, e_v3)
     modulation_matrix_into(e_u1, e_u2, e_u3, lam[0], lam[1], lam[2], d.m_u)
     modulation_matrix_into(e_v1, e_v2, e_v3, lam[3], lam[4], 1.0, d.m_v)
     d.fallback_u = fb_u
     d.fallback_v = fb_v
-    _put(d.viewpoint, (vp[0], vp[1], vp[2]))
+    put(d.viewpoint, (vp[0], vp[1], vp[2]))
     d.vp_feasible = vp[4]
     d.vp_clearance = vp[5]
     d.vp_candidates = vp[6]

@@ -9,7 +9,7 @@ import math
 
 from mjlos.jit import njit
 
-__all__ = ["add", "cross", "dot", "norm", "scale", "sub", "unit"]
+__all__ = ["add", "cross", "dot", "finite", "norm", "put", "scale", "sub", "unit"]
 
 
 @njit
@@ -49,3 +49,15 @@ def unit(a, fallback):
     if n <= 1e-12:
         return (fallback[0], fallback[1], fallback[2])
     return (a[0] / n, a[1] / n, a[2] / n)
+
+
+@njit
+def finite(a) -> bool:
+    """Are all three components finite?"""
+    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+
+
+@njit
+def put(arr, a) -> None:
+    """Write the 3-vector ``a`` into the array ``arr`` (a record's (3,) field)."""
+    arr[0], arr[1], arr[2] = a[0], a[1], a[2]

@@ -187,9 +187,7 @@ class Reconnaissance(base.Task):
         self._x = (x_u, x_v)
         vals = np.empty(_N_SCALARS + 2 * 5 * self.k_nearest)
         a = self._assessor
-        if _observe(
-            x_u, x_v, a._table, a._params, a._out, a._dmin, a._w, self._table, self._goals, vals
-        ):
+        if _observe(x_u, x_v, *a.compiled_args, self._table, self._goals, vals):
             a.update(x_u, x_v)  # raises the InputError naming the non-finite position
         self._vals = vals
         self._ray_clear = physics.los_ray()

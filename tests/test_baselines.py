@@ -558,3 +558,15 @@ def test_docs_python_block_runs():
     assert blocks
     for code in blocks:
         exec(compile(code, "docs/baselines.md", "exec"), {"__name__": "__docs__"})
+
+
+@pytest.mark.parametrize("cls", [APF, DWA, VO, Controller])
+@pytest.mark.parametrize("bad", [None, 3.0, [1.0, 2.0], [0.0, float("nan"), 1.0]])
+def test_every_policy_refuses_a_bad_position_in_one_line(cls, bad, dense0):
+    """The policies share one checked call (``mjlos.controller.run_kernel``): a position that
+    is not 3 finite numbers is an InputError naming ``x_u``, not a TypeError from inside."""
+    pol = cls.from_world(dense0, ControllerConfig())
+    with pytest.raises(InputError, match="x_u"):
+        pol.step(bad, dense0.start_v)
+    out = pol.step(dense0.start_u, dense0.start_v)  # and it still steps
+    assert np.all(np.isfinite(out.v_u)) and out.diagnostics.status == 0
