@@ -47,6 +47,7 @@ __all__ = [
     "Column",
     "Sweep",
     "SweepResult",
+    "fmt_rate",
     "run_sweep",
     "summarize",
     "summary_markdown",
@@ -463,7 +464,7 @@ def _fmt_mean(c: dict) -> str:
     return f"{v:.{d}f} ± {half:.{d}f}"
 
 
-def _fmt_rate(c: dict) -> str:
+def fmt_rate(c: dict) -> str:
     if c.get("value") is None:
         return "–"
     return f"{100 * c['value']:.0f} % [{100 * c['lo']:.0f}, {100 * c['hi']:.0f}]"
@@ -508,7 +509,7 @@ def summary_markdown(
     head = ["method", "runs", "errors", *(c.label for c in shown)]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, e in summary["methods"].items():
-        cells = [_fmt_rate(e["columns"][c.name]) if c.kind == "rate" else _fmt_mean(e["columns"][c.name])
+        cells = [fmt_rate(e["columns"][c.name]) if c.kind == "rate" else _fmt_mean(e["columns"][c.name])
                  for c in shown]  # fmt: skip
         lines.append("| " + " | ".join([name, str(e["runs"]), str(e["errors"]), *cells]) + " |")
     diffs = {n: e["vs_reference"] for n, e in summary["methods"].items() if "vs_reference" in e}

@@ -488,7 +488,8 @@ def test_closed_loop_smoke_in_a_dense_world(dense0, trajectories, name):
     assert m["collisions"] == 0 and not m["stalled"]
     floor = 1.0 if name == "apf" else pol.config.buffer - 1e-9
     assert min(m["min_clearance_m_uav"], m["min_clearance_m_ugv"]) >= floor
-    assert 5.0 < m["lead_m_median"] < 10.0
+    assert m["lead_m_median"] < 10.0
+    assert m["lead_m_median"] == pytest.approx({"apf": 9.3, "dwa": 7.0, "vo": 7.7}[name], abs=0.5)
 
 
 def test_apf_stalls_in_a_local_minimum_between_two_cylinders():

@@ -25,14 +25,15 @@ def _study(fidelity, method, seeds):
 
 
 @pytest.mark.parametrize(
-    ("fidelity", "los_mean", "los_min"), [("kinematic", 0.99, 0.95), ("dynamic", 0.99, 0.97)]
+    ("fidelity", "los_mean", "los_min", "clearance"),
+    [("kinematic", 0.999, 0.999, 0.5), ("dynamic", 0.998, 0.99, 0.3)],
 )
-def test_proposed_dense_seeds_0_19(fidelity, los_mean, los_min):
+def test_proposed_dense_seeds_0_19(fidelity, los_mean, los_min, clearance):
     """The forward mission (10 m ahead at 20 m) in MuJoCo: both goals on every seed, no contact
-    with an obstacle at any substep, no exact collision, a median lead >= 8 m, and LOS by the
-    ray on ``los_mean`` of the steps (``los_min`` on every seed), and a hull clearance of at
-    least 0.1 m (the dynamic quadrotor answers late; measured: LOS 99.9 %, worst seed 99.2 %,
-    least UAV clearance 0.35 m)."""
+    with an obstacle at any substep, no exact collision, a median lead >= 8 m, LOS by the ray on
+    ``los_mean`` of the steps (``los_min`` on every seed) and a least hull clearance of
+    ``clearance``, pinned just under what was measured: kinematic LOS 100 % on every seed and
+    0.53 m; dynamic (the quadrotor answers late) 99.90 %, worst seed 99.17 %, 0.35 m."""
     rows = _study(fidelity, "proposed", range(20))
     failures = [f"seed {r['seed']}: {r['failure']}" for r in rows if r["failure"]]
     assert sum(r["collisions_contact"] for r in rows) == 0, failures
@@ -42,7 +43,7 @@ def test_proposed_dense_seeds_0_19(fidelity, los_mean, los_min):
     los = np.array([r["los_fraction_ray"] for r in rows])
     assert los.mean() >= los_mean and los.min() >= los_min, los
     assert np.median([r["lead_m_median"] for r in rows]) >= 8.0
-    assert min(min(r["min_clearance_m_uav"], r["min_clearance_m_ugv"]) for r in rows) >= 0.1
+    assert min(min(r["min_clearance_m_uav"], r["min_clearance_m_ugv"]) for r in rows) >= clearance
 
 
 def test_paper_mode_in_mujoco_collides():

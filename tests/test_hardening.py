@@ -322,8 +322,14 @@ def test_mujoco_gl_troubles_only_where_rendering_is_needed(tmp_path, backend):
         assert errors == [
             "mjlos video: error: MUJOCO_GL: expected one of egl, osmesa, glfw to render, got 'bogus'"
         ]
-    else:  # a valid name: it renders, or says in one line why not
-        assert "video 0" in r.stdout or "video 2" in r.stdout
+    elif backend == "EGL":  # any case; Mesa's EGL renders on CPUs (CI's machine too)
+        assert "video 0" in r.stdout, r.stderr
+        assert (tmp_path / "v.mp4").stat().st_size > 0
+    else:  # osmesa: renders where libOSMesa is installed, else says so in one line
+        errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
+        assert "video 0" in r.stdout or (
+            "video 2" in r.stdout and len(errors) == 1 and "osmesa" in errors[0].lower()
+        ), r.stderr
 
 
 class _FullDisk:

@@ -36,17 +36,19 @@ def test_table1_turning_points_and_many_seeds(capsys):
     assert (cfg.reference, cfg.v_max_u, cfg.v_max_v, cfg.cruise_u) == ("centroid", 10.0, 8.0, 10.0)
 
 
-def test_table4_reports_missing_methods_and_runs_the_rest(tmp_path, capsys):
+def test_table4_reports_missing_methods_and_runs_the_rest(tmp_path, capsys, monkeypatch):
+    """Every baseline is registered, so one is taken out here: it is reported missing, never
+    faked, and the others run."""
+    monkeypatch.delitem(METHODS, "vo")
     out = tmp_path / "t4"
     assert main(["reproduce", "table4", "--seeds", "0-2", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "| Proposed |" in text and "(275.22)" in text and "(462)" in text
-    missing = [m for m in ("apf", "dwa", "vo") if m not in METHODS]
-    for m in missing:
-        assert rp.TABLE4_METHODS[m] in text and "missing (" in text
+    assert rp.TABLE4_METHODS["vo"] in text and "missing (" in text
     r = rp.table4(out, seeds=range(3))  # the same sweep folder: every run kept
-    assert r["missing"] == missing
+    assert r["missing"] == ["vo"]
     assert r["many"]["proposed"]["steps"]["n"] == 3
+    assert all(r["many"][m]["steps"]["n"] == 3 for m in ("apf", "dwa"))
     assert (out / "rows.csv").exists()
 
 

@@ -149,6 +149,7 @@ def test_the_same_code_runs_as_plain_python(dense0, cfg):
     assert r.returncode == 0, r.stderr[-2000:]
     slow = np.array(json.loads(r.stdout))
     ctl = Controller.from_world(dense0, ControllerConfig(**cfg))
+    assert slow.shape == (len(states), 8)
     for s, want in zip(states, slow):
         o = ctl.step(s[:3], s[3:])
         got = np.concatenate([o.v_u, o.v_v, [o.diagnostics.phi_bar, o.diagnostics.sigma_blk]])

@@ -54,6 +54,7 @@ def test_topview_artists(world, arrays):
 def test_lost_stretches_match_the_verdict(world, arrays):
     lost = ~arrays["los_ray"]
     spans = figures.los_lost_spans(arrays["los_ray"])
+    assert spans  # the fixture's run loses the link (steps 79-122)
     assert sum(e - s for s, e in spans) == lost.sum()
     for s, e in spans:
         assert lost[s:e].all() and (s == 0 or not lost[s - 1]) and (e == len(lost) or not lost[e])
@@ -90,6 +91,7 @@ def test_eigen_figure_follows_eq38_and_table2(arrays):
     markers = [
         ln for ln in ax.lines if ln.get_marker() == "o" and len(ln.get_xdata()) == len(anchors)
     ]
+    assert len(markers) == 5  # Table 2's five eigenvalue columns
     for j, ln in enumerate(markers):
         np.testing.assert_allclose(ln.get_xdata(), anchors)
         np.testing.assert_allclose(ln.get_ydata(), table2[:, j])

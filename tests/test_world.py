@@ -127,8 +127,9 @@ def test_impossible_packing_is_a_clear_error():
 
 def test_every_seed_gives_a_world_and_the_fallbacks_are_deterministic():
     """Seeds that needed the grid fallback (or a redraw) still give one world per seed, twice the
-    same; a tight packing forces the fallback here."""
+    same; a tight packing forces the fallback here (seed 4 is drawn again)."""
     cfg = WorldConfig(n_obstacles=52, max_tries=64)
+    assert sample_world(cfg, 4).meta["attempt"] >= 1
     for s in range(5):
         a, b = sample_world(cfg, s), sample_world(cfg, s)
         assert len(a.obstacles) == 52

@@ -22,6 +22,7 @@ from mjlos.tools.common import dump_json, parse_seeds
 
 from mjlos import reproduce as rp
 from mjlos.backends import BACKENDS, check_backend
+from mjlos.compare import fmt_rate
 from mjlos.errors import InputError
 from mjlos.study import FIDELITIES
 from mjlos.world import PRESETS
@@ -38,12 +39,6 @@ def _ci(c: dict, d: int = 2, scale: float = 1.0) -> str:
     if c.get("lo") is None:
         return f"{scale * c['value']:.{d}f}"
     return f"{scale * c['value']:.{d}f} ± {scale * (c['hi'] - c['lo']) / 2:.{d}f}"
-
-
-def _rate(c: dict) -> str:
-    if c.get("value") is None:
-        return "–"
-    return f"{100 * c['value']:.0f} % [{100 * c['lo']:.0f}, {100 * c['hi']:.0f}]"
 
 
 def _table1(r: dict) -> None:
@@ -64,7 +59,7 @@ def _table1(r: dict) -> None:
               f"{100 * p['decelerating']:.0f} % of its turns")  # fmt: skip
     for v, m in r.get("many", {}).items():
         print(f"ours {v.upper()}, {m['seeds']} seeds, {m['turns']} turns: mean change "
-              f"{_ci(m['change_pct'], 1)} %, decelerating at {_rate(m['decelerating'])} of turns")  # fmt: skip
+              f"{_ci(m['change_pct'], 1)} %, decelerating at {fmt_rate(m['decelerating'])} of turns")  # fmt: skip
 
 
 def _table2(r: dict) -> None:
@@ -110,7 +105,7 @@ def _table4(r: dict) -> None:
             print(
                 f"| {name} | "
                 + " | ".join(cells)
-                + f" | {_rate(e['success'])} | {_ci(e['los_exact'], 4)} |"
+                + f" | {fmt_rate(e['success'])} | {_ci(e['los_exact'], 4)} |"
             )
     if r["missing"]:
         print(f"not registered yet (reported missing, not faked): {', '.join(r['missing'])}")

@@ -164,19 +164,22 @@ def main(
                 logger.log_world(world)
             ep = run(world, opts, logger.on_step(opts.config.dt) if logger is not None else None)
             save(ep, out)
+            # the run as saved, read once for what shows it (recording, replay, video)
+            wanted = logger is not None or rerun_wanted(args) or args.video_config is not None
+            saved = load_run(out) if wanted else None
             if logger is not None:
                 logger.flush()
-                logger.log_properties(load_run(out).properties())
+                logger.log_properties(saved.properties())
         finally:
             rerun_teardown(args, rec)
         if rerun_wanted(args) and not live:  # --save: the whole run at once, after it
             rec = rerun_setup(args, world)
             try:
-                replay_run(load_run(out), rec)
+                replay_run(saved, rec)
             finally:
                 rerun_teardown(args, rec)
         if args.video_config is not None:
-            render_run(load_run(out), args.video, args.video_config, progress=not args.json)
+            render_run(saved, args.video, args.video_config, progress=not args.json)
         m = ep.metrics
         if args.json:
             print(dump_json(m))
