@@ -298,6 +298,14 @@ class Assessor:
         pin(assess_into, np.zeros(3), np.zeros(3), self._table, self._params, self._out,
             self._dmin, self._w)  # fmt: skip
 
+    def set_obstacles(self, obstacles: Cylinders) -> None:
+        """Assess against ``obstacles`` from now on (the set changed; the configuration stays)."""
+        self.obstacles = obstacles
+        self._table, self._order = controller_table(obstacles)
+        if len(self._dmin) != len(obstacles):
+            self._dmin = np.empty(len(obstacles))
+            self._w = np.empty(len(obstacles))
+
     @property
     def compiled_args(self) -> tuple:
         """``(table, params, record, delta_min, weights)``: what :func:`assess_into` takes after

@@ -278,9 +278,11 @@ def _runs(mask: np.ndarray) -> list[int]:
 
 
 def failure_cause(
-    traj, world, metrics: dict, radius_u: float = 0.0, radius_v: float = 0.0, height_v: float = 0.0
-) -> str:
-    """A one-line cause for an episode that collided, stalled or missed a goal ('' if fine)."""
+    traj, world, metrics: dict, radius_u: float = 0.0, radius_v: float = 0.0, height_v: float = 0.0,
+    goal_tol: float = 1.0,
+) -> str:  # fmt: skip
+    """A one-line cause for an episode that collided, stalled or missed a goal ('' if fine);
+    ``goal_tol`` [m] as :func:`episode_metrics` took it."""
     causes = []
     x_v = traj.x_v * [1.0, 1.0, 0.0]
     if metrics["collisions"]:
@@ -297,7 +299,7 @@ def failure_cause(
                     f"(r = {c.radii[i]:.1f} m) at step {k} (x = {np.round(x[k], 1).tolist()})"
                 )
     dist_v = np.linalg.norm(world.goal_v[:2] - x_v[:, :2], axis=1)
-    away = (np.linalg.norm(traj.x_u - world.goal_u, axis=1) > 1.0) | (dist_v > 1.0)
+    away = (np.linalg.norm(traj.x_u - world.goal_u, axis=1) > goal_tol) | (dist_v > goal_tol)
     for a, b in stall_windows(traj.x_u, x_v, away, traj.dt)[:1]:
         obs = world.obstacles_at(float(traj.t[a]))
         los = "clear" if los_clear(traj.x_u[a : a + 1], x_v[a : a + 1], obs)[0] else "blocked"
@@ -313,7 +315,7 @@ def failure_cause(
             ("UGV", x_v, world.goal_v, True),
         ):
             dist = float(np.linalg.norm(x[-1] - g))
-            if dist <= 1.0:
+            if dist <= goal_tol:
                 continue
             tail = x[-min(50, len(x)) :]
             speed = path_length(tail) / max(len(tail) - 1, 1) / traj.dt

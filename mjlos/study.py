@@ -185,7 +185,7 @@ def run(
         fidelity=opts.fidelity,
         **keys,
     )
-    m["failure"] = failure_cause(traj, world, m, r_u, r_v, h_v)
+    m["failure"] = failure_cause(traj, world, m, r_u, r_v, h_v, opts.goal_tol)
     return Episode(world, opts, traj, m)
 
 

@@ -74,6 +74,11 @@ class TaskPlant(_MuJoCoPlant):
     def _physics(self) -> LOSPhysics:
         return self.env.physics
 
+    def set_obstacles(self, scene) -> None:
+        """As the bare physics, and the task's observation follows the new set too."""
+        super().set_obstacles(scene)
+        self.env.task.set_obstacles(scene.obstacles)
+
     def reset(self):
         self._reset_counters()
         self._ts = self.env.reset()

@@ -161,7 +161,16 @@ class Reconnaissance(base.Task):
             (k, specs.Array(shape=v, dtype=np.float64, name=k)) for k, v in shapes.items()
         )
 
+    def set_obstacles(self, obstacles) -> None:
+        """The obstacles as they are now (some appeared or moved: :class:`mjlos.scenarios.Scene`,
+        placed in the physics by the plant): the next observation's LOS assessment and nearest
+        obstacles are of these. A reset goes back to the world's."""
+        self._assessor.set_obstacles(obstacles)
+        self._table = obstacles.table()
+
     def initialize_episode(self, physics: LOSPhysics) -> None:
+        if self._assessor.obstacles is not self.world.obstacles:
+            self.set_obstacles(self.world.obstacles)
         physics.reset_to_start()
         self.contact_steps = 0
         self.contact = False

@@ -192,3 +192,33 @@ def test_a_study_of_a_world_that_changes_resumes(tmp_path):
     assert reused == [True]
     assert again[0]["run_key"] == first[0]["run_key"]
     assert first[0]["world_key"] == run(world_for(0), opts).metrics["world_key"]
+
+
+def test_the_task_observation_follows_the_obstacles_that_appear():
+    """Once the sudden occluder stands between the vehicles, the task's observed Φ̄ and nearest
+    obstacles are those of the current set (an assessor of it says so), not of the world at
+    t = 0; a reset goes back to the world's."""
+    from mjlos.tasks import make_environment
+    from mjlos.tasks.plants import TaskPlant
+
+    from mjlos.los import Assessor
+
+    w, _ = scenario("sudden_occluder", "dense", 0, FORWARD)
+    cfg = FORWARD.config()
+    plant = TaskPlant(make_environment(w, "kinematic", cfg, max_steps=50))
+    x_u, x_v = plant.reset()
+    scene = Scene(w)
+    appear = max(m.appear for m in w.motions)
+    assert scene.update(appear, x_u, x_v)
+    plant.set_obstacles(scene)
+    x_u, x_v = plant.apply(np.zeros(3), np.zeros(3))
+    obs = plant._ts.observation
+    now = Assessor(scene.obstacles, cfg).record(x_u, x_v)
+    before = Assessor(w.obstacles, cfg).record(x_u, x_v)
+    assert obs["los_phi_bar"][0] == pytest.approx(now["phi_bar"], rel=1e-12)
+    assert abs(now["phi_bar"] - before["phi_bar"]) > 0.05  # the occluder matters here
+    assert obs["los_ray_clear"][0] == 0.0  # the ray sees it too
+    plant.reset()
+    again = plant._ts.observation
+    start = Assessor(w.obstacles, cfg).record(again["uav_position"], again["rover_position"])
+    assert again["los_phi_bar"][0] == pytest.approx(start["phi_bar"], rel=1e-12)
