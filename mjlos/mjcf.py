@@ -27,6 +27,7 @@ __all__ = [
     "VehicleSizes",
     "build_spec",
     "obstacle_name",
+    "start_yaw",
     "to_xml",
     "vehicle_sizes",
 ]
@@ -138,10 +139,15 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
     return spec
 
 
+def start_yaw(world: World) -> float:
+    """The rover's heading at the start [rad]: towards its goal (0 when it starts there)."""
+    heading = world.goal_v[:2] - world.start_v[:2]
+    return math.atan2(heading[1], heading[0]) if np.any(heading) else 0.0
+
+
 def _attach_vehicles(spec: mujoco.MjSpec, world: World, fidelity: str) -> float:
     """Attach both vehicles at their starts; returns the start heading (yaw, rad)."""
-    heading = world.goal_v[:2] - world.start_v[:2]
-    yaw = math.atan2(heading[1], heading[0]) if np.any(heading) else 0.0
+    yaw = start_yaw(world)
     for prefix, start, fname in (
         (UAV_PREFIX, world.start_u, f"uav_{fidelity}.xml"),
         (ROVER_PREFIX, world.start_v, f"rover_{fidelity}.xml"),

@@ -166,8 +166,9 @@ class LOSPhysics(Physics):
     def _touches_obstacle(self) -> bool:
         of = self._obstacle_of
         c = self._d.contact
+        g1, g2 = c.geom1, c.geom2  # each attribute read builds a view: once, not per contact
         for k in range(self._d.ncon):
-            if of[c.geom1[k]] >= 0 or of[c.geom2[k]] >= 0:
+            if of[g1[k]] >= 0 or of[g2[k]] >= 0:
                 return True
         return False
 

@@ -29,13 +29,11 @@ def bench_video(
 ) -> list[dict]:
     """Frames per second rendering ``frames`` frames of ``run_dir`` to mp4, per size and shadows."""
     from mjlos.viz.rundir import load_run
-    from mjlos.viz.video import VideoConfig, render_run
+    from mjlos.viz.video import VideoConfig, frame_steps, render_run
 
     run = load_run(run_dir)
     stride = max(1, len(run.arrays["t"]) // frames)
-    n = len(
-        np.unique(np.append(np.arange(0, len(run.arrays["t"]), stride), len(run.arrays["t"]) - 1))
-    )
+    n = len(frame_steps(len(run.arrays["t"]), stride))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for w, h in sizes:

@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from mjlos.errors import InputError
-from mjlos.viz.rundir import check_arrays
+from mjlos.viz.rundir import check_arrays, los_verdict
 
 __all__ = [
     "KINDS",
@@ -44,13 +44,6 @@ PHI_BAR, SIGMA_BLK = r"$\bar{\Phi}$", r"$\sigma_\mathrm{blk}$"
 
 
 # --- analysis helpers ----------------------------------------------------------------------------
-def _verdict(a: Mapping[str, np.ndarray]) -> np.ndarray | None:
-    for name in ("los_ray", "los_exact"):
-        if name in a:
-            return np.asarray(a[name]).astype(bool)
-    return None
-
-
 def los_lost_spans(clear: np.ndarray) -> list[tuple[int, int]]:
     """Row ranges ``[start, stop)`` where ``clear`` is False."""
     lost = ~np.asarray(clear, dtype=bool)
@@ -158,7 +151,7 @@ def topview(
     ax = ax if ax is not None else fig.add_subplot()
     _draw_obstacles(ax, world)
     x_u, x_v = a["x_u"], a["x_v"]
-    clear = _verdict(a)
+    clear = los_verdict(a)
     if los_every > 0:
         idx = np.arange(0, len(x_u), los_every)
         segs = np.stack([x_u[idx, :2], x_v[idx, :2]], axis=1)
@@ -336,7 +329,7 @@ def timeseries(arrays: Mapping[str, np.ndarray], title: str | None = None) -> Fi
     panels.append("lead")
     fig = Figure(figsize=(8.5, 1.9 * len(panels) + 0.6), layout="constrained")
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    clear = _verdict(a)
+    clear = los_verdict(a)
     spans = los_lost_spans(clear) if clear is not None else []
     for ax, kind in zip(axes, panels):
         for n, (s, e) in enumerate(spans):

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import time
 from collections.abc import Iterator, Mapping
@@ -38,7 +37,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjlos.errors import InputError
-from mjlos.viz.rundir import COLUMNS, RunDir, check_arrays, load_run
+from mjlos.viz.rundir import COLUMNS, RunDir, check_arrays, load_run, los_verdict
 
 __all__ = [
     "APPLICATION_ID",
@@ -156,14 +155,6 @@ def _yaw_xyzw(yaw: np.ndarray) -> np.ndarray:
     return np.column_stack([z, z, np.sin(yaw / 2), np.cos(yaw / 2)])
 
 
-def _los_verdict(a: Mapping[str, np.ndarray]) -> np.ndarray | None:
-    """The ray verdict if recorded, else the exact one, else ``None``."""
-    for name in ("los_ray", "los_exact"):
-        if name in a:
-            return np.asarray(a[name]).astype(bool)
-    return None
-
-
 def _derived(a: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
     if name == "|v_u|":
         return np.linalg.norm(a["v_u"], axis=1) if "v_u" in a else None
@@ -190,7 +181,7 @@ def _entity_columns(
     yield UGV, None, rr.Transform3D.columns(translation=x_v, quaternion=quat_v)
     for path, prev, x in ((TRAILS[0], prev_u, x_u), (TRAILS[1], prev_v, x_v)):
         yield path, None, rr.LineStrips3D.columns(strips=np.stack([prev, x], axis=1))
-    verdict = _los_verdict(a)
+    verdict = los_verdict(a)
     if verdict is None:
         colors = np.tile(UNKNOWN, (T, 1))
     else:
@@ -615,10 +606,10 @@ def replay_run(
         p = body_poses(model, qpos_sequence(model, a, 0.0))
         a["quat_u"], a["quat_v"] = p["quat_u"], p["quat_v"]
     else:
+        from mjlos.mjcf import start_yaw
         from mjlos.viz.poses import rover_headings
 
-        h = run.world.goal_v[:2] - run.world.start_v[:2]
-        yaw = rover_headings(a["x_v"], math.atan2(h[1], h[0]) if np.any(h) else 0.0)
+        yaw = rover_headings(a["x_v"], start_yaw(run.world))
         a["quat_v"] = _yaw_xyzw(yaw)[:, [3, 0, 1, 2]]
     logger = RunLogger(recording)
     logger.log_trajectory(run.world, a, properties=run.properties())

@@ -18,7 +18,7 @@ import numpy as np
 from mjlos.errors import InputError
 from mjlos.world import World
 
-__all__ = ["COLUMNS", "REQUIRED", "RunDir", "check_arrays", "load_run", "require"]
+__all__ = ["COLUMNS", "REQUIRED", "RunDir", "check_arrays", "load_run", "los_verdict"]
 
 # Column name -> shape of one row; "nq" is the model's qpos size, checked against the model.
 COLUMNS: dict[str, tuple] = {
@@ -84,11 +84,12 @@ def check_arrays(
     return out
 
 
-def require(arrays: dict[str, np.ndarray], *names: str, source: str = "trajectory") -> None:
-    """``InputError`` naming the first of ``names`` that ``arrays`` lacks."""
-    for name in names:
-        if name not in arrays:
-            raise InputError(f"{source}: missing column {name!r}")
+def los_verdict(arrays) -> np.ndarray | None:
+    """Each row's LOS verdict: the ray's if recorded, else the exact one, else ``None``."""
+    for name in ("los_ray", "los_exact"):
+        if name in arrays:
+            return np.asarray(arrays[name]).astype(bool)
+    return None
 
 
 @dataclass(frozen=True, eq=False)

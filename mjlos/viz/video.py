@@ -30,7 +30,7 @@ import numpy as np
 from mjlos import gl, mjcf
 from mjlos.errors import InputError
 from mjlos.viz.poses import VehicleIds, qpos_sequence
-from mjlos.viz.rundir import RunDir, load_run
+from mjlos.viz.rundir import RunDir, load_run, los_verdict
 
 __all__ = [
     "BLOCKED_RGBA",
@@ -412,18 +412,6 @@ def _text(t: float, phi_bar: float | None, clear: bool | None) -> str:
     return "   ".join(parts)
 
 
-def _verdicts(arrays: dict[str, np.ndarray]) -> np.ndarray | None:
-    for name in ("los_ray", "los_exact"):
-        if name in arrays:
-            return np.asarray(arrays[name]).astype(bool)
-    return None
-
-
-def _mission_heading(world) -> float:
-    h = world.goal_v[:2] - world.start_v[:2]
-    return math.atan2(h[1], h[0]) if np.any(h) else 0.0
-
-
 def posed_steps(
     run: RunDir | str | os.PathLike, stride: int = 1, steps: Sequence[int] | None = None
 ) -> Iterator[tuple[int, mujoco.MjModel, mujoco.MjData]]:
@@ -432,7 +420,7 @@ def posed_steps(
     ``mj_forward`` run: what a frame shows."""
     run = run if isinstance(run, RunDir) else load_run(run)
     model = mujoco.MjModel.from_xml_string(run.model_xml())
-    qpos = qpos_sequence(model, run.arrays, _mission_heading(run.world))
+    qpos = qpos_sequence(model, run.arrays, mjcf.start_yaw(run.world))
     data = mujoco.MjData(model)
     for k in frame_steps(len(qpos), stride) if steps is None else steps:
         data.qpos[:] = qpos[k]
@@ -449,14 +437,14 @@ def run_frames(
     or the rows ``steps``."""
     run = run if isinstance(run, RunDir) else load_run(run)
     config = config if config is not None else VideoConfig()
-    verdict = _verdicts(run.arrays)
+    verdict = los_verdict(run.arrays)
     phi = run.arrays.get("phi_bar")
     x_u, x_v, t = run.arrays["x_u"], run.arrays["x_v"], run.arrays["t"]
     fr = None
     try:
         for k, model, data in posed_steps(run, config.stride, steps):
             if fr is None:
-                fr = FrameRenderer(model, config, heading=_mission_heading(run.world))
+                fr = FrameRenderer(model, config, heading=mjcf.start_yaw(run.world))
             clear = None if verdict is None else bool(verdict[k])
             text = _text(float(t[k]), None if phi is None else float(phi[k]), clear)
             yield fr.render(data, clear, x_u[:k], x_v[:k], text)
