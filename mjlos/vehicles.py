@@ -20,12 +20,12 @@ import mujoco
 import numpy as np
 
 from mjlos.jit import njit
+from mjlos.mjcf import UAV_BODY
 
 __all__ = ["DiffDriveOnboard", "QuadrotorGains", "QuadrotorOnboard", "RoverGains"]
 
 GRAVITY = 9.81
 UAV_ROTORS = tuple(f"uav/thrust_{k}" for k in (1, 2, 3, 4))  # actuator names, rotors 1..4
-UAV_BODY = "uav/base"
 ROVER_WHEELS = ("rover/wheel_l", "rover/wheel_r")  # actuators (and the wheels' bodies, geoms)
 
 
@@ -99,11 +99,6 @@ class QuadrotorOnboard:
             thrust_max=float(model.actuator_ctrlrange[acts, 1].min()),
             gains=gains,
         )
-
-    @property
-    def hover_thrust(self) -> float:
-        """Per-rotor thrust that balances gravity [N]."""
-        return self.mass * GRAVITY / 4.0
 
     def thrusts(self, v_cmd, vel, rot, omega, out: np.ndarray | None = None) -> np.ndarray:
         """Rotor thrusts (4,) N from the commanded and measured world velocity (3,), the body
