@@ -28,11 +28,12 @@ from mjlos.jit import njit
 from mjlos.vec3 import dot, norm
 
 __all__ = [
-    "approach_limit",
+    "approach_allowance",
     "avoidance_weights",
     "barrier_filter",
     "modulate_obstacles",
     "rover_avoidance",
+    "shape_command",
 ]
 
 # Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
@@ -171,32 +172,6 @@ def obstacle_modulation(
     return (vx, vy, 0.0 if planar else vz)
 
 
-@njit
-def approach_limit(
-    x, v, tab, inflate: float, accel: float, delay: float, planar: bool, top: float = 0.0
-):
-    """Cap the speed towards each cylinder so a vehicle that answers a command ``delay``
-    seconds late and brakes at ``accel`` stops before its grown surface (spec §7, the dynamic
-    vehicles): ``v·n >= −a (sqrt(τ² + 2 d/a) − τ)`` at distance ``d``, the largest approach
-    speed with ``v τ + v²/(2a) <= d``. The excess is removed along the normal."""
-    vx, vy, vz = v[0], v[1], v[2]
-    if accel <= 0.0:
-        return (vx, vy, vz)
-    for i in range(tab.shape[1]):
-        d = _sdf(x, tab, i, inflate, planar, top)
-        if not math.isfinite(d):
-            continue
-        n = _normal(x, tab, i, planar)
-        allow = accel * (math.sqrt(delay * delay + 2.0 * max(d, 0.0) / accel) - delay)
-        vn = vx * n[0] + vy * n[1] + vz * n[2]
-        if vn < -allow:
-            k = -allow - vn
-            vx += k * n[0]
-            vy += k * n[1]
-            vz += k * n[2]
-    return (vx, vy, 0.0 if planar else vz)
-
-
 _BARRIER_MAX = 6  # constraints considered at once (the nearest); more never bind together here
 _BARRIER_TOL = 1e-12
 
@@ -268,31 +243,29 @@ def _closer(w0, nrm, b, m: int, idx, k: int, best, gap):
 
 
 @njit
-def barrier_filter(
-    x, v, tab, inflate: float, rate: float, dt: float, planar: bool, top: float = 0.0,
-    v_max: float = math.inf,
-):  # fmt: skip
-    """The command nearest ``v`` that keeps every step outside every cylinder grown by
-    ``inflate`` (spec §7, a discrete-time barrier): ``n_i·w >= −rate·sdf_i/Δt`` for each.
+def approach_allowance(d: float, accel: float, delay: float, rate: float, dt: float) -> float:
+    """The largest speed towards a cylinder at distance ``d`` from its grown surface (spec §7,
+    the approach limit): a vehicle that answers ``delay`` s late and brakes at ``accel`` stops
+    in time, ``v τ + v²/(2a) <= d``, so ``v <= a (sqrt(τ² + 2d/a) − τ)``; and at most
+    ``rate/(1 + rate)·d/Δt``, so that a command kept for one more step still meets the barrier
+    there."""
+    d = max(d, 0.0)
+    allow = accel * (math.sqrt(delay * delay + 2.0 * d / accel) - delay)
+    return min(allow, rate / (1.0 + rate) * d / dt) if rate > 0.0 else allow
 
-    A convex body's signed distance is a convex function, so ``sdf_i(x + Δt w) >= sdf_i(x) +
-    Δt n_i·w >= (1 − rate) sdf_i(x)``: the next state keeps a share of the clearance, exactly,
-    whatever the modulations of several touching or overlapping cylinders did. The projection
-    onto the constraints is found by enumerating their active sets (at most 2 in the plane, 3 in
-    space, among the :data:`_BARRIER_MAX` nearest that can bind); from outside every grown
-    cylinder it never lengthens ``v``. Inside one (in the buffer) the constraint asks for an
-    outward speed, capped at ``v_max``, and the result is saturated at ``v_max``: the vehicle
-    leaves as fast as it may, and no faster.
-    """
-    speed = norm(v)
-    w0 = np.array([v[0], v[1], 0.0 if planar else v[2]])
-    if speed == 0.0 or rate <= 0.0:
-        return (w0[0], w0[1], w0[2])
-    nrm = np.empty((_BARRIER_MAX, 3))
-    b = np.empty(_BARRIER_MAX)
-    dist = np.empty(_BARRIER_MAX)
+
+@njit
+def safety_constraints(x, speed, tab, inflate, rate, dt, planar, top, v_max, accel, delay, nrm, b):
+    """The half-spaces ``nrm[k]·w >= b[k]`` (``k < m``, returned) a command ``w`` of speed at most
+    ``speed`` must meet at ``x`` (spec §7): for each of the :data:`_BARRIER_MAX` nearest cylinders
+    that can bind, the barrier ``n·w >= −rate·sdf/Δt`` (inside one, an outward speed capped at
+    ``v_max``), tightened by the approach allowance (:func:`approach_allowance`) with
+    ``accel > 0``."""
     m = 0
-    reach = speed * dt / rate  # a cylinder farther than this cannot bind (|w| <= |v|)
+    dist = np.empty(_BARRIER_MAX)
+    reach = speed * dt / rate  # a cylinder farther than this cannot bind (|w| <= speed)
+    if accel > 0.0:
+        reach = max(reach * (1.0 + rate), speed * delay + speed * speed / (2.0 * accel))
     for i in range(tab.shape[1]):
         d = _sdf(x, tab, i, inflate, planar, top)
         if not d < reach:
@@ -311,9 +284,19 @@ def barrier_filter(
         n = _normal(x, tab, i, planar)
         nrm[slot, 0], nrm[slot, 1], nrm[slot, 2] = n
         b[slot] = min(-rate * d / dt, v_max)
+        if accel > 0.0 and d > 0.0:
+            b[slot] = max(b[slot], -approach_allowance(d, accel, delay, rate, dt))
         dist[slot] = d
+    return m
+
+
+@njit
+def _project(w0, nrm, b, m: int, planar: bool):
+    """The point nearest ``w0`` meeting the half-spaces ``nrm[:m]·w >= b[:m]``, found by
+    enumerating their active sets (at most 2 in the plane, 3 in space); ``(w, feasible)``. When
+    none is feasible (inside several cylinders at once): out of the deepest, not feasible."""
     if m == 0 or _satisfies(w0, nrm, b, m):
-        return (w0[0], w0[1], w0[2])
+        return w0, True
     best = w0
     gap = math.inf
     idx = np.zeros(3, dtype=np.int64)
@@ -326,16 +309,195 @@ def barrier_filter(
             for q in range(j + 1, m if not planar else 0):
                 idx[2] = q
                 best, gap = _closer(w0, nrm, b, m, idx, 3, best, gap)
-    if gap == math.inf:  # no feasible command (inside several at once): out of the deepest
-        deep = 0
-        for k in range(1, m):
-            if dist[k] < dist[deep]:
-                deep = k
-        idx[0] = deep
-        best, _ = _on_planes(w0, nrm, b, idx, 1)
-    speed = math.sqrt(best[0] ** 2 + best[1] ** 2 + (0.0 if planar else best[2] ** 2))
+    if gap < math.inf:
+        return best, True
+    deep = 0
+    for k in range(1, m):
+        if b[k] > b[deep]:  # the largest outward speed asked: the deepest
+            deep = k
+    idx[0] = deep
+    w, _ = _on_planes(w0, nrm, b, idx, 1)
+    return w, False
+
+
+@njit
+def _capped(w, v_max: float, planar: bool):
+    speed = math.sqrt(w[0] ** 2 + w[1] ** 2 + (0.0 if planar else w[2] ** 2))
     k = min(1.0, v_max / speed) if speed > 0.0 else 1.0
-    return (k * best[0], k * best[1], 0.0 if planar else k * best[2])
+    return (k * w[0], k * w[1], 0.0 if planar else k * w[2])
+
+
+@njit
+def barrier_filter(
+    x, v, tab, inflate: float, rate: float, dt: float, planar: bool, top: float = 0.0,
+    v_max: float = math.inf, accel: float = 0.0, delay: float = 0.0,
+):  # fmt: skip
+    """The command nearest ``v`` that keeps every step outside every cylinder grown by
+    ``inflate`` (spec §7, a discrete-time barrier): ``n_i·w >= −rate·sdf_i/Δt`` for each, and with
+    ``accel > 0`` the approach allowance as well (:func:`safety_constraints`).
+
+    A convex body's signed distance is a convex function, so ``sdf_i(x + Δt w) >= sdf_i(x) +
+    Δt n_i·w >= (1 − rate) sdf_i(x)``: the next state keeps a share of the clearance, exactly,
+    whatever the modulations of several touching or overlapping cylinders did. From outside every
+    grown cylinder it never lengthens ``v``. Inside one (in the buffer) the constraint asks for
+    an outward speed, capped at ``v_max``, and the result is saturated at ``v_max``: the vehicle
+    leaves as fast as it may, and no faster.
+    """
+    speed = norm(v)
+    w0 = np.array([v[0], v[1], 0.0 if planar else v[2]])
+    if speed == 0.0 or rate <= 0.0:
+        return (w0[0], w0[1], w0[2])
+    nrm = np.empty((_BARRIER_MAX, 3))
+    b = np.empty(_BARRIER_MAX)
+    m = safety_constraints(x, speed, tab, inflate, rate, dt, planar, top, v_max, accel, delay, nrm, b)
+    w, _ = _project(w0, nrm, b, m, planar)
+    return _capped(w, v_max, planar)
+
+
+_FEASIBLE_TOL = 1e-9
+
+
+@njit
+def _in_ball(w, c, r: float) -> bool:
+    return (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2 <= r * r * (1.0 + 1e-12) + 1e-18
+
+
+@njit
+def _keep(w, z, c, r, nrm, b, m, best, gap):
+    """``(best, gap)`` with ``w`` if it is feasible (in the ball, on the right of every plane)
+    and nearer ``z``."""
+    if not _in_ball(w, c, r):
+        return best, gap
+    for k in range(m):
+        if nrm[k, 0] * w[0] + nrm[k, 1] * w[1] + nrm[k, 2] * w[2] < b[k] - _FEASIBLE_TOL:
+            return best, gap
+    g = (w[0] - z[0]) ** 2 + (w[1] - z[1]) ** 2 + (w[2] - z[2]) ** 2
+    return (w, g) if g < gap else (best, gap)
+
+
+@njit
+def _ball_and_halfspaces(z, c, r: float, nrm, b, m: int):
+    """``(w, met)``: the point nearest ``z`` within ``r`` of ``c`` that meets the half-spaces
+    ``nrm[:m]·w >= b[:m]`` (unit normals), and whether there is one. Exact, by its active sets:
+    at most three planes with the sphere inactive; with it active, the sphere alone, its circle
+    on one plane, or its two points on the line of two planes."""
+    best = z
+    gap = math.inf
+    idx = np.zeros(3, dtype=np.int64)
+    best, gap = _keep(z, z, c, r, nrm, b, m, best, gap)
+    dz = z - c
+    length = math.sqrt((dz**2).sum())
+    if length > 0.0:
+        best, gap = _keep(c + dz * (r / length), z, c, r, nrm, b, m, best, gap)
+    for i in range(m):
+        idx[0] = i
+        w, ok = _on_planes(z, nrm, b, idx, 1)
+        best, gap = _keep(w, z, c, r, nrm, b, m, best, gap)
+        off = b[i] - (nrm[i, 0] * c[0] + nrm[i, 1] * c[1] + nrm[i, 2] * c[2])
+        rho2 = r * r - off * off
+        if rho2 >= 0.0:  # the sphere's circle on plane i: its point nearest z
+            centre = c + off * nrm[i]
+            t = w - centre
+            tl = math.sqrt((t**2).sum())
+            if tl > 0.0:
+                best, gap = _keep(centre + t * (math.sqrt(rho2) / tl), z, c, r, nrm, b, m, best, gap)
+        for j in range(i + 1, m):
+            idx[1] = j
+            w2, ok2 = _on_planes(z, nrm, b, idx, 2)
+            if not ok2:
+                continue
+            best, gap = _keep(w2, z, c, r, nrm, b, m, best, gap)
+            u = np.cross(nrm[i], nrm[j])
+            ul = math.sqrt((u**2).sum())
+            p0, _ = _on_planes(c, nrm, b, idx, 2)  # the line's point nearest c
+            h = p0 - c
+            disc = ul * ul * (r * r - (h**2).sum())  # |p0 + t u − c| = r, u ⟂ h
+            if ul > 1e-9 and disc >= 0.0:
+                for sign in (-1.0, 1.0):
+                    best, gap = _keep(p0 + u * (sign * math.sqrt(disc) / (ul * ul)), z, c, r, nrm, b, m, best, gap)
+            for q in range(j + 1, m):
+                idx[2] = q
+                w3, ok3 = _on_planes(z, nrm, b, idx, 3)
+                if ok3:
+                    best, gap = _keep(w3, z, c, r, nrm, b, m, best, gap)
+    return best, gap < math.inf
+
+
+@njit
+def _jerk_step(prev, a_prev, target, accel_limit: float, jerk: float, dt: float):
+    """``(v, a)``: one step of a second-order rate limiter from the command ``prev`` with
+    acceleration ``a_prev`` towards ``target``: the acceleration aims along the gap ``e`` at
+    ``min(A, sqrt(2J‖e‖), ‖e‖/Δt)`` (so it can fall back to 0 as the gap closes, without
+    overshoot) and changes by at most ``J Δt``; its norm stays within ``A``."""
+    e = target - prev
+    el = math.sqrt((e**2).sum())
+    goal = np.zeros(3)
+    if el > 0.0:
+        goal = e * (min(accel_limit, math.sqrt(2.0 * jerk * el), el / dt) / el)
+    da = goal - a_prev
+    dl = math.sqrt((da**2).sum())
+    if dl > jerk * dt:
+        da = da * (jerk * dt / dl)
+    a = a_prev + da
+    al = math.sqrt((a**2).sum())
+    if al > accel_limit:
+        a = a * (accel_limit / al)
+    return prev + a * dt, a
+
+
+@njit
+def shape_command(
+    x, prev, a_prev, v, tab, inflate: float, rate: float, dt: float, top: float, v_max: float,
+    accel: float, delay: float, accel_limit: float, jerk: float,
+):  # fmt: skip
+    """``(w, relaxed)``: the UAV's command, shaped (spec §7): from the last one ``prev`` (its
+    acceleration ``a_prev``) towards the command nearest ``v`` that meets the safety constraints
+    of :func:`barrier_filter` (the barrier, and the approach allowance ``accel``, ``delay``),
+    with an acceleration of at most ``accel_limit`` that changes by at most ``jerk·Δt`` per step
+    (:func:`_jerk_step`; ``jerk`` 0: no jerk bound). The bounds give way to safety only:
+    ``relaxed`` is 0 when both hold, 1 when the jerk bound gave way (the command nearest the
+    safe one within the acceleration bound, :func:`_ball_and_halfspaces`), 2 when the
+    acceleration bound did too (the barrier first: where the segment from ``prev`` to the safe
+    command enters its half-spaces). The approach allowance is dropped before either bound."""
+    speed = max(norm(v), norm(prev) + accel_limit * dt)
+    z = np.array([v[0], v[1], v[2]])
+    c = np.array([prev[0], prev[1], prev[2]])
+    ac = np.array([a_prev[0], a_prev[1], a_prev[2]])
+    r = accel_limit * dt
+    nrm = np.empty((_BARRIER_MAX, 3))
+    b = np.empty(_BARRIER_MAX)
+    safe = z
+    m = 0
+    for tier in range(2 if rate > 0.0 else 1):  # with the approach allowance, then without it
+        if rate > 0.0:
+            a = accel if tier == 0 else 0.0
+            m = safety_constraints(x, speed, tab, inflate, rate, dt, False, top, v_max, a, delay, nrm, b)
+        safe, _ = _project(z, nrm, b, m, False)
+        if jerk > 0.0:
+            w, _ = _jerk_step(c, ac, safe, accel_limit, jerk, dt)
+            if _satisfies(w, nrm, b, m):
+                return _capped(w, v_max, False), 0
+            cj = c + ac * dt
+            w, met = _ball_and_halfspaces(safe, cj, jerk * dt * dt, nrm, b, m)
+            if met and _in_ball(w, c, r):
+                return _capped(w, v_max, False), 0
+        relaxed = 1 if jerk > 0.0 else 0
+        if _in_ball(safe, c, r):
+            return _capped(safe, v_max, False), relaxed
+        w, met = _ball_and_halfspaces(z, c, r, nrm, b, m)
+        if met:
+            return _capped(w, v_max, False), relaxed
+    # the bound and the barrier do not meet: along the segment to the safe command, its first
+    # point inside the barrier's half-spaces (they are convex, so the rest of it is inside too)
+    d = safe - c
+    enter = 0.0
+    for k in range(m):
+        at = nrm[k, 0] * c[0] + nrm[k, 1] * c[1] + nrm[k, 2] * c[2]
+        slope = nrm[k, 0] * d[0] + nrm[k, 1] * d[1] + nrm[k, 2] * d[2]
+        if at < b[k] and slope > 0.0:
+            enter = max(enter, min(1.0, (b[k] - at) / slope))
+    length = math.sqrt((d**2).sum())
+    return _capped(c + max(enter, r / length) * d, v_max, False), 2
 
 
 def modulate_obstacles(

@@ -138,11 +138,13 @@ class ControllerConfig:
     k_d: float = 0.5  # distance-setpoint gain [1/s], eq. 46 (0: Algorithm 1 as printed)
     feedforward: bool = True  # the UAV goal moves with the rover: add its velocity, spec §7
     # --- the viewpoint search (uav_goal="search"), spec §7 ---------------------------------
-    search_leads: int = 3  # lead levels from the target down to 0
-    search_lateral: int = 4  # lateral offsets on each side ...
-    lateral_step: float = 3.0  # ... this far apart [m]
+    search_leads: int = 5  # lead levels from the target down to 0
+    search_lateral: int = 6  # lateral offsets on each side ...
+    lateral_step: float = 2.0  # ... this far apart [m]
     search_climb: float = 0.0  # one more altitude this much higher [m] (0: cruise only)
-    los_margin: float = 1.0  # horizontal clearance a candidate link must keep [m]
+    los_margin: float = 0.7  # horizontal clearance a candidate link must keep [m] ...
+    track_margin: float = 0.0  # ... plus this times the UAV's measured tracking error [s]
+    track_time: float = 1.0  # the tracking error is averaged over about this long [s]
     predict_steps: int = 6  # the rover's path is predicted this many steps ...
     predict_dt: float = 0.5  # ... of this many seconds ahead; candidates should see it there
     w_lead: float = 1.0  # score per m of lead
@@ -150,10 +152,10 @@ class ControllerConfig:
     w_climb: float = 0.1  # ... per m of climb
     w_move: float = 0.15  # ... per m from the UAV to the spot
     w_predict: float = 6.0  # ... spread over the predicted path where the spot stops working
-    w_transit: float = 4.0  # ... when a link from the way there fails (transit_*)
+    w_transit: float = 20.0  # ... when a link from the way there fails (transit_*)
     w_reach: float = 8.0  # ... when the straight way there is obstructed
     w_keep: float = 5.0  # ... plus this for the current choice (hysteresis)
-    transit_points: int = 1  # links checked on the way to a candidate (w_transit) ...
+    transit_points: int = 4  # links checked on the way to a candidate (w_transit) ...
     transit_near: float = 2.0  # ... and one this far along it [m]
     # --- recovery and the rover's pace, spec §7 ------------------------------------------
     recovery: bool = True  # react to a blocked link: brake (eq. 29), hurry, search for recovery
@@ -165,7 +167,7 @@ class ControllerConfig:
     )
     leash_free: float = 1.5  # the rover slows when the UAV is farther than this from its goal [m]
     leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
-    leash_min: float = 0.15  # the least share of its field the leash leaves the rover
+    leash_min: float = 0.05  # the least share of its field the leash leaves the rover
     pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
     # the rover's route (spec §7): its field aims along a shortest path among the grown
     # cylinders instead of straight at the goal, so concave clusters are no trap
@@ -195,9 +197,10 @@ class ControllerConfig:
     tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7
     away_taper: float = 0.1  # modulation fades out over this range of f̂·n > 0 (moving away)
     # a UAV that answers late: its approach speed is capped so it can stop in time (0: off)
-    approach_accel_u: float = 0.0  # the deceleration it can count on [m/s²]
-    approach_delay_u: float = 0.0  # how late it answers a command [s]
-    accel_limit_u: float = 0.0  # ... and its commands change at most this fast [m/s²] (0: off)
+    approach_accel_u: float = 2.0  # the deceleration it can count on [m/s²]
+    response_time_u: float = 0.0  # how late it answers a command [s] (0: it follows exactly)
+    accel_limit_u: float = 4.0  # ... and its commands change at most this fast [m/s²] (0: off)
+    jerk_limit_u: float = 40.0  # ... their change itself at most this fast [m/s³] (0: off)
 
     # --- Lyapunov diagnostic (eq. 43) ----------------------------------------------------
     k_l: float = 1.0  # eq. 43
@@ -208,17 +211,17 @@ class ControllerConfig:
         require(
             self,
             "dt mu_u mu_v cruise_u cruise_v v_max_u v_max_v kappa kappa_c eps_c eps_los sigma_c "
-            "eps_n eta delta_lambda delta_in delta_out gamma_scale away_taper beta gamma",
+            "eps_n eta delta_lambda delta_in delta_out gamma_scale away_taper beta gamma track_time",
             lambda v: v > 0,
             "a number > 0",
         )
         require(
             self,
             "buffer blockage_buffer lead handover_radius k_d tangent_bias k_l k_o lateral_step "
-            "search_climb los_margin w_lead w_lateral w_climb w_move w_predict w_transit "
+            "search_climb los_margin track_margin w_lead w_lateral w_climb w_move w_predict w_transit "
             "w_reach w_keep "
             "brake_timeout leash_free leash_span transit_near recover_time goal_slew approach_accel_u "
-            "approach_delay_u accel_limit_u",
+            "response_time_u accel_limit_u jerk_limit_u",
             lambda v: v >= 0,
             "a number >= 0",
         )

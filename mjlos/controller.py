@@ -162,9 +162,10 @@ class Controller:
 
     def reset(self) -> None:
         """Forget the carried state (both bases back in their primary branch, no viewpoint yet,
-        the link never blocked)."""
+        the link never blocked, both vehicles at rest)."""
         self._state[:] = records(1, STATE)
         self._state["clear_time"] = np.inf
+        self._state["v_set"] = True  # at rest: the first command is shaped from zero too
         self._route = _NO_ROUTE  # planned again from where the rover is at the next step
 
     def set_obstacles(self, obstacles: Cylinders) -> None:

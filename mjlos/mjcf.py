@@ -41,7 +41,8 @@ UAV_SITE, ROVER_SITE = "uav/center", "rover/center"
 GROUND = "ground"
 ROVER_YAW_JOINT = "rover/yaw"  # the kinematic rover's heading joint
 START_KEY = "start"  # keyframe of the start state
-USERDATA = 6  # mjData.userdata slots: the held velocity command (5) and a contact count (mjlos.sim)
+USERDATA = 24  # mjData.userdata slots: the held command (5), a contact count (1), the onboard
+# controllers' setpoint memories (13 + 5; mjlos.sim)
 CAMERAS = ("overview", "chase", "uav_view")
 PHYSICS_TIMESTEP = {"kinematic": 0.02, "dynamic": 0.01}  # s; control period Δt = 0.1 s
 

@@ -18,16 +18,30 @@ import numpy as np
 from dm_control.mujoco import Physics
 
 from mjlos import mjcf
-from mjlos.vehicles import ROVER_WHEELS, UAV_ROTORS, DiffDriveOnboard, QuadrotorOnboard
+from mjlos.vehicles import (
+    QUAD_MEMORY,
+    ROVER_MEMORY,
+    ROVER_WHEELS,
+    UAV_ROTORS,
+    DiffDriveOnboard,
+    QuadrotorGains,
+    QuadrotorOnboard,
+    RoverGains,
+    new_command,
+    ramped,
+)
 from mjlos.world import PARK, World
 
 __all__ = ["LOSPhysics"]
 
 _OBJ = mujoco.mjtObj
 _SITE = _OBJ.mjOBJ_SITE
-# mjData.userdata slots (mjcf.USERDATA of them): the held command [v_u (3), v_v (2)] and the
-# number of substeps of the last control step with a vehicle-obstacle contact.
+# mjData.userdata slots (mjcf.USERDATA of them): the held command [v_u (3), v_v (2)], the
+# number of substeps of the last control step with a vehicle-obstacle contact, and the onboard
+# controllers' setpoint memories (mjlos.vehicles).
 CMD_U, CMD_V, CONTACT_SUBSTEPS = slice(0, 3), slice(3, 5), 5
+QUAD_MEM = slice(6, 6 + QUAD_MEMORY)
+ROVER_MEM = slice(QUAD_MEM.stop, QUAD_MEM.stop + ROVER_MEMORY)
 KINEMATIC_ACTUATORS = ("uav/vx", "uav/vy", "uav/vz", "rover/vx", "rover/vy", "rover/wz")
 
 
@@ -45,6 +59,10 @@ def _ids(model, kind, names) -> np.ndarray:
 
 class LOSPhysics(Physics):
     """Physics of one UAV–UGV scene with named readouts, velocity commands and ``mj_ray`` LOS."""
+
+    # the onboard controllers' gains (dynamic fidelity); a subclass or an instance may set others
+    quad_gains = QuadrotorGains()
+    rover_gains = RoverGains()
 
     @classmethod
     def from_world(cls, world: World, fidelity: str = "kinematic") -> LOSPhysics:
@@ -77,14 +95,21 @@ class LOSPhysics(Physics):
             "dynamic" if mujoco.mj_name2id(m, _OBJ.mjOBJ_JOINT, "uav/free") >= 0 else "kinematic"
         )
         if self.fidelity == "dynamic":
-            self.quad = QuadrotorOnboard.from_model(m)
-            self.diff = DiffDriveOnboard.from_model(m)
+            self.set_gains(self.quad_gains, self.rover_gains)
             self._rotors = _ids(m, _OBJ.mjOBJ_ACTUATOR, UAV_ROTORS)
             self._wheels = _ids(m, _OBJ.mjOBJ_ACTUATOR, ROVER_WHEELS)
             self._uav_dof = int(m.jnt_dofadr[_ids(m, _OBJ.mjOBJ_JOINT, ("uav/free",))[0]])
             self._thrusts = np.empty(4)
         else:
             self._act = _ids(m, _OBJ.mjOBJ_ACTUATOR, KINEMATIC_ACTUATORS)
+
+    def set_gains(self, quad: QuadrotorGains, rover: RoverGains) -> None:
+        """The onboard controllers' gains (dynamic fidelity): the cascade that follows the
+        commands (``vehicles.LEGACY_QUADROTOR`` is the plain P loop of before issue 15)."""
+        self.quad_gains, self.rover_gains = quad, rover
+        if self.fidelity == "dynamic":
+            self.quad = QuadrotorOnboard.from_model(self._m, quad)
+            self.diff = DiffDriveOnboard.from_model(self._m, rover)
 
     def after_reset(self) -> None:
         """``mj_forward`` with the actuators on (dm_control's turns them off): the velocity
@@ -214,7 +239,10 @@ class LOSPhysics(Physics):
         u = self._d.userdata
         u[0], u[1], u[2] = v_u[0], v_u[1], v_u[2]
         u[3], u[4] = v_v[0], v_v[1]
-        if self.fidelity == "kinematic":
+        if self.fidelity == "dynamic":
+            new_command(u[QUAD_MEM], v_u, 3, self.quad.gains.ramp_time)
+            new_command(u[ROVER_MEM], v_v, 2, self.diff.gains.ramp_time)
+        else:
             c = self._d.ctrl
             a = self._act
             c[a[0]], c[a[1]], c[a[2]], c[a[3]], c[a[4]] = u[0], u[1], u[2], u[3], u[4]
@@ -228,10 +256,14 @@ class LOSPhysics(Physics):
         rot = d.xmat[self._uav_body].reshape(3, 3)
         dof = self._uav_dof
         self.quad.thrusts(
-            u[CMD_U], d.qvel[dof : dof + 3], rot, d.qvel[dof + 3 : dof + 6], self._thrusts
-        )
+            u[QUAD_MEM], d.qvel[dof : dof + 3], rot, d.qvel[dof + 3 : dof + 6], self._m.opt.timestep,
+            self._thrusts,
+        )  # fmt: skip
         d.ctrl[self._rotors] = self._thrusts
-        d.ctrl[self._wheels] = self.diff.wheel_speeds(u[CMD_V], self.rover_yaw())
+        mem, ramp = u[ROVER_MEM], self.diff.gains.ramp_time
+        v_v = (ramped(mem, 0, 2, ramp), ramped(mem, 1, 2, ramp))
+        mem[4] += self._m.opt.timestep
+        d.ctrl[self._wheels] = self.diff.wheel_speeds(v_v, self.rover_yaw())
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics steps; count the substeps with a vehicle–obstacle contact.

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import approach_limit, barrier_filter, obstacle_modulation, rover_avoidance
+from mjlos.avoidance import barrier_filter, obstacle_modulation, rover_avoidance, shape_command
 from mjlos.fields import (
     ahead_push,
     ahead_score,
@@ -56,7 +56,12 @@ STATE = np.dtype(
         ("goal_offset", np.float64, (3,)),  # ... last step [m] (the goal slew)
         ("v_v", np.float64, (3,)),  # the last rover command, for the prediction [m/s]
         ("v_set", np.bool_),  # a command has been given ...
-        ("v_u", np.float64, (3,)),  # ... this UAV command last [m/s] (the accel limit)
+        ("v_u", np.float64, (3,)),  # ... this UAV command last [m/s] (the accel limit) ...
+        ("a_u", np.float64, (3,)),  # ... and its change from the one before [m/s²] (jerk)
+        ("x_set", np.bool_),  # a position has been seen ...
+        ("x_u", np.float64, (3,)),  # ... the UAV's, last step [m]
+        ("track_u", np.float64),  # the UAV's tracking error, averaged over ~track_time [m/s]
+        ("v_model_u", np.float64, (3,)),  # the response model's UAV velocity [m/s]
         ("route_seg", np.int64),  # the route segment the rover was last projected on
         ("stuck_time", np.float64),  # how long the UAV has made no headway to its goal [s]
         ("detour", np.bool_),  # ... and so follows a planned path round what blocks it:
@@ -90,6 +95,48 @@ def put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los) -> None:
     d.sigma_blk = los.sigma_blk
     d.d_min_u = los.d_min_u
     d.d_min_v = los.d_min_v
+
+
+@njit
+def committed_position(x_u, s, p):
+    """Where the UAV's present motion carries it before a new command takes hold (spec §7): its
+    last command ``v`` for the response time ``τ`` (``response_time_u``), then braking at the
+    command's acceleration limit ``a``: ``x + v (τ + ‖v‖/(2a))``. The exact-follow model
+    (``τ = 0``, no limit) gives ``x`` itself."""
+    if not s.v_set:
+        return x_u
+    v = (s.v_u[0], s.v_u[1], s.v_u[2])
+    t = p.response_time_u
+    if p.accel_limit_u > 0.0:
+        t += norm(v) / (2.0 * p.accel_limit_u)
+    return add(x_u, scale(v, t))
+
+
+@njit
+def _lag(p) -> float:
+    """The response model's decay over one step: ``e^(−Δt/τ)`` for the first-order lag of time
+    constant ``τ = response_time_u`` (0: the exact-follow model)."""
+    tau = p.response_time_u
+    return math.exp(-p.dt / tau) if tau > 0.0 else 0.0
+
+
+@njit
+def tracking_error(x_u, s, p) -> float:
+    """The UAV's tracking error, measured (spec §7): how far its mean velocity over the last
+    step, from the two positions, missed what the response model expected (the command ``v``
+    reached from the model's velocity ``v_m`` along a first-order lag of ``τ =
+    response_time_u``: ``v + (v_m − v)(τ/Δt)(1 − e^(−Δt/τ))``), averaged over ``track_time``
+    (a first-order filter). What the model leaves out, not the lag it knows."""
+    if not (s.x_set and s.v_set):
+        return s.track_u
+    a = _lag(p)
+    share = p.response_time_u / p.dt * (1.0 - a)
+    e = 0.0
+    for c in range(3):
+        expected = s.v_u[c] + (s.v_model_u[c] - s.v_u[c]) * share
+        e += ((x_u[c] - s.x_u[c]) / p.dt - expected) ** 2
+    k = min(1.0, p.dt / p.track_time)
+    return s.track_u + k * (math.sqrt(e) - s.track_u)
 
 
 @njit
@@ -174,9 +221,10 @@ def keep_detour(s, path, seg: int, g_u, fresh: bool) -> None:
 
 @njit
 def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
-    """``(v_u, v_v)``: the fields modulated by the eigenvalues ``lam`` on the bases (eqs. 30–31),
-    then by the obstacles (spec §7), saturated, limited for a UAV that answers late, and kept
-    out of every grown cylinder by the barrier (spec §7)."""
+    """``(v_u, relaxed, v_v)``: the fields modulated by the eigenvalues ``lam`` on the bases
+    (eqs. 30–31), then by the obstacles (spec §7), saturated, and the UAV's made safe and shaped
+    (:func:`~mjlos.avoidance.shape_command`: the barrier, the approach allowance, the bounds on
+    its acceleration and jerk; ``relaxed`` says which bound gave way to safety, if any)."""
     e_u1, e_u2, e_u3 = basis_u
     e_v1, e_v2, e_v3 = basis_v
     v_u = modulate(e_u1, e_u2, e_u3, lam[0], lam[1], lam[2], f_u)  # eqs. 30-31
@@ -186,17 +234,23 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
             x_u, v_u, tab, p.inflate_u, p.gamma_scale, p.tangent_bias, p.away_taper, False
         )
     v_u = saturate(v_u, p.v_max_u)
-    if p.approach_accel_u > 0.0:  # a UAV that answers late (spec §7, the dynamic vehicles)
-        lim = (p.approach_accel_u, p.approach_delay_u)
-        v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
-        if p.accel_limit_u > 0.0 and s.v_set:  # commands it can follow: a ramp, not a step
-            prev = (s.v_u[0], s.v_u[1], s.v_u[2])
-            v_u = add(prev, saturate(sub(v_u, prev), p.accel_limit_u * p.dt))
-            v_u = approach_limit(x_u, v_u, tab, p.inflate_u, lim[0], lim[1], False)
-    if p.barrier_rate > 0.0:  # spec §7: no step enters a grown cylinder, whatever came before
-        rate = p.barrier_rate
-        v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u)
-    return v_u, rover_avoidance(x_v, v_v, tab, p, p.dt)
+    # spec §7: no step enters a grown cylinder (the barrier), the UAV can stop in time (the
+    # approach allowance, for one that answers late), and its command changes by a bounded
+    # acceleration: the command nearest v_u that meets all three
+    rate, acc, lag = p.barrier_rate, p.approach_accel_u, p.response_time_u
+    if p.accel_limit_u > 0.0 and s.v_set:
+        prev = (s.v_u[0], s.v_u[1], s.v_u[2])
+        a_prev = (s.a_u[0], s.a_u[1], s.a_u[2])
+        if p.jerk_limit_u > 0.0:  # braking waits for the acceleration to turn round
+            lag += p.accel_limit_u / p.jerk_limit_u
+        v_u, relaxed = shape_command(
+            x_u, prev, a_prev, v_u, tab, p.inflate_u, rate, p.dt, 0.0, p.v_max_u, acc, lag,
+            p.accel_limit_u, p.jerk_limit_u,
+        )  # fmt: skip
+        return v_u, relaxed, rover_avoidance(x_v, v_v, tab, p, p.dt)
+    if rate > 0.0:
+        v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u, acc, lag)
+    return v_u, 0, rover_avoidance(x_v, v_v, tab, p, p.dt)
 
 
 @njit
@@ -231,6 +285,8 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     recovering = clear_time < p.recover_time  # recovery lasts a while after LOS is back
 
     v_prev = (s.v_v[0], s.v_v[1], 0.0)
+    track = tracking_error(x_u, s, p)
+    margin = p.los_margin + p.track_margin * track  # a UAV that lags keeps a wider berth
     vp = (0.0, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)  # a, b, z, index, ok, clr, tried
     path = np.empty((p.predict_steps, 3))
     near = tab
@@ -244,10 +300,11 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         if p.search:
             ahead = p.predict_steps * p.predict_dt * p.v_max_v
             reach = math.hypot(lead, p.search_lateral * p.lateral_step) + ahead
-            near = near_table(x_v, tab, reach + p.inflate_u + p.los_margin)
+            near = near_table(x_v, tab, reach + p.inflate_u + margin)
             predict_rover(x_v, goal_v, near, route, seg, p, path)
             current = (s.vp_index[0], s.vp_index[1], s.vp_index[2], s.vp_valid)
-            vp = choose_viewpoint(x_u, x_v, path, t_hat, lead, recovering, current, p, near)
+            x_from = committed_position(x_u, s, p)
+            vp = choose_viewpoint(x_from, x_v, path, t_hat, lead, recovering, current, p, near, margin)
         else:
             vp = (lead, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)
         g = spot(x_v, t_hat, vp[0], vp[1], vp[2])
@@ -292,8 +349,8 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         # the rover's pace: slower while the UAV, where it is, would not see it on its path
         q = min(p.pace_steps, p.predict_steps) - 1
         x_next = (path[q, 0], path[q, 1], 0.0)
-        c = link_clearance(x_u, x_next, near, p.los_margin)
-        leash = min(leash, max(p.leash_min, min(1.0, c / p.los_margin)))
+        c = link_clearance(x_u, x_next, near, margin)
+        leash = min(leash, max(p.leash_min, min(1.0, c / margin)))
     f_v = scale(nominal_field(x_v, aim, p.mu_v, p.cruise_v), keep * leash)
 
     if p.los_modulation:
@@ -303,12 +360,12 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     e_u1, e_u2, e_u3, fb_u = uav_basis(x_u, x_v, g_u, s.fallback_u, p.delta_in, p.delta_out)
     e_v1, e_v2, e_v3, fb_v = ugv_basis(x_u, x_v, t_hat, s.fallback_v, p.delta_in, p.delta_out)
     basis_u, basis_v = (e_u1, e_u2, e_u3), (e_v1, e_v2, e_v3)
-    v_u, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
+    v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
     if p.predicted_phi and p.los_modulation:
         # Section 3.4: the eigenvalues follow Φ̄_pred of the command they first gave
         phi_p = phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, np.empty(n))
         lam = eigenvalues(phi_p, anchors, p.eta, p.delta_lambda)
-        v_u, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
+        v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
     if not (finite(v_u) and finite(v_v)):
         return 3
 
@@ -325,8 +382,16 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     put(s.goal_offset, goal_offset)
     s.goal_set = not p.fixed_uav_goal
     put(s.v_v, v_v)
+    if s.v_set:
+        last = (s.v_u[0], s.v_u[1], s.v_u[2])
+        put(s.a_u, scale(sub(v_u, last), 1.0 / p.dt))
+        lag = _lag(p)  # the model's velocity after the last command's step
+        put(s.v_model_u, add(last, scale(sub((s.v_model_u[0], s.v_model_u[1], s.v_model_u[2]), last), lag)))
     put(s.v_u, v_u)
     s.v_set = True
+    s.x_set = True
+    put(s.x_u, x_u)
+    s.track_u = track
     e_u = sub(x_u, g_u)
     e_v = sub(x_v, goal_v)
     d.lyapunov = 0.5 * (
@@ -351,5 +416,8 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     d.vp_clearance = vp[5]
     d.vp_candidates = vp[6]
     d.blocked_time = blocked_time
+    d.command_relaxed = relaxed
+    d.tracking_error = track
+    d.link_margin = margin
     d.status = 0
     return 0

@@ -193,7 +193,7 @@ def fidelity_config(config: ControllerConfig, fidelity: str) -> ControllerConfig
     """``config`` with what the fidelity's vehicles need: for the dynamic quadrotor the command
     limits of its onboard controller (:meth:`mjlos.vehicles.QuadrotorGains.command_limits`),
     unless ``config`` sets them itself; the kinematic vehicles follow any command."""
-    if fidelity != "dynamic" or config.accel_limit_u or config.approach_accel_u:
+    if fidelity != "dynamic" or config.response_time_u:
         return config
     from mjlos.vehicles import QuadrotorGains  # the dynamic airframe's onboard gains
 

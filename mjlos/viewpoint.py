@@ -132,6 +132,29 @@ def link_margin(x_v, near, los_margin: float) -> float:
 
 
 @njit
+def _transit(x_u, c, d_move: float, x_v, near, margin: float, p):
+    """``(fails, regain)`` for the straight way ``x_u → c`` (``d_move`` long), checked
+    ``transit_near`` along it, then at ``transit_points`` evenly spaced points between:
+    ``fails``, a link from one of them to the rover at ``x_v`` misses ``margin``; ``regain``, how
+    far along the way the first link that keeps it is (``x_u`` itself first; the spot's own link
+    keeps it)."""
+    fails = False
+    regain = 0.0 if link_clearance(x_u, x_v, near, margin) >= margin else -1.0
+    for t in range(p.transit_points + 1):
+        f = min(1.0, p.transit_near / max(d_move, 1e-9)) if t == 0 else t / (p.transit_points + 1)
+        via = (
+            x_u[0] + f * (c[0] - x_u[0]),
+            x_u[1] + f * (c[1] - x_u[1]),
+            x_u[2] + f * (c[2] - x_u[2]),
+        )
+        if link_clearance(via, x_v, near, margin) < margin:
+            fails = True
+        elif regain < 0.0:
+            regain = f * d_move
+    return fails, (d_move if regain < 0.0 else regain)
+
+
+@njit
 def _indices(k: int, n_b: int, n_z: int):
     iz = k % n_z
     ib = (k // n_z) % (2 * n_b + 1) - n_b
@@ -172,7 +195,10 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
         if clr < margin:
             continue
         score = base[k]
-        if not blocked:
+        fails, regain = _transit(x_u, c, dist[k], x_v, near, margin, p)
+        if blocked:  # recovery: the spot whose way sees the rover again soonest
+            score -= regain
+        else:
             for q in range(n_path):  # the same spot, carried along with the rover
                 xp = (path[q, 0], path[q, 1], 0.0)
                 mp = path_margin[q]
@@ -181,22 +207,8 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
                 cp = spot(xp, t_hat, a, b, z)
                 if not (_fits(cp, near, p.inflate_u) and link_clearance(cp, xp, near, mp) >= mp):
                     score -= p.w_predict / n_path
-            d_move = dist[k]
-            for t in range(p.transit_points + 1):  # the links on the way there: the next
-                # couple of metres, then evenly spaced points
-                f = (
-                    min(1.0, p.transit_near / max(d_move, 1e-9))
-                    if t == 0
-                    else t / (p.transit_points + 1)
-                )
-                via = (
-                    x_u[0] + f * (c[0] - x_u[0]),
-                    x_u[1] + f * (c[1] - x_u[1]),
-                    x_u[2] + f * (c[2] - x_u[2]),
-                )
-                if link_clearance(via, x_v, near, margin) < margin:
-                    score -= p.w_transit
-                    break
+            if fails:
+                score -= p.w_transit
         if not _move_clear(x_u, c, near, p.inflate_u):
             score -= p.w_reach
         if score > best:
@@ -206,13 +218,13 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
 
 
 @njit
-def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current, p, near):
+def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current, p, near, los_margin):
     """The best candidate: ``(a, b, z, (ia, ib, iz), feasible, clearance, n_tried)``.
 
     Candidate ``(ia, ib, iz)`` has lead ``a = lead (1 − ia/(n_a − 1))``, lateral offset
     ``b = ib · lateral_step`` (``|ib| <= search_lateral``) and altitude ``altitude + iz · climb``.
     It is feasible when the UAV fits there and its link to the rover keeps the margin
-    (:func:`link_margin`). The score: ``w_lead a − w_lateral |b| − w_climb Δz − w_move
+    (:func:`link_margin` of ``los_margin``). The score: ``w_lead a − w_lateral |b| − w_climb Δz − w_move
     ‖spot − x_u‖`` (+ ``w_keep`` for ``current = (ia, ib, iz, valid)``), less ``w_predict``
     spread over the points of the rover's predicted ``path`` where the same spot, carried along,
     would not fit or see the rover, ``w_transit`` if a link from the way there fails and
@@ -223,7 +235,7 @@ def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current,
     first whose score before penalties cannot beat the best so far. When none is feasible the
     one whose link has the most clearance is returned, marked infeasible.
     """
-    margin = link_margin(x_v, near, p.los_margin)
+    margin = link_margin(x_v, near, los_margin)
     n_a = p.search_leads
     n_b = p.search_lateral
     n_z = 2 if p.search_climb > 0.0 else 1
@@ -237,7 +249,7 @@ def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current,
         c = spot(x_v, t_hat, a, b, z)
         dist[k] = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
         if blocked:
-            base[k] = -dist[k]
+            base[k] = 0.0  # less the way to LOS again (_transit): no bound before it
         else:
             base[k] = p.w_lead * a - p.w_lateral * abs(b) - p.w_climb * (z - p.altitude)
             base[k] -= p.w_move * dist[k]
@@ -248,10 +260,9 @@ def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current,
             order[j] = order[j - 1]
             j -= 1
         order[j] = k
-    path_margin = np.empty(path.shape[0])
-    if not blocked:  # the margins along the rover's predicted path, the same for every candidate
-        for q in range(path.shape[0]):
-            path_margin[q] = link_margin((path[q, 0], path[q, 1], 0.0), near, p.los_margin)
+    path_margin = np.empty(path.shape[0])  # the margins along the rover's predicted path
+    for q in range(path.shape[0]):
+        path_margin[q] = link_margin((path[q, 0], path[q, 1], 0.0), near, los_margin)
     best, out, tried = _search(
         x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, dist, order, margin
     )

@@ -6,7 +6,8 @@
   period, one ``mj_ray`` per step: the floor under the task (``mjlos bench`` compares the two).
 
 Both record per step the ray's verdict (``los_ray``), whether a vehicle touched an obstacle
-during the step that led there (``contact``) and the full ``qpos``; their summary counts the
+during the step that led there (``contact``), the full ``qpos`` and both vehicles' velocities
+(``uav_velocity``, ``rover_velocity``: what they made of the last command); their summary counts the
 contact steps and the time spent advancing the plant (``plant_time_s``: the physics, and for
 the task plant everything ``env.step`` does).
 """
@@ -28,6 +29,8 @@ class _MuJoCoPlant:
             "los_ray": (np.bool_, ()),
             "contact": (np.bool_, ()),
             "qpos": (np.float64, (physics.model.nq,)),
+            "uav_velocity": (np.float64, (3,)),
+            "rover_velocity": (np.float64, (3,)),
         }
 
     def summary(self) -> dict:
@@ -103,6 +106,8 @@ class TaskPlant(_MuJoCoPlant):
             "los_ray": bool(los),
             "contact": self.contact,
             "qpos": self.env.physics.data.qpos,
+            "uav_velocity": ts.observation["uav_velocity"],
+            "rover_velocity": ts.observation["rover_velocity"],
             "reward": 0.0 if ts.reward is None else float(ts.reward),
         }
 
@@ -141,6 +146,8 @@ class PhysicsPlant(_MuJoCoPlant):
             "los_ray": self.physics.los_ray(),
             "contact": self.contact,
             "qpos": self.physics.data.qpos,
+            "uav_velocity": self.physics.uav_velocity(),
+            "rover_velocity": self.physics.rover_velocity(),
         }
 
     def done(self) -> bool:
