@@ -201,6 +201,7 @@ class ControllerConfig:
     response_time_u: float = 0.0  # how late it answers a command [s] (0: it follows exactly)
     accel_limit_u: float = 4.0  # ... and its commands change at most this fast [m/s²] (0: off)
     jerk_limit_u: float = 40.0  # ... their change itself at most this fast [m/s³] (0: off)
+    recovery_accel_u: float = 6.0  # the acceleration limit while the link is blocked [m/s²]
 
     # --- Lyapunov diagnostic (eq. 43) ----------------------------------------------------
     k_l: float = 1.0  # eq. 43
@@ -221,7 +222,7 @@ class ControllerConfig:
             "search_climb los_margin track_margin w_lead w_lateral w_climb w_move w_predict w_transit "
             "w_reach w_keep "
             "brake_timeout leash_free leash_span transit_near recover_time goal_slew approach_accel_u "
-            "response_time_u accel_limit_u jerk_limit_u",
+            "response_time_u accel_limit_u jerk_limit_u recovery_accel_u",
             lambda v: v >= 0,
             "a number >= 0",
         )
@@ -299,4 +300,8 @@ PAPER_OVERRIDES = dict(
     route=False,
     detour=False,
     barrier_rate=0.0,
+    approach_accel_u=0.0,
+    accel_limit_u=0.0,
+    jerk_limit_u=0.0,
+    recovery_accel_u=0.0,
 )

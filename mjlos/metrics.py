@@ -212,6 +212,10 @@ def episode_metrics(
     stalls = stall_windows(traj.x_u, x_v, away, traj.dt)
     lost_runs = _runs(~los)
     d = traj.diagnostics
+    cmd = command_profile(traj.v_u, traj.dt)
+    cmd_v = command_profile(traj.v_v, traj.dt)
+    trk_u = tracking_errors(traj.v_u, traj.extras.get("uav_velocity"), cruise)
+    trk_v = tracking_errors(traj.v_v, traj.extras.get("rover_velocity"), cruise)
     return {
         "steps": int(steps),
         "reached": bool(traj.reached),
@@ -227,6 +231,17 @@ def episode_metrics(
         "path_length_m_ugv": l_v,
         "smoothness_deg_uav": smoothness_deg(traj.x_u),
         "smoothness_deg_ugv": smoothness_deg(x_v),
+        "accel_max_m_s2_uav": cmd["accel_max"],
+        "jerk_m_s3_uav_median": cmd["jerk_median"],
+        "jerk_m_s3_uav_p95": cmd["jerk_p95"],
+        "jerk_m_s3_uav_max": cmd["jerk_max"],
+        "accel_max_m_s2_ugv": cmd_v["accel_max"],
+        "jerk_m_s3_ugv_p95": cmd_v["jerk_p95"],
+        "bounds_relaxed_steps_jerk": int(np.sum(d["command_relaxed"][:-1] == 1)),
+        "bounds_relaxed_steps_accel": int(np.sum(d["command_relaxed"][:-1] == 2)),
+        "tracking_error_m_s_uav": trk_u["median"],
+        "tracking_error_m_s_uav_p95": trk_u["p95"],
+        "tracking_error_m_s_ugv": trk_v["median"],
         "exec_time_s": t_exec,
         "step_time_ms_mean": float(1e3 * np.mean(ct)),
         "step_time_ms_p95": float(1e3 * np.percentile(ct, 95)),
@@ -244,6 +259,32 @@ def episode_metrics(
         "stalled": bool(stalls),
         "stall_longest_s": float(max((b - a for a, b in stalls), default=0) * traj.dt),
     }
+
+
+def command_profile(v: np.ndarray, dt: float) -> dict:
+    """How a command sequence ``v (T, 3)`` changes (issue 22): its largest acceleration (from
+    rest before the first row) and its jerk, median, P95 and largest, over the steps [m/s², m/s³];
+    the commands of the last row, which no step follows, left out."""
+    v = np.asarray(v, dtype=float)[:-1] if len(v) > 1 else np.asarray(v, dtype=float)
+    acc = np.diff(np.vstack([np.zeros((1, 3)), v]), axis=0) / dt
+    jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(acc) > 1 else np.zeros(1)
+    return {
+        "accel_max": float(np.max(np.linalg.norm(acc, axis=1))) if len(acc) else 0.0,
+        "jerk_median": float(np.median(jerk)),
+        "jerk_p95": float(np.percentile(jerk, 95)),
+        "jerk_max": float(np.max(jerk)),
+    }
+
+
+def tracking_errors(commands: np.ndarray, realised: np.ndarray | None, cruise: np.ndarray) -> dict:
+    """How far a vehicle's velocity at the end of each control step missed the command of that
+    step, ``‖v(t_{k+1}) − v_cmd(k)‖`` [m/s], over the cruise rows (issue 15): median, P95.
+    ``realised`` None (the kinematic rollout, which follows exactly): 0."""
+    if realised is None or len(commands) < 2:
+        return {"median": 0.0, "p95": 0.0}
+    e = np.linalg.norm(np.asarray(realised)[1:] - np.asarray(commands)[:-1], axis=1)
+    sel = e[cruise[1:]] if cruise[1:].any() else e
+    return {"median": float(np.median(sel)), "p95": float(np.percentile(sel, 95))}
 
 
 def los_recovery(t: np.ndarray, los: np.ndarray, world) -> float | None:

@@ -97,6 +97,7 @@ PARAMS = np.dtype(
         ("response_time_u", _F),
         ("accel_limit_u", _F),
         ("jerk_limit_u", _F),
+        ("recovery_accel_u", _F),
         ("gamma_scale", _F),
         ("barrier_rate", _F),
         ("tangent_bias", _F),

@@ -220,7 +220,7 @@ def keep_detour(s, path, seg: int, g_u, fresh: bool) -> None:
 
 
 @njit
-def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
+def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit):
     """``(v_u, relaxed, v_v)``: the fields modulated by the eigenvalues ``lam`` on the bases
     (eqs. 30–31), then by the obstacles (spec §7), saturated, and the UAV's made safe and shaped
     (:func:`~mjlos.avoidance.shape_command`: the barrier, the approach allowance, the bounds on
@@ -238,14 +238,16 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s):
     # approach allowance, for one that answers late), and its command changes by a bounded
     # acceleration: the command nearest v_u that meets all three
     rate, acc, lag = p.barrier_rate, p.approach_accel_u, p.response_time_u
-    if p.accel_limit_u > 0.0 and s.v_set:
+    if not finite(v_u):  # (overflow: the step reports it rather than shaping it away)
+        return v_u, 0, v_v
+    if accel_limit > 0.0 and s.v_set:
         prev = (s.v_u[0], s.v_u[1], s.v_u[2])
         a_prev = (s.a_u[0], s.a_u[1], s.a_u[2])
         if p.jerk_limit_u > 0.0:  # braking waits for the acceleration to turn round
-            lag += p.accel_limit_u / p.jerk_limit_u
+            lag += accel_limit / p.jerk_limit_u
         v_u, relaxed = shape_command(
             x_u, prev, a_prev, v_u, tab, p.inflate_u, rate, p.dt, 0.0, p.v_max_u, acc, lag,
-            p.accel_limit_u, p.jerk_limit_u,
+            accel_limit, p.jerk_limit_u,
         )  # fmt: skip
         return v_u, relaxed, rover_avoidance(x_v, v_v, tab, p, p.dt)
     if rate > 0.0:
@@ -360,12 +362,18 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     e_u1, e_u2, e_u3, fb_u = uav_basis(x_u, x_v, g_u, s.fallback_u, p.delta_in, p.delta_out)
     e_v1, e_v2, e_v3, fb_v = ugv_basis(x_u, x_v, t_hat, s.fallback_v, p.delta_in, p.delta_out)
     basis_u, basis_v = (e_u1, e_u2, e_u3), (e_v1, e_v2, e_v3)
-    v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
+    # the UAV's commands change by at most accel_limit_u, recovery_accel_u while the link is blocked
+    accel_limit = max(p.accel_limit_u, p.recovery_accel_u) if blocked else p.accel_limit_u
+    v_u, relaxed, v_v = _commands(
+        x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit
+    )
     if p.predicted_phi and p.los_modulation:
         # Section 3.4: the eigenvalues follow Φ̄_pred of the command they first gave
         phi_p = phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, np.empty(n))
         lam = eigenvalues(phi_p, anchors, p.eta, p.delta_lambda)
-        v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s)
+        v_u, relaxed, v_v = _commands(
+            x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit
+        )
     if not (finite(v_u) and finite(v_v)):
         return 3
 

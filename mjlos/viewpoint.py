@@ -132,14 +132,10 @@ def link_margin(x_v, near, los_margin: float) -> float:
 
 
 @njit
-def _transit(x_u, c, d_move: float, x_v, near, margin: float, p):
-    """``(fails, regain)`` for the straight way ``x_u → c`` (``d_move`` long), checked
-    ``transit_near`` along it, then at ``transit_points`` evenly spaced points between:
-    ``fails``, a link from one of them to the rover at ``x_v`` misses ``margin``; ``regain``, how
-    far along the way the first link that keeps it is (``x_u`` itself first; the spot's own link
-    keeps it)."""
-    fails = False
-    regain = 0.0 if link_clearance(x_u, x_v, near, margin) >= margin else -1.0
+def _transit_fails(x_u, c, d_move: float, x_v, near, margin: float, p) -> bool:
+    """Does a link from the straight way ``x_u → c`` (``d_move`` long) to the rover at ``x_v``
+    miss ``margin``? Checked ``transit_near`` along it, then at ``transit_points`` evenly spaced
+    points between."""
     for t in range(p.transit_points + 1):
         f = min(1.0, p.transit_near / max(d_move, 1e-9)) if t == 0 else t / (p.transit_points + 1)
         via = (
@@ -148,10 +144,8 @@ def _transit(x_u, c, d_move: float, x_v, near, margin: float, p):
             x_u[2] + f * (c[2] - x_u[2]),
         )
         if link_clearance(via, x_v, near, margin) < margin:
-            fails = True
-        elif regain < 0.0:
-            regain = f * d_move
-    return fails, (d_move if regain < 0.0 else regain)
+            return True
+    return False
 
 
 @njit
@@ -195,10 +189,7 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
         if clr < margin:
             continue
         score = base[k]
-        fails, regain = _transit(x_u, c, dist[k], x_v, near, margin, p)
-        if blocked:  # recovery: the spot whose way sees the rover again soonest
-            score -= regain
-        else:
+        if not blocked:
             for q in range(n_path):  # the same spot, carried along with the rover
                 xp = (path[q, 0], path[q, 1], 0.0)
                 mp = path_margin[q]
@@ -207,7 +198,7 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
                 cp = spot(xp, t_hat, a, b, z)
                 if not (_fits(cp, near, p.inflate_u) and link_clearance(cp, xp, near, mp) >= mp):
                     score -= p.w_predict / n_path
-            if fails:
+            if _transit_fails(x_u, c, dist[k], x_v, near, margin, p):
                 score -= p.w_transit
         if not _move_clear(x_u, c, near, p.inflate_u):
             score -= p.w_reach
@@ -249,7 +240,7 @@ def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current,
         c = spot(x_v, t_hat, a, b, z)
         dist[k] = math.sqrt((c[0] - x_u[0]) ** 2 + (c[1] - x_u[1]) ** 2 + (c[2] - x_u[2]) ** 2)
         if blocked:
-            base[k] = 0.0  # less the way to LOS again (_transit): no bound before it
+            base[k] = -dist[k]
         else:
             base[k] = p.w_lead * a - p.w_lateral * abs(b) - p.w_climb * (z - p.altitude)
             base[k] -= p.w_move * dist[k]

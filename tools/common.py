@@ -26,6 +26,7 @@ COLUMNS = (
     ("min_clearance_m_uav", 7, ".2f", "clr_u"),
     ("min_clearance_m_ugv", 7, ".2f", "clr_v"),
     ("path_length_m", 8, ".1f", "L [m]"),
+    ("tracking_error_m_s_uav", 7, ".3f", "track_u"),
     ("step_time_ms_mean", 8, ".1f", "step µs"),
 )
 
@@ -125,6 +126,9 @@ def summary_line(rows: list[dict]) -> str:
         line += f"   (ray): {sum(r['los_fraction_ray'] for r in rows) / len(rows):.4f}"
     if reached:
         line += f"   mean steps (reached): {sum(r['steps'] for r in reached) / len(reached):.0f}"
+    tracking = sorted(r["tracking_error_m_s_uav"] for r in rows if r.get("tracking_error_m_s_uav") is not None)
+    if tracking and tracking[-1] > 0.0:
+        line += f"   UAV tracking error (median of the seeds' medians): {tracking[len(tracking) // 2]:.3f} m/s"
     return line
 
 

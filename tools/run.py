@@ -57,10 +57,11 @@ KEYS = (
     "los_fraction_analytic", "los_lost_longest_s", "lead_m_median", "lead_m_p10", "stalled",
     "path_length_m", "smoothness_deg_uav", "smoothness_deg_ugv", "exec_time_s", "step_time_ms_mean",
     "step_time_ms_p95", "cost_per_meter_ms_per_m", "min_clearance_m_uav", "min_clearance_m_ugv",
+    "accel_max_m_s2_uav", "jerk_m_s3_uav_p95", "tracking_error_m_s_uav", "tracking_error_m_s_ugv",
 )  # fmt: skip
 ROW = ("seed", "steps", "reached", "collisions", "collisions_contact", "los_fraction_exact",
        "los_fraction_ray", "lead_m_median", "stalled", "min_clearance_m_uav", "min_clearance_m_ugv",
-       "path_length_m", "step_time_ms_mean")  # fmt: skip
+       "path_length_m", "tracking_error_m_s_uav", "step_time_ms_mean")  # fmt: skip
 
 
 def build_parser(prog: str = "mjlos run", fidelity: str = "kinematic") -> argparse.ArgumentParser:

@@ -1,8 +1,11 @@
 """``mjlos vehicles``: how the simulated vehicles follow velocity commands, both fidelities.
 
 The quadrotor: hover drift over 3 s, then a 2 m/s step along x (10–90 % rise time, overshoot,
-final error, largest tilt). The rover: the mean velocity over the last second of 4 s at a
-constant planar command, straight ahead and at 100° to its heading.
+final error, largest tilt), and a ramp: from rest to 2.5 m/s at 4 m/s², then a 90° turn at the
+same rate, the tracking error at the end of every 0.1 s period. The dynamic quadrotor is shown
+with today's cascade and with the pre-issue-15 P loop (``legacy``). The rover: its mean velocity
+at a constant command (straight ahead, 100° to its heading), a 1.5 m/s step and a 2 m/s ramp
+with a turn at 2 m/s². (``mjlos.responses`` measures them.)
 """
 
 from __future__ import annotations
@@ -10,67 +13,9 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from mjlos.mjcf import FIDELITIES
-from mjlos.sim import LOSPhysics
-from mjlos.world import WorldConfig, sample_world
-
-
-def _physics(fidelity: str) -> tuple[LOSPhysics, int]:
-    ph = LOSPhysics.from_world(sample_world(WorldConfig(n_obstacles=0), 0), fidelity)
-    ph.reset_to_start()
-    return ph, round(0.1 / ph.model.opt.timestep)
-
-
-def quadrotor_response(fidelity: str = "dynamic", step: float = 2.0) -> dict:
-    """Hover 3 s, then command ``step`` m/s along x for 4 s; sampled at every physics step."""
-    ph, n = _physics(fidelity)
-    p0 = ph.uav_position()
-    for _ in range(30):
-        ph.set_command(np.zeros(3), np.zeros(2))
-        ph.step(n)
-    drift = float(np.linalg.norm(ph.uav_position() - p0))
-    vx, tilt = [], 0.0
-    for _ in range(40):
-        ph.set_command(np.array([step, 0.0, 0.0]), np.zeros(2))
-        for _ in range(n):
-            ph.step(1)
-            vx.append(ph.uav_velocity()[0])
-            tilt = max(tilt, ph.uav_tilt())
-    vx = np.array(vx)
-    dt = ph.model.opt.timestep
-    rise = float((np.argmax(vx >= 0.9 * step) - np.argmax(vx >= 0.1 * step)) * dt)
-    return {
-        "hover_drift_m": drift,
-        "rise_time_s": rise,
-        "overshoot_pct": float(100.0 * max(vx.max() - step, 0.0) / step),
-        "final_error_m_s": float(abs(vx[-1] - step)),
-        "max_tilt_rad": float(tilt),
-        "altitude_change_m": float(ph.uav_position()[2] - p0[2]),
-    }
-
-
-def rover_tracking(fidelity: str = "dynamic") -> dict:
-    """Mean velocity over the last of 4 s at two constant commands, and its error."""
-    out = {}
-    for label, cmd in (
-        ("straight", np.array([1.06, 1.06])),
-        ("turn_100deg", np.array([-0.5, 1.4])),
-    ):
-        ph, n = _physics(fidelity)
-        xs = []
-        for _ in range(40):
-            ph.set_command(np.zeros(3), cmd)
-            ph.step(n)
-            xs.append(ph.rover_position()[:2])
-        v = xs[-1] - xs[-11]  # m over the last second
-        out[label] = {
-            "command_m_s": cmd.tolist(),
-            "mean_velocity_m_s": v.tolist(),
-            "relative_error": float(np.linalg.norm(v - cmd) / np.linalg.norm(cmd)),
-        }
-    return out
+from mjlos.responses import quadrotor_ramp, quadrotor_step, rover_ramp, rover_step
+from mjlos.vehicles import LEGACY_QUADROTOR
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -79,22 +24,45 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def measure() -> dict:
+    res = {}
+    for f in FIDELITIES:
+        res[f] = {"quadrotor": {"step": quadrotor_step(f), "ramp": quadrotor_ramp(f)},
+                  "rover": {**rover_step(f), "ramp": rover_ramp(f)}}  # fmt: skip
+    res["dynamic"]["quadrotor_legacy"] = {
+        "step": quadrotor_step("dynamic", gains=LEGACY_QUADROTOR),
+        "ramp": quadrotor_ramp("dynamic", gains=LEGACY_QUADROTOR),
+    }
+    return res
+
+
+def _quad_line(label: str, q: dict) -> str:
+    s, r = q["step"], q["ramp"]
+    return (
+        f"{label:<26} step: hover drift {100 * s['hover_drift_m']:.2f} cm, rise {s['rise_time_s']:.2f} s, "
+        f"overshoot {s['overshoot_pct']:.1f} %, final error {s['final_error_m_s']:.3f} m/s, max tilt "
+        f"{s['max_tilt_rad']:.2f} rad | ramp 4 m/s² + 90° turn: error {r['changing_median_m_s']:.3f} "
+        f"median, {r['changing_max_m_s']:.3f} max, {r['final_m_s']:.3f} at the end [m/s]"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
-    res = {f: {"quadrotor": quadrotor_response(f), "rover": rover_tracking(f)} for f in FIDELITIES}
+    res = measure()
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
-    for f, r in res.items():
-        q = r["quadrotor"]
+    for f in FIDELITIES:
+        r = res[f]
+        print(_quad_line(f"{f} quadrotor", r["quadrotor"]))
+        if "quadrotor_legacy" in r:
+            print(_quad_line(f"{f} quadrotor (legacy P)", r["quadrotor_legacy"]))
+        rv = r["rover"]
+        turns = ", ".join(f"{k} {100 * rv[k]['relative_error']:.1f} % off" for k in ("straight", "turn_100deg"))
         print(
-            f"{f:<9} quadrotor: hover drift {100 * q['hover_drift_m']:.2f} cm; 2 m/s step: rise (10-90 %) "
-            f"{q['rise_time_s']:.3f} s, overshoot {q['overshoot_pct']:.1f} %, final error "
-            f"{q['final_error_m_s']:.3f} m/s, max tilt {q['max_tilt_rad']:.3f} rad"
+            f"{f + ' rover':<26} constant command: {turns} | step 1.5 m/s: rise "
+            f"{rv['step']['rise_time_s']:.2f} s, overshoot {rv['step']['overshoot_pct']:.1f} % | ramp 2 m/s² "
+            f"+ 90° turn: error {rv['ramp']['changing_median_m_s']:.3f} median, "
+            f"{rv['ramp']['changing_max_m_s']:.3f} max, {rv['ramp']['final_m_s']:.3f} at the end [m/s]"
         )
-        for label, t in r["rover"].items():
-            print(
-                f"{f:<9} rover {label:<11}: command {np.round(t['command_m_s'], 2).tolist()} m/s -> "
-                f"{np.round(t['mean_velocity_m_s'], 3).tolist()} m/s ({100 * t['relative_error']:.1f} % off)"
-            )
     return 0
