@@ -391,7 +391,7 @@ def _ball_and_halfspaces(z, c, r: float, nrm, b, m: int):
         best, gap = _keep(c + dz * (r / length), z, c, r, nrm, b, m, best, gap)
     for i in range(m):
         idx[0] = i
-        w, ok = _on_planes(z, nrm, b, idx, 1)
+        w, _ = _on_planes(z, nrm, b, idx, 1)
         best, gap = _keep(w, z, c, r, nrm, b, m, best, gap)
         off = b[i] - (nrm[i, 0] * c[0] + nrm[i, 1] * c[1] + nrm[i, 2] * c[2])
         rho2 = r * r - off * off

@@ -56,12 +56,25 @@ _FIELDS = (
     ("vp_clearance", _F, (), "horizontal clearance of the chosen spot's link [m]"),
     ("vp_candidates", _I, (), "how many candidate spots the search examined"),
     ("blocked_time", _F, (), "how long the link has been blocked in a row [s]"),
-    ("tracking_error", _F, (), "the UAV's measured tracking error beyond the response model, "
-     "filtered [m/s], spec §7"),
-    ("link_margin", _F, (), "the clearance the search asks of a link: los_margin + "
-     "track_margin × tracking_error [m]"),
-    ("command_relaxed", _I, (), "0: the UAV command kept its jerk and acceleration bounds; 1: "
-     "the jerk bound, 2: the acceleration bound too, gave way to the barrier, spec §7"),
+    (
+        "tracking_error",
+        _F,
+        (),
+        "the UAV's measured tracking error beyond the response model, filtered [m/s], spec §7",
+    ),
+    (
+        "link_margin",
+        _F,
+        (),
+        "the clearance the search asks of a link: los_margin + track_margin × tracking_error [m]",
+    ),
+    (
+        "command_relaxed",
+        _I,
+        (),
+        "0: the UAV command kept its jerk and acceleration bounds; 1: "
+        "the jerk bound, 2: the acceleration bound too, gave way to the barrier, spec §7",
+    ),
     ("compute_time", _F, (), "controller compute time [s]"),
     ("status", _I, (), "0, or why the step refused its input (see STATUS)"),
 )

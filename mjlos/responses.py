@@ -113,7 +113,10 @@ def rover_step(fidelity: str = "dynamic") -> dict:
     100° to the heading, and its relative error; then a 1.5 m/s step along x sampled at every
     physics step: rise time and overshoot of the speed."""
     out = {}
-    for label, cmd in (("straight", np.array([1.06, 1.06])), ("turn_100deg", np.array([-0.5, 1.4]))):
+    for label, cmd in (
+        ("straight", np.array([1.06, 1.06])),
+        ("turn_100deg", np.array([-0.5, 1.4])),
+    ):
         ph, n = _physics(fidelity)
         xs = []
         for _ in range(40):

@@ -251,7 +251,9 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit)
         )  # fmt: skip
         return v_u, relaxed, rover_avoidance(x_v, v_v, tab, p, p.dt)
     if rate > 0.0:
-        v_u = barrier_filter(x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u, acc, lag)
+        v_u = barrier_filter(
+            x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u, acc, lag
+        )
     return v_u, 0, rover_avoidance(x_v, v_v, tab, p, p.dt)
 
 
@@ -306,7 +308,9 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
             predict_rover(x_v, goal_v, near, route, seg, p, path)
             current = (s.vp_index[0], s.vp_index[1], s.vp_index[2], s.vp_valid)
             x_from = committed_position(x_u, s, p)
-            vp = choose_viewpoint(x_from, x_v, path, t_hat, lead, recovering, current, p, near, margin)
+            vp = choose_viewpoint(
+                x_from, x_v, path, t_hat, lead, recovering, current, p, near, margin
+            )
         else:
             vp = (lead, 0.0, p.altitude, (0, 0, 0), True, math.inf, 0)
         g = spot(x_v, t_hat, vp[0], vp[1], vp[2])
@@ -364,9 +368,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     basis_u, basis_v = (e_u1, e_u2, e_u3), (e_v1, e_v2, e_v3)
     # the UAV's commands change by at most accel_limit_u, recovery_accel_u while the link is blocked
     accel_limit = max(p.accel_limit_u, p.recovery_accel_u) if blocked else p.accel_limit_u
-    v_u, relaxed, v_v = _commands(
-        x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit
-    )
+    v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit)
     if p.predicted_phi and p.los_modulation:
         # Section 3.4: the eigenvalues follow Φ̄_pred of the command they first gave
         phi_p = phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, np.empty(n))
@@ -394,7 +396,10 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         last = (s.v_u[0], s.v_u[1], s.v_u[2])
         put(s.a_u, scale(sub(v_u, last), 1.0 / p.dt))
         lag = _lag(p)  # the model's velocity after the last command's step
-        put(s.v_model_u, add(last, scale(sub((s.v_model_u[0], s.v_model_u[1], s.v_model_u[2]), last), lag)))
+        put(
+            s.v_model_u,
+            add(last, scale(sub((s.v_model_u[0], s.v_model_u[1], s.v_model_u[2]), last), lag)),
+        )
     put(s.v_u, v_u)
     s.v_set = True
     s.x_set = True

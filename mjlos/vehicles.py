@@ -109,10 +109,9 @@ class QuadrotorOnboard:
         self._mix_inv = np.linalg.inv(mix)
         k_r = j * g.att_wn**2
         k_w = j * 2.0 * g.att_zeta * g.att_wn
-        self._g = np.array(
-            [self.mass, g.k_vel, g.acc_max, math.tan(g.tilt_max), self.thrust_max, *k_r, *k_w, *j,
-             g.k_int, g.int_max, g.ramp_time, g.jerk_max, g.acc_z_max, g.rate_max]  # fmt: skip
-        )
+        head = [self.mass, g.k_vel, g.acc_max, math.tan(g.tilt_max), self.thrust_max]
+        tail = [g.k_int, g.int_max, g.ramp_time, g.jerk_max, g.acc_z_max, g.rate_max]
+        self._g = np.array([*head, *k_r, *k_w, *j, *tail])
 
     @classmethod
     def from_model(cls, model, gains: QuadrotorGains | None = None) -> QuadrotorOnboard:
@@ -190,7 +189,9 @@ def _accel_demand(g, mem, vel, dt: float):
         capped = True
     if jerk > 0.0:  # the demand slews: the attitude loop is asked for what it can follow
         last = mem[10:13]
-        step = math.sqrt((acc[0] - last[0]) ** 2 + (acc[1] - last[1]) ** 2 + (acc[2] - last[2]) ** 2)
+        step = math.sqrt(
+            (acc[0] - last[0]) ** 2 + (acc[1] - last[1]) ** 2 + (acc[2] - last[2]) ** 2
+        )
         k = min(1.0, jerk * dt / step) if step > 0.0 else 1.0
         for c in range(3):
             acc[c] = last[c] + k * (acc[c] - last[c])

@@ -209,7 +209,9 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
 
 
 @njit
-def choose_viewpoint(x_u, x_v, path, t_hat, lead: float, blocked: bool, current, p, near, los_margin):
+def choose_viewpoint(
+    x_u, x_v, path, t_hat, lead: float, blocked: bool, current, p, near, los_margin
+):
     """The best candidate: ``(a, b, z, (ia, ib, iz), feasible, clearance, n_tried)``.
 
     Candidate ``(ia, ib, iz)`` has lead ``a = lead (1 − ia/(n_a − 1))``, lateral offset

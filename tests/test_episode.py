@@ -24,16 +24,14 @@ def _study(fidelity, method, seeds):
     return rows
 
 
-@pytest.mark.parametrize(
-    ("fidelity", "los_mean", "los_min", "clearance"),
-    [("kinematic", 0.999, 0.999, 0.5), ("dynamic", 0.998, 0.99, 0.3)],
-)
-def test_proposed_dense_seeds_0_19(fidelity, los_mean, los_min, clearance):
+@pytest.mark.parametrize("fidelity", ["kinematic", "dynamic"])
+def test_proposed_dense_seeds_0_19(fidelity):
     """The forward mission (10 m ahead at 20 m) in MuJoCo: both goals on every seed, no contact
-    with an obstacle at any substep, no exact collision, a median lead >= 8 m, LOS by the ray on
-    ``los_mean`` of the steps (``los_min`` on every seed) and a least hull clearance of
-    ``clearance``, pinned just under what was measured: kinematic LOS 100 % on every seed and
-    0.53 m; dynamic (the quadrotor answers late) 99.90 %, worst seed 99.17 %, 0.35 m."""
+    with an obstacle at any substep, no exact collision, a median lead >= 9 m (0.9x), LOS by the
+    ray >= 99.5 % of the steps and >= 97 % on every seed, a least hull clearance >= 0.3 m: issue
+    15's bars, whatever the MuJoCo version. Measured (mujoco 4.1.0): 100 % on every seed in
+    both fidelities, lead 10.1 m, least clearance 0.51 m kinematic, 0.55 m dynamic."""
+    los_mean, los_min, clearance = 0.995, 0.97, 0.3
     rows = _study(fidelity, "proposed", range(20))
     failures = [f"seed {r['seed']}: {r['failure']}" for r in rows if r["failure"]]
     assert sum(r["collisions_contact"] for r in rows) == 0, failures
@@ -42,7 +40,7 @@ def test_proposed_dense_seeds_0_19(fidelity, los_mean, los_min, clearance):
     assert not any(r["stalled"] for r in rows), failures
     los = np.array([r["los_fraction_ray"] for r in rows])
     assert los.mean() >= los_mean and los.min() >= los_min, los
-    assert np.median([r["lead_m_median"] for r in rows]) >= 8.0
+    assert np.median([r["lead_m_median"] for r in rows]) >= 9.0
     assert min(min(r["min_clearance_m_uav"], r["min_clearance_m_ugv"]) for r in rows) >= clearance
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mjlos.avoidance import _ball_and_halfspaces, safety_constraints, shape_command
+from mjlos.avoidance import _ball_and_halfspaces, shape_command
 from mjlos.config import ControllerConfig
 from mjlos.episode import rollout
 from mjlos.geometry import Cylinders, cylinder_normal, cylinder_sdf
@@ -55,7 +55,9 @@ def test_ball_and_halfspaces_is_the_exact_projection(m):
     rng = np.random.default_rng(m)
     for _ in range(40):
         z, c, r, nrm, b = _random_problem(rng, m)
-        w, met = _ball_and_halfspaces(z, c, r, np.ascontiguousarray(nrm.reshape(-1, 3)), b.copy(), m)
+        w, met = _ball_and_halfspaces(
+            z, c, r, np.ascontiguousarray(nrm.reshape(-1, 3)), b.copy(), m
+        )
         assert met
         assert np.linalg.norm(w - c) <= r * (1 + 1e-9) + 1e-12
         if m:
@@ -66,7 +68,7 @@ def test_ball_and_halfspaces_is_the_exact_projection(m):
 
 def test_ball_and_halfspaces_says_when_they_do_not_meet():
     nrm = np.array([[1.0, 0.0, 0.0]])
-    w, met = _ball_and_halfspaces(np.zeros(3), np.zeros(3), 0.5, nrm, np.array([1.0]), 1)
+    _, met = _ball_and_halfspaces(np.zeros(3), np.zeros(3), 0.5, nrm, np.array([1.0]), 1)
     assert not met
 
 
@@ -89,7 +91,9 @@ def test_shape_command_keeps_both_bounds_and_the_barrier():
         n = np.array(cylinder_normal(tuple(x), tab, 0, 0.0))
         d = cylinder_sdf(tuple(x), tab, 0, 0.0) - inflate
         prev = rng.normal(size=3)
-        prev += max(0.0, -(n @ prev) - 0.3 * rate * d / DT) * n  # a last command that kept the barrier
+        prev += (
+            max(0.0, -(n @ prev) - 0.3 * rate * d / DT) * n
+        )  # a last command that kept the barrier
         prev *= min(1.0, 4.0 / np.linalg.norm(prev))  # ... and v_max
         a_prev = rng.normal(size=3) * 1.5
         v = rng.normal(size=3) * 3.0

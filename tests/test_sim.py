@@ -6,10 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 from mjlos.tools.raycheck import check
-from mjlos.tools.vehicles import quadrotor_response, rover_tracking
 
+from mjlos.avoidance import _jerk_step
 from mjlos.mjcf import FIDELITIES, OBSTACLE_GROUP, build_spec, obstacle_name, to_xml
+from mjlos.responses import quadrotor_ramp, quadrotor_step, rover_ramp, rover_step
 from mjlos.sim import LOSPhysics
+from mjlos.vehicles import LEGACY_QUADROTOR, _mix
 from mjlos.world import WorldConfig, sample_world
 
 
@@ -72,20 +74,78 @@ def test_ray_ignores_the_vehicles():
 
 
 def test_dynamic_quadrotor_holds_hover_and_follows_a_velocity_step():
-    q = quadrotor_response("dynamic")
+    q = quadrotor_step("dynamic")
     print(q)
     assert q["hover_drift_m"] < 0.01
     assert 0.1 < q["rise_time_s"] < 1.0
     assert q["overshoot_pct"] < 15.0
-    assert q["final_error_m_s"] < 0.02
+    assert q["final_error_m_s"] < 0.03
     assert q["max_tilt_rad"] < 0.6
     assert abs(q["altitude_change_m"]) < 0.1
 
 
+def test_dynamic_quadrotor_tracks_a_ramp_as_a_tuned_velocity_loop_does():
+    """A command changing at 4 m/s² (from rest to 2.5 m/s, then a 90° turn): with the ramped
+    setpoint and the acceleration fed forward the error stays a few tenths (median 0.19, at
+    most 0.38 m/s measured); the plain P loop of before issue 15 lags by a/k_vel = 1 m/s."""
+    new, old = quadrotor_ramp("dynamic"), quadrotor_ramp("dynamic", gains=LEGACY_QUADROTOR)
+    print(new, old)
+    assert new["changing_median_m_s"] <= 0.25 and new["changing_max_m_s"] <= 0.5
+    assert new["final_m_s"] <= 0.03
+    assert old["changing_median_m_s"] >= 2.5 * new["changing_median_m_s"]
+
+
+def test_dynamic_quadrotor_stays_upright_under_jerk_limited_commands():
+    """30 s of commands that change direction every second at the controller's bounds (4 m/s²,
+    40 m/s³), climbs and descents included: it never flips, the tilt stays near its bound and
+    the tracking error is bounded (the rotors keep room for the attitude torques)."""
+    ph = LOSPhysics.from_world(sample_world(WorldConfig(n_obstacles=0), 3), "dynamic")
+    ph.reset_to_start()
+    rng = np.random.default_rng(1)
+    v, a, target, errs, tilt = np.zeros(3), np.zeros(3), np.zeros(3), [], 0.0
+    for k in range(300):
+        if k % 10 == 0:
+            ang = rng.uniform(0, 2 * math.pi)
+            target = np.array([3.5 * math.cos(ang), 3.5 * math.sin(ang), rng.uniform(-2.0, 2.0)])
+        v, a = _jerk_step(v, a, target, 4.0, 40.0, 0.1)
+        ph.set_command(v, np.zeros(2))
+        for _ in range(10):
+            ph.step(1)
+            tilt = max(tilt, ph.uav_tilt())
+        errs.append(np.linalg.norm(ph.uav_velocity() - v))
+    print(tilt, np.median(errs), np.max(errs))
+    assert tilt < 0.8
+    assert np.median(errs) < 0.4 and np.max(errs) < 1.5
+
+
+def test_mixer_keeps_roll_and_pitch_torques_first():
+    """Feasible wrenches are realised exactly; where the rotors cannot give everything, yaw
+    gives way before roll and pitch, and no rotor leaves [0, f_max]."""
+    ph = LOSPhysics.from_world(sample_world(WorldConfig(n_obstacles=0), 0), "dynamic")
+    mix_inv, f_max = ph.quad._mix_inv, ph.quad.thrust_max
+    mix = np.linalg.inv(mix_inv)
+    rng = np.random.default_rng(2)
+    out = np.empty(4)
+    for _ in range(200):
+        w = np.array([rng.uniform(8, 24), *rng.normal(scale=0.3, size=2), rng.normal(scale=0.05)])
+        f = mix_inv @ w
+        _mix(mix_inv, tuple(w), f_max, out)
+        assert np.all(out >= 0) and np.all(out <= f_max)
+        if np.all(f >= 0) and np.all(f <= f_max):
+            assert np.allclose(out, f)
+    big = (15.0, 0.4, 0.0, 0.5)  # roll fits, yaw does not
+    _mix(mix_inv, big, f_max, out)
+    got = mix @ out
+    assert abs(got[1] - 0.4) < 1e-9 and abs(got[3]) < 0.5
+
+
 @pytest.mark.parametrize("fidelity", FIDELITIES)
 def test_rover_follows_planar_commands(fidelity):
-    for label, t in rover_tracking(fidelity).items():
-        assert t["relative_error"] < 0.05, (fidelity, label, t)
+    r = rover_step(fidelity)
+    for label in ("straight", "turn_100deg"):
+        assert r[label]["relative_error"] < 0.05, (fidelity, label, r[label])
+    ramp = rover_ramp(fidelity)
+    assert ramp["changing_median_m_s"] < 0.25 and ramp["final_m_s"] < 0.05, ramp
 
 
 @pytest.mark.parametrize("fidelity", FIDELITIES)

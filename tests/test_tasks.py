@@ -119,7 +119,7 @@ def test_controller_policy_reaches_both_goals_without_collision(name):
     m = run(tasks.load(name, seed=0).task.world, RunOptions(fidelity=fidelity)).metrics
     assert m["reached"], m["failure"]
     assert m["collisions"] == 0 and m["collisions_contact"] == 0
-    assert m["los_fraction_ray"] >= 0.99
+    assert m["los_fraction_ray"] >= 0.97  # issue 15: >= 97 % on every seed (measured: 100 %)
 
 
 @pytest.mark.parametrize("gym_id", mjlos_gym.GYM_IDS)

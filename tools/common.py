@@ -126,7 +126,9 @@ def summary_line(rows: list[dict]) -> str:
         line += f"   (ray): {sum(r['los_fraction_ray'] for r in rows) / len(rows):.4f}"
     if reached:
         line += f"   mean steps (reached): {sum(r['steps'] for r in reached) / len(reached):.0f}"
-    tracking = sorted(r["tracking_error_m_s_uav"] for r in rows if r.get("tracking_error_m_s_uav") is not None)
+    tracking = sorted(
+        r["tracking_error_m_s_uav"] for r in rows if r.get("tracking_error_m_s_uav") is not None
+    )
     if tracking and tracking[-1] > 0.0:
         line += f"   UAV tracking error (median of the seeds' medians): {tracking[len(tracking) // 2]:.3f} m/s"
     return line

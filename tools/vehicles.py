@@ -58,7 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         if "quadrotor_legacy" in r:
             print(_quad_line(f"{f} quadrotor (legacy P)", r["quadrotor_legacy"]))
         rv = r["rover"]
-        turns = ", ".join(f"{k} {100 * rv[k]['relative_error']:.1f} % off" for k in ("straight", "turn_100deg"))
+        turns = ", ".join(
+            f"{k} {100 * rv[k]['relative_error']:.1f} % off" for k in ("straight", "turn_100deg")
+        )
         print(
             f"{f + ' rover':<26} constant command: {turns} | step 1.5 m/s: rise "
             f"{rv['step']['rise_time_s']:.2f} s, overshoot {rv['step']['overshoot_pct']:.1f} % | ramp 2 m/s² "
