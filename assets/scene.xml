@@ -15,6 +15,7 @@
     <material name="ground" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0"/>
     <material name="obstacle" rgba="0.62 0.60 0.56 1"/>
     <material name="elevated" rgba="0.75 0.45 0.35 1"/>
+    <material name="occluder" rgba="0.70 0.22 0.18 1"/>
     <material name="goal_uav" rgba="0.2 0.5 1.0 0.5"/>
     <material name="goal_ugv" rgba="1.0 0.6 0.1 0.5"/>
   </asset>

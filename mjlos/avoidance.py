@@ -203,7 +203,11 @@ def _on_planes(v, nrm, b, idx, k: int):
     elif k == 2:
         det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
         if det > 1e-9:
-            mult = ((r[0] * g[1, 1] - r[1] * g[0, 1]) / det, (r[1] * g[0, 0] - r[0] * g[1, 0]) / det, 0.0)
+            mult = (
+                (r[0] * g[1, 1] - r[1] * g[0, 1]) / det,
+                (r[1] * g[0, 0] - r[0] * g[1, 0]) / det,
+                0.0,
+            )
         else:
             mult = (0.0, 0.0, 0.0)
     else:  # Cramer's rule
@@ -213,15 +217,21 @@ def _on_planes(v, nrm, b, idx, k: int):
         det = g[0, 0] * c0 + g[0, 1] * c1 + g[0, 2] * c2
         mult = (0.0, 0.0, 0.0)
         if abs(det) > 1e-9:
-            m0 = r[0] * c0 + g[0, 1] * (g[1, 2] * r[2] - r[1] * g[2, 2]) + g[0, 2] * (
-                r[1] * g[2, 1] - g[1, 1] * r[2]
+            m0 = (
+                r[0] * c0
+                + g[0, 1] * (g[1, 2] * r[2] - r[1] * g[2, 2])
+                + g[0, 2] * (r[1] * g[2, 1] - g[1, 1] * r[2])
             )
-            m1 = g[0, 0] * (r[1] * g[2, 2] - g[1, 2] * r[2]) + r[0] * c1 + g[0, 2] * (
-                g[1, 0] * r[2] - r[1] * g[2, 0]
+            m1 = (
+                g[0, 0] * (r[1] * g[2, 2] - g[1, 2] * r[2])
+                + r[0] * c1
+                + g[0, 2] * (g[1, 0] * r[2] - r[1] * g[2, 0])
             )
-            m2 = g[0, 0] * (g[1, 1] * r[2] - r[1] * g[2, 1]) + g[0, 1] * (
-                r[1] * g[2, 0] - g[1, 0] * r[2]
-            ) + r[0] * c2
+            m2 = (
+                g[0, 0] * (g[1, 1] * r[2] - r[1] * g[2, 1])
+                + g[0, 1] * (r[1] * g[2, 0] - g[1, 0] * r[2])
+                + r[0] * c2
+            )
             mult = (m0 / det, m1 / det, m2 / det)
     w = np.empty(3)
     for c in range(3):
@@ -349,7 +359,9 @@ def barrier_filter(
         return (w0[0], w0[1], w0[2])
     nrm = np.empty((_BARRIER_MAX, 3))
     b = np.empty(_BARRIER_MAX)
-    m = safety_constraints(x, speed, tab, inflate, rate, dt, planar, top, v_max, accel, delay, nrm, b)
+    m = safety_constraints(
+        x, speed, tab, inflate, rate, dt, planar, top, v_max, accel, delay, nrm, b
+    )
     w, _ = _project(w0, nrm, b, m, planar)
     return _capped(w, v_max, planar)
 
@@ -359,7 +371,9 @@ _FEASIBLE_TOL = 1e-9
 
 @njit
 def _in_ball(w, c, r: float) -> bool:
-    return (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2 <= r * r * (1.0 + 1e-12) + 1e-18
+    return (w[0] - c[0]) ** 2 + (w[1] - c[1]) ** 2 + (w[2] - c[2]) ** 2 <= r * r * (
+        1.0 + 1e-12
+    ) + 1e-18
 
 
 @njit
@@ -400,7 +414,9 @@ def _ball_and_halfspaces(z, c, r: float, nrm, b, m: int):
             t = w - centre
             tl = math.sqrt((t**2).sum())
             if tl > 0.0:
-                best, gap = _keep(centre + t * (math.sqrt(rho2) / tl), z, c, r, nrm, b, m, best, gap)
+                best, gap = _keep(
+                    centre + t * (math.sqrt(rho2) / tl), z, c, r, nrm, b, m, best, gap
+                )
         for j in range(i + 1, m):
             idx[1] = j
             w2, ok2 = _on_planes(z, nrm, b, idx, 2)
@@ -414,7 +430,9 @@ def _ball_and_halfspaces(z, c, r: float, nrm, b, m: int):
             disc = ul * ul * (r * r - (h**2).sum())  # |p0 + t u − c| = r, u ⟂ h
             if ul > 1e-9 and disc >= 0.0:
                 for sign in (-1.0, 1.0):
-                    best, gap = _keep(p0 + u * (sign * math.sqrt(disc) / (ul * ul)), z, c, r, nrm, b, m, best, gap)
+                    best, gap = _keep(
+                        p0 + u * (sign * math.sqrt(disc) / (ul * ul)), z, c, r, nrm, b, m, best, gap
+                    )
             for q in range(j + 1, m):
                 idx[2] = q
                 w3, ok3 = _on_planes(z, nrm, b, idx, 3)
@@ -471,7 +489,9 @@ def shape_command(
     for tier in range(2 if rate > 0.0 else 1):  # with the approach allowance, then without it
         if rate > 0.0:
             a = accel if tier == 0 else 0.0
-            m = safety_constraints(x, speed, tab, inflate, rate, dt, False, top, v_max, a, delay, nrm, b)
+            m = safety_constraints(
+                x, speed, tab, inflate, rate, dt, False, top, v_max, a, delay, nrm, b
+            )
         safe, _ = _project(z, nrm, b, m, False)
         if jerk > 0.0:
             w, _ = _jerk_step(c, ac, safe, accel_limit, jerk, dt)

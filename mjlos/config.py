@@ -154,6 +154,7 @@ class ControllerConfig:
     w_predict: float = 6.0  # ... spread over the predicted path where the spot stops working
     w_transit: float = 20.0  # ... when a link from the way there fails (transit_*)
     w_reach: float = 8.0  # ... when the straight way there is obstructed
+    w_pace: float = 0.0  # ... if the rover would wait for it there (off: docs/reconnaissance.md)
     w_keep: float = 5.0  # ... plus this for the current choice (hysteresis)
     transit_points: int = 4  # links checked on the way to a candidate (w_transit) ...
     transit_near: float = 2.0  # ... and one this far along it [m]
@@ -220,7 +221,7 @@ class ControllerConfig:
             self,
             "buffer blockage_buffer lead handover_radius k_d tangent_bias k_l k_o lateral_step "
             "search_climb los_margin track_margin w_lead w_lateral w_climb w_move w_predict w_transit "
-            "w_reach w_keep "
+            "w_reach w_pace w_keep "
             "brake_timeout leash_free leash_span transit_near recover_time goal_slew approach_accel_u "
             "response_time_u accel_limit_u jerk_limit_u recovery_accel_u",
             lambda v: v >= 0,

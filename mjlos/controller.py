@@ -144,7 +144,11 @@ class Controller:
         )
         self.config = cfg
         self.obstacles = obstacles
-        self.radius_u, self.radius_v, self.height_v = float(radius_u), float(radius_v), float(height_v)
+        self.radius_u, self.radius_v, self.height_v = (
+            float(radius_u),
+            float(radius_v),
+            float(height_v),
+        )
         self._table, self._order = controller_table(obstacles)
         self._anchors = anchor_table(cfg)
         self._params = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v, height_v)

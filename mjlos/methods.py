@@ -34,7 +34,12 @@ class Method:
         return dataclasses.replace(base, **self.overrides) if self.overrides else base
 
     def make(
-        self, world, config: ControllerConfig | None = None, radius_u=0.0, radius_v=0.0, height_v=0.0
+        self,
+        world,
+        config: ControllerConfig | None = None,
+        radius_u=0.0,
+        radius_v=0.0,
+        height_v=0.0,
     ):
         """The policy for ``world``; the vehicles' sizes as in :class:`~mjlos.controller.Controller`."""
         cfg = self.configure(config)

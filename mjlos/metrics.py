@@ -328,12 +328,18 @@ def failure_cause(
     x_v = traj.x_v * [1.0, 1.0, 0.0]
     if metrics["collisions"]:
         for who, x, hits in zip(
-            ("UAV", "UGV"), (traj.x_u, x_v), hull_collisions(traj, world, radius_u, radius_v, height_v)
+            ("UAV", "UGV"),
+            (traj.x_u, x_v),
+            hull_collisions(traj, world, radius_u, radius_v, height_v),
         ):
             if hits.any():
                 k = int(np.argmax(hits))
                 c = world.obstacles_at(float(traj.t[k + 1]))
-                d = planar_signed_distance(x[k + 1], c) if who == "UGV" else signed_distance(x[k + 1], c)
+                d = (
+                    planar_signed_distance(x[k + 1], c)
+                    if who == "UGV"
+                    else signed_distance(x[k + 1], c)
+                )
                 i = int(np.argmin(d))
                 causes.append(
                     f"{who} entered the cylinder at {np.round(c.centers[i][:2], 1).tolist()} "

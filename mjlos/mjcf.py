@@ -97,7 +97,7 @@ def build_spec(world: World, fidelity: str = "kinematic") -> mujoco.MjSpec:
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[float(r), float(h) / 2.0, 0.0],
             pos=pos,
-            material="obstacle" if c[2] <= 0 else "elevated",
+            material="occluder" if i in moving else "obstacle" if c[2] <= 0 else "elevated",
             contype=1,
             conaffinity=2,
             group=OBSTACLE_GROUP,

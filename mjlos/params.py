@@ -68,6 +68,7 @@ PARAMS = np.dtype(
         ("w_predict", _F),
         ("w_transit", _F),
         ("w_reach", _F),
+        ("w_pace", _F),
         ("w_keep", _F),
         ("transit_points", _I),
         ("transit_near", _F),

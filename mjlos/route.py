@@ -129,8 +129,10 @@ def _astar(cost, start: int, goal: int, nx: int):
                     continue
                 if not math.isfinite(cost[y, x]):
                     continue
-                if dx != 0 and dy != 0 and not (
-                    math.isfinite(cost[cy, x]) and math.isfinite(cost[y, cx])
+                if (
+                    dx != 0
+                    and dy != 0
+                    and not (math.isfinite(cost[cy, x]) and math.isfinite(cost[y, cx]))
                 ):
                     continue  # no corner cutting past a blocked cell
                 step = _SQRT2 if dx != 0 and dy != 0 else 1.0
@@ -198,7 +200,10 @@ def _pull_taut(pts, tab, inflate: float, lo: float, hi: float, keep: float, shad
             need_u_next = min(need_u, under[j + 1])
             if segment_gap(pts[i], pts[j + 1], tab, inflate, lo, hi) < need_next - 1e-9:
                 break
-            if shade and segment_gap(pts[i], pts[j + 1], tab, 0.0, lo, hi, True) < need_u_next - 1e-9:
+            if (
+                shade
+                and segment_gap(pts[i], pts[j + 1], tab, 0.0, lo, hi, True) < need_u_next - 1e-9
+            ):
                 break
             j += 1
             need, need_u = need_next, need_u_next

@@ -26,7 +26,15 @@ from mjlos.geometry import Cylinders, signed_distance
 from mjlos.missions import Mission
 from mjlos.world import PARK, Motion, World
 
-__all__ = ["KINDS", "NOISE_STD", "NoisyPolicy", "Scene", "noise_buffer", "scenario", "scenario_noise"]
+__all__ = [
+    "KINDS",
+    "NOISE_STD",
+    "NoisyPolicy",
+    "Scene",
+    "noise_buffer",
+    "scenario",
+    "scenario_noise",
+]
 
 KINDS = (
     "plain",
@@ -250,4 +258,3 @@ class NoisyPolicy:
         e = self._rng.normal(0.0, self.std, size=(2, 3))
         e[1, 2] = 0.0
         return self.policy.step(np.asarray(x_u) + e[0], np.asarray(x_v) + e[1])
-

@@ -200,6 +200,14 @@ def _search(x_u, x_v, path, path_margin, t_hat, lead, blocked, p, near, base, di
                     score -= p.w_predict / n_path
             if _transit_fails(x_u, c, dist[k], x_v, near, margin, p):
                 score -= p.w_transit
+            if p.w_pace > 0.0 and p.pace_steps > 0:  # would the rover wait for it there?
+                qp = min(p.pace_steps, n_path) - 1
+                xq = (path[qp, 0], path[qp, 1], 0.0)
+                if (
+                    path_margin[qp] > 0.0
+                    and link_clearance(c, xq, near, path_margin[qp]) < path_margin[qp]
+                ):
+                    score -= p.w_pace
         if not _move_clear(x_u, c, near, p.inflate_u):
             score -= p.w_reach
         if score > best:
@@ -220,9 +228,11 @@ def choose_viewpoint(
     (:func:`link_margin` of ``los_margin``). The score: ``w_lead a − w_lateral |b| − w_climb Δz − w_move
     ‖spot − x_u‖`` (+ ``w_keep`` for ``current = (ia, ib, iz, valid)``), less ``w_predict``
     spread over the points of the rover's predicted ``path`` where the same spot, carried along,
-    would not fit or see the rover, ``w_transit`` if a link from the way there fails and
-    ``w_reach`` if the straight way there is obstructed. While ``blocked`` the score is
-    ``−‖spot − x_u‖`` (+ ``w_keep``): the nearest visible spot.
+    would not fit or see the rover, ``w_transit`` if a link from the way there fails,
+    ``w_reach`` if the straight way there is obstructed, and ``w_pace`` (off by default) if from
+    the spot itself the rover's pace point (``path[pace_steps − 1]``) is out of sight: at its
+    spot the UAV moves only as the rover does, so the rover's wait for it would go on. While
+    ``blocked`` the score is ``−‖spot − x_u‖`` (+ ``w_keep``): the nearest visible spot.
 
     Penalties only lower a score, so candidates are tried best first and the search stops at the
     first whose score before penalties cannot beat the best so far. When none is feasible the

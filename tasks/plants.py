@@ -101,7 +101,9 @@ class TaskPlant(_MuJoCoPlant):
     def extras(self) -> dict:
         ts = self._ts
         # with moving obstacles the observation's ray is from before they moved: cast it again
-        los = ts.observation["los_ray_clear"][0] if self.scene is None else self.env.physics.los_ray()
+        los = (
+            ts.observation["los_ray_clear"][0] if self.scene is None else self.env.physics.los_ray()
+        )
         return {
             "los_ray": bool(los),
             "contact": self.contact,

@@ -153,7 +153,9 @@ def test_the_dense_and_sparse_worlds_are_unchanged_by_the_cluster_option():
 def test_clutter_closed_loop():
     """Clutter worlds (touching and overlapping cylinders), 20 seeds: no hull collision, every
     goal reached (the docs run 0-99: 100/100)."""
-    rows = [run(sample_world("clutter", s), RunOptions(fidelity="rollout")).metrics for s in range(20)]
+    rows = [
+        run(sample_world("clutter", s), RunOptions(fidelity="rollout")).metrics for s in range(20)
+    ]
     failures = [f"seed {r['seed']}: {r['failure']}" for r in rows if r["failure"]]
     assert sum(r["collisions"] for r in rows) == 0, failures
     assert all(r["reached"] for r in rows), failures

@@ -81,7 +81,9 @@ def test_noise_grows_the_buffer_and_is_seeded():
     (u1, v1), (u2, _v2) = calls
     np.testing.assert_array_equal(u1, u2)
     assert v1[2] == 1.0 and np.linalg.norm(u1) > 0  # the rover stays on its plane (z as given)
-    job = Job("dense", 1, FORWARD, RunOptions(fidelity="rollout", config=FORWARD.config()), kind="noisy")
+    job = Job(
+        "dense", 1, FORWARD, RunOptions(fidelity="rollout", config=FORWARD.config()), kind="noisy"
+    )
     assert job.episode_options().noise == NOISE_STD
     row = run_job(job)
     assert row["collisions"] == 0 and row["reached"], row["failure"]
@@ -184,8 +186,10 @@ def test_a_study_of_a_world_that_changes_resumes(tmp_path):
     from mjlos.study import run_study
 
     opts = RunOptions(fidelity="rollout", config=FORWARD.config(), max_steps=300)
+
     def world_for(s):
         return scenario("sudden_occluder", "dense", s, FORWARD)[0]
+
     first = run_study([0], world_for, opts, out=tmp_path)
     reused = []
     again = run_study([0], world_for, opts, out=tmp_path, on_row=lambda r, u: reused.append(u))

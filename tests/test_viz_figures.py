@@ -42,9 +42,20 @@ def test_topview_artists(world, arrays):
     lines = {ln.get_label(): ln for ln in ax.lines}
     np.testing.assert_allclose(lines["UAV"].get_xydata(), arrays["x_u"][:, :2])
     np.testing.assert_allclose(lines["UGV"].get_xydata(), arrays["x_v"][:, :2])
-    assert {"UAV", "UGV", "LOS lost", "turning point", "start", "goal"} <= set(labels(ax))
+    assert {"UAV", "UGV", "LOS lost", "turning point (UAV)", "start", "goal"} <= set(labels(ax))
     turns = [t for t in ax.texts if t.get_text().startswith("Turn ")]
     assert 1 <= len(turns) <= 4
+    # one × per label, each on the UAV's path, each label joined to its own marker
+    marks = [ln for ln in ax.lines if ln.get_marker() == "x"]
+    assert len(marks) == len(turns)
+    for m, t in zip(marks, turns):
+        p = m.get_xydata()[0]
+        assert np.min(np.hypot(*(arrays["x_u"][:, :2] - p).T)) < 1e-9
+        np.testing.assert_allclose(t.xy, p)
+        assert np.hypot(*(np.array(t.get_position()) - p)) > 3.0  # set off, on a leader line
+    fig.canvas.draw()
+    boxes = [t.get_window_extent() for t in turns]
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
     links = [c for c in ax.collections if isinstance(c, LineCollection)]
     assert len(links) == 1 and len(links[0].get_segments()) == len(range(0, 201, 40))
     px = pixels(fig)

@@ -62,6 +62,10 @@ COMMANDS = {
         "mjlos.tools.soak",
         "many random seeds across presets and scenario kinds: crashes, failures, LOS",
     ),
+    "dips": (
+        "mjlos.tools.dips",
+        "why the UAV's lead dips under half its target, stretch by stretch",
+    ),
     "bench": ("mjlos.tools.bench", "what the controller step and an episode cost, side by side"),
 }
 

@@ -56,7 +56,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--episodes", default="1000", help="episodes to draw (default 1000)")
     p.add_argument("--worlds", default="0", help="also sample this many worlds per preset")
-    p.add_argument("--seed", default="0", help="the stream the (preset, kind, seed) draws come from")
+    p.add_argument(
+        "--seed", default="0", help="the stream the (preset, kind, seed) draws come from"
+    )
     p.add_argument("--seeds", help="every preset and kind on these seeds (N, A-B or a list) "
                    "instead of random draws")  # fmt: skip
     p.add_argument("--presets", default=",".join(sorted(PRESETS)), help="with --seeds: which")

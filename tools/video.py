@@ -37,6 +37,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-shadows", action="store_true", help="about 3x faster on a CPU renderer")
     p.add_argument("--no-overlay", action="store_true", help="no text line")
     p.add_argument("--no-trails", action="store_true")
+    p.add_argument("--no-legend", action="store_true", help="no rings round the vehicles, no key")
     p.add_argument("--frame", type=int, help="write this one step as a PNG instead (-1: the last)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -51,6 +52,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         shadows=not args.no_shadows,
         overlay=not args.no_overlay,
         trails=not args.no_trails,
+        legend=not args.no_legend,
     )
     return args
 

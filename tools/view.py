@@ -1,10 +1,16 @@
-"""``mjlos view``: the dm_control viewer on a task, driven by the controller policy.
+"""``mjlos view``: the dm_control viewer on a task, driven by the controller policy; or, with
+``--web RUN``, a finished run (a run directory, or a ``.rrd`` recording) in Rerun's web viewer.
 
 Opens a window (GLFW, so it needs a display); the viewer starts paused: press space to run,
 ``]``/``[`` to cycle the cameras (free, overview, uav_view, chase), backspace to restart, F1 for
 help. The LOS segment is drawn between the vehicles, green while ``mj_ray`` finds it clear and
 red while a cylinder blocks it. Without a display:
 ``xvfb-run -s "-screen 0 1280x720x24" mjlos view``.
+
+``--web RUN`` serves the recording on local ports and prints the page to open (in any browser;
+Ctrl-C stops it). ``--at STEP`` frames the 3D view on the link at that step (run directories);
+``--screenshot OUT.png`` opens the page in headless Chromium instead (Debian's ``chromium`` and
+the ``playwright`` package), pauses it at ``--at``, saves the picture and exits.
 """
 
 from __future__ import annotations
@@ -58,15 +64,56 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--task", default=DEFAULT_TASK, help=f"task name (default {DEFAULT_TASK})")
     p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
     p.add_argument("--method", choices=tuple(METHODS), default="proposed")
+    web = p.add_argument_group("the web viewer")
+    web.add_argument("--web", metavar="RUN", help="a run directory or a .rrd file to serve")
+    web.add_argument(
+        "--at", type=int, metavar="STEP", help="frame (and with --screenshot pause at) this step"
+    )
+    web.add_argument("--port", type=int, help="the viewer page's port (default: a free one)")
+    web.add_argument("--screenshot", metavar="OUT.png", help="save a picture of the page and exit")
     args = p.parse_args(argv)
+    if args.web is None and (args.at is not None or args.port is not None or args.screenshot):
+        raise InputError("--at, --port and --screenshot go with --web RUN")
+    if args.port is not None and not 1024 <= args.port < 65536:
+        raise InputError(f"--port: expected an integer in [1024, 65536), got {args.port}")
+    if args.screenshot is not None and not args.screenshot.endswith(".png"):
+        raise InputError(f"--screenshot: expected a .png path, got {args.screenshot!r}")
     # the task name is checked by mjlos.tasks.load, after the GL backend is chosen
     if not 0 <= args.seed < 2**32:
         raise InputError(f"--seed: expected an integer in [0, 2**32), got {args.seed}")
     return args
 
 
+def _web(args) -> int:
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from mjlos.viz.rerun_log import save_recording
+    from mjlos.viz.web import WebViewer, screenshot
+
+    src = Path(args.web)
+    with tempfile.TemporaryDirectory() as tmp:
+        if src.is_dir():
+            rrd = save_recording(src, Path(tmp) / "run.rrd", focus_step=args.at)
+        elif src.suffix == ".rrd" and src.is_file():
+            rrd = src
+        else:
+            raise InputError(f"--web: expected a run directory or a .rrd file, got {args.web!r}")
+        with WebViewer(rrd, web_port=args.port) as viewer:
+            if args.screenshot:
+                out = screenshot(viewer.url, args.screenshot, step=args.at)
+                print(f"wrote {out}")
+                return 0
+            print(f"serving {src} in Rerun's web viewer: open {viewer.url}   (Ctrl-C stops)")
+            while True:
+                time.sleep(1.0)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    if args.web is not None:
+        return _web(args)
     _use_glfw()
     from dm_control.viewer import application
     from mjlos.tasks import load

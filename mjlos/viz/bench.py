@@ -174,7 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mjlos run --save, {fidelity} ({r['steps']} steps, best of 3): run + run directory "
               f"{r['run_s']:.3f} s, with the recording {r['run_save_s']:.3f} s (×{r['ratio']:.2f})")  # fmt: skip
     for fidelity in ("kinematic", "dynamic"):
-        print(f"live logging (--connect), {fidelity} MuJoCo loop of {args.steps} steps (best of 3):")
+        print(
+            f"live logging (--connect), {fidelity} MuJoCo loop of {args.steps} steps (best of 3):"
+        )
         o = bench_rerun_overhead(world, args.steps, fidelity=fidelity)
         print(f"  bare {o['bare_s']:.3f} s   logged to .rrd {o['logged_s']:.3f} s (×{o['ratio']:.2f}, "
               f"+{o['overhead_us_per_step']:.0f} µs/step)   one send per step "

@@ -9,7 +9,11 @@ writes:
   issue 8's starting point beside the viewpoint search;
 - ``viz_frame_blocked.png``, ``viz_frame_clear.png``: the ``nlos_start`` scenario (dense seed
   0) at its first step, LOS blocked by the tower, and once it has been regained;
-- ``viz_clutter.png``: a ``clutter`` world (seed 3), the rover's route round touching cylinders.
+- ``viz_clutter.png``: a ``clutter`` world (seed 3), the rover's route round touching cylinders;
+- ``viz_web.png``: Rerun's web viewer (``mjlos view --web``, headless Chromium) on the paper's
+  Fig. 8 set-up with a sudden occluder (dense seed 0), at the moment the link is back;
+  ``viz_frame_occluder.png``: the same moment in the follow camera. Skipped, with a line, where
+  Chromium or playwright is missing.
 """
 
 from __future__ import annotations
@@ -75,9 +79,34 @@ def main(argv: list[str] | None = None) -> int:
         c, mc = _run_dir(tmp, "clutter", w_clutter, forward.config())
         title = (f"clutter seed 3 (touching, overlapping cylinders): "
                  f"{'reached' if mc['reached'] else 'not reached'}, {mc['collisions']} collisions")  # fmt: skip
-        figures.save_figure(figures.topview(w_clutter, c.arrays, title=title), out / "viz_clutter.png")
+        figures.save_figure(
+            figures.topview(w_clutter, c.arrays, title=title), out / "viz_clutter.png"
+        )
+        _web_pictures(tmp, out)
     print(f"wrote the docs' pictures to {out}")
     return 0
+
+
+def _web_pictures(tmp: Path, out: Path) -> None:
+    """The web viewer and the follow camera on Fig. 8 with a sudden occluder, at recovery."""
+    fig8 = MISSIONS["fig8"]
+    w, _ = scenario("sudden_occluder", "dense", 0, fig8)
+    r, _ = _run_dir(tmp, "fig8_occluder", w, fig8.config())
+    clear = r.arrays["los_ray"]
+    appear = round(float(w.motions[0].appear) / float(r.arrays["t"][1] - r.arrays["t"][0]))
+    lost = appear + int(np.argmax(~clear[appear:]))
+    back = lost + int(np.argmax(clear[lost:]))
+    cfg = VideoConfig(camera="follow", width=960, height=640)
+    iio.imwrite(out / "viz_frame_occluder.png", frame_at(r, back, cfg))
+    from mjlos.viz.rerun_log import save_recording
+    from mjlos.viz.web import WebViewer, find_browser, screenshot
+
+    if find_browser() is None:
+        print("viz_web.png skipped: no Chromium (Debian: apt-get install chromium)")
+        return
+    rrd = save_recording(r, tmp / "fig8_occluder.rrd", focus_step=back)
+    with WebViewer(rrd) as viewer:
+        screenshot(viewer.url, out / "viz_web.png", step=back)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -119,20 +120,43 @@ def eigen_curves(phi_bar: np.ndarray, config=None) -> tuple[np.ndarray, np.ndarr
 
 # --- figures -------------------------------------------------------------------------------------
 def _draw_obstacles(ax, world) -> None:
+    """The cylinders' footprints: elevated ones dashed, those that appear or move (drawn where
+    they are at the end) in red with the time they appear."""
     obs = world.obstacles
-    for c, r, elevated in zip(obs.centers, obs.radii, obs.centers[:, 2] > 0):
+    moving = {m.index: m for m in world.motions}
+    centers = world.obstacle_state(math.inf)[0] if moving else obs.centers
+    for i, (c, r, elevated) in enumerate(zip(centers, obs.radii, obs.centers[:, 2] > 0)):
+        face = "#c0392b" if i in moving else "#c9a08a" if elevated else "#b8b8b8"
         ax.add_patch(
             Circle(
                 (c[0], c[1]),
                 r,
-                facecolor="#c9a08a" if elevated else "#b8b8b8",
+                facecolor=face,
                 alpha=0.75,
                 edgecolor="#6d6d6d",
                 linewidth=0.6,
                 linestyle="--" if elevated else "-",
                 zorder=1,
+                label=("appears / moves" if i == min(moving) else None) if i in moving else None,
             )
         )
+        if i in moving and moving[i].appear > 0:
+            ax.annotate(f"t = {moving[i].appear:g} s", (c[0], c[1] - r), xytext=(0, -9),
+                        textcoords="offset points", ha="center", fontsize=7, color="#7b241c")  # fmt: skip
+
+
+def _label_spot(p: np.ndarray, path: np.ndarray, placed: list[np.ndarray], dist: float = 7.0):
+    """Where a label for the point ``p`` goes, ``dist`` m away: of 12 directions, the one
+    farthest from the paths ``(K, 2)`` and from the labels already placed."""
+    best, score = p + [dist, dist], -np.inf
+    for ang in np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False):
+        c = p + dist * np.array([np.cos(ang), np.sin(ang)])
+        gap = np.min(np.hypot(*(path - c).T))
+        if placed:
+            gap = min(gap, 0.6 * np.min(np.hypot(*(np.array(placed) - c).T)))
+        if gap > score:
+            best, score = c, gap
+    return best
 
 
 def topview(
@@ -160,8 +184,9 @@ def topview(
             LineCollection(
                 segs,
                 colors=cols,
-                linewidths=0.7,
-                alpha=0.55,
+                linewidths=1.6,
+                alpha=0.9,
+                linestyles=(0, (4, 2)),
                 zorder=2,
                 label=f"LOS link (every {los_every} steps)",
             )
@@ -200,27 +225,25 @@ def topview(
         label="goal",
     )
     turns = turning_points(a, "u", n_turns)
+    placed: list[np.ndarray] = []
+    path = np.vstack([x_u[:, :2], x_v[:, :2]])
     for i, k in enumerate(turns, 1):
-        for x in (x_u, x_v):
-            ax.plot(
-                x[k, 0],
-                x[k, 1],
-                marker="x",
-                color="k",
-                markersize=9,
-                markeredgewidth=2,
-                zorder=7,
-                linestyle="none",
-                label="turning point" if i == 1 and x is x_u else None,
-            )
+        p = x_u[k, :2]
+        ax.plot(*p, marker="x", color="k", markersize=9, markeredgewidth=2, zorder=7,
+                linestyle="none", label="turning point (UAV)" if i == 1 else None)  # fmt: skip
+        at = _label_spot(p, path, placed)
+        placed.append(at)
         ax.annotate(
             f"Turn {i}",
-            (x_u[k, 0], x_u[k, 1]),
-            xytext=(6, 6),
-            textcoords="offset points",
+            p,
+            xytext=at,
+            textcoords="data",
             fontsize=8,
             zorder=8,
-            bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.8, "lw": 0},
+            ha="center",
+            va="center",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "w", "alpha": 0.9, "lw": 0.4},
+            arrowprops={"arrowstyle": "-", "lw": 0.7, "color": "k"},
         )
     x0, x1, y0, y1 = world.bounds[:4]
     pts = np.vstack([x_u[:, :2], x_v[:, :2], world.obstacles.centers[:, :2]])

@@ -9,6 +9,8 @@ Both go through the same column builder, so a live recording and a replay are id
 Entity tree (``world/`` is the 3D scene, z up, metres; ``plots/`` the time series)::
 
     world/obstacles                Cylinders3D, static
+    world/occluders                Cylinders3D per step: the obstacles that appear or move, where
+                                   they are then (absent ones not drawn)
     world/ground, world/starts/*, world/goals/*
     world/uav, world/ugv           Transform3D per step (attitude when known); static shapes below
     world/trails/uav, .../ugv      one segment per step, shown from the start to the cursor
@@ -47,11 +49,13 @@ __all__ = [
     "add_rerun_args",
     "blueprint",
     "entity_paths",
+    "eye_pose",
     "read_series",
     "replay_run",
     "rerun_setup",
     "rerun_teardown",
     "rerun_wanted",
+    "save_recording",
 ]
 
 APPLICATION_ID = "mjlos"
@@ -62,7 +66,8 @@ UAV_COLOR = (40, 110, 235, 255)
 UGV_COLOR = (245, 145, 20, 255)
 NOMINAL_ALPHA = 110  # nominal-field arrows are drawn fainter than the modulated command
 
-OBSTACLES, GROUND = "world/obstacles", "world/ground"
+OBSTACLES, OCCLUDERS, GROUND = "world/obstacles", "world/occluders", "world/ground"
+OCCLUDER_COLOR = (175, 60, 50, 255)  # obstacles that appear or move stand out
 UAV, UGV = "world/uav", "world/ugv"
 TRAILS = ("world/trails/uav", "world/trails/ugv")
 LOS = "world/los"
@@ -247,6 +252,7 @@ class RunLogger:
         self._last: tuple[np.ndarray, np.ndarray] | None = None
         self._rows: list[tuple[int, float, dict]] = []
         self._keys: tuple[str, ...] = ()
+        self._world = None  # a world whose obstacles appear or move: drawn per step
 
     # --- static scene ----------------------------------------------------------------------
     def log_world(self, world, properties: Mapping | None = None) -> None:
@@ -254,25 +260,33 @@ class RunLogger:
         rec, s = self.recording, self.style.vehicle_scale
         rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
         obs = world.obstacles
-        n = len(obs)
-        if n:
-            centers = obs.centers + np.column_stack([np.zeros((n, 2)), obs.heights / 2])
-            elevated = obs.centers[:, 2] > 0
+        moving = {m.index for m in world.motions}
+        self._world = world if moving else None
+        fixed = np.array([i for i in range(len(obs)) if i not in moving], dtype=int)
+        if len(fixed):
+            n = len(fixed)
+            centers = obs.centers[fixed] + np.column_stack(
+                [np.zeros((n, 2)), obs.heights[fixed] / 2]
+            )
+            elevated = obs.centers[fixed, 2] > 0
             colors = np.where(elevated[:, None], (190, 115, 90, 255), (160, 155, 145, 255))
             rr.log(
                 OBSTACLES,
                 rr.Cylinders3D(
                     centers=centers,
-                    radii=obs.radii,
-                    lengths=obs.heights,
+                    radii=obs.radii[fixed],
+                    lengths=obs.heights[fixed],
                     colors=colors.astype(np.uint8),
                     fill_mode="solid",
-                    labels=[f"obstacle_{i:03d}" for i in range(n)],
+                    labels=[f"obstacle_{i:03d}" for i in fixed],
                     show_labels=False,
                 ),
                 static=True,
                 recording=rec,
             )
+        if moving:
+            rr.log(OCCLUDERS, rr.Cylinders3D.from_fields(colors=OCCLUDER_COLOR, fill_mode="solid"),
+                   static=True, recording=rec)  # fmt: skip
         x0, x1, y0, y1 = world.bounds[:4]
         rr.log(
             GROUND,
@@ -515,7 +529,37 @@ class RunLogger:
         self._send(np.arange(len(x_u)), a["t"], a, prev_u, prev_v)
         self._last = (x_u[-1].copy(), x_v[-1].copy())
 
+    def _occluder_columns(self, t: np.ndarray) -> list:
+        """The obstacles that appear or move, at each time of ``t``: Cylinders3D columns
+        partitioned by row (a row without any present is empty)."""
+        w = self._world
+        idx = np.array(sorted({m.index for m in w.motions}), dtype=int)
+        h = w.obstacles.heights
+        centers, which, counts = [], [], []
+        for tt in t:
+            c, present = w.obstacle_state(float(tt))
+            keep = idx[present[idx]]
+            centers.append(c[keep] + np.column_stack([np.zeros((len(keep), 2)), h[keep] / 2]))
+            which.append(keep)
+            counts.append(len(keep))
+        keep = np.concatenate(which) if which else np.zeros(0, dtype=int)
+        return rr.Cylinders3D.columns(
+            centers=np.concatenate(centers) if centers else np.zeros((0, 3)),
+            radii=w.obstacles.radii[keep],
+            lengths=h[keep],
+        ).partition(counts)
+
     def _send(self, steps, t, a, prev_u, prev_v) -> None:
+        if self._world is not None:
+            rr.send_columns(
+                OCCLUDERS,
+                indexes=[
+                    rr.TimeColumn("step", sequence=steps),
+                    rr.TimeColumn("sim_time", duration=t),
+                ],
+                columns=self._occluder_columns(t),
+                recording=self.recording,
+            )
         for path, mask, cols in _entity_columns(a, prev_u, prev_v, self.style):
             s, tt = (steps, t) if mask is None else (steps[mask], t[mask])
             if len(s) == 0:
@@ -528,11 +572,30 @@ class RunLogger:
             )
 
 
-def blueprint(world=None, fps: float = 10.0, loop: bool = True) -> rrb.Blueprint:
+def eye_pose(world, focus=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(position, look_target)`` of the shipped 3D view's eye: the whole workspace of ``world``
+    from a corner, or, with ``focus = (x_u, x_v)``, high behind the rover looking along the link
+    (steeply enough to see over the 30 m cylinders), both vehicles and what stands between them
+    in view."""
+    if focus is not None:
+        x_u, x_v = (np.asarray(x, dtype=float) for x in focus)
+        mid = 0.5 * (x_u + x_v)
+        d = x_u[:2] - x_v[:2]
+        d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([1.0, 0.0])
+        side = np.array([-d[1], d[0]])
+        return np.array([*(x_v[:2] - 22.0 * d + 8.0 * side), 55.0]), mid
+    x0, x1, y0, y1 = world.bounds[:4]
+    c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0])
+    span = max(x1 - x0, y1 - y0)
+    return c + np.array([-0.45, -0.75, 0.55]) * span, c
+
+
+def blueprint(world=None, fps: float = 10.0, loop: bool = True, focus=None) -> rrb.Blueprint:
     """The shipped layout: the 3D scene (trails from the start to the cursor) beside the plots.
 
-    ``world`` frames the 3D eye on its workspace; the ``step`` timeline plays at ``fps`` steps
-    per second (10: real time, Δt = 0.1 s).
+    ``world`` frames the 3D eye on its workspace (:func:`eye_pose`; ``focus = (x_u, x_v)`` on
+    the link there); the ``step`` timeline plays at ``fps`` steps per second (10: real time,
+    Δt = 0.1 s).
     """
     trail_range = rrb.VisibleTimeRanges(
         [
@@ -549,13 +612,9 @@ def blueprint(world=None, fps: float = 10.0, loop: bool = True) -> rrb.Blueprint
         ]
     )
     eye = None
-    if world is not None:
-        x0, x1, y0, y1 = world.bounds[:4]
-        c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0])
-        span = max(x1 - x0, y1 - y0)
-        eye = rrb.EyeControls3D(
-            position=c + np.array([-0.45, -0.75, 0.55]) * span, look_target=c, eye_up=(0, 0, 1)
-        )
+    if world is not None or focus is not None:
+        position, target = eye_pose(world, focus)
+        eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0, 0, 1))
 
     scene = rrb.Spatial3DView(
         origin="world",
@@ -585,6 +644,27 @@ def blueprint(world=None, fps: float = 10.0, loop: bool = True) -> rrb.Blueprint
         ),
         collapse_panels=False,
     )
+
+
+def save_recording(
+    run: RunDir | str | os.PathLike, path: str | os.PathLike, focus_step: int | None = None
+) -> Path:
+    """A finished run as a ``.rrd`` file with the shipped blueprint (:func:`replay_run`); with
+    ``focus_step`` the 3D eye looks at the link at that step."""
+    if not isinstance(run, RunDir):
+        run = load_run(run)
+    focus = None
+    if focus_step is not None:
+        if not 0 <= focus_step < len(run.arrays["x_u"]):
+            raise InputError(
+                f"--at: expected a step in [0, {len(run.arrays['x_u']) - 1}], got {focus_step}"
+            )
+        focus = (run.arrays["x_u"][focus_step], run.arrays["x_v"][focus_step])
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=run.path.resolve().name)
+    rec.save(str(path), default_blueprint=blueprint(run.world, focus=focus))
+    replay_run(run, rec).close()
+    rec.flush()
+    return Path(path)
 
 
 def replay_run(
@@ -630,7 +710,9 @@ def add_rerun_args(parser) -> None:
     parser.add_argument("--serve", action="store_true", help="serve a web viewer and stream to it")
     parser.add_argument("--stdout", action="store_true", help="write the recording to stdout")
     parser.add_argument("--headless", action="store_true", help="do not open a browser (--serve)")
-    parser.add_argument("--spawn", action="store_true", help="spawn a Rerun viewer and stream to it")
+    parser.add_argument(
+        "--spawn", action="store_true", help="spawn a Rerun viewer and stream to it"
+    )
 
 
 def rerun_wanted(args: argparse.Namespace) -> bool:

@@ -31,6 +31,7 @@ from mjlos import gl, mjcf
 from mjlos.errors import InputError
 from mjlos.viz.poses import VehicleIds, qpos_sequence
 from mjlos.viz.rundir import RunDir, load_run, los_verdict
+from mjlos.world import PARK
 
 __all__ = [
     "BLOCKED_RGBA",
@@ -87,9 +88,10 @@ class VideoConfig:
     shadows: bool = True  # about 3× slower on a software rasteriser
     overlay: bool = True  # one line of text: t, Φ̄, LOS state
     trails: bool = True
-    line_px: float = 4.0  # LOS segment width
+    line_px: float = 6.0  # LOS segment width
     trail_px: float = 2.5
-    marker_px: float = 9.0  # vehicle marker diameter; 0 draws none
+    marker_px: float = 12.0  # vehicle marker diameter; 0 draws none
+    legend: bool = True  # rings round both vehicles (drawn over whatever hides them), a key
     crf: int = 20  # x264 constant rate factor (lower = better, larger)
 
     def __post_init__(self) -> None:
@@ -308,6 +310,23 @@ def _draw_marker(scene, pos, rgba, diameter_px: float, height_px: int) -> None:
     g.emission, g.specular = 0.5, 0.0
 
 
+def _pixel(scene: mujoco.MjvScene, point: np.ndarray, width: int, height: int):
+    """The pixel ``(x, y)`` of ``point`` for the scene's (perspective) camera, or None behind it."""
+    cam = scene.camera[0]
+    fwd, up = np.asarray(cam.forward), np.asarray(cam.up)
+    q = np.asarray(point, dtype=float) - np.asarray(cam.pos)
+    depth = float(q @ fwd)
+    if cam.frustum_near <= 0 or depth <= cam.frustum_near or cam.orthographic:
+        return None
+    right = np.cross(fwd, up)
+    u = cam.frustum_near * float(q @ right) / depth
+    v = cam.frustum_near * float(q @ up) / depth
+    half = cam.frustum_width or 0.5 * (cam.frustum_top - cam.frustum_bottom) * width / height
+    x = (u - (cam.frustum_center - half)) / (2.0 * half) * width  # (width 0: from the aspect)
+    y = (cam.frustum_top - v) / (cam.frustum_top - cam.frustum_bottom) * height
+    return (x, y)
+
+
 # --- frames --------------------------------------------------------------------------------------
 class FrameRenderer:
     """Renders frames of one model: camera, extra geoms and overlay as :class:`VideoConfig` says."""
@@ -335,10 +354,15 @@ class FrameRenderer:
             return self.config.camera
         cam = self._free
         sep = float(np.linalg.norm(x_u - x_v))
-        cam.lookat[:] = 0.5 * (x_u + x_v)
-        cam.distance = 45.0 + 1.5 * sep
-        cam.azimuth = math.degrees(self.heading) - 20.0
-        cam.elevation = -62.0  # high and steep enough to see down between 10-30 m cylinders
+        d = x_u[:2] - x_v[:2]
+        # from behind the rover along the link (the rover in front, the UAV beyond it), or along
+        # the mission heading while the UAV is overhead; high and steep enough to see down
+        # between the 10-30 m cylinders, and close enough that both vehicles fill the frame
+        az = math.atan2(d[1], d[0]) if np.hypot(*d) > 3.0 else self.heading
+        cam.lookat[:] = x_v + 0.55 * (x_u - x_v)
+        cam.distance = 20.0 + 1.2 * sep
+        cam.azimuth = math.degrees(az) - 15.0
+        cam.elevation = -64.0
         return cam
 
     def render(
@@ -369,11 +393,19 @@ class FrameRenderer:
             _draw_marker(scene, x_u, UAV_RGBA, c.marker_px, c.height)
             _draw_marker(scene, x_v + np.array([0, 0, 0.3]), UGV_RGBA, c.marker_px, c.height)
         frame = r.render()
-        if c.overlay and text:
-            frame = self._overlay(frame, text)
+        if c.legend or (c.overlay and text):
+            rings = [
+                (_pixel(scene, x_u, c.width, c.height), UAV_RGBA),
+                (_pixel(scene, x_v, c.width, c.height), UGV_RGBA),
+            ]
+            frame = self._overlay(
+                frame, text if c.overlay else None, rings if c.legend else None, los_clear
+            )
         return frame
 
-    def _overlay(self, frame: np.ndarray, text: str) -> np.ndarray:
+    def _overlay(self, frame: np.ndarray, text: str | None, rings=None, clear=None) -> np.ndarray:
+        """The text line, and with ``rings`` ``[(pixel or None, rgba)]`` a ring round each vehicle
+        (over whatever hides it) and a key in the bottom-left corner."""
         from PIL import Image, ImageDraw, ImageFont
 
         if self._font is None:
@@ -386,6 +418,47 @@ class FrameRenderer:
                 self._font = ImageFont.load_default()
         img = Image.fromarray(frame)
         draw = ImageDraw.Draw(img, "RGBA")
+        if rings:
+            self._rings_and_key(draw, rings, clear)
+        if text:
+            self._text_line(draw, text)
+        return np.asarray(img)
+
+    def _rings_and_key(self, draw, rings, clear) -> None:
+        rad = max(6.0, 1.1 * self.config.marker_px)
+        for px, rgba in rings:
+            if px is None:
+                continue
+            col = tuple(int(255 * v) for v in rgba[:3])
+            draw.ellipse(
+                (px[0] - rad, px[1] - rad, px[0] + rad, px[1] + rad),
+                outline=(255, 255, 255, 230),
+                width=5,
+            )
+            draw.ellipse(
+                (px[0] - rad, px[1] - rad, px[0] + rad, px[1] + rad), outline=(*col, 255), width=3
+            )
+        f = self._font
+        h = self.config.height
+        items = [("UAV", UAV_RGBA, "dot"), ("rover", UGV_RGBA, "dot"), ("LOS clear", CLEAR_RGBA, "bar"),
+                 ("LOS blocked", BLOCKED_RGBA, "bar")]  # fmt: skip
+        size = f.size if hasattr(f, "size") else 12
+        x, y = 10, h - size - 14
+        widths = [draw.textlength(label, font=f) for label, _, _ in items]
+        draw.rectangle(
+            (x - 6, y - 6, x + sum(widths) + 34 * len(items) + 6, y + size + 8), fill=(0, 0, 0, 150)
+        )
+        for (label, rgba, kind), w in zip(items, widths):
+            col = (*(int(255 * v) for v in rgba[:3]), 255)
+            mid = y + size / 2 + 2
+            if kind == "dot":
+                draw.ellipse((x + 2, mid - 6, x + 14, mid + 6), fill=col)
+            else:
+                draw.line((x, mid, x + 18, mid), fill=col, width=5)
+            draw.text((x + 22, y), label, font=f, fill=(255, 255, 255, 255))
+            x += w + 34
+
+    def _text_line(self, draw, text: str) -> None:
         plain = text.replace("Φ̄", "Φ")
         x0, y0, x1, y1 = draw.textbbox((8, 6), plain, font=self._font)
         draw.rectangle((x0 - 5, y0 - 6, x1 + 5, y1 + 4), fill=(0, 0, 0, 150))
@@ -398,7 +471,6 @@ class FrameRenderer:
             draw.line(
                 (left + 0.15 * w, top, left + 0.85 * w, top), fill=(255, 255, 255, 255), width=1
             )
-        return np.asarray(img)
 
     def close(self) -> None:
         self.renderer.close()
@@ -422,8 +494,17 @@ def posed_steps(
     model = mujoco.MjModel.from_xml_string(run.model_xml())
     qpos = qpos_sequence(model, run.arrays, mjcf.start_yaw(run.world))
     data = mujoco.MjData(model)
+    world, t = run.world, run.arrays["t"]
+    slots = {m.index: int(model.body_mocapid[model.body(mjcf.obstacle_name(m.index) + "_body").id])
+             for m in world.motions}  # fmt: skip
     for k in frame_steps(len(qpos), stride) if steps is None else steps:
         data.qpos[:] = qpos[k]
+        if slots:  # the obstacles that appear or move, where they are then
+            centers, present = world.obstacle_state(float(t[k]))
+            for i, slot in slots.items():
+                z = world.obstacles.centers[i, 2] + 0.5 * world.obstacles.heights[i]
+                xy = centers[i, :2] if present[i] else (PARK, PARK)
+                data.mocap_pos[slot] = (xy[0], xy[1], z)
         mujoco.mj_forward(model, data)  # kinematics and the tracking cameras
         yield int(k), model, data
 
