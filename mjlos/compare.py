@@ -10,6 +10,13 @@ Resume rule: a row is reused when the journal holds one with the job's ``run_key
 scenario, same options). ``OUT/sweep.json`` records what the folder's rows were made with
 (preset, mission, fidelity, episode limit, the shared controller config); a sweep that differs
 in any of those is refused, naming the difference. Other seeds or methods may be added freely.
+The journal is a :class:`mjlos.journal.Journal`: one sweep writes it at a time, and each of its
+rows is checked against the keys recomputed from its own seed and method (a row that does not
+match, or of an unknown method, is dropped with one warning line).
+
+The folder's ``rows.csv``, ``rows.parquet``, ``summary.json`` and ``summary.md`` always cover
+every run the journal holds (one row per method and seed), whatever seeds and methods this sweep
+asked for; :attr:`SweepResult.summary` is the summary of this sweep's own runs.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import csv
 import dataclasses
 import io
 import json
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -35,10 +43,11 @@ from mjlos.io import (
     ensure_writable_dir,
     to_json,
 )
+from mjlos.journal import Journal, differences, read_record, row_problem, warn_dropped, write_record
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, Mission
-from mjlos.scenarios import KINDS
-from mjlos.study import Job, RunOptions, flat_keys, load_rows, run_job, run_key
+from mjlos.scenarios import KINDS, scenario
+from mjlos.study import Job, RowKeys, RunOptions, result_row, run_job
 from mjlos.world import PRESETS
 
 __all__ = [
@@ -49,12 +58,15 @@ __all__ = [
     "SweepResult",
     "fmt_rate",
     "run_sweep",
+    "seed_span",
     "summarize",
     "summary_markdown",
     "table_columns",
     "throughput",
     "write_rows",
 ]
+
+log = logging.getLogger(__name__)
 
 FORMAT = "mjlos.compare/1"
 REFERENCE = "proposed"
@@ -147,6 +159,18 @@ class Sweep:
         return [Job(self.preset, s, self.mission, self.options(m), kind=self.kind)
                 for m in self.methods for s in self.seeds]  # fmt: skip
 
+    def row_keys(self) -> RowKeys:
+        """``keys(seed, method) -> (world_key, run_key)`` of this sweep's runs, any seed and
+        registered method (those of :meth:`jobs`' :func:`~mjlos.study.run_job`)."""
+        return RowKeys(lambda s: scenario(self.kind, self.preset, s, self.mission)[0],
+                       lambda m: Job(self.preset, 0, self.mission, self.options(m),
+                                     kind=self.kind).episode_options())  # fmt: skip
+
+    def labels(self) -> dict:
+        """What every row of this sweep says of itself besides its method and seed."""
+        return {"preset": self.preset, "kind": self.kind, "mission": self.mission.name,
+                "fidelity": self.fidelity}  # fmt: skip
+
     def manifest(self) -> dict:
         """What every row of an output folder must share: all but the seeds and methods."""
         shared = self.options(REFERENCE).key()
@@ -158,87 +182,87 @@ class Sweep:
 
 @dataclass(frozen=True)
 class SweepResult:
-    """The sweep's rows (jobs' order), how many were kept from the journal and how many run, and
-    the wall time of the new runs [s]."""
+    """The sweep's rows (jobs' order), how many were kept from the journal and how many run, the
+    wall time of the new runs [s], the journal's rows dropped (edited, unknown method), the
+    summary of this sweep's rows, and that of the whole folder (what its files hold)."""
 
     rows: list[dict]
     kept: int
     ran: int
     wall_s: float
+    dropped: int = 0
+    summary: dict = field(default_factory=dict)
+    folder_summary: dict = field(default_factory=dict)
 
     @property
     def runs_per_s(self) -> float | None:
         return self.ran / self.wall_s if self.ran and self.wall_s > 0 else None
 
 
-def _check_manifest(path: Path, want: dict) -> None:
-    try:
-        have = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise InputError(f"{path}: not a sweep manifest ({e}); use another --out folder") from None
-    a, b = flat_keys(have) if isinstance(have, dict) else {}, flat_keys(want)
-    diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+def _check_manifest(path: Path, want: dict) -> bool:
+    """Refuse a ``sweep.json`` that records other options, naming them; whether there is one."""
+    have = read_record(path, "sweep manifest")
+    if have is None:
+        return False
+    diff = differences(have, want)
     if diff:
-        shown = ", ".join(f"{k}={a.get(k)!r} (now {b.get(k)!r})" for k in diff[:3])
+        shown = ", ".join(f"{k}={a!r} (now {b!r})" for k, a, b in diff[:3])
         more = f" and {len(diff) - 3} more" if len(diff) > 3 else ""
         raise InputError(
             f"--out {path.parent}: its rows were made with other options: {shown}{more}; "
             "use another --out folder or the same options"
         )
+    return True
 
 
-def _journal(out: Path, jobs: list[Job], keys: list[str], retry_errors: bool) -> dict[str, dict]:
-    """The reusable rows of ``out/results.jsonl`` by run_key; a row of the same (method, seed)
-    under another key is refused."""
-    path = out / "results.jsonl"
-    if not path.exists():
-        return {}
-    rows, _notes = load_rows(path)
-    # a finished row of a key wins over a recorded failure of it; else the last one wins
-    done = {r["run_key"]: r for r in _failed_rows(path)}
-    done.update({r["run_key"]: r for r in rows if r.get("run_key")})
-    rows = list(done.values())
-    by_pair = {(r.get("method"), r["seed"]): r["run_key"] for r in rows if r.get("run_key")}
-    for job, key in zip(jobs, keys):
-        old = by_pair.get((job.options.method, job.seed))
-        if old is not None and old != key:
-            raise InputError(
-                f"--out {out}: seed {job.seed} of {job.options.method} was run on another scenario "
-                f"or with other options (run_key {old} != {key}); use another --out folder"
-            )
-    if retry_errors:
-        done = {k: r for k, r in done.items() if not r.get("error")}
-    return done
+def _journal_row(value) -> tuple[dict | None, str | None]:
+    """A line's row: a finished run (:func:`mjlos.study.result_row`) or a recorded failure (an
+    ``error``, a seed and a run_key, which has no metrics)."""
+    row, problem = result_row(value)
+    if row is None and isinstance(value, dict) and isinstance(value.get("error"), str) and \
+            isinstance(value.get("run_key"), str) and isinstance(value.get("seed"), int):  # fmt: skip
+        return value, None
+    return row, problem
 
 
-def _failed_rows(path: Path) -> list[dict]:
-    """The journal's failed runs: rows with an ``error``, a seed and a run_key, which
-    :func:`mjlos.study.load_rows` skips for their missing metrics."""
-    out = []
-    for raw in path.read_bytes().split(b"\n"):
-        try:
-            r = json.loads(raw.decode("utf-8")) if raw.strip() else None
-        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+def _held_rows(journal: Journal, sweep: Sweep, keys: RowKeys, trusted: bool) -> tuple[dict, int]:
+    """The journal's rows by (method, seed), each checked against the keys of its own seed and
+    method and the folder's labels, and how many were dropped. A finished run wins over a
+    recorded failure of it; else the last one wins. Where the folder has no manifest, a row that
+    does not match is refused instead."""
+    held: dict[tuple[str, int], dict] = {}
+    dropped = []
+    labels = sweep.labels()
+    for number, value in journal.lines():
+        row, problem = _journal_row(value)
+        if row is not None:
+            problem = row_problem(row, labels, METHODS, keys)
+            if problem and not trusted:
+                raise InputError(
+                    f"--out {journal.path.parent}: seed {row['seed']} of {row.get('method')} was "
+                    f"run on another scenario or with other options ({problem}); use another "
+                    "--out folder"
+                )
+        if problem:
+            dropped.append(f"line {number}: {problem}")
             continue
-        if (isinstance(r, dict) and isinstance(r.get("error"), str)
-                and isinstance(r.get("run_key"), str) and isinstance(r.get("seed"), int)):  # fmt: skip
-            out.append(r)
-    return out
+        pair = (row["method"], row["seed"])
+        if not (row.get("error") and pair in held and not held[pair].get("error")):
+            held[pair] = row
+    warn_dropped(journal.path, dropped, ("a sweep that asks for its run runs it again",
+                                         "a sweep that asks for their runs runs them again"))  # fmt: skip
+    return held, len(dropped)
 
 
-def _lock(log, folder: Path) -> None:
-    """Hold an exclusive lock on the open journal: two sweeps never append to one folder."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
-        return
-    try:
-        fcntl.flock(log.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        raise InputError(
-            f"--out {folder}: another sweep is writing to its results.jsonl; wait for it or use "
-            "another --out folder"
-        ) from None
+def _folder_sweep(sweep: Sweep, held: dict) -> tuple[Sweep, list[dict]]:
+    """The sweep that the folder's rows make up (this sweep's methods first, then the others in
+    the journal's order; every seed, ascending) and its rows, methods outermost."""
+    methods = list(dict.fromkeys([*sweep.methods, *(m for m, _ in held)]))
+    methods = [m for m in methods if any(k[0] == m for k in held)] or list(sweep.methods)
+    seeds = sorted({s for _, s in held}) or list(sweep.seeds)
+    order = {m: i for i, m in enumerate(methods)}
+    rows = [held[k] for k in sorted(held, key=lambda k: (order[k[0]], k[1]))]
+    return dataclasses.replace(sweep, methods=tuple(methods), seeds=tuple(seeds)), rows
 
 
 def run_sweep(
@@ -250,51 +274,53 @@ def run_sweep(
     on_row: Callable[[dict, bool], None] | None = None,
     retry_errors: bool = False,
 ) -> SweepResult:
-    """Run every pair of ``sweep`` not yet in ``out/results.jsonl``; write rows and summary.
+    """Run every pair of ``sweep`` not yet in ``out/results.jsonl``; write rows and summary of
+    every run the folder holds.
 
     ``on_row(row, kept)`` is called for each row kept from the journal, then for each new row as
     it finishes. A failing run is recorded with its cause (the row's ``error``) and the sweep
     goes on; ``retry_errors`` runs those again. Interrupted, the journal keeps every finished
-    row and a rerun skips them.
+    row and a rerun skips them. A second sweep while one writes the folder is refused.
     """
     check_backend(backend, n_jobs, address)
     folder = ensure_writable_dir(out, "--out")
     jobs = sweep.jobs()
-    keys = [run_key(j.world(), j.episode_options()) for j in jobs]
-    manifest = folder / "sweep.json"
-    if manifest.exists():
-        _check_manifest(manifest, sweep.manifest())
-    done = _journal(folder, jobs, keys, retry_errors)
-    if not manifest.exists():
-        atomic_write_json(manifest, sweep.manifest())
-    rows: list = [done.get(k) for k in keys]
-    kept = sum(r is not None for r in rows)
-    if on_row is not None:
-        for r in rows:
-            if r is not None:
-                on_row(r, True)
-    todo = [i for i, r in enumerate(rows) if r is None]
-    t0 = time.perf_counter()
-    path = folder / "results.jsonl"
-    with path.open("a", encoding="utf-8") as log:
-        _lock(log, folder)
-        if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-            log.write("\n")  # close a line cut short by an interruption
+    keys = sweep.row_keys()
+    job_keys = [keys(j.seed, j.options.method)[1] for j in jobs]
+    manifest, want = folder / "sweep.json", sweep.manifest()
+    _check_manifest(manifest, want)  # before the journal is opened: a refusal touches nothing
+    with Journal(folder / "results.jsonl", "sweep") as journal:
+        recorded = _check_manifest(manifest, want)  # again, now that no other sweep writes here
+        held, dropped = _held_rows(journal, sweep, keys, trusted=recorded)
+        if not recorded:
+            write_record(manifest, want)
+        rows: list = [held.get((j.options.method, j.seed)) for j in jobs]
+        rows = [r if r is not None and r["run_key"] == k else None for r, k in zip(rows, job_keys)]
+        if retry_errors:
+            rows = [None if r is not None and r.get("error") else r for r in rows]
+        kept = sum(r is not None for r in rows)
+        if on_row is not None:
+            for r in rows:
+                if r is not None:
+                    on_row(r, True)
+        todo = [i for i, r in enumerate(rows) if r is None]
+        t0 = time.perf_counter()
         for j, row in imap_unordered(run_job, [jobs[i] for i in todo], n_jobs, backend, address):
-            rows[todo[j]] = row
-            log.write(to_json(row, indent=None) + "\n")
-            log.flush()
+            job = jobs[todo[j]]
+            rows[todo[j]] = held[(job.options.method, job.seed)] = row
+            journal.append(row)
             if on_row is not None:
                 on_row(row, False)
-    result = SweepResult(rows, kept, len(todo), time.perf_counter() - t0)
-    write_rows(folder, rows)
-    summary = summarize(rows, sweep)
+        wall = time.perf_counter() - t0
+    whole, folder_rows = _folder_sweep(sweep, held)
+    write_rows(folder, folder_rows)
+    summary = summarize(folder_rows, whole)
     summary["throughput"] = {"backend": backend, "jobs": n_jobs, "address": address,
-                             "ran": result.ran, "kept": kept, "wall_s": result.wall_s,
-                             "runs_per_s": result.runs_per_s}  # fmt: skip
+                             "ran": len(todo), "kept": kept, "wall_s": wall,
+                             "runs_per_s": len(todo) / wall if todo and wall > 0 else None}  # fmt: skip
     atomic_write_json(folder / "summary.json", summary)
     atomic_write_text(folder / "summary.md", summary_markdown(summary))
-    return result
+    return SweepResult(rows, kept, len(todo), wall, dropped, summarize(rows, sweep), summary)
 
 
 def throughput(
@@ -439,6 +465,14 @@ def summarize(rows: Sequence[dict], sweep: Sweep | None = None, level: float = 0
     return out
 
 
+def seed_span(seeds: Sequence[int]) -> str:
+    """``"0–39"`` for a run of consecutive seeds, else the seeds separated by commas."""
+    seeds = list(seeds)
+    if seeds and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}–{seeds[-1]}"
+    return ",".join(map(str, seeds))
+
+
 def _decimals(half: float | None, value: float) -> int:
     scale = half if half else abs(value)
     if not scale or not np.isfinite(scale):
@@ -495,11 +529,7 @@ def summary_markdown(
     if s:
         m = s["mission"]
         seeds = s["seeds"]
-        span = (
-            f"{seeds[0]}–{seeds[-1]}"
-            if seeds == list(range(seeds[0], seeds[-1] + 1))
-            else ",".join(map(str, seeds))
-        )
+        span = seed_span(seeds)
         kind = "" if s.get("kind", "plain") == "plain" else f" ({s['kind']})"
         lines += [f"# {s['preset']}{kind}, mission {m['name']} (lead {m['lead']:g} m, altitude {m['altitude']:.3g} m), "
                   f"{s['fidelity']}, seeds {span} ({len(seeds)}), at most {s['max_steps']} steps", ""]  # fmt: skip

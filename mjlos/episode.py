@@ -17,6 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
+from mjlos import checks
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller, ControlOutput
 from mjlos.diagnostics import DIAGNOSTICS, Diagnostics
@@ -156,7 +157,8 @@ def run_episode(
 ) -> Trajectory:
     """Run ``policy`` on ``plant`` until both vehicles are within ``goal_tol`` m of their goals
     (``None``: never), ``max_steps`` control steps have been taken (Section 3.3: at most 4000),
-    or the plant ends it.
+    or the plant ends it. ``max_steps`` and ``goal_tol`` follow :mod:`mjlos.checks` (at least
+    one step).
 
     ``on_step(k, x_u, x_v, output, extras)`` is called at every row (a logger, a video).
     ``scene`` (a :class:`mjlos.scenarios.Scene`) makes obstacles appear or move: whenever the
@@ -167,13 +169,8 @@ def run_episode(
             f"scene: the policy {type(policy).__name__} cannot follow a changing obstacle set "
             "(it has no set_obstacles)"
         )
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
-        raise InputError(f"max_steps: expected an integer >= 0, got {max_steps!r}")
-    if goal_tol is not None and (
-        isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0
-    ):
-        raise InputError(f"goal_tol: expected a number > 0 or None, got {goal_tol!r}")
-    tol = -1.0 if goal_tol is None else float(goal_tol)
+    max_steps = checks.max_steps(max_steps)
+    tol = -1.0 if goal_tol is None else checks.goal_tol(goal_tol)
     g_u = tuple(float(c) for c in goal_u)
     g_v = tuple(float(c) for c in goal_v)
     policy.reset()

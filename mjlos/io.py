@@ -2,14 +2,19 @@
 
 An interrupted run leaves either the previous file or the complete new one, never half of one.
 A write the machine refuses (a full disk, a read-only folder) is an :class:`InputError` naming
-the file, not a traceback.
+the file, not a traceback. :func:`check_output` is the one guard every output option passes
+before anything runs: a file of the right kind, in a folder that exists and takes files, and
+never one of the command's inputs or other outputs.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -17,10 +22,12 @@ import numpy as np
 from mjlos.errors import InputError
 
 __all__ = [
+    "atomic_output",
     "atomic_savez",
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "check_output",
     "ensure_writable_dir",
     "to_json",
     "write_error",
@@ -32,10 +39,30 @@ def write_error(path: str | os.PathLike, error: OSError) -> InputError:
     return InputError(f"{os.fspath(path)}: cannot write ({error.strerror or error})")
 
 
+@functools.cache
+def _new_file_mode() -> int:
+    """The mode ``open`` gives a new file under this process's umask (``mkstemp`` gives 0600)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _temp_beside(path: Path, suffix: str = ".tmp") -> tuple[int, str]:
+    """A new hidden file in ``path``'s folder, ``(fd, name)``: where a write goes before its
+    rename, with the mode a plain ``open`` would have given ``path``."""
+    # the name cut short, so the temporary one fits where the file's own name does
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name[:64]}.", suffix=suffix)
+    try:
+        os.fchmod(fd, _new_file_mode())
+    except OSError:  # a file system without modes keeps mkstemp's
+        pass
+    return fd, tmp
+
+
 def _replace(path: Path, write) -> Path:
     path = Path(path)
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = _temp_beside(path)
     except OSError as e:
         raise write_error(path, e) from None
     try:
@@ -61,6 +88,97 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> Path:
     """``np.savez_compressed`` to ``path`` atomically."""
     return _replace(Path(path), lambda fh: np.savez_compressed(fh, **arrays))
+
+
+def _reason(error: OSError) -> str:
+    """An OSError in a few words: its strerror, else its message's first line (ffmpeg's run on)."""
+    text = (error.strerror or str(error)).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _output_error(path: Path, option: str | None, error: OSError) -> InputError:
+    where = f"{option}: " if option else ""
+    return InputError(f"{where}{str(path)!r}: cannot write ({_reason(error)})")
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike, option: str | None = None) -> Iterator[Path]:
+    """A temporary file name beside ``path``, with its suffix, for a writer that wants a name (ffmpeg,
+    matplotlib): renamed over ``path`` when the block ends, removed when it raises.
+
+    ``path`` is never touched until the new file is complete, and a failed write leaves nothing
+    behind. An ``OSError`` becomes an :class:`InputError` naming ``option`` and ``path``.
+    """
+    path = Path(path)
+    try:
+        fd, tmp = _temp_beside(path, path.suffix or ".tmp")
+    except OSError as e:
+        raise _output_error(path, option, e) from None
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException as e:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise _output_error(path, option, e) from None
+        raise
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.resolve() == b.resolve():
+            return True
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except (OSError, RuntimeError):  # a symlink loop, an unreadable folder
+        return False
+
+
+def check_output(
+    path: str | os.PathLike | None,
+    option: str,
+    suffixes: str | Sequence[str],
+    protected: Mapping[str | os.PathLike, str] | None = None,
+    pending: Sequence[str | os.PathLike] = (),
+) -> Path:
+    """The output file ``path`` of the command-line ``option``, checked before anything runs.
+
+    Refused with an :class:`InputError` naming ``option`` and ``path``: an empty name, a folder,
+    one of ``protected`` (``{path: what it is}``: the inputs, the run folder's files, the
+    command's other outputs; the same file by any name or link), a suffix not in ``suffixes``,
+    a folder that does not exist (unless it is in ``pending``, the folders the command creates)
+    or takes no new file (read-only, full of inodes, not ours).
+    """
+    wanted = (suffixes,) if isinstance(suffixes, str) else tuple(suffixes)
+    kind = " or ".join([", ".join(wanted[:-1]), wanted[-1]] if len(wanted) > 1 else wanted)
+    if path is None or not str(path).strip():
+        raise InputError(f"{option}: expected a {kind} file, got {str(path or '')!r}")
+    p = Path(path)
+    try:
+        is_dir = p.is_dir()
+    except OSError as e:  # a name too long
+        raise InputError(f"{option}: cannot use {str(p)!r} ({_reason(e)})") from None
+    if is_dir:
+        raise InputError(f"{option}: {str(p)!r} is a folder; expected a {kind} file")
+    for other, what in (protected or {}).items():
+        if _same_file(p, Path(other)):
+            raise InputError(f"{option}: {str(p)!r} would write over {what}; choose another file")
+    if p.suffix.lower() not in wanted:
+        raise InputError(f"{option}: expected a {kind} file, got {str(p)!r}")
+    folder = p.parent
+    if any(_same_file(folder, Path(x)) for x in pending):
+        return p  # the command makes that folder (and checks it) before it writes there
+    if not folder.exists():
+        raise InputError(f"{option}: folder {str(folder)!r} does not exist")
+    if not folder.is_dir():
+        raise InputError(f"{option}: {str(folder)!r} is not a folder")
+    try:
+        fd, tmp = _temp_beside(p)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise InputError(f"{option}: cannot write to {str(folder)!r} ({_reason(e)})") from None
+    return p
 
 
 def ensure_writable_dir(path: str | os.PathLike, option: str = "--out") -> Path:

@@ -9,6 +9,16 @@ obstacle costing more so the path keeps to the middle of a passage, and the path
 pulling it taut wherever a straight piece keeps the clearance the grid path had. Each step the
 rover's field aims at a *carrot* a look-ahead further along the route than its own projection
 (:func:`route_carrot`), and the UAV scouts ahead along the same direction.
+
+The grid's memory and work are bounded: a planning window that would hold more than
+:data:`MAX_CELLS` cells at the asked resolution, or whose cylinders would take more than
+:data:`MAX_WORK` cell visits to draw, is planned on the coarser grid that fits
+(:func:`grid_step`), so one plan needs at most about ``MAX_CELLS × 161`` bytes (≈ 340 MB) and a
+fraction of a second to draw, whatever the workspace and the cylinders. The presets' worlds plan
+on at most ≈ 10⁵ cells (at most ≈ 7·10⁵ for a UAV detour across their 140 m workspace) and
+≈ 10⁵ visits, far below both, so their routes are those of the asked grid. A coarse grid sees a
+cylinder narrower than its spacing only where a cell centre falls inside it: the route is then a
+guide, and the reactive avoidance keeps the vehicles clear.
 """
 
 from __future__ import annotations
@@ -20,18 +30,51 @@ import numpy as np
 from mjlos.geometry import CX, CY, Z0, Z1, R
 from mjlos.jit import njit
 
-__all__ = ["plan_path", "plan_route", "route_carrot", "route_clear", "segment_gap"]
+__all__ = [
+    "MAX_CELLS",
+    "MAX_WORK",
+    "grid_step",
+    "plan_path",
+    "plan_route",
+    "route_carrot",
+    "route_clear",
+    "segment_gap",
+]
 
 _SQRT2 = math.sqrt(2.0)
 _WINDOW = 8  # route segments searched for the rover's projection, from its last one on
 _ESCAPE = 3  # cells round a blocked start that a path may cross ...
 _ESCAPE_COST = 50.0  # ... at this extra cost each
+# A planning grid holds at most this many cells: 161 bytes each (two float grids, A*'s cost,
+# parent and closed arrays, and its heap of up to 8 entries per cell), ≈ 340 MB in all.
+MAX_CELLS = 2**21
+# ... and drawing the cylinders on it visits at most this many cells (≈ 0.3 s): a few huge
+# cylinders, or many, each covering much of the window, coarsen it further.
+MAX_WORK = 2**26
 
 
 @njit
 def _blocks(tab, i: int, lo: float, hi: float) -> bool:
     """Does cylinder ``i`` reach into the height band ``[lo, hi]`` a vehicle occupies?"""
     return tab[Z0, i] <= hi and tab[Z1, i] >= lo
+
+
+@njit
+def _reach_of(tab, i: int, lo: float, hi: float, inflate: float, shade: float) -> float:
+    """The radius cylinder ``i`` is drawn with on the clearance grid: grown by ``inflate`` if it
+    reaches into the band ``[lo, hi]``, bare if it is based above it and ``shade`` > 0; -1 if it
+    is not drawn."""
+    over = tab[Z0, i] > hi
+    if not (over or _blocks(tab, i, lo, hi)) or (over and shade <= 0.0):
+        return -1.0
+    return tab[R, i] + (0.0 if over else inflate)
+
+
+@njit
+def _span(a: float, b: float, origin: float, res: float, n: int):
+    """The first and last of the ``n`` grid lines ``origin + k res`` that a cylinder spanning
+    ``[a, b]`` is drawn on (``first > last``: none)."""
+    return max(math.floor((a - origin) / res), 0), min(math.ceil((b - origin) / res), n - 1)
 
 
 @njit
@@ -42,15 +85,13 @@ def _clearance_grid(tab, x0, y0, res, nx, ny, inflate, lo, hi, reach, shade, out
     link cannot) add ``shade`` to ``cost``."""
     out[:, :] = reach
     for i in range(tab.shape[1]):
-        over = tab[Z0, i] > hi
-        if not (over or _blocks(tab, i, lo, hi)) or (over and shade <= 0.0):
+        r = _reach_of(tab, i, lo, hi, inflate, shade)
+        if r < 0.0:
             continue
+        over = tab[Z0, i] > hi
         cx, cy = tab[CX, i], tab[CY, i]
-        r = tab[R, i] + (0.0 if over else inflate)
-        lo_x = max(math.floor((cx - r - reach - x0) / res), 0)
-        hi_x = min(math.ceil((cx + r + reach - x0) / res), nx - 1)
-        lo_y = max(math.floor((cy - r - reach - y0) / res), 0)
-        hi_y = min(math.ceil((cy + r + reach - y0) / res), ny - 1)
+        lo_x, hi_x = _span(cx - r - reach, cx + r + reach, x0, res, nx)
+        lo_y, hi_y = _span(cy - r - reach, cy + r + reach, y0, res, ny)
         for iy in range(lo_y, hi_y + 1):
             py = y0 + iy * res - cy
             for ix in range(lo_x, hi_x + 1):
@@ -214,12 +255,57 @@ def _pull_taut(pts, tab, inflate: float, lo: float, hi: float, keep: float, shad
 
 
 @njit
+def _cells(width: float, height: float, res: float) -> int:
+    return (math.ceil(width / res) + 1) * (math.ceil(height / res) + 1)
+
+
+@njit
+def _work(tab, bounds, res: float, inflate: float, lo: float, hi: float, reach, shade) -> int:
+    """The cell visits of :func:`_clearance_grid` on the grid of ``bounds`` at ``res``."""
+    nx = math.ceil((bounds[1] - bounds[0]) / res) + 1
+    ny = math.ceil((bounds[3] - bounds[2]) / res) + 1
+    total = 0
+    for i in range(tab.shape[1]):
+        r = _reach_of(tab, i, lo, hi, inflate, shade)
+        if r < 0.0:
+            continue
+        cx, cy = tab[CX, i], tab[CY, i]
+        lo_x, hi_x = _span(cx - r - reach, cx + r + reach, bounds[0], res, nx)
+        lo_y, hi_y = _span(cy - r - reach, cy + r + reach, bounds[2], res, ny)
+        total += max(hi_x - lo_x + 1, 0) * max(hi_y - lo_y + 1, 0)
+    return total
+
+
+@njit
+def grid_step(tab, bounds, res, inflate, lo, hi, reach, shade) -> float:
+    """The spacing [m] of :func:`plan_path`'s grid over ``bounds = (x0, x1, y0, y1)``: ``res``,
+    or, where that grid would hold more than :data:`MAX_CELLS` cells or drawing the cylinders
+    on it would visit more than :data:`MAX_WORK` cells, about the least coarser one that keeps
+    within both (a grid of 2 x 2 cells at the coarsest)."""
+    w, h = bounds[1] - bounds[0], bounds[3] - bounds[2]
+    if not (math.isfinite(w) and math.isfinite(h) and res > 0.0):
+        return res
+    step = res
+    while step < max(w, h):
+        over = _cells(w, h, step) / MAX_CELLS
+        if over <= 1.0:  # (then the work, at most cylinders x cells, cannot overflow)
+            over = _work(tab, bounds, step, inflate, lo, hi, reach, shade) / MAX_WORK
+            if over <= 1.0:
+                return step
+        step *= max(1.01, 0.99 * math.sqrt(over))
+    return step
+
+
+@njit
 def plan_path(tab, start, goal, inflate, lo, hi, bounds, res, margin, weight, shade):
-    """The planner: A* over the cells of ``bounds = (x0, x1, y0, y1)`` at ``res``, blocked
-    within ``inflate`` of a cylinder reaching into the height band ``[lo, hi]``, a cell within
-    ``margin`` of one costing up to ``1 + weight``, one under a cylinder over the band ``shade``
-    more; the path pulled taut. ``(K, 3)`` at z = 0, empty when the goal cannot be reached."""
+    """The planner: A* over the cells of ``bounds = (x0, x1, y0, y1)`` at ``res`` (coarser
+    where that grid would exceed :data:`MAX_CELLS` or :data:`MAX_WORK`: :func:`grid_step`),
+    blocked within ``inflate`` of a cylinder reaching into the height band ``[lo, hi]``, a cell
+    within ``margin`` of one costing up to ``1 + weight``, one under a cylinder over the band
+    ``shade`` more; the path pulled taut. ``(K, 3)`` at z = 0, empty when the goal cannot be
+    reached."""
     x0, x1, y0, y1 = bounds[0], bounds[1], bounds[2], bounds[3]
+    res = grid_step(tab, bounds, res, inflate, lo, hi, margin, shade)
     nx = math.ceil((x1 - x0) / res) + 1
     ny = math.ceil((y1 - y0) / res) + 1
     dist = np.empty((ny, nx))

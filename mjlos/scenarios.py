@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from mjlos import checks
 from mjlos.errors import InputError
 from mjlos.geometry import Cylinders, signed_distance
 from mjlos.missions import Mission
@@ -241,9 +242,7 @@ class NoisyPolicy:
     from its own seeded stream; the commands go to the true vehicles."""
 
     def __init__(self, policy, std: float, seed: int = 0):
-        if not (isinstance(std, (int, float)) and not isinstance(std, bool) and 0 <= std < 100):
-            raise InputError(f"noise: expected a std in [0, 100) m, got {std!r}")
-        self.policy, self.std, self.seed = policy, float(std), int(seed)
+        self.policy, self.std, self.seed = policy, checks.noise(std), checks.world_seed(seed)
         self.config = getattr(policy, "config", None)
         self.reset()
 

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from dm_control.mujoco import Physics
 
-from mjlos import mjcf
+from mjlos import gl, mjcf
 from mjlos.vehicles import (
     QUAD_MEMORY,
     ROVER_MEMORY,
@@ -32,7 +32,7 @@ from mjlos.vehicles import (
 )
 from mjlos.world import PARK, World
 
-__all__ = ["LOSPhysics"]
+__all__ = ["MIN_RAY", "LOSPhysics"]
 
 _OBJ = mujoco.mjtObj
 _SITE = _OBJ.mjOBJ_SITE
@@ -43,6 +43,9 @@ CMD_U, CMD_V, CONTACT_SUBSTEPS = slice(0, 3), slice(3, 5), 5
 QUAD_MEM = slice(6, 6 + QUAD_MEMORY)
 ROVER_MEM = slice(QUAD_MEM.stop, QUAD_MEM.stop + ROVER_MEMORY)
 KINEMATIC_ACTUATORS = ("uav/vx", "uav/vy", "uav/vz", "rover/vx", "rover/vy", "rover/wz")
+# m: a shorter ray is not cast but counts as clear. mj_ray aborts the interpreter below its
+# mjMINVAL (1e-15); a segment this short has no room for an obstacle between its ends.
+MIN_RAY = 1e-9
 
 
 def _wrap(a: float) -> float:
@@ -67,6 +70,11 @@ class LOSPhysics(Physics):
     @classmethod
     def from_world(cls, world: World, fidelity: str = "kinematic") -> LOSPhysics:
         return cls.from_xml_string(mjcf.to_xml(world, fidelity))
+
+    def _make_rendering_contexts(self) -> None:
+        # the first render makes the GL context: a backend that cannot is one line, not a trace
+        with gl.context_errors():
+            super()._make_rendering_contexts()
 
     def _reload_from_data(self, data) -> None:
         super()._reload_from_data(data)
@@ -161,13 +169,18 @@ class LOSPhysics(Physics):
     def ray_fraction(self, a, b) -> float:
         """One ``mj_ray`` from ``a`` towards ``b`` against the obstacle geom group only: the
         fraction of the segment at the first hit, or −1 when nothing is hit. Vehicle geoms are
-        outside the group, so they never block. Positions are those of the last ``mj_kinematics``."""
+        outside the group, so they never block. Positions are those of the last ``mj_kinematics``.
+        A segment shorter than :data:`MIN_RAY` is not cast (MuJoCo aborts the process on a
+        near-zero ray) and counts as clear: −1."""
         a = np.asarray(a, dtype=float)
+        vec = np.asarray(b, dtype=float) - a
+        if vec @ vec < MIN_RAY * MIN_RAY:
+            return -1.0
         x = mujoco.mj_ray(
             self._m,
             self._d,
             a,
-            np.asarray(b, dtype=float) - a,
+            vec,
             self._ray_groups,
             1,
             -1,

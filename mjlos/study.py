@@ -2,11 +2,13 @@
 
 ``run(world, RunOptions(...)) -> Episode`` runs one method in one world at one fidelity
 (``"rollout"``: the pure kinematic plant; ``"kinematic"``/``"dynamic"``: MuJoCo through the
-dm_control task) and measures it. ``save(episode, folder)`` writes it. ``run_study`` runs many
-seeds, appending each finished row to ``results.jsonl`` at once, and resumes from it: a row is
-reused only if it was made with exactly the same options (its ``run_key``); a study folder
-records its options in ``study.json``, and a rerun with others is refused, naming them.
-:func:`parse_seeds` reads ``"0-49"``-style seed lists lazily (:class:`Seeds`).
+dm_control task) and measures it. ``save(episode, folder)`` writes it; :func:`default_folder`
+claims a folder for one run before it starts. ``run_study`` runs many seeds, appending each
+finished row to ``results.jsonl`` (a :class:`mjlos.journal.Journal`: one writer at a time) at
+once, and resumes from it: a row is reused only if it was made with exactly the same scenario
+and options (its ``run_key``, recomputed from the row's own seed and method). A study folder
+records its scenario and options in ``study.json``, and a rerun with others is refused, naming
+them. :func:`parse_seeds` reads ``"0-49"``-style seed lists lazily (:class:`Seeds`).
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ import dataclasses
 import hashlib
 import itertools
 import json
-import logging
 import math
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos import checks
 from mjlos.backends import imap_unordered
 from mjlos.config import ControllerConfig
 from mjlos.episode import KinematicPlant, Trajectory, run_episode
@@ -36,6 +38,16 @@ from mjlos.io import (
     ensure_writable_dir,
     to_json,
     write_error,
+)
+from mjlos.journal import (
+    Journal,
+    differences,
+    flat_keys,
+    read_lines,
+    read_record,
+    row_problem,
+    warn_dropped,
+    write_record,
 )
 from mjlos.methods import METHODS, make_policy, method_config
 from mjlos.metrics import derived_columns, episode_metrics, failure_cause
@@ -49,6 +61,7 @@ __all__ = [
     "OUTPUT_FILES",
     "Episode",
     "Job",
+    "RowKeys",
     "RunOptions",
     "Seeds",
     "default_folder",
@@ -62,16 +75,17 @@ __all__ = [
     "run_key",
     "run_study",
     "save",
+    "scenario_record",
 ]
 
-log = logging.getLogger(__name__)
-
 FIDELITIES = ("rollout", "kinematic", "dynamic")
-MAX_SEED = 2**63 - 1  # seeds are integers in [0, MAX_SEED]
+MAX_SEED = checks.MAX_SEED  # seeds are integers in [0, MAX_SEED] (the rule: mjlos.checks)
 OUTPUT_FILES = ("scenario.json", "world.xml", "trajectory.npz", "metrics.json")  # by save()
 # The fields of a results.jsonl row that a resume and a study's summary read, and their types.
 ROW_FIELDS = {"seed": int, "run_key": str, "steps": int, "reached": bool, "collisions": int,
               "los_fraction_exact": float}  # fmt: skip
+STUDY_FORMAT = "mjlos.study/2"  # study.json: the scenario and the options
+CLAIM = ".mjlos-claim"  # in a default folder: the run_key of the run it belongs to
 
 
 @dataclass(frozen=True)
@@ -91,15 +105,12 @@ class RunOptions:
             raise InputError(f"method: expected one of {', '.join(METHODS)}, got {self.method!r}")
         if self.fidelity not in FIDELITIES:
             raise InputError(f"fidelity: expected one of {FIDELITIES}, got {self.fidelity!r}")
-        m = self.max_steps
-        if isinstance(m, bool) or not isinstance(m, int) or not 1 <= m <= 10_000_000:
-            raise InputError(f"max_steps: expected an integer in [1, 10000000], got {m!r}")
-        g = self.goal_tol
-        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0 < g < 1e3:
-            raise InputError(f"goal_tol: expected a number in (0, 1000) m, got {g!r}")
-        n = self.noise
-        if isinstance(n, bool) or not isinstance(n, (int, float)) or not 0 <= n < 100:
-            raise InputError(f"noise: expected a std in [0, 100) m, got {n!r}")
+        object.__setattr__(self, "max_steps", checks.max_steps(self.max_steps))
+        for name, check in (("goal_tol", checks.goal_tol), ("noise", checks.noise)):
+            v = getattr(self, name)
+            x = check(v, name)
+            if not isinstance(v, (int, float)):  # numpy's: a plain float (a plain one is kept)
+                object.__setattr__(self, name, x)
         if not isinstance(self.config, ControllerConfig):
             raise InputError(
                 f"config: expected a ControllerConfig, got {type(self.config).__name__}"
@@ -126,8 +137,38 @@ def world_key(world: World) -> str:
 
 def run_key(world: World, options: RunOptions) -> str:
     """A short hash of everything that decides a row: the scenario and the options."""
-    text = to_json({"world": world_key(world), "options": options.key()}, indent=None)
+    return _run_key(world_key(world), options.key())
+
+
+def _run_key(world: str, options: dict) -> str:
+    text = to_json({"world": world, "options": options}, indent=None)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class RowKeys:
+    """``keys(seed, method) -> (world_key, run_key)``: the keys a row of that seed and method
+    carries, for the worlds of ``world_for_seed`` and the options of ``options_for_method``;
+    each world is built once (a few ms), each options key computed once."""
+
+    def __init__(
+        self,
+        world_for_seed: Callable[[int], World],
+        options_for_method: Callable[[str], RunOptions],
+    ):
+        self._world_for_seed = world_for_seed
+        self._options_for_method = options_for_method
+        self._worlds: dict[int, str] = {}
+        self._options: dict[str, dict] = {}
+
+    def __call__(self, seed: int, method: str) -> tuple[str, str]:
+        if seed not in self._worlds:
+            if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+                raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {seed!r}")
+            self._worlds[seed] = world_key(self._world_for_seed(seed))
+        if method not in self._options:
+            self._options[method] = self._options_for_method(method).key()
+        world = self._worlds[seed]
+        return world, _run_key(world, self._options[method])
 
 
 def _plant(world: World, options: RunOptions, cfg: ControllerConfig):
@@ -248,72 +289,82 @@ def _row_problem(r) -> str | None:
     return None
 
 
+NOT_JSON = "not a JSON row (cut short by an interruption?)"
+
+
+def result_row(value) -> tuple[dict | None, str | None]:
+    """``(row, None)`` if a journal line's JSON ``value`` is a result row (it holds
+    :data:`ROW_FIELDS` with their types), else ``(None, why not)``."""
+    if value is None:
+        return None, NOT_JSON
+    problem = _row_problem(value)
+    return (None, problem) if problem else (value, None)
+
+
 def load_rows(path: Path) -> tuple[list[dict], list[str]]:
     """The rows of a ``results.jsonl`` and a note for each line that is not one (skipped: its
     seed is run again). A row must hold :data:`ROW_FIELDS` with their types."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{path}: expected a results file, found a directory")
     rows, notes = [], []
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise InputError(f"{path}: cannot read ({e.strerror})") from None
-    for i, raw in enumerate(data.split(b"\n"), 1):
-        if not raw.strip():
-            continue
-        try:
-            r = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
-            notes.append(f"line {i}: not a JSON row (cut short by an interruption?)")
-            continue
-        problem = _row_problem(r)
+    for number, value in read_lines(path):
+        row, problem = result_row(value)
         if problem:
-            notes.append(f"line {i}: {problem}")
-            continue
-        rows.append(r)
+            notes.append(f"line {number}: {problem}")
+        else:
+            rows.append(row)
     return rows, notes
 
 
-def flat_keys(d: dict, prefix: str = "") -> dict:
-    """A nested dict as one level, keys joined by dots (``{"config": {"lead": 10}}`` ->
-    ``{"config.lead": 10}``)."""
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(flat_keys(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def options_difference(old: dict, new: dict) -> str:
-    """The options that differ between two :meth:`RunOptions.key` dicts, as text."""
-    a, b = flat_keys(old), flat_keys(new)
-    diff = [k for k in sorted(set(a) | set(b)) if a.get(k, "(absent)") != b.get(k, "(absent)")]
-    return ", ".join(
-        f"{k} {a.get(k, '(absent)')!r} there, {b.get(k, '(absent)')!r} now" for k in diff
+    """The options that differ between two :meth:`RunOptions.key` dicts (or two study records'
+    ``options`` and ``scenario``, merged), as text."""
+    return ", ".join(f"{k} {a!r} there, {b!r} now" for k, a, b in differences(old, new))
+
+
+def scenario_record(preset: str, kind: str, mission: Mission) -> dict:
+    """What decides a study's worlds besides the seed: the preset, the scenario kind and the
+    mission's geometry (its lead, altitude and UAV start; not its name)."""
+    return {"preset": preset, "kind": kind,
+            "mission": {"lead": float(mission.lead), "altitude": float(mission.altitude),
+                        "start_ahead": float(mission.start_ahead)}}  # fmt: skip
+
+
+def _study_record(options: RunOptions, setup: dict | None) -> dict:
+    rec = {"format": STUDY_FORMAT, "options": options.key()}
+    if setup is not None:
+        mission = setup["mission"]
+        rec["scenario"] = (
+            scenario_record(setup["preset"], setup["kind"], mission)
+            if isinstance(mission, Mission)
+            else json.loads(to_json(setup, indent=None))
+        )
+    return rec
+
+
+def _check_study_record(path: Path, want: dict) -> bool:
+    """Refuse a ``study.json`` that records another scenario or other options, naming every
+    difference. True when it is the whole of ``want`` (the folder's rows are then known to be
+    this study's); False when there is none, or one from before the scenario was recorded."""
+    have = read_record(path, "study record")
+    if have is None:
+        return False
+    if not isinstance(have.get("options"), dict):
+        raise InputError(
+            f"{path}: not a study record (no options); remove it or use another --out folder"
+        )
+    old_scenario = have.get("scenario") if have.get("format") == STUDY_FORMAT else None
+    a, b = dict(have["options"]), dict(want["options"])
+    if "scenario" in want and isinstance(old_scenario, dict):
+        a.update(old_scenario)
+        b.update(want["scenario"])
+    diff = options_difference(a, b)
+    if diff:
+        raise InputError(
+            f"{path.parent}: the study there was run with other options ({diff}); "
+            "rerun with the same options to resume, or use another --out folder"
+        )
+    return have.get("format") == STUDY_FORMAT and (
+        "scenario" not in want or old_scenario is not None
     )
-
-
-def _check_study_options(out: Path, options: RunOptions) -> None:
-    """Refuse a study folder whose ``study.json`` records other options; record them if new."""
-    path = out / "study.json"
-    key = options.key()
-    if path.exists():
-        try:
-            old = json.loads(path.read_text(encoding="utf-8"))["options"]
-        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, RecursionError):
-            raise InputError(
-                f"{path}: not a study record; remove it or use another --out folder"
-            ) from None
-        if isinstance(old, dict) and old != key:
-            raise InputError(
-                f"{out}: the study there was run with other options ({options_difference(old, key)}); "
-                "rerun with the same options to resume, or use another --out folder"
-            )
-        return
-    atomic_write_json(path, {"format": "mjlos.study/1", "options": key})
 
 
 def run_study(
@@ -322,66 +373,98 @@ def run_study(
     options: RunOptions,
     out: Path | None = None,
     on_row: Callable[[dict, bool], None] | None = None,
+    setup: dict | None = None,
 ) -> list[dict]:
     """Run every seed; with ``out``, append each finished row to ``out/results.jsonl`` at once
     and reuse the rows already there that have the same ``run_key`` (same scenario, same
-    options). The options are recorded in ``out/study.json``; a rerun with other options is
-    refused before anything runs, naming the difference, and a row of another scenario is
-    refused when its seed comes up. An interruption keeps every finished row.
+    options). An interruption keeps every finished row.
+
+    ``out/study.json`` records the options and, with ``setup`` (``{"preset", "kind",
+    "mission"}``: what ``world_for_seed`` builds its worlds from), the scenario; a rerun with
+    others is refused before anything runs, naming every difference, and so is a second study
+    while one writes the folder. Each row of the journal is checked against the keys recomputed
+    from its own seed and method: one that does not match (edited, or of another method) is
+    dropped, with one warning line, and its seed runs again. In a folder without a record (or
+    with one from before the scenario was recorded) such a row is refused instead.
 
     ``on_row(row, reused)`` is called as each seed is done.
     """
-    done: dict[int, dict] = {}
-    log_file = path = None
-    if out is not None:
-        out = Path(out)
-        path = out / "results.jsonl"
-        if path.exists():
-            rows, notes = load_rows(path)
-            for note in notes:
-                log.warning("%s: %s: skipped, its seed runs again", path, note)
-            for r in rows:
-                done[r["seed"]] = r
-        _check_study_options(out, options)
-        try:
-            log_file = path.open("a", encoding="utf-8")
-            if path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-                log_file.write("\n")  # close a line cut short by an interruption
-        except OSError as e:
-            raise write_error(path, e) from None
-    results = []
+    if out is None:
+        return _run_seeds(seeds, world_for_seed, options, {}, None, on_row)
+    out = Path(out)
+    record, path = _study_record(options, setup), out / "study.json"
+    _check_study_record(path, record)  # before the journal is opened: a refusal touches nothing
+    with Journal(out / "results.jsonl", "study") as journal:
+        whole = _check_study_record(path, record)  # again, now that no other study writes here
+        done = _study_rows(journal, world_for_seed, options, record, trusted=whole)
+        if not whole:
+            write_record(path, record)
+        return _run_seeds(seeds, world_for_seed, options, done, journal, on_row)
+
+
+def _study_rows(
+    journal: Journal, world_for_seed, options: RunOptions, record: dict, trusted: bool
+) -> dict[int, dict]:
+    """The journal's rows by seed, each checked against its seed's keys; the others dropped
+    (one warning line) or, where the folder's record does not vouch for its rows, refused."""
+    keys = RowKeys(world_for_seed, lambda m: dataclasses.replace(options, method=m))
+    labels = {"method": options.method, "fidelity": options.fidelity}
+    if "scenario" in record:
+        labels["preset"] = record["scenario"]["preset"]
+    done, dropped = {}, []
+    for number, value in journal.lines():
+        row, problem = result_row(value)
+        if row is not None:
+            problem = row_problem(row, labels, METHODS, keys)
+            if problem and not trusted:
+                raise _refusal(journal.path, row, keys, options.method, problem)
+        if problem:
+            dropped.append(f"line {number}: {problem}")
+        else:
+            done[row["seed"]] = row
+    warn_dropped(journal.path, dropped, ("its seed runs again", "their seeds run again"))
+    return done
+
+
+def _refusal(path: Path, row: dict, keys: RowKeys, method: str, problem: str) -> InputError:
+    s = row["seed"]
     try:
-        for s in seeds:
-            world = world_for_seed(s)
-            key = run_key(world, options)
-            row = done.get(s)
-            if row is not None and row["run_key"] != key:
-                what = (
-                    "another scenario (world_key "
-                    f"{row.get('world_key')} there, {world_key(world)} now: another --preset or --mission?)"
-                    if row.get("world_key") not in (None, world_key(world))
-                    else f"other options or another scenario (run_key {row['run_key']} there, {key} now)"
-                )
-                raise InputError(f"{path}: seed {s} was run in {what}; use another --out folder")
-            reused = row is not None
-            if not reused:
-                row = run(world, options).metrics
+        world, key = keys(s, method)
+    except InputError:
+        world = key = None
+    if key is not None and row["run_key"] != key:
+        what = (
+            "another scenario (world_key "
+            f"{row.get('world_key')} there, {world} now: another --preset or --mission?)"
+            if row.get("world_key") not in (None, world)
+            else f"other options or another scenario (run_key {row['run_key']} there, {key} now)"
+        )
+    else:
+        what = f"another scenario or with other options ({problem})"
+    return InputError(f"{path}: seed {s} was run in {what}; use another --out folder")
+
+
+def _run_seeds(
+    seeds: Iterable[int],
+    world_for_seed: Callable[[int], World],
+    options: RunOptions,
+    done: dict[int, dict],
+    journal: Journal | None,
+    on_row: Callable[[dict, bool], None] | None,
+) -> list[dict]:
+    """Each seed's row: ``done``'s, else run now (and appended to the journal)."""
+    results = []
+    for s in seeds:
+        row = done.get(s)
+        reused = row is not None
+        if not reused:
+            row = run(world_for_seed(s), options).metrics
+            if journal is not None:
+                journal.append(row)
                 done[s] = row
-                if log_file is not None:
-                    try:
-                        log_file.write(to_json(row, indent=None) + "\n")
-                        log_file.flush()
-                    except OSError as e:
-                        raise write_error(path, e) from None
-            results.append(row)
-            if on_row is not None:
-                on_row(row, reused)
-    finally:
-        if log_file is not None:
-            try:
-                log_file.close()
-            except OSError:
-                pass  # the write that failed has been reported
+        results.append(row)
+        if on_row is not None:
+            on_row(row, reused)
     return results
 
 
@@ -435,14 +518,19 @@ def parse_seeds(text: str, option: str = "--seeds") -> Seeds:
         try:
             if len(bounds) > 2:
                 raise ValueError
-            a, b = int(bounds[0]), int(bounds[-1])
+            a, b = (checks.ascii_int(x, option) for x in (bounds[0], bounds[-1]))
         except ValueError:
             raise InputError(
                 f"{option}: expected N, A-B or a comma list of non-negative integers, got {text!r} "
                 f"(part {part!r})"
             ) from None
-        if not 0 <= a <= MAX_SEED or not 0 <= b <= MAX_SEED:
-            raise InputError(f"{option}: seeds must lie in [0, {MAX_SEED}], got {part!r}")
+        for seed in (a, b):
+            try:
+                checks.world_seed(seed, option)
+            except InputError:
+                raise InputError(
+                    f"{option}: seeds must lie in [0, {MAX_SEED}], got {part!r}"
+                ) from None
         if a > b:
             raise InputError(
                 f"{option}: the range {part!r} runs backwards; expected A-B with A <= B ({b}-{a}?)"
@@ -461,25 +549,62 @@ def default_folder(
     world: World, options: RunOptions, tag: str, root: str | os.PathLike = "runs",
     input_path: str | os.PathLike | None = None,
 ) -> Path:  # fmt: skip
-    """``root/<tag>_<method>_<fidelity>``, or that name with ``-2``, ``-3``, … when the folder
-    holds a finished run of another scenario or other options (its ``metrics.json`` has another
-    ``run_key``) or holds ``input_path``: a default folder is only ever rewritten by the same
-    run, and never over its input."""
+    """``root/<tag>_<method>_<fidelity>``, or that name with ``-2``, ``-3``, …: the first such
+    folder that is this run's (its ``run_key``) or no run's, claimed for it at once (created,
+    with a marker made atomically), so two runs started together never share one. A folder of
+    another run (its marker, or the ``metrics.json`` of a run from before markers, holds another
+    ``run_key``) or holding ``input_path`` is passed over: a default folder is only ever
+    rewritten by the same run, and never over its input."""
     key = run_key(world, options)
     base = f"{tag}_{options.method}_{options.fidelity}"
     for i in itertools.count(1):
         folder = Path(root) / (base if i == 1 else f"{base}-{i}")
         if input_path is not None and output_clash(folder, input_path):
             continue
-        try:
-            old = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            return folder  # new, or an unfinished run (the metrics are written last)
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-            continue
-        if isinstance(old, dict) and old.get("run_key") == key:
+        if _claim(folder, key):
             return folder
     raise AssertionError("unreachable")
+
+
+def _owner(folder: Path, name: str) -> str | None:
+    """The run_key in ``folder``'s marker (``name`` = :data:`CLAIM`) or ``metrics.json``; ``""``
+    when the file is there but unreadable (another run's, or half written), ``None`` if absent."""
+    try:
+        text = (folder / name).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError):
+        return ""
+    if name == CLAIM:
+        return text.strip()
+    try:
+        old = json.loads(text)
+    except (ValueError, RecursionError):
+        return ""
+    return (old.get("run_key") or "") if isinstance(old, dict) else ""
+
+
+def _claim(folder: Path, key: str) -> bool:
+    """Whether ``folder`` is the run ``key``'s, claiming it if it is no run's yet."""
+    finished = _owner(folder, "metrics.json")
+    if finished not in (None, key):
+        return False
+    claimed = _owner(folder, CLAIM)
+    if claimed is not None:
+        return claimed == key
+    ensure_writable_dir(folder, "--out")  # the default of --out
+    try:
+        fd = os.open(folder / CLAIM, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except FileExistsError:  # another run claimed it a moment ago
+        return _owner(folder, CLAIM) == key
+    except OSError as e:
+        raise write_error(folder / CLAIM, e) from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(key + "\n")
+    except OSError as e:
+        raise write_error(folder / CLAIM, e) from None
+    return True
 
 
 def output_clash(folder: str | os.PathLike, input_path: str | os.PathLike) -> str | None:

@@ -4,18 +4,31 @@ A :class:`World` is a plain value: the obstacles, both vehicles' starts and goal
 workspace box. ``sample_world(preset, seed)`` draws one from a single seeded generator; the same
 seed always gives the same world. ``World.save``/``World.load`` round-trip a JSON scenario a user
 can write, edit or freeze.
+
+What a world may hold (each refused with an :class:`InputError` naming the field and the value):
+every coordinate, radius, height and bound within ±:data:`MAX_COORD`; at most
+:data:`MAX_OBSTACLES` cylinders, each at least :data:`MIN_SIZE` wide and tall, based on the
+ground or above it (z >= 0) and below the workspace's top; the UAV's start (and goal) at least
+:data:`MIN_SEPARATION` from the rover's; a seed in [0, 2⁶³ − 1] (:mod:`mjlos.checks`). A scenario
+file is a regular file of at most :data:`MAX_SCENARIO_BYTES` holding the fields of
+:data:`FILE_FIELDS` (and each obstacle those of :data:`OBSTACLE_FIELDS`) and no others, each key
+once, integers of at most :data:`MAX_DIGITS` digits, and no lone surrogates in its text.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
+import stat
+import sys
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from mjlos import checks
 from mjlos.errors import InputError
 from mjlos.geometry import Cylinders, check_outside
 from mjlos.io import atomic_write_text
@@ -31,6 +44,16 @@ MAX_FIELD = 1000.0  # m: the largest WorldConfig.field_size
 _ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
 _GRID = 0.25  # m, spacing of the fallback grid of candidate centres
 PARK = 1.0e4  # m: where an obstacle waits before it appears (x = y = PARK, far outside any world)
+MIN_SIZE = 1e-3  # m: the least obstacle radius and height (MuJoCo refuses geoms below 1e-15 m)
+MIN_SEPARATION = 1e-3  # m: the UAV's and the rover's starts (and goals) are at least this apart
+MAX_DIGITS = 4300  # a scenario file's integers have at most this many (Python's own limit)
+# the fields of a scenario file, of one of its obstacles and of one of its motions
+FILE_FIELDS = ("format", "preset", "seed", "bounds", "start_u", "start_v", "goal_u", "goal_v",
+               "obstacles", "meta", "motions")  # fmt: skip
+OBSTACLE_FIELDS = ("center", "radius", "height")
+_FILE_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+               (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+               (stat.S_ISBLK, "a block device"))  # fmt: skip
 
 
 def _is_number(x) -> bool:
@@ -172,6 +195,60 @@ PRESETS: dict[str, WorldConfig] = {
 }
 
 
+def _check_obstacles(obs: Cylinders, z_max: float) -> None:
+    """Each cylinder at least :data:`MIN_SIZE` wide and tall, standing on the ground (base
+    z >= 0, none buried) and based below the workspace's top ``z_max``."""
+    z = obs.centers[:, 2] if len(obs) else np.zeros(0)
+    for name, bad, expected in (
+        ("radius", obs.radii < MIN_SIZE, f"at least {MIN_SIZE:g} m (MIN_SIZE)"),
+        ("height", obs.heights < MIN_SIZE, f"at least {MIN_SIZE:g} m (MIN_SIZE)"),
+        ("center", z < 0.0, "a base at z >= 0 (on the ground or above it, not buried)"),
+        ("center", z >= z_max, f"a base below the workspace's top z = {z_max:g}"),
+    ):
+        if bad.any():
+            i = int(np.argmax(bad))
+            got = {"radius": obs.radii[i], "height": obs.heights[i]}.get(name, obs.centers[i])
+            got = got.tolist() if name == "center" else float(got)
+            raise InputError(f"World.obstacles[{i}].{name}: expected {expected}, got {got!r}")
+
+
+def _check_text(text: str, name: str) -> None:
+    """Refuse text that cannot be written (a lone surrogate, from a JSON escape like \\ud800)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as e:
+        raise InputError(
+            f"{name}: expected text, got a lone surrogate {text[e.start]!r} at position "
+            f"{e.start} of {text!r}"
+        ) from None
+
+
+def _surrogate_field(data) -> str | None:
+    """The path (``meta.note``, ``obstacles[2]``) of the first text in JSON ``data`` holding a
+    lone surrogate, keys included; None when there is none."""
+    todo = [("", data)]
+    while todo:
+        where, v = todo.pop()
+        if isinstance(v, str):
+            try:
+                v.encode("utf-8")
+            except UnicodeEncodeError:
+                return where or "(the document)"
+        elif isinstance(v, dict):
+            for k, x in v.items():
+                todo.append((where, k))
+                todo.append((f"{where}.{k}" if where else str(k), x))
+        elif isinstance(v, list):
+            todo.extend((f"{where}[{i}]", x) for i, x in enumerate(v))
+    return None
+
+
+def _unknown(obj: dict, known, where: str) -> None:
+    extra = [k for k in obj if k not in known]
+    if extra:
+        raise InputError(f"{where}: unknown field {extra[0]!r}; expected only {', '.join(known)}")
+
+
 def _vec3(value, name: str) -> np.ndarray:
     """Three numbers (a list, tuple or array; not strings or bools) as a read-only (3,) array."""
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
@@ -281,6 +358,20 @@ class World:
                 raise InputError(
                     f"World.{name}: the rover lives on z = 0, got z = {getattr(self, name)[2]}"
                 )
+        for u, v in (("start_u", "start_v"), ("goal_u", "goal_v")):
+            a, c = getattr(self, u), getattr(self, v)
+            if not float(np.linalg.norm(a - c)) >= MIN_SEPARATION:
+                raise InputError(
+                    f"World.{u}, World.{v}: the UAV and the rover cannot be at the same point "
+                    f"(expected at least {MIN_SEPARATION:g} m apart), got {u} = {a.tolist()} and "
+                    f"{v} = {c.tolist()}"
+                )
+        _check_obstacles(self.obstacles, b[5])
+        if not isinstance(self.preset, str):
+            raise InputError(f"World.preset: expected a string, got {self.preset!r}")
+        _check_text(self.preset, "World.preset")
+        if self.seed is not None:
+            object.__setattr__(self, "seed", checks.world_seed(self.seed, "World.seed"))
 
     def validate(
         self,
@@ -353,9 +444,17 @@ class World:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "scenario") -> World:
-        """Build from :meth:`to_dict` output; every missing or mistyped field is named."""
+        """Build from :meth:`to_dict` output; every missing, unknown or mistyped field is
+        named."""
         if not isinstance(data, dict):
             raise InputError(f"{source}: expected a JSON object, got {type(data).__name__}")
+        _unknown(data, FILE_FIELDS, source)
+        bad = _surrogate_field(data)
+        if bad is not None:
+            raise InputError(
+                f"{source}: field {bad!r} holds a lone surrogate (a \\ud800-style escape that "
+                "is no character); expected text"
+            )
         if data.get("format", FORMAT) != FORMAT:
             raise InputError(
                 f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}"
@@ -376,9 +475,10 @@ class World:
         for i, o in enumerate(obs):
             if not isinstance(o, dict):
                 raise InputError(f"{source}: obstacles[{i}] must be an object, got {o!r}")
-            for key in ("center", "radius", "height"):
+            for key in OBSTACLE_FIELDS:
                 if key not in o:
                     raise InputError(f"{source}: obstacles[{i}] is missing field {key!r}")
+            _unknown(o, OBSTACLE_FIELDS, f"{source}: obstacles[{i}]")
             centers.append(_vec3(o["center"], f"{source}: obstacles[{i}].center"))
             for key, out in (("radius", radii), ("height", heights)):
                 v = o[key]
@@ -393,12 +493,13 @@ class World:
         if not isinstance(bounds, list) or len(bounds) != 6:
             raise InputError(f"{source}: field 'bounds' must be 6 numbers, got {bounds!r}")
         seed = data.get("seed")
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63
-        ):
+        try:
+            seed = None if seed is None else checks.world_seed(seed)
+        except InputError:
             raise InputError(
-                f"{source}: field 'seed' must be an integer in [0, 2**63) or null, got {seed!r}"
-            )
+                f"{source}: field 'seed' must be an integer in [0, {checks.MAX_SEED}] or null, "
+                f"got {data.get('seed')!r}"
+            ) from None
         preset, meta = data.get("preset", "custom"), data.get("meta", {})
         if not isinstance(preset, str):
             raise InputError(f"{source}: field 'preset' must be a string, got {preset!r}")
@@ -409,6 +510,9 @@ class World:
             raise InputError(
                 f"{source}: field 'motions' must be a list of objects, got {motions!r}"
             )
+        names = tuple(f.name for f in fields(Motion))
+        for i, m in enumerate(motions):
+            _unknown(m, names, f"{source}: motions[{i}]")
         try:
             motions = tuple(Motion(**m) for m in motions)
         except TypeError as e:
@@ -438,10 +542,19 @@ class World:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> World:
-        """Read a scenario file (UTF-8 JSON, at most :data:`MAX_SCENARIO_BYTES`); every problem
-        is an :class:`InputError` naming the file and the field."""
+        """Read a scenario file (a regular file of UTF-8 JSON, at most
+        :data:`MAX_SCENARIO_BYTES`, each key once); every problem is an :class:`InputError`
+        naming the file and the field. Anything but a regular file (a FIFO, a device, a
+        directory) is refused before it is opened."""
         path = Path(path)
         try:
+            mode = os.stat(path).st_mode  # before opening: opening a FIFO blocks until a writer
+            if not stat.S_ISREG(mode):
+                kind = next((k for test, k in _FILE_KINDS if test(mode)), "not a regular file")
+                raise InputError(
+                    f"{path}: expected a scenario file (a regular file of at most "
+                    f"{MAX_SCENARIO_BYTES // 2**20} MiB), got {kind}"
+                )
             with path.open("rb") as fh:
                 raw = fh.read(MAX_SCENARIO_BYTES + 1)
         except OSError as e:
@@ -452,7 +565,11 @@ class World:
                 "this one is larger (is it a scenario?)"
             )
         try:
-            data = json.loads(raw.decode("utf-8"))
+            data = json.loads(
+                raw.decode("utf-8"),
+                object_pairs_hook=functools.partial(_object, str(path)),
+                parse_int=functools.partial(_integer, str(path)),
+            )
         except UnicodeDecodeError as e:
             raise InputError(f"{path}: not UTF-8 text (byte {e.start})") from None
         except json.JSONDecodeError as e:
@@ -460,6 +577,30 @@ class World:
         except RecursionError:
             raise InputError(f"{path}: not a scenario (JSON nested too deeply)") from None
         return cls.from_dict(data, source=str(path))
+
+
+def _object(source: str, pairs: list) -> dict:
+    """A JSON object of a scenario file: each key once."""
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise InputError(
+                f"{source}: key {k!r} appears twice in one object; expected each key once"
+            )
+        out[k] = v
+    return out
+
+
+def _integer(source: str, text: str) -> int:
+    """A JSON integer of a scenario file: at most :data:`MAX_DIGITS` digits (or Python's ``int``
+    limit where that is set lower: beyond it ``json`` raises a bare ValueError)."""
+    limit = min(MAX_DIGITS, sys.get_int_max_str_digits() or MAX_DIGITS)
+    digits = len(text.lstrip("-"))
+    if digits > limit:
+        raise InputError(
+            f"{source}: an integer of {digits} digits; expected numbers of at most {limit} digits"
+        )
+    return int(text)
 
 
 def _mission(cfg: WorldConfig):
@@ -548,8 +689,7 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
         if unknown:
             raise InputError(f"sample_world: no WorldConfig field {unknown[0]!r}")
         cfg = replace(cfg, **overrides)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
+    seed = checks.world_seed(seed)
     su, sv, gu, gv = _mission(cfg)
     keep = np.array([su[:2], sv[:2], gu[:2], gv[:2]])
     n, ne = cfg.n_obstacles, cfg.n_elevated

@@ -17,6 +17,7 @@ from dm_control.utils import containers
 from mjlos.tasks.environment import Environment
 from mjlos.tasks.reconnaissance import Reconnaissance
 
+from mjlos import checks
 from mjlos.config import ControllerConfig
 from mjlos.errors import InputError
 from mjlos.sim import LOSPhysics
@@ -40,13 +41,15 @@ def make_environment(
     random=None,
     world_sampler: Callable[[int], World] | None = None,
     auto_reset: bool = True,
+    normalize_actions: bool = False,
 ) -> Environment:
     """The reconnaissance task on ``world`` as a ``dm_env.Environment`` (Δt = ``config.dt``):
     exactly ``max_steps`` steps per episode; ``world_sampler(seed) -> World`` draws a new world
     per episode; ``auto_reset=False`` refuses a step after the episode's end (see
-    :mod:`mjlos.tasks.environment`)."""
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-        raise InputError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+    :mod:`mjlos.tasks.environment`). Actions are velocity commands limited to the speeds
+    ``config.v_max_u`` / ``v_max_v``; ``normalize_actions=True`` takes them in ``[-1, 1]`` per
+    axis instead (see :class:`~mjlos.tasks.reconnaissance.Reconnaissance`)."""
+    max_steps = checks.max_steps(max_steps)
     if not isinstance(world, World):
         raise InputError(f"world: expected an mjlos World, got {type(world).__name__}")
     if fidelity not in FIDELITIES:
@@ -55,7 +58,9 @@ def make_environment(
         raise InputError(f"config: expected a ControllerConfig, got {type(config).__name__}")
     cfg = config if config is not None else ControllerConfig()
     world.validate(0.0)
-    task = Reconnaissance(world, cfg, goal_tol, stop_on_collision, k_nearest, random, world_sampler)
+    task = Reconnaissance(
+        world, cfg, goal_tol, stop_on_collision, k_nearest, random, world_sampler, normalize_actions
+    )
     physics = LOSPhysics.from_world(world, fidelity)
     return Environment(physics, task, max_steps, cfg.dt, auto_reset)
 
@@ -69,11 +74,7 @@ def _factory(preset: str, fidelity: str, seed: int | None = None, **overrides) -
         raise InputError(
             f"task option {unknown[0]!r}: expected one of {', '.join(_OPTIONS)}, new_world_per_episode"
         )
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise InputError(f"seed: expected an integer in [0, 2**32) or None, got {seed!r}")
-    s = 0 if seed is None else seed
-    if not 0 <= s < 2**32:  # the task's random state is a numpy RandomState
-        raise InputError(f"seed: expected an integer in [0, 2**32) or None, got {seed!r}")
+    s = 0 if seed is None else checks.task_seed(seed)  # the random state: a numpy RandomState
     fresh = overrides.pop("new_world_per_episode", False)
     if not isinstance(fresh, bool):
         raise InputError(f"new_world_per_episode: expected True or False, got {fresh!r}")
@@ -98,7 +99,8 @@ ALL_TASKS = tuple(SUITE)
 
 def load(name: str, seed: int | None = None, **overrides) -> Environment:
     """The named task; ``overrides`` go to :func:`make_environment` (``world=`` replaces the
-    preset's world; ``new_world_per_episode=True`` draws a new one of the preset every episode)."""
+    preset's world; ``new_world_per_episode=True`` draws a new one of the preset every episode;
+    ``normalize_actions=True`` takes actions in ``[-1, 1]``)."""
     if name not in SUITE:
         raise InputError(f"task: unknown name {name!r}; expected one of {', '.join(ALL_TASKS)}")
     return SUITE[name](seed=seed, **overrides)

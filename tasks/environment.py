@@ -17,7 +17,7 @@ from __future__ import annotations
 import dm_env
 from dm_control.rl import control
 
-from mjlos import mjcf
+from mjlos import checks, mjcf
 from mjlos.errors import InputError
 
 __all__ = ["Environment"]
@@ -29,8 +29,7 @@ class Environment(control.Environment):
     def __init__(
         self, physics, task, max_steps: int, control_timestep: float, auto_reset: bool = True
     ):
-        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-            raise InputError(f"max_steps: expected an integer >= 1, got {max_steps!r}")
+        max_steps = checks.max_steps(max_steps)
         if not isinstance(auto_reset, bool):
             raise InputError(f"auto_reset: expected True or False, got {auto_reset!r}")
         super().__init__(

@@ -8,9 +8,13 @@ Importing this module registers one id per task, ``mjlos/<task name>-v0``::
     obs, info = env.reset(seed=7)  # with new_world_per_episode: seed 7 selects the world
 
 Observations are a ``gymnasium.spaces.Dict`` of the task's named arrays; actions the same
-``[v_u (3), v_v (2)]`` box. Keyword arguments reach :func:`mjlos.tasks.load`. ``info`` carries
-``cost`` (1.0 when the step had a vehicle–obstacle contact or the ray finds LOS blocked, else
-0.0, as safety-gymnasium users expect), ``los_ray_clear``, ``contact`` and ``world_seed``.
+``[v_u (3), v_v (2)]`` box in m/s (``±v_max_u``, ``±v_max_v`` per axis), each vehicle's speed
+limited to its ``v_max`` on top; ``normalize_actions=True`` makes it the box ``[-1, 1]^5``
+(±1 the same bounds, the speed limit still applied). Keyword arguments reach
+:func:`mjlos.tasks.load`. ``info`` carries ``cost`` (1.0 when the step had a vehicle–obstacle
+contact or the ray finds LOS blocked, else 0.0, as safety-gymnasium users expect),
+``los_ray_clear``, ``contact``, ``world_seed`` and ``action_limited`` (the step's action was
+faster than a speed limit and was scaled back onto it).
 ``step()`` after ``terminated`` or ``truncated`` raises :class:`ResetNeeded` (no silent
 auto-reset); any call after ``close()`` raises too.
 """
@@ -21,7 +25,7 @@ import gymnasium
 from mjlos.tasks import ALL_TASKS, load
 from shimmy import DmControlCompatibilityV0
 
-from mjlos import gl
+from mjlos import checks, gl
 from mjlos.errors import InputError
 
 __all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "make"]
@@ -42,10 +46,7 @@ class GymEnvironment(DmControlCompatibilityV0):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         self._check_open("reset")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-            raise InputError(f"seed: expected an integer or None, got {seed!r}")
-        if seed is not None and not 0 <= seed < 2**32:
-            raise InputError(f"seed: expected an integer in [0, 2**32), got {seed!r}")
+        seed = None if seed is None else checks.task_seed(seed)
         obs, info = super().reset(seed=seed, options=options)
         self._running = True
         return obs, self._info(info)
@@ -80,6 +81,7 @@ class GymEnvironment(DmControlCompatibilityV0):
             "los_ray_clear": bool(task.ray_clear),
             "contact": bool(task.contact),
             "world_seed": task.world_seed,
+            "action_limited": bool(task.action_limited),
         }
 
     def _check_open(self, what: str) -> None:

@@ -17,6 +17,7 @@ import numpy as np
 from dm_control.suite import base
 from dm_env import specs
 
+from mjlos import checks
 from mjlos.config import ControllerConfig
 from mjlos.errors import InputError
 from mjlos.geometry import nearest_rows
@@ -25,7 +26,52 @@ from mjlos.los import Assessor, assess_into
 from mjlos.sim import LOSPhysics
 from mjlos.world import World
 
-__all__ = ["Reconnaissance"]
+__all__ = ["SPEED_TOLERANCE", "Reconnaissance", "action_array", "limit_speed"]
+
+# Relative excess over v_max let through untouched: the controllers saturate at v_max, and their
+# rounding (measured: 2e-14 at most, every method) must not change a bit of what they command.
+SPEED_TOLERANCE = 1e-9
+_AXES = ("v_u x", "v_u y", "v_u z", "v_v x", "v_v y")
+
+
+def _shown(value, limit: int = 120) -> str:
+    """``value`` for a message: small arrays as lists, one line, at most ``limit`` characters."""
+    if isinstance(value, np.ndarray) and value.size <= 10:
+        value = value.tolist()
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def action_array(action) -> np.ndarray:
+    """``action`` as a float64 ``(5,)`` array of finite numbers, or an
+    :class:`~mjlos.errors.InputError` naming the entry and the value."""
+    what = "action: expected 5 finite numbers [v_u (3), v_v planar (2)]"
+    try:
+        raw = np.asarray(action)
+    except (TypeError, ValueError):  # ragged nesting
+        raise InputError(f"{what}, got {_shown(action)}") from None
+    if raw.dtype.kind not in "iuf":  # strings, None, dicts, complex, bool
+        raise InputError(f"{what}, got {_shown(action)}")
+    if raw.shape != (5,):
+        shown = _shown(action if raw.size <= 10 else raw)
+        raise InputError(f"{what} of shape (5,), got shape {raw.shape}: {shown}")
+    a = np.asarray(raw, dtype=np.float64)
+    values = a.tolist()  # Python floats: checked an order of magnitude faster than numpy's
+    if not all(map(math.isfinite, values)):
+        i = next(i for i, x in enumerate(values) if not math.isfinite(x))
+        raise InputError(f"{what}, got {values[i]!r} at action[{i}] ({_AXES[i]})")
+    return a
+
+
+def limit_speed(v: np.ndarray, v_max: float) -> tuple[np.ndarray, bool]:
+    """``v`` scaled back along its direction onto the norm ``v_max`` if faster by more than
+    :data:`SPEED_TOLERANCE` (then clipped to ``±v_max`` per axis against rounding), else ``v``
+    itself; and whether it was limited."""
+    speed = math.hypot(*v.tolist())  # no overflow for finite entries, unlike np.linalg.norm
+    if speed <= v_max * (1.0 + SPEED_TOLERANCE):
+        return v, False
+    return np.clip(v / speed * v_max, -v_max, v_max), True
+
 
 # The scalars of one step's observation vector, then the nearest-obstacle rows of both vehicles.
 _PHI_BAR, _DELTA_MIN, _DIST_U, _DIST_V, _YAW, _RAY, _N_SCALARS = range(7)
@@ -69,8 +115,16 @@ _OBS_SHAPES = (
 
 
 class Reconnaissance(base.Task):
-    """Action: velocity commands ``[v_u (3), v_v planar (2)]`` m/s, bounded per axis by the speed
-    limits. Observations (an ``OrderedDict`` of new float64 arrays): both vehicles' positions and
+    """Action: velocity commands ``[v_u (3), v_v planar (2)]`` m/s within ``±v_max_u`` and
+    ``±v_max_v`` per axis (``config``; 4 and 3 m/s by default); with ``normalize_actions=True``
+    in ``[-1, 1]`` per axis, ±1 mapping to those bounds. The physical limit is each vehicle's
+    speed (the norm of its part): a command faster than its ``v_max`` by more than a relative
+    :data:`SPEED_TOLERANCE` is scaled back along its own direction onto ``v_max`` (the spec's
+    corner ``[4, 4, 4, 3, 3]`` flies at 4 and 3 m/s, 50 m/s at 4); commands within the limit
+    reach the physics bit for bit. ``action_limited`` says whether the last action was limited.
+    An action that is not 5 finite numbers raises :class:`~mjlos.errors.InputError`.
+
+    Observations (an ``OrderedDict`` of new float64 arrays): both vehicles' positions and
     velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min, with the LOS
     parameters of ``config``, whatever policy runs), the ray's verdict, the contact flag (a
     vehicle touched an obstacle during the step), the safety ``cost`` (1 when the step had a
@@ -91,9 +145,13 @@ class Reconnaissance(base.Task):
         k_nearest: int = 5,
         random=None,
         world_sampler: Callable[[int], World] | None = None,
+        normalize_actions: bool = False,
     ):
-        if isinstance(goal_tol, bool) or not isinstance(goal_tol, (int, float)) or not goal_tol > 0:
-            raise InputError(f"goal_tol: expected a number > 0, got {goal_tol!r}")
+        if not isinstance(normalize_actions, bool):
+            raise InputError(
+                f"normalize_actions: expected True or False, got {normalize_actions!r}"
+            )
+        checks.goal_tol(goal_tol)
         if (
             isinstance(k_nearest, bool)
             or not isinstance(k_nearest, int)
@@ -108,6 +166,8 @@ class Reconnaissance(base.Task):
         self.stop_on_collision = bool(stop_on_collision)
         self.k_nearest = k_nearest
         self.world_sampler = world_sampler
+        self.normalize_actions = normalize_actions
+        self.action_limited = False  # the last action was beyond a speed limit, and scaled back
         self.world_seed = world.seed  # the seed of the current world (drawn ones included)
         self._set_world(world)
         self.contact_steps = 0  # control steps with a vehicle-obstacle contact since the reset
@@ -141,7 +201,16 @@ class Reconnaissance(base.Task):
 
     # --- dm_control.rl.control.Task ----------------------------------------------------------
     def action_spec(self, physics: LOSPhysics) -> specs.BoundedArray:
-        vu, vv = self.config.v_max_u, self.config.v_max_v
+        """``[v_u (3), v_v planar (2)]`` m/s within ``±v_max_u``, ``±v_max_v`` per axis (the
+        speed limits of ``config``), or ``[-1, 1]`` with ``normalize_actions`` (±1 maps to those
+        bounds). Besides the box, each vehicle's speed (the norm of its part) is limited to its
+        ``v_max``: a faster action is scaled back onto it, see :meth:`before_step`."""
+        if self.normalize_actions:
+            return specs.BoundedArray(
+                shape=(5,), dtype=np.float64, minimum=np.full(5, -1.0), maximum=np.ones(5),
+                name="normalized_velocity_command",
+            )  # fmt: skip
+        vu, vv = self.speed_limits
         return specs.BoundedArray(
             shape=(5,),
             dtype=np.float64,
@@ -149,6 +218,12 @@ class Reconnaissance(base.Task):
             maximum=[vu, vu, vu, vv, vv],
             name="velocity_command",
         )
+
+    @property
+    def speed_limits(self) -> tuple[float, float]:
+        """``(v_max_u, v_max_v)`` [m/s]: the fastest the UAV (3-D) and the rover (planar) are
+        commanded, whatever the action."""
+        return self.config.v_max_u, self.config.v_max_v
 
     def observation_spec(self, physics: LOSPhysics) -> collections.OrderedDict:
         """Names, shapes and dtypes of :meth:`get_observation` (all float64)."""
@@ -178,10 +253,17 @@ class Reconnaissance(base.Task):
         super().initialize_episode(physics)
 
     def before_step(self, action, physics: LOSPhysics) -> None:
-        a = np.asarray(action, dtype=float)
-        if a.shape != (5,) or not all(map(math.isfinite, a)):
-            raise InputError(f"action: expected 5 finite numbers, got {a.tolist()}")
-        physics.set_command(a[:3], a[3:5])
+        """Check the action (5 finite numbers), map it from ``[-1, 1]`` if normalised, limit
+        each vehicle's speed to its ``v_max`` and hold the commands in the physics."""
+        a = action_array(action)
+        vu, vv = self.speed_limits
+        unit = self.normalize_actions  # limit in the action's own units: no overflow from 1e308
+        u, lim_u = limit_speed(a[:3], 1.0 if unit else vu)
+        v, lim_v = limit_speed(a[3:5], 1.0 if unit else vv)
+        if unit:
+            u, v = u * vu, v * vv
+        self.action_limited = lim_u or lim_v
+        physics.set_command(u, v)
 
     def after_step(self, physics: LOSPhysics) -> None:
         self.contact = physics.contact_substeps() > 0

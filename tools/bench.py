@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 from mjlos.baselines.common import LOSPredictor
+from mjlos.tools.common import ascii_int
 
 from mjlos.config import ControllerConfig
 from mjlos.controller import Controller
@@ -221,16 +222,18 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--steps", type=int, default=2000, help="states replayed (default 2000)")
-    p.add_argument("--repeat", type=int, default=3, help="repetitions, fastest kept (default 3)")
-    p.add_argument("--interpreted", type=int, default=20, metavar="STATES",
+    p.add_argument("--steps", type=ascii_int, default=2000, help="states replayed (default 2000)")
+    p.add_argument(
+        "--repeat", type=ascii_int, default=3, help="repetitions, fastest kept (default 3)"
+    )
+    p.add_argument("--interpreted", type=ascii_int, default=20, metavar="STATES",
                    help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
     p.add_argument("--methods", default="proposed,proposed_pred,apf,dwa,vo",
                    help="methods timed side by side on their own rollouts ('' to skip)")  # fmt: skip
-    p.add_argument("--episode", type=int, default=462, metavar="STEPS",
+    p.add_argument("--episode", type=ascii_int, default=462, metavar="STEPS",
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
-    p.add_argument("--sweep", type=int, default=0, metavar="SEEDS",
+    p.add_argument("--sweep", type=ascii_int, default=0, metavar="SEEDS",
                    help="instead: sweep throughput (runs/s) of mjlos compare on this many dense seeds "
                    "x (proposed, no_los_mod) at --jobs 1, --jobs 2 and through Ray")  # fmt: skip
     p.add_argument(

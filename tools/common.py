@@ -6,10 +6,11 @@ import argparse
 import dataclasses
 import json
 
+from mjlos import checks
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, Mission, get_mission
-from mjlos.study import MAX_SEED, parse_seeds
+from mjlos.study import parse_seeds
 from mjlos.world import PRESETS
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -31,10 +32,25 @@ COLUMNS = (
 )
 
 
+def int_option(value, option: str) -> int:
+    """An integer option parsed as text (argparse's ``type=int`` would take "٣" or "1_000"):
+    ASCII digits only, else an :class:`InputError` naming ``option``; an int passes through."""
+    return checks.ascii_int(value, option) if isinstance(value, str) else value
+
+
+def ascii_int(text: str) -> int:
+    """argparse ``type=`` for an integer option: ASCII digits only (``int`` would take "٣" or
+    "1_000"); anything else is argparse's usage error naming the option."""
+    try:
+        return checks.ascii_int(text, "value")
+    except InputError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix("value: ")) from None
+
+
 def add_episode_args(p: argparse.ArgumentParser) -> None:
     """The options ``mjlos run`` and ``mjlos rollout`` share."""
     p.add_argument("--preset", choices=sorted(PRESETS), help="world preset (default dense)")
-    p.add_argument("--seed", type=int, help="world seed (default 0)")
+    p.add_argument("--seed", help="world seed (default 0)")
     p.add_argument("--seeds", help="a study over seeds: N, A-B or a comma list (instead of --seed)")
     p.add_argument(
         "--scenario", help="a World JSON file instead of a preset and seed (at most 16 MiB)"
@@ -51,7 +67,9 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
         "--altitude", type=float, help="UAV cruise altitude [m] (overrides the mission's)"
     )
     p.add_argument(
-        "--max-steps", type=int, default=4000, help="episode limit (default 4000, Section 3.3)"
+        "--max-steps",
+        default="4000",
+        help=f"episode limit (default 4000, Section 3.3; at most {checks.MAX_STEPS})",
     )
     p.add_argument("--json", action="store_true", help="print metrics as JSON")
 
@@ -80,8 +98,9 @@ def check_episode_args(args) -> None:
             )
     if args.seeds is not None and args.seed is not None:
         raise InputError("--seed: cannot be combined with --seeds (use one of them)")
-    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
-        raise InputError(f"--seed: expected an integer in [0, {MAX_SEED}], got {args.seed}")
+    if args.seed is not None:
+        args.seed = checks.world_seed(int_option(args.seed, "--seed"), "--seed")
+    args.max_steps = checks.max_steps(int_option(args.max_steps, "--max-steps"), "--max-steps")
     args.preset = args.preset or "dense"
     args.seed = 0 if args.seed is None else args.seed
 
@@ -142,9 +161,11 @@ def dump_json(obj) -> str:
 
 __all__ = [
     "add_episode_args",
+    "ascii_int",
     "check_episode_args",
     "dump_json",
     "header",
+    "int_option",
     "json",
     "parse_seeds",
     "print_metrics",

@@ -7,10 +7,16 @@ mission, at the fidelity, on ``--jobs`` local processes or through Ray (``--back
 - ``results.jsonl``: the journal, one row appended as each run finishes; an interrupted sweep
   keeps every finished run and a rerun skips them (same scenario and options: the run_key);
 - ``sweep.json``: what the rows were made with; a rerun with other options is refused;
-- ``rows.csv`` (and ``rows.parquet`` with pyarrow): one row per run of this sweep;
+- ``rows.csv`` (and ``rows.parquet`` with pyarrow): one row per run the folder holds;
 - ``summary.md`` and ``summary.json``: per method the success rate, collisions and contacts,
   LOS fraction, lead, stalls and the paper's Table 4 columns, each the mean with its 95 %
   confidence interval over seeds, and the paired differences against ``proposed``.
+
+Those files always cover every run of the folder, all seeds and methods any sweep into it ran;
+what is printed is the summary of this invocation's seeds and methods (and, where the folder
+holds more, a line saying what its files cover). Two sweeps into one folder at once: the second
+is refused. A journal row edited by hand (its keys no longer those of its seed and method) or
+of an unknown method is dropped, with one warning line.
 
 A failing run (an exception, NaN physics) is recorded with its cause and the sweep goes on.
 ``docs/compare.md`` describes every column and the intervals.
@@ -21,10 +27,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mjlos.tools.common import parse_seeds
+from mjlos.tools.common import ascii_int, parse_seeds
 
 from mjlos.backends import BACKENDS, check_backend
-from mjlos.compare import Sweep, run_sweep
+from mjlos.compare import Sweep, run_sweep, seed_span, summary_markdown
 from mjlos.errors import InputError
 from mjlos.methods import METHODS
 from mjlos.missions import MISSIONS, get_mission
@@ -47,8 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--kind", choices=KINDS, default="plain", help="scenario kind (default plain)")
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout", help="(default rollout)")
-    p.add_argument("--max-steps", type=int, default=4000, help="episode limit (default 4000)")
-    p.add_argument("--jobs", type=int, default=1, help="processes, or local Ray CPUs (default 1)")
+    p.add_argument("--max-steps", type=ascii_int, default=4000, help="episode limit (default 4000)")
+    p.add_argument(
+        "--jobs", type=ascii_int, default=1, help="processes, or local Ray CPUs (default 1)"
+    )
     p.add_argument("--backend", choices=BACKENDS, default="process", help="(default process)")
     p.add_argument(
         "--address", help="--backend ray: an existing cluster (auto, HOST:PORT, ray://...)"
@@ -106,10 +114,18 @@ def main(argv: list[str] | None = None) -> int:
         )
     finally:
         bar.close()
-    print(open(f"{out}/summary.md", encoding="utf-8").read(), end="")
+    print(summary_markdown(res.summary), end="")
     for r in failed:
         print(f"run failed: {r.get('method')} seed {r.get('seed')}: {r['error']}", file=sys.stderr)
     rate = f" = {res.runs_per_s:.2f} runs/s" if res.runs_per_s else ""
+    files = f"{out}/{{rows.csv, summary.md, summary.json}}"
     print(f"\n{res.ran} runs in {res.wall_s:.1f} s{rate} ({args.backend}, --jobs {args.jobs}); "
-          f"{res.kept} kept from {out}/results.jsonl; wrote {out}/{{rows.csv, summary.md, summary.json}}")  # fmt: skip
+          f"{res.kept} kept from {out}/results.jsonl; wrote {files}")  # fmt: skip
+    whole = res.folder_summary["setup"]
+    n = sum(e["runs"] for e in res.folder_summary["methods"].values())
+    if n != len(res.rows):
+        print(
+            f"{files} cover all {n} runs of the folder: methods {', '.join(whole['methods'])}; "
+            f"seeds {seed_span(whole['seeds'])} ({len(whole['seeds'])})"
+        )
     return 0

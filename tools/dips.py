@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
-from mjlos.tools.common import parse_seeds
+from mjlos.tools.common import ascii_int, parse_seeds
 
 from mjlos.backends import imap_unordered
 from mjlos.dips import CAUSES, classify_dips
@@ -55,7 +55,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--mission", choices=tuple(MISSIONS), default="forward")
     p.add_argument("--seeds", default="0-99", help="seeds (default 0-99)")
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout")
-    p.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--jobs", type=ascii_int, default=1, help="processes (default 1)")
     p.add_argument("--list", action="store_true", help="every stretch too")
     args = p.parse_args(argv)
     if not 1 <= args.jobs <= 256:

@@ -10,9 +10,14 @@ from __future__ import annotations
 
 import argparse
 
+from mjlos.tools.common import ascii_int
+
 from mjlos.errors import InputError
+from mjlos.io import atomic_output, check_output
 from mjlos.viz.figures import KINDS, eigen_figure, save_figure, timeseries, topview
-from mjlos.viz.rundir import load_run
+from mjlos.viz.rundir import load_run, run_files
+
+SUFFIXES = (".png", ".svg", ".pdf")
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -25,11 +30,12 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by mjlos run")
     p.add_argument("--out", required=True, help="the .png, .svg or .pdf file to write")
     p.add_argument(
-        "--turns", type=int, default=6, help="turning points to mark (topview; default 6)"
+        "--turns", type=ascii_int, default=6, help="turning points to mark (topview; default 6)"
     )
     args = p.parse_args(argv)
     if not 0 <= args.turns <= 100:
         raise InputError(f"--turns: expected an integer in [0, 100], got {args.turns}")
+    check_output(args.out, "--out", SUFFIXES, protected=run_files(args.run_dir, "RUN_DIR"))
     return args
 
 
@@ -44,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         fig = timeseries(run.arrays, title=title)
     else:
         fig = eigen_figure(run.arrays)
-    out = save_figure(fig, args.out)
-    print(f"wrote {out}")
+    with atomic_output(args.out, "--out") as tmp:  # no half-written figure, ever
+        save_figure(fig, tmp)
+    print(f"wrote {args.out}")
     return 0

@@ -12,13 +12,14 @@ import argparse
 import json
 
 import numpy as np
+from mjlos.tools.common import int_option
 
+from mjlos import checks
 from mjlos.config import ControllerConfig
 from mjlos.errors import InputError
 from mjlos.geometry import segment_clearance, segment_intersects, signed_distance
 from mjlos.los import assess_los
 from mjlos.sim import LOSPhysics
-from mjlos.study import MAX_SEED
 from mjlos.world import WorldConfig, sample_world
 
 
@@ -97,18 +98,21 @@ def check(
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos raycheck", description=__doc__)
-    p.add_argument("--worlds", type=int, default=10, help="random worlds (default 10)")
-    p.add_argument("--segments", type=int, default=1000, help="segments per world (default 1000)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--worlds", default="10", help="random worlds (default 10)")
+    p.add_argument("--segments", default="1000", help="segments per world (default 1000)")
+    p.add_argument("--seed", default="0", help="world i is drawn with seed 1000 × SEED + i")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
+    for name in ("worlds", "segments", "seed"):
+        setattr(args, name, int_option(getattr(args, name), f"--{name}"))
     if not 1 <= args.worlds <= 10_000 or not 1 <= args.segments <= 10**6:
         raise InputError(
             f"--worlds/--segments: expected integers in [1, 10000]/[1, 10^6], got "
             f"{args.worlds}/{args.segments}"
         )
-    if not 0 <= args.seed <= MAX_SEED:
-        raise InputError(f"--seed: expected an integer in [0, {MAX_SEED}], got {args.seed}")
+    # world i's seed, 1000 × --seed + i, must be a world seed (mjlos.checks)
+    top = (checks.MAX_SEED - (args.worlds - 1)) // 1000
+    checks.integer(args.seed, "--seed", 0, top)
     return args
 
 

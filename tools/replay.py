@@ -12,14 +12,15 @@ import argparse
 import time
 
 from mjlos.errors import InputError
+from mjlos.io import check_output
 from mjlos.viz.rerun_log import (
     add_rerun_args,
+    check_rerun_args,
     replay_run,
-    rerun_setup,
-    rerun_teardown,
+    rerun_session,
     rerun_wanted,
 )
-from mjlos.viz.rundir import load_run
+from mjlos.viz.rundir import load_run, run_files
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -35,6 +36,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         raise InputError(
             "no Rerun sink: give --save OUT.rrd, --spawn, --connect [--url URL], --serve or --stdout"
         )
+    check_rerun_args(args)
+    if args.save is not None:
+        check_output(args.save, "--save", ".rrd", protected=run_files(args.run_dir, "RUN_DIR"))
     return args
 
 
@@ -42,11 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     t0 = time.perf_counter()
     run = load_run(args.run_dir)
-    rec = rerun_setup(args, run.world, recording_id=f"{run.path.resolve().name}")
-    try:
+    with rerun_session(args, run.world, recording_id=run.path.resolve().name) as rec:
         replay_run(run, rec)
-    finally:
-        rerun_teardown(args, rec)
     if not args.stdout:
         where = args.save or args.url or ("a spawned viewer" if args.spawn else "the viewer")
         print(

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 
-from mjlos.tools.common import dump_json, parse_seeds
+from mjlos.tools.common import ascii_int, dump_json, parse_seeds
 
 from mjlos import reproduce as rp
 from mjlos.backends import BACKENDS, check_backend
@@ -132,17 +132,22 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("what", choices=WHAT, metavar="WHAT", help=" | ".join(WHAT))
     p.add_argument("--preset", choices=sorted(PRESETS), default="dense", help="(default dense)")
-    p.add_argument("--seed", type=int, default=0, help="the single-seed set-up's seed (default 0)")
+    p.add_argument(
+        "--seed", type=ascii_int, default=0, help="the single-seed set-up's seed (default 0)"
+    )
     p.add_argument("--seeds", help="also over these seeds: N, A-B or a comma list")
     p.add_argument(
         "--fidelity", choices=FIDELITIES, default="rollout", help="table4 (default rollout)"
     )
-    p.add_argument("--jobs", type=int, default=1, help="table4: processes (default 1)")
+    p.add_argument("--jobs", type=ascii_int, default=1, help="table4: processes (default 1)")
     p.add_argument(
         "--backend", choices=BACKENDS, default="process", help="table4 (default process)"
     )
     p.add_argument(
-        "--repeat", type=int, default=3, help="table5: repetitions of the single seed (default 3)"
+        "--repeat",
+        type=ascii_int,
+        default=3,
+        help="table5: repetitions of the single seed (default 3)",
     )
     p.add_argument(
         "--out", help="fig6: the image (default runs/fig6.png); table4: the sweep folder"

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from mjlos.tools.common import (
     add_episode_args,
+    ascii_int,
     check_episode_args,
     dump_json,
     header,
@@ -28,8 +29,9 @@ from mjlos.tools.common import (
     summary_line,
 )
 
+from mjlos import checks
 from mjlos.errors import InputError
-from mjlos.io import ensure_writable_dir
+from mjlos.io import check_output, ensure_writable_dir
 from mjlos.scenarios import KINDS, scenario, scenario_noise
 from mjlos.study import (
     FIDELITIES,
@@ -43,12 +45,14 @@ from mjlos.study import (
 from mjlos.viz.rerun_log import (
     RunLogger,
     add_rerun_args,
+    check_rerun_args,
     replay_run,
+    rerun_session,
     rerun_setup,
     rerun_teardown,
     rerun_wanted,
 )
-from mjlos.viz.rundir import load_run
+from mjlos.viz.rundir import load_run, run_files
 from mjlos.viz.video import CAMERAS, VideoConfig, render_run
 from mjlos.world import World
 
@@ -84,7 +88,7 @@ def build_parser(prog: str = "mjlos run", fidelity: str = "kinematic") -> argpar
     v.add_argument("--video", metavar="FILE.mp4", help="write the episode's video here")
     v.add_argument("--video-camera", choices=CAMERAS, default=VideoConfig.camera)
     v.add_argument("--video-size", default="640x480", help="WxH pixels (default 640x480)")
-    v.add_argument("--video-stride", type=int, default=1, help="control steps per frame")
+    v.add_argument("--video-stride", type=ascii_int, default=1, help="control steps per frame")
     r = p.add_argument_group(
         "Rerun (one episode): --save writes the recording after the run, the live sinks stream "
         "every step"
@@ -110,7 +114,7 @@ def parse(
                 f"--out: {args.out!r} would write {clash} over the input scenario; choose another folder"
             )
     args.mission = mission_of(args)
-    noise = max(args.noise, scenario_noise(args.kind))
+    noise = max(checks.noise(args.noise, "--noise"), scenario_noise(args.kind))
     args.options = RunOptions(
         method=args.method,
         fidelity=args.fidelity,
@@ -126,8 +130,6 @@ def parse(
     if args.video is not None:
         if args.seed_list is not None:
             raise InputError("--video: one episode only (drop --seeds)")
-        if not args.video.lower().endswith(".mp4"):
-            raise InputError(f"--video: expected a .mp4 file, got {args.video!r}")
         try:
             w, h = (int(x) for x in args.video_size.lower().split("x"))
         except ValueError:
@@ -137,7 +139,26 @@ def parse(
         )
     if rerun_wanted(args) and args.seed_list is not None:
         raise InputError("Rerun: one episode only (drop --seeds), or replay a saved run")
+    check_rerun_args(args)
+    check_outputs(args, args.out)  # without --out, again once the default folder is claimed
     return args
+
+
+def check_outputs(args: argparse.Namespace, folder: str | Path | None) -> None:
+    """``--save`` and ``--video``: the right kind of file in a folder that takes it, and never the
+    input scenario, the run folder ``folder`` or one of its files, or each other."""
+    protected: dict = {}
+    if args.scenario:
+        protected[Path(args.scenario)] = "the input scenario (--scenario)"
+    pending = []
+    if folder is not None:
+        protected.update(run_files(folder, "the run folder"))
+        pending.append(folder)  # made (and checked) before anything is written there
+    if args.save is not None:
+        check_output(args.save, "--save", ".rrd", protected, pending)
+        protected[Path(args.save)] = "the --save recording"
+    if args.video is not None:
+        check_output(args.video, "--video", ".mp4", protected, pending)
 
 
 def main(
@@ -153,11 +174,11 @@ def main(
             world = scenario(args.kind, args.preset, args.seed, mission)[0]
             kind = "" if args.kind == "plain" else f"_{args.kind}"
             tag = f"{world.preset}{kind}_s{world.seed}"
-        out = ensure_writable_dir(
-            args.out or default_folder(world, opts, tag, input_path=args.scenario)
-        )
-        live = rerun_wanted(args) and not (args.save and not (args.connect or args.serve
-                                                             or args.spawn or args.stdout))  # fmt: skip
+        folder = args.out or default_folder(world, opts, tag, input_path=args.scenario)
+        if args.out is None:
+            check_outputs(args, folder)  # a link into the default folder, known only now
+        out = ensure_writable_dir(folder)
+        live = rerun_wanted(args) and not args.save  # --save: one sink (check_rerun_args)
         rec = rerun_setup(args, world) if live else None
         logger = RunLogger(rec, max_latency=0.25) if rec is not None else None
         try:
@@ -174,13 +195,12 @@ def main(
         finally:
             rerun_teardown(args, rec)
         if rerun_wanted(args) and not live:  # --save: the whole run at once, after it
-            rec = rerun_setup(args, world)
-            try:
+            with rerun_session(args, world) as rec:
                 replay_run(saved, rec)
-            finally:
-                rerun_teardown(args, rec)
         if args.video_config is not None:
-            render_run(saved, args.video, args.video_config, progress=not args.json)
+            render_run(
+                saved, args.video, args.video_config, progress=not args.json, option="--video"
+            )
         m = ep.metrics
         if args.json:
             print(dump_json(m))
@@ -204,24 +224,30 @@ def main(
         if args.fidelity != "rollout"
         else tuple(k for k in ROW if "contact" not in k and "ray" not in k)
     )
-    if not args.json:
+    kept = []
+
+    def title() -> None:  # printed with the first row: a refused study prints its error alone
         print(
             f"{args.method} on {args.preset}, seeds {args.seeds}, {args.fidelity}, {_mission_line(mission)}"
         )
         print(header(keys))
-    kept = []
 
     def on_row(r: dict, reused: bool) -> None:
-        kept.append(reused)
         if not args.json:
+            if not kept:
+                title()
             print(row(r, keys) + ("  (kept)" if reused else ""), flush=True)
+        kept.append(reused)
 
     rows = run_study(
-        args.seed_list, lambda s: scenario(args.kind, args.preset, s, mission)[0], opts, out, on_row
-    )
+        args.seed_list, lambda s: scenario(args.kind, args.preset, s, mission)[0], opts, out, on_row,
+        setup={"preset": args.preset, "kind": args.kind, "mission": mission},
+    )  # fmt: skip
     if args.json:
         print(dump_json(rows))
         return 0
+    if not kept:
+        title()
     if any(kept):
         print(f"{sum(kept)} of {len(rows)} rows kept from {out}/results.jsonl (same options)")
     print(summary_line(rows))

@@ -7,7 +7,8 @@ recovery times, per preset and kind. ``--seeds A-B`` runs instead every preset a
 those seeds (the robustness table of docs/robustness.md); ``--noise STD`` adds localisation
 noise to every kind. ``--worlds N`` first samples N worlds per preset and
 reports how many needed the grid fallback or a redraw and what one costs. Every failure is
-listed with its cause; ``--out DIR`` keeps every row in ``DIR/soak.jsonl``.
+listed with its cause; ``--out DIR`` keeps every row in ``DIR/soak.jsonl``, appended as each
+episode ends (one soak at a time per folder; a line cut short by an interruption is closed).
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos import checks
 from mjlos.errors import InputError
-from mjlos.io import ensure_writable_dir, to_json
+from mjlos.io import ensure_writable_dir
+from mjlos.journal import Journal
 from mjlos.missions import MISSIONS
 from mjlos.scenarios import KINDS
 from mjlos.study import Job, RunOptions, parse_seeds, run_jobs
@@ -93,12 +96,23 @@ def _names(text: str, allowed, option: str) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     out = ensure_writable_dir(args.out) if args.out else None
+    # held from the start: a second soak into the folder is refused before anything runs
+    log = Journal(Path(out) / "soak.jsonl", "soak").open() if out else None
+    try:
+        return _soak(args, log)
+    finally:
+        if log is not None:
+            log.close()
+
+
+def _soak(args: argparse.Namespace, log: Journal | None) -> int:
     presets = sorted(PRESETS)
     if args.worlds:
         print("worlds:")
         print("\n".join(world_sweep(args.worlds, presets)))
     mission = MISSIONS["forward"]
-    opts = RunOptions(fidelity=args.fidelity, config=mission.config(), noise=args.noise)
+    noise = checks.noise(args.noise, "--noise")
+    opts = RunOptions(fidelity=args.fidelity, config=mission.config(), noise=noise)
     if args.seeds is not None:  # the grid: every preset and kind on the same seeds
         jobs = [Job(preset, seed, mission, opts, kind=kind)
                 for preset in args.presets for kind in args.kinds for seed in args.seeds]  # fmt: skip
@@ -110,23 +124,17 @@ def main(argv: list[str] | None = None) -> int:
             for _ in range(args.episodes)
         ]  # fmt: skip
     n, jobs_n = len(jobs), args.jobs
-    log = (Path(out) / "soak.jsonl").open("a", encoding="utf-8") if out else None
     done = [0]
     t0 = time.perf_counter()
 
     def on_done(row: dict) -> None:
         done[0] += 1
         if log is not None:
-            log.write(to_json(row, indent=None) + "\n")
-            log.flush()
+            log.append(row)
         if done[0] % 50 == 0:
             print(f"  {done[0]}/{n} episodes, {time.perf_counter() - t0:.0f} s", flush=True)
 
-    try:
-        rows = run_jobs(jobs, jobs_n, on_done)
-    finally:
-        if log is not None:
-            log.close()
+    rows = run_jobs(jobs, jobs_n, on_done)
     noise = f", noise {args.noise:g} m" if args.noise else ""
     print(f"{n} episodes ({args.fidelity}, mission forward{noise}) in "
           f"{time.perf_counter() - t0:.0f} s")  # fmt: skip

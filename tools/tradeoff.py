@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from mjlos.tools.common import parse_seeds
+from mjlos.tools.common import ascii_int, parse_seeds
 
 from mjlos.errors import InputError
 from mjlos.missions import Mission
@@ -63,7 +63,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--altitudes", default="20,30", help="cruise altitudes [m] (default 20,30)")
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout")
-    p.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--jobs", type=ascii_int, default=1, help="processes (default 1)")
     args = p.parse_args(argv)
     if not 1 <= args.jobs <= 256:
         raise InputError(f"--jobs: expected an integer in [1, 256], got {args.jobs}")

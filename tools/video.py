@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import time
 
-import imageio.v2 as iio
+from mjlos.tools.common import ascii_int
 
-from mjlos.errors import InputError
-from mjlos.viz.rundir import load_run
-from mjlos.viz.video import CAMERAS, VideoConfig, frame_at, frame_steps, render_run
+from mjlos.io import check_output
+from mjlos.viz.rundir import load_run, run_files
+from mjlos.viz.video import CAMERAS, VideoConfig, frame_at, frame_steps, render_run, write_png
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -28,21 +28,27 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by mjlos run")
     p.add_argument("--out", required=True, help="the .mp4 file to write (.png with --frame)")
     p.add_argument("--camera", choices=CAMERAS, default=d.camera, help=f"(default {d.camera})")
-    p.add_argument("--width", type=int, default=d.width, help=f"pixels (default {d.width})")
-    p.add_argument("--height", type=int, default=d.height, help=f"pixels (default {d.height})")
-    p.add_argument("--fps", type=int, default=d.fps, help=f"frames per second (default {d.fps})")
+    p.add_argument("--width", type=ascii_int, default=d.width, help=f"pixels (default {d.width})")
     p.add_argument(
-        "--stride", type=int, default=d.stride, help="control steps per frame (default 1)"
+        "--height", type=ascii_int, default=d.height, help=f"pixels (default {d.height})"
+    )
+    p.add_argument(
+        "--fps", type=ascii_int, default=d.fps, help=f"frames per second (default {d.fps})"
+    )
+    p.add_argument(
+        "--stride", type=ascii_int, default=d.stride, help="control steps per frame (default 1)"
     )
     p.add_argument("--no-shadows", action="store_true", help="about 3x faster on a CPU renderer")
     p.add_argument("--no-overlay", action="store_true", help="no text line")
     p.add_argument("--no-trails", action="store_true")
     p.add_argument("--no-legend", action="store_true", help="no rings round the vehicles, no key")
-    p.add_argument("--frame", type=int, help="write this one step as a PNG instead (-1: the last)")
+    p.add_argument(
+        "--frame", type=ascii_int, help="write this one step as a PNG instead (-1: the last)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
-    if args.frame is not None and not args.out.lower().endswith(".png"):
-        raise InputError(f"--out: with --frame, expected a .png file, got {args.out!r}")
+    suffix = ".mp4" if args.frame is None else ".png"  # --frame: one step as a picture
+    check_output(args.out, "--out", suffix, protected=run_files(args.run_dir, "RUN_DIR"))
     args.config = VideoConfig(
         camera=args.camera,
         width=args.width,
@@ -62,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = args.config
     run = load_run(args.run_dir)
     if args.frame is not None:
-        iio.imwrite(args.out, frame_at(run, args.frame, cfg))
+        write_png(args.out, frame_at(run, args.frame, cfg))
         print(
             f"wrote {args.out}: step {args.frame} of {run.path}, {cfg.width}x{cfg.height} ({cfg.camera})"
         )

@@ -18,6 +18,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
+
+from mjlos.tools.common import ascii_int
 
 from mjlos.errors import InputError
 from mjlos.methods import METHODS, make_policy, method_config
@@ -62,33 +65,42 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         prog="mjlos view", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--task", default=DEFAULT_TASK, help=f"task name (default {DEFAULT_TASK})")
-    p.add_argument("--seed", type=int, default=0, help="world seed (default 0)")
+    p.add_argument("--seed", type=ascii_int, default=0, help="world seed (default 0)")
     p.add_argument("--method", choices=tuple(METHODS), default="proposed")
     web = p.add_argument_group("the web viewer")
     web.add_argument("--web", metavar="RUN", help="a run directory or a .rrd file to serve")
     web.add_argument(
-        "--at", type=int, metavar="STEP", help="frame (and with --screenshot pause at) this step"
+        "--at",
+        type=ascii_int,
+        metavar="STEP",
+        help="frame (and with --screenshot pause at) this step",
     )
-    web.add_argument("--port", type=int, help="the viewer page's port (default: a free one)")
+    web.add_argument("--port", type=ascii_int, help="the viewer page's port (default: a free one)")
     web.add_argument("--screenshot", metavar="OUT.png", help="save a picture of the page and exit")
     args = p.parse_args(argv)
     if args.web is None and (args.at is not None or args.port is not None or args.screenshot):
         raise InputError("--at, --port and --screenshot go with --web RUN")
     if args.port is not None and not 1024 <= args.port < 65536:
         raise InputError(f"--port: expected an integer in [1024, 65536), got {args.port}")
-    if args.screenshot is not None and not args.screenshot.endswith(".png"):
-        raise InputError(f"--screenshot: expected a .png path, got {args.screenshot!r}")
+    if args.screenshot is not None:
+        from mjlos.io import check_output
+        from mjlos.viz.rundir import run_files
+
+        web = Path(args.web)
+        protected = {web: "the --web recording"} if web.suffix == ".rrd" else run_files(web, "RUN")
+        check_output(args.screenshot, "--screenshot", ".png", protected)
     # the task name is checked by mjlos.tasks.load, after the GL backend is chosen
-    if not 0 <= args.seed < 2**32:
-        raise InputError(f"--seed: expected an integer in [0, 2**32), got {args.seed}")
+    from mjlos import checks
+
+    args.seed = checks.task_seed(args.seed, "--seed")
     return args
 
 
 def _web(args) -> int:
     import tempfile
     import time
-    from pathlib import Path
 
+    from mjlos.io import atomic_output
     from mjlos.viz.rerun_log import save_recording
     from mjlos.viz.web import WebViewer, screenshot
 
@@ -102,8 +114,9 @@ def _web(args) -> int:
             raise InputError(f"--web: expected a run directory or a .rrd file, got {args.web!r}")
         with WebViewer(rrd, web_port=args.port) as viewer:
             if args.screenshot:
-                out = screenshot(viewer.url, args.screenshot, step=args.at)
-                print(f"wrote {out}")
+                with atomic_output(args.screenshot, "--screenshot") as tmp:
+                    screenshot(viewer.url, tmp, step=args.at)
+                print(f"wrote {args.screenshot}")
                 return 0
             print(f"serving {src} in Rerun's web viewer: open {viewer.url}   (Ctrl-C stops)")
             while True:

@@ -30,7 +30,9 @@ import argparse
 import json
 import os
 import time
+import weakref
 from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,6 +41,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjlos.errors import InputError
+from mjlos.io import atomic_write_bytes
 from mjlos.viz.rundir import COLUMNS, RunDir, check_arrays, load_run, los_verdict
 
 __all__ = [
@@ -48,10 +51,12 @@ __all__ = [
     "Style",
     "add_rerun_args",
     "blueprint",
+    "check_rerun_args",
     "entity_paths",
     "eye_pose",
     "read_series",
     "replay_run",
+    "rerun_session",
     "rerun_setup",
     "rerun_teardown",
     "rerun_wanted",
@@ -661,9 +666,10 @@ def save_recording(
             )
         focus = (run.arrays["x_u"][focus_step], run.arrays["x_v"][focus_step])
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=run.path.resolve().name)
-    rec.save(str(path), default_blueprint=blueprint(run.world, focus=focus))
+    _save_to(rec, path, blueprint(run.world, focus=focus))
     replay_run(run, rec).close()
-    rec.flush()
+    _finish_save(rec, keep=True)
+    rec.disconnect()
     return Path(path)
 
 
@@ -727,6 +733,44 @@ def rerun_wanted(args: argparse.Namespace) -> bool:
     )
 
 
+def check_rerun_args(args: argparse.Namespace) -> None:
+    """One sink at most: ``--save`` beside a live one would be dropped without a word."""
+    flags = {"--spawn": "spawn", "--connect": "connect", "--url": "url", "--serve": "serve",
+             "--stdout": "stdout"}  # fmt: skip
+    live = [flag for flag, name in flags.items() if getattr(args, name, None)]
+    if getattr(args, "save", None) and live:
+        raise InputError(
+            f"--save: one Rerun sink at a time, got --save and {' and '.join(live)}; "
+            "save now and open the file later (rerun FILE.rrd), or stream live"
+        )
+
+
+# A --save recording is kept in memory and written at the end, atomically: a failed write (a full
+# disk) is one error and leaves no half file, where Rerun's own file sink writes from a thread
+# whose failures Python never sees.
+_SAVES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _save_to(rec: rr.RecordingStream, path: str | os.PathLike, bp: rrb.Blueprint) -> None:
+    _SAVES[rec] = (rec.binary_stream(), Path(path))
+    rec.send_blueprint(bp, make_active=False, make_default=True)  # as rec.save(default_blueprint=)
+
+
+def _finish_save(rec: rr.RecordingStream, keep: bool, option: str | None = None) -> None:
+    """Write (``keep``) or drop the recording :func:`_save_to` holds for ``rec``."""
+    entry = _SAVES.pop(rec, None)
+    if entry is None:
+        return
+    stream, path = entry
+    data = stream.read(flush=True) or b""  # read either way: Rerun warns of unread data
+    if not keep:
+        return
+    try:
+        atomic_write_bytes(path, data)
+    except InputError as e:
+        raise InputError(f"{option}: {e}" if option else str(e)) from None
+
+
 def rerun_setup(
     args: argparse.Namespace,
     world=None,
@@ -734,9 +778,11 @@ def rerun_setup(
     recording_id: str | None = None,
 ) -> rr.RecordingStream | None:
     """A recording stream connected to the sink the flags name (with the shipped blueprint), or
-    ``None`` when none is named. Pair with :func:`rerun_teardown`."""
+    ``None`` when none is named. Pair with :func:`rerun_teardown` (or use :func:`rerun_session`).
+    ``--save`` is written by the teardown."""
     if not rerun_wanted(args):
         return None
+    check_rerun_args(args)
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
     bp = blueprint(world)
     if args.stdout:
@@ -751,20 +797,41 @@ def rerun_setup(
         path = Path(args.save)
         if not path.parent.is_dir():
             raise InputError(f"--save: folder {str(path.parent)!r} does not exist")
-        rec.save(str(path), default_blueprint=bp)
+        _save_to(rec, path, bp)
     else:
         rec.spawn(default_blueprint=bp)
     return rec
 
 
-def rerun_teardown(args: argparse.Namespace, recording: rr.RecordingStream | None) -> None:
-    """Flush everything to the sink and close it; with ``--serve`` keep serving until Ctrl-C."""
+def rerun_teardown(
+    args: argparse.Namespace, recording: rr.RecordingStream | None, keep: bool = True
+) -> None:
+    """Flush everything to the sink and close it (``--save``: write the file, unless ``keep`` is
+    false, after a failure); with ``--serve`` keep serving until Ctrl-C."""
     if recording is None:
         return
-    recording.flush()
-    if getattr(args, "serve", False):
-        rr.script_teardown(args)
-    recording.disconnect()
+    try:
+        recording.flush()
+        _finish_save(recording, keep, "--save")
+        if keep and getattr(args, "serve", False):
+            rr.script_teardown(args)
+    finally:
+        recording.disconnect()
+
+
+@contextmanager
+def rerun_session(
+    args: argparse.Namespace, world=None, recording_id: str | None = None
+) -> Iterator[rr.RecordingStream | None]:
+    """:func:`rerun_setup` … :func:`rerun_teardown` around a block; a block that raises leaves no
+    ``--save`` file (an old one stays as it was)."""
+    rec = rerun_setup(args, world, recording_id=recording_id)
+    try:
+        yield rec
+    except BaseException:
+        rerun_teardown(args, rec, keep=False)
+        raise
+    rerun_teardown(args, rec)
 
 
 # --- reading a recording back --------------------------------------------------------------

@@ -4,21 +4,50 @@ A run directory holds ``scenario.json`` (a :class:`~mjlos.world.World`), ``traje
 row per control step, the initial state included), ``metrics.json`` and, for MuJoCo runs,
 ``world.xml``. Only ``t``, ``x_u`` and ``x_v`` are required; every other column is optional and
 the viewers skip what is missing, so older run directories still work.
+
+A run directory is data, never code: a damaged file is an :class:`InputError` naming it, and a
+``world.xml`` that would make MuJoCo read other files (``<include>``, a ``file=`` asset, an
+asset folder) is refused; mjlos writes none of those.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import xml.etree.ElementTree as ET
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.npyio import NpzFile
 
 from mjlos.errors import InputError
+from mjlos.study import OUTPUT_FILES
 from mjlos.world import World
 
-__all__ = ["COLUMNS", "REQUIRED", "RunDir", "check_arrays", "load_run", "los_verdict"]
+__all__ = [
+    "COLUMNS",
+    "MAX_TEXT_BYTES",
+    "MAX_TRAJECTORY_BYTES",
+    "REQUIRED",
+    "RUN_FILES",
+    "RunDir",
+    "check_arrays",
+    "check_world_xml",
+    "load_run",
+    "los_verdict",
+    "run_files",
+]
+
+# What mjlos reads or writes in a run, study, sweep or soak folder: no output option may name one.
+RUN_FILES = (*OUTPUT_FILES, "results.jsonl", "study.json", "sweep.json", "rows.csv",
+             "rows.parquet", "summary.md", "summary.json", "soak.jsonl")  # fmt: skip
+MAX_TEXT_BYTES = 64 * 2**20  # metrics.json and world.xml are read up to this size (64 MiB)
+MAX_TRAJECTORY_BYTES = 2 * 2**30  # trajectory.npz's columns, unpacked, at most 2 GiB in all
+# MJCF that makes MuJoCo open other files: refused in a run folder's world.xml
+_FILE_ATTRIBUTES = ("file", "meshdir", "texturedir", "assetdir")
 
 # Column name -> shape of one row; "nq" is the model's qpos size, checked against the model.
 COLUMNS: dict[str, tuple] = {
@@ -112,12 +141,13 @@ class RunDir:
         return str(self.metrics.get("fidelity", "kinematic"))
 
     def model_xml(self) -> str:
-        """The MJCF the run simulated: ``world.xml``, else rebuilt from the scenario."""
+        """The MJCF the run simulated: ``world.xml``, else rebuilt from the scenario (a rollout's
+        point vehicles drawn as the kinematic model's)."""
         if self.xml is not None:
             return self.xml
         from mjlos import mjcf
 
-        return mjcf.to_xml(self.world, self.fidelity)
+        return mjcf.to_xml(self.world, "kinematic" if self.fidelity == "rollout" else self.fidelity)
 
     def properties(self) -> dict:
         """Recording properties: seed, preset, method, fidelity, steps, the full metrics, the
@@ -136,8 +166,88 @@ class RunDir:
         }
 
 
+def run_files(folder: str | os.PathLike, what: str = "the run folder") -> dict[Path, str]:
+    """``{path: what it is}`` for ``folder`` and each of its :data:`RUN_FILES`: what an output
+    option must never name (:func:`mjlos.io.check_output`'s ``protected``)."""
+    f = Path(folder)
+    return {f: f"{what} {str(f)!r}", **{f / n: f"{n} of {what} {str(f)!r}" for n in RUN_FILES}}
+
+
+def check_world_xml(xml: str, source: str = "world.xml") -> str:
+    """``xml`` if it is MJCF that reads no other file, else ``InputError`` naming the element."""
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as e:
+        raise InputError(f"{source}: not valid XML ({e})") from None
+    for el in root.iter():
+        refs = [f"{a}={el.attrib[a]!r}" for a in _FILE_ATTRIBUTES if a in el.attrib]
+        if el.tag == "include" or refs:
+            what = " ".join([f"<{el.tag}", *refs]) + ">"
+            raise InputError(
+                f"{source}: {what} refused: a run folder's world.xml is data and may read no "
+                "other file (mjlos writes none); delete it to rebuild the model from scenario.json"
+            )
+    return xml
+
+
+def _read_text(path: Path) -> str:
+    try:
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_TEXT_BYTES + 1)
+    except OSError as e:
+        raise InputError(f"{path}: cannot read ({e.strerror or e})") from None
+    if len(raw) > MAX_TEXT_BYTES:
+        raise InputError(f"{path}: larger than {MAX_TEXT_BYTES // 2**20} MiB (is it mjlos's?)")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: not UTF-8 text (byte {e.start})") from None
+
+
+_NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
+
+
+def _damaged(path: Path, error: Exception) -> InputError:
+    return InputError(
+        f"{path}: cannot read ({error or type(error).__name__}; damaged or cut short?)"
+    )
+
+
+def _read_trajectory(path: Path) -> dict[str, np.ndarray]:
+    try:
+        z = np.load(path, allow_pickle=False)
+    except _NPZ_ERRORS as e:
+        raise _damaged(path, e) from None
+    if not isinstance(z, NpzFile):  # a bare .npy under the .npz name
+        raise InputError(f"{path}: not an .npz archive")
+    with z:
+        size = sum(i.file_size for i in z.zip.infolist())
+        if size > MAX_TRAJECTORY_BYTES:
+            raise InputError(
+                f"{path}: {size / 2**30:.1f} GiB unpacked; a trajectory holds at most "
+                f"{MAX_TRAJECTORY_BYTES // 2**30} GiB"
+            )
+        try:
+            return {k: z[k] for k in z.files}
+        except _NPZ_ERRORS as e:
+            raise _damaged(path, e) from None
+
+
+def _read_metrics(path: Path) -> dict:
+    try:
+        metrics = json.loads(_read_text(path))
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path}: not valid JSON ({e.msg})") from None
+    except RecursionError:
+        raise InputError(f"{path}: JSON nested too deeply") from None
+    if not isinstance(metrics, dict):
+        raise InputError(f"{path}: expected a JSON object")
+    return metrics
+
+
 def load_run(path: str | os.PathLike) -> RunDir:
-    """Read ``path`` (a run directory); ``InputError`` naming the missing file or bad column."""
+    """Read ``path`` (a run directory); ``InputError`` naming the missing, damaged or refused file
+    or the bad column."""
     p = Path(path)
     if not p.is_dir():
         raise InputError(f"run directory {str(p)!r} does not exist or is not a directory")
@@ -145,19 +255,9 @@ def load_run(path: str | os.PathLike) -> RunDir:
         if not (p / name).is_file():
             raise InputError(f"run directory {str(p)!r}: missing {name}")
     world = World.load(p / "scenario.json")
-    try:
-        with np.load(p / "trajectory.npz", allow_pickle=False) as z:
-            raw = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
-        raise InputError(f"{p / 'trajectory.npz'}: cannot read ({e})") from None
-    arrays = check_arrays(raw, source=str(p / "trajectory.npz"))
-    metrics: dict = {}
-    if (p / "metrics.json").is_file():
-        try:
-            metrics = json.loads((p / "metrics.json").read_text())
-        except json.JSONDecodeError as e:
-            raise InputError(f"{p / 'metrics.json'}: not valid JSON ({e.msg})") from None
-        if not isinstance(metrics, dict):
-            raise InputError(f"{p / 'metrics.json'}: expected a JSON object")
-    xml = (p / "world.xml").read_text() if (p / "world.xml").is_file() else None
+    arrays = check_arrays(_read_trajectory(p / "trajectory.npz"), source=str(p / "trajectory.npz"))
+    metrics = _read_metrics(p / "metrics.json") if (p / "metrics.json").is_file() else {}
+    xml = None
+    if (p / "world.xml").is_file():
+        xml = check_world_xml(_read_text(p / "world.xml"), str(p / "world.xml"))
     return RunDir(p, world, arrays, metrics, xml)

@@ -18,9 +18,9 @@ from __future__ import annotations
 import logging
 import math
 import os
-import subprocess
 import sys
 from collections.abc import Iterator, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +29,7 @@ import numpy as np
 
 from mjlos import gl, mjcf
 from mjlos.errors import InputError
+from mjlos.io import atomic_output, atomic_write_bytes
 from mjlos.viz.poses import VehicleIds, qpos_sequence
 from mjlos.viz.rundir import RunDir, load_run, los_verdict
 from mjlos.world import PARK
@@ -50,6 +51,7 @@ __all__ = [
     "render_qpos",
     "render_run",
     "run_frames",
+    "write_png",
 ]
 
 log = logging.getLogger(__name__)
@@ -64,16 +66,12 @@ UGV_RGBA = np.array([1.0, 0.55, 0.1, 1.0], dtype=np.float32)
 UAV_TRAIL_RGBA = np.array([0.1, 0.25, 0.85, 1.0], dtype=np.float32)
 UGV_TRAIL_RGBA = np.array([0.8, 0.3, 0.0, 1.0], dtype=np.float32)
 MAX_TRAIL_SEGMENTS = 400  # per vehicle; longer trails are decimated (the latest point is kept)
-BACKENDS = ("egl", "osmesa", "glfw")
+BACKENDS = gl.BACKENDS
 INSTALL_HINT = (
     "install Mesa's EGL (Debian: libegl1 libgl1-mesa-dri) and set MUJOCO_GL=egl, or OSMesa "
     "(libosmesa6) with MUJOCO_GL=osmesa, or run under a display (xvfb-run) with MUJOCO_GL=glfw"
 )
-
-
-class GLBackendError(InputError):
-    """No OpenGL backend could render offscreen; the message names what was tried and the fix
-    (an :class:`~mjlos.errors.InputError`: the command line reports it in one line)."""
+GLBackendError = gl.GLBackendError  # one error type for every failed GL context
 
 
 @dataclass(frozen=True)
@@ -115,23 +113,6 @@ class VideoConfig:
 
 
 # --- GL ------------------------------------------------------------------------------------------
-def _probe(backend: str) -> str | None:
-    """``None`` if ``backend`` renders offscreen in a fresh process, else its error (one line)."""
-    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
-    env["MUJOCO_GL"] = backend
-    code = "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 16, 16).render()"
-    try:
-        r = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
-        )
-    except (OSError, subprocess.TimeoutExpired) as e:
-        return str(e)
-    if r.returncode == 0:
-        return None
-    lines = [ln for ln in r.stderr.strip().splitlines() if ln.strip()]
-    return lines[-1] if lines else f"exit status {r.returncode}"
-
-
 def _backend_in_use() -> str:
     """The backend ``mujoco`` chose when it was imported (it reads MUJOCO_GL only then)."""
     try:
@@ -157,7 +138,7 @@ def _backend_error(error: BaseException) -> GLBackendError:
     for b in BACKENDS:
         if b == used:
             continue
-        err = _probe(b)
+        err = gl.probe(b)
         if err is None:
             return GLBackendError(
                 f"offscreen rendering failed with MUJOCO_GL={used} ({first}); MUJOCO_GL={b} works "
@@ -491,7 +472,7 @@ def posed_steps(
     ``steps``; ``data`` posed from that row's ``qpos`` (or from the positions) with
     ``mj_forward`` run: what a frame shows."""
     run = run if isinstance(run, RunDir) else load_run(run)
-    model = mujoco.MjModel.from_xml_string(run.model_xml())
+    model = _compile(run)
     qpos = qpos_sequence(model, run.arrays, mjcf.start_yaw(run.world))
     data = mujoco.MjData(model)
     world, t = run.world, run.arrays["t"]
@@ -557,13 +538,72 @@ def frame_steps(n_rows: int, stride: int) -> np.ndarray:
     return np.unique(np.append(np.arange(0, n_rows, stride), n_rows - 1))
 
 
-def _writer(path: Path, config: VideoConfig):
+def _compile(run: RunDir) -> mujoco.MjModel:
+    source = str(run.path / "world.xml") if run.xml is not None else f"{run.path}'s scenario.json"
+    try:
+        return mujoco.MjModel.from_xml_string(run.model_xml())
+    except ValueError as e:  # MuJoCo's XML and compile errors
+        reason = str(e).strip().splitlines()
+        raise InputError(
+            f"{source}: MuJoCo cannot load the model ({reason[0] if reason else e})"
+        ) from None
+
+
+def _check_target(path: Path, option: str) -> None:
+    if not path.parent.is_dir():
+        raise InputError(f"{option}: folder {str(path.parent)!r} does not exist")
+    if path.suffix.lower() != ".mp4":
+        raise InputError(f"{option}: expected a .mp4 file, got {str(path)!r}")
+
+
+def _complete_mp4(path: Path) -> bool:
+    """Whether the top-level MP4 boxes of ``path`` tile it exactly and hold ``mdat`` and ``moov``.
+
+    ffmpeg writes ``moov`` (the index) last and reports a failed write only on its stderr, so a
+    file cut short by a full disk fails this check rather than passing for a video.
+    """
+    size, pos, seen = path.stat().st_size, 0, set()
+    with path.open("rb") as fh:
+        while pos < size:
+            fh.seek(pos)
+            head = fh.read(16)
+            n = int.from_bytes(head[:4], "big") if len(head) >= 8 else -1
+            if n == 1:  # a 64-bit size follows the type
+                n = int.from_bytes(head[8:16], "big") if len(head) == 16 else -1
+            elif n == 0:  # to the end of the file
+                n = size - pos
+            if n < 8:
+                return False
+            seen.add(head[4:8])
+            pos += n
+    return pos == size and {b"mdat", b"moov"} <= seen
+
+
+def _ffmpeg_failed(out: Path, option: str) -> InputError:
+    return InputError(
+        f"{option}: {str(out)!r}: cannot write (ffmpeg failed to finish the video: is the disk full?)"
+    )
+
+
+def _append(writer, frame: np.ndarray, out: Path, option: str) -> None:
+    try:
+        writer.append_data(frame)
+    except OSError:  # ffmpeg has stopped (its own message is on stderr): the pipe is broken
+        raise _ffmpeg_failed(out, option) from None
+
+
+def _finish(writer, tmp: Path, out: Path, option: str) -> None:
+    """Close ``writer``; ``InputError`` unless ``tmp`` is now a whole mp4 (ffmpeg's exit status
+    is not passed on, so the file itself is checked)."""
+    writer.close()
+    if not _complete_mp4(tmp):
+        raise _ffmpeg_failed(out, option)
+
+
+def _writer(path: Path, config: VideoConfig, option: str = "--out"):
     import imageio.v2 as iio
 
-    if not path.parent.is_dir():
-        raise InputError(f"--out: folder {str(path.parent)!r} does not exist")
-    if path.suffix.lower() != ".mp4":
-        raise InputError(f"--out: expected a .mp4 file, got {str(path)!r}")
+    _check_target(path, option)
     return iio.get_writer(
         str(path),
         format="FFMPEG",
@@ -583,23 +623,30 @@ def render_run(
     out: str | os.PathLike,
     config: VideoConfig | None = None,
     progress: bool = False,
+    option: str = "--out",
 ) -> Path:
-    """Render a finished run directory to an H.264 mp4 at ``out``; returns the path."""
+    """Render a finished run directory to an H.264 mp4 at ``out``; returns the path.
+
+    The video is written beside ``out`` and renamed over it when complete: a render that fails
+    leaves no file and an older ``out`` untouched. Errors name ``option`` (the command's flag).
+    """
     run = run if isinstance(run, RunDir) else load_run(run)
     config = config if config is not None else VideoConfig()
     out = Path(out)
+    _check_target(out, option)
     n = len(frame_steps(len(run.arrays["t"]), config.stride))
     frames = run_frames(run, config)
-    writer = _writer(out, config)
-    try:
+    with ExitStack() as stack:  # closed in reverse: bar, writer, rename (or removal), frames
+        stack.callback(frames.close)
+        tmp = stack.enter_context(atomic_output(out, option))
+        writer = _writer(tmp, config, option)
+        stack.callback(writer.close)
         bar = _progress(n, progress, out.name)
+        stack.callback(bar.close)
         for frame in frames:
-            writer.append_data(frame)
+            _append(writer, frame, out, option)
             bar.update(1)
-        bar.close()
-    finally:
-        writer.close()
-        frames.close()
+        _finish(writer, tmp, out, option)
     return out
 
 
@@ -624,13 +671,19 @@ def render_qpos(
         raise InputError(f"qpos: expected shape (T, {model.nq}), got {q.shape}")
     if los_clear is not None and len(los_clear) != len(q):
         raise InputError(f"los_clear: expected {len(q)} verdicts, got {len(los_clear)}")
+    out = Path(out)
+    _check_target(out, "out")
     data = mujoco.MjData(model)
     fr = FrameRenderer(model, config, heading=heading)
     steps = frame_steps(len(q), config.stride)
-    writer = _writer(Path(out), config)
-    bar = _progress(len(steps), progress, Path(out).name)
+    bar = _progress(len(steps), progress, out.name)
     trail_u, trail_v = [], []
-    try:
+    with ExitStack() as stack:
+        stack.callback(fr.close)
+        stack.callback(bar.close)
+        tmp = stack.enter_context(atomic_output(out, "out"))
+        writer = _writer(tmp, config, "out")
+        stack.callback(writer.close)
         for k in range(len(q)):
             data.qpos[:] = q[k]
             mujoco.mj_forward(model, data)
@@ -641,15 +694,13 @@ def render_qpos(
                 clear = None if los_clear is None else bool(los_clear[k])
                 tu = np.array(trail_u) if trail_u else None
                 tv = np.array(trail_v) if trail_v else None
-                writer.append_data(fr.render(data, clear, tu, tv, _text(data.time, None, clear)))
+                frame = fr.render(data, clear, tu, tv, _text(data.time, None, clear))
+                _append(writer, frame, out, "out")
                 bar.update(1)
             trail_u.append(x_u)
             trail_v.append(x_v)
-    finally:
-        bar.close()
-        writer.close()
-        fr.close()
-    return Path(out)
+        _finish(writer, tmp, out, "out")
+    return out
 
 
 def _progress(total: int, enabled: bool, desc: str):
@@ -665,6 +716,8 @@ class VideoRecorder:
 
     The renderer is made at the first frame from that physics' model (a dm_control ``Physics``
     or any object with ``model``/``data`` as ``MjModel``/``MjData``). Usable as a context manager.
+    The video goes to a file beside ``path``, renamed over it by :meth:`close`; leaving the
+    ``with`` block by an exception removes it.
     """
 
     def __init__(
@@ -673,7 +726,14 @@ class VideoRecorder:
         self.path = Path(path)
         self.config = config if config is not None else VideoConfig()
         self.heading = heading
-        self._writer = _writer(self.path, self.config)
+        _check_target(self.path, "path")
+        self._stack = ExitStack()
+        self._tmp = self._stack.enter_context(atomic_output(self.path, "path"))
+        try:
+            self._writer = _writer(self._tmp, self.config, "path")
+        except BaseException as e:
+            self._stack.__exit__(type(e), e, e.__traceback__)
+            raise
         self._fr: FrameRenderer | None = None
         self._trail_u: list[np.ndarray] = []
         self._trail_v: list[np.ndarray] = []
@@ -695,27 +755,58 @@ class VideoRecorder:
             trail_u = np.array(self._trail_u) if self._trail_u else None
             trail_v = np.array(self._trail_v) if self._trail_v else None
             text = _text(data.time if t is None else t, phi_bar, los_clear)
-            self._writer.append_data(self._fr.render(data, los_clear, trail_u, trail_v, text))
+            frame = self._fr.render(data, los_clear, trail_u, trail_v, text)
+            _append(self._writer, frame, self.path, "path")
             self.frames += 1
         self._trail_u.append(x_u)
         self._trail_v.append(x_v)
         self._k += 1
 
     def close(self) -> Path:
-        """Finish the mp4 and free the GL context; returns the path."""
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+        """Finish the mp4, put it at ``path`` and free the GL context; returns the path."""
+        self._end(None)
+        return self.path
+
+    def _end(self, error: BaseException | None) -> None:
+        """Close the writer and the renderer; rename the video into place, or (after ``error``)
+        remove it. A failure to finish the file is raised."""
+        writer, self._writer = self._writer, None
         if self._fr is not None:
             self._fr.close()
             self._fr = None
-        return self.path
+        if writer is None:
+            return
+        raised = None
+        try:
+            if error is None:
+                _finish(writer, self._tmp, self.path, "path")
+            else:
+                writer.close()
+        except BaseException as e:
+            error = raised = e
+        if error is None:
+            self._stack.close()  # the rename
+            return
+        self._stack.__exit__(type(error), error, error.__traceback__)  # the removal
+        if raised is not None:
+            raise raised
 
     def __enter__(self) -> VideoRecorder:
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        self._end(exc[1])
+
+
+def write_png(path: str | os.PathLike, frame: np.ndarray, option: str = "--out") -> Path:
+    """``frame`` (H, W, 3) as a PNG at ``path``, written beside it and renamed into place."""
+    import imageio.v3 as iio
+
+    data = iio.imwrite("<bytes>", frame, extension=".png")
+    try:
+        return atomic_write_bytes(path, data)
+    except InputError as e:
+        raise InputError(f"{option}: {e}") from None
 
 
 def _raw(physics) -> tuple[mujoco.MjModel, mujoco.MjData]:

@@ -1,0 +1,226 @@
+"""The one journal: an append-only JSON-lines file of finished runs, with one writer at a time.
+
+``mjlos run --seeds … --out``, ``mjlos compare`` and ``mjlos soak`` keep their rows in a
+:class:`Journal`. Opened, it holds an exclusive lock on the file, so a second writer is refused
+in one line naming the folder; each row is appended, flushed and synced at once, so an
+interruption keeps every finished row; a line cut short by an interruption is closed before the
+next row, and a reader skips it. Nothing is written to the file until a row is.
+
+A folder's *record* (``study.json``, ``sweep.json``) says what its rows were made with:
+:func:`read_record` reads it, :func:`differences` names what differs from a rerun's, and
+:func:`row_problem` checks each row against it and against the keys recomputed from the row's
+own seed and method; :func:`warn_dropped` reports the rows left out, in one warning line.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections.abc import Callable, Collection, Iterator
+from pathlib import Path
+
+from mjlos.errors import InputError
+from mjlos.io import atomic_write_json, to_json, write_error
+
+__all__ = [
+    "ABSENT",
+    "Journal",
+    "differences",
+    "flat_keys",
+    "read_lines",
+    "read_record",
+    "row_problem",
+    "warn_dropped",
+    "write_record",
+]
+
+log = logging.getLogger(__name__)
+
+ABSENT = "(absent)"  # a record's value where it has none
+SHOWN = 3  # dropped rows whose reason one warning line names
+
+
+class Journal:
+    """``path`` opened for appending rows, locked against every other writer (``who`` names the
+    kind of writer in the refusal: "study", "sweep", "soak"). Use it as a context manager."""
+
+    def __init__(self, path: str | os.PathLike, who: str):
+        self.path = Path(path)
+        self.who = who
+        self._fh = None
+        self._closed_last_line = False
+
+    def __enter__(self) -> Journal:
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def open(self) -> Journal:
+        """Open (creating an empty file if there is none) and lock; refused while another
+        writer holds the lock."""
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        except IsADirectoryError:
+            raise InputError(f"{self.path}: expected a results file, found a directory") from None
+        except OSError as e:
+            raise write_error(self.path, e) from None
+        self._fh = os.fdopen(fd, "ab")
+        try:
+            self._lock()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _lock(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock
+            return
+        try:
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InputError(
+                f"--out {self.path.parent}: another {self.who} is writing to its {self.path.name}; "
+                "wait for it or use another --out folder"
+            ) from None
+
+    def lines(self) -> Iterator[tuple[int, object]]:
+        """The journal's lines, as :func:`read_lines` gives them."""
+        return read_lines(self.path)
+
+    def append(self, row: dict) -> None:
+        """Write ``row`` as one line, flushed and synced to disk before this returns."""
+        if self._fh is None:
+            raise RuntimeError(f"{self.path}: the journal is not open")
+        try:
+            if not self._closed_last_line:
+                self._close_last_line()
+            self._fh.write((to_json(row, indent=None) + "\n").encode())
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as e:
+            raise write_error(self.path, e) from None
+
+    def _close_last_line(self) -> None:
+        size = os.fstat(self._fh.fileno()).st_size
+        if size:
+            with self.path.open("rb") as fh:
+                fh.seek(size - 1)
+                if fh.read(1) != b"\n":
+                    self._fh.write(b"\n")  # a line cut short by an interruption
+        self._closed_last_line = True
+
+    def close(self) -> None:
+        if self._fh is not None:
+            try:
+                self._fh.close()  # releases the lock
+            except OSError:
+                pass  # the write that failed has been reported
+            self._fh = None
+
+
+def read_lines(path: str | os.PathLike) -> Iterator[tuple[int, object]]:
+    """``(line number, value)`` for each non-blank line of a journal; the value is ``None``
+    where the line is not JSON (cut short by an interruption, or damaged)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise InputError(f"{path}: expected a results file, found a directory") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    for number, raw in enumerate(data.split(b"\n"), 1):
+        if not raw.strip():
+            continue
+        try:
+            yield number, json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+            yield number, None
+
+
+def flat_keys(d: dict, prefix: str = "") -> dict:
+    """A nested dict as one level, keys joined by dots (``{"config": {"lead": 10}}`` ->
+    ``{"config.lead": 10}``)."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flat_keys(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def differences(have: dict, want: dict) -> list[tuple[str, object, object]]:
+    """``(key, value there, value now)`` for every flattened key where two records differ,
+    sorted; :data:`ABSENT` where one of them has no value."""
+    a, b = flat_keys(have), flat_keys(want)
+    keys = sorted(set(a) | set(b))
+    return [
+        (k, a.get(k, ABSENT), b.get(k, ABSENT))
+        for k in keys
+        if a.get(k, ABSENT) != b.get(k, ABSENT)
+    ]
+
+
+def read_record(path: Path, what: str) -> dict | None:
+    """The JSON object in ``path``, ``None`` if there is no such file; an :class:`InputError`
+    (``what`` names the record) if it is not one."""
+    try:
+        have = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        reason = e.strerror if isinstance(e, OSError) else "not JSON"
+        raise InputError(
+            f"{path}: not a {what} ({reason}); remove it or use another --out folder"
+        ) from None
+    if not isinstance(have, dict):
+        raise InputError(
+            f"{path}: not a {what} (not a JSON object); remove it or use another --out folder"
+        )
+    return have
+
+
+def write_record(path: Path, record: dict) -> Path:
+    return atomic_write_json(path, record)
+
+
+def row_problem(
+    row: dict,
+    labels: dict,
+    methods: Collection[str],
+    keys: Callable[[int, str], tuple[str, str]],
+) -> str | None:
+    """Why ``row`` is not a row of its folder, or ``None``: a method not in ``methods``, a
+    ``world_key`` or ``run_key`` other than ``keys(seed, method) -> (world_key, run_key)``
+    recomputes from the row's own seed and method, or a label (``preset``, ``fidelity``, …) other
+    than ``labels`` gives."""
+    method, seed = row.get("method"), row.get("seed")
+    if not isinstance(method, str) or method not in methods:
+        return f"unknown method {method!r}"
+    try:
+        world, run = keys(seed, method)
+    except InputError as e:
+        return f"seed {seed!r} gives no world ({e})"
+    if row.get("world_key") not in (None, world):
+        return f"its world_key is not that of seed {seed} (edited?)"
+    if row.get("run_key") != run:
+        return f"its run_key is not that of seed {seed} and method {method!r} (edited?)"
+    for name, want in labels.items():
+        if name in row and row[name] != want:
+            return f"{name} {row[name]!r}, expected {want!r}"
+    return None
+
+
+def warn_dropped(path: Path, reasons: list[str], again: tuple[str, str]) -> None:
+    """One warning line: how many rows of ``path`` were dropped, the first reasons, and what
+    happens to them (``again``: the phrase for one row and for many)."""
+    if not reasons:
+        return
+    n = len(reasons)
+    shown = "; ".join(reasons[:SHOWN]) + (f"; and {n - SHOWN} more" if n > SHOWN else "")
+    log.warning("%s: %d row%s dropped (%s); %s", path, n, "" if n == 1 else "s", shown,
+                again[0] if n == 1 else again[1])  # fmt: skip
