@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from mjlos.baselines.common import (
     BaselinePolicy,
     H,
@@ -35,11 +36,15 @@ from mjlos.baselines.common import (
     mission_goal,
     phi_pred,
 )
-
-from mjlos.config import check_fields, require
-from mjlos.geometry import cylinder_normal, cylinder_planar_sdf, cylinder_sdf, horizontal_normal
-from mjlos.jit import njit
-from mjlos.vec3 import add, finite, norm, scale, sub
+from mjlos.core.config import check_fields, require
+from mjlos.core.geometry import (
+    cylinder_normal,
+    cylinder_planar_sdf,
+    cylinder_sdf,
+    horizontal_normal,
+)
+from mjlos.core.jit import njit
+from mjlos.core.vec3 import add, finite, norm, scale, sub
 
 __all__ = ["APF", "APFConfig", "attraction", "build", "los_term", "repulsion", "synthesise"]
 
@@ -117,7 +122,7 @@ def synthesise(f, v_max: float):
 @njit
 def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     """One APF-LOS step into ``out[0]``; returns a status (0: ok, see
-    :data:`mjlos.diagnostics.STATUS`)."""
+    :data:`mjlos.core.diagnostics.STATUS`)."""
     p = params[0]
     c = cfg[0]
     x_u, x_v, status = check_step_input(x_u_in, x_v_in)
@@ -167,5 +172,5 @@ class APF(BaselinePolicy):
 
 
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> APF:
-    """The method registry's constructor (:mod:`mjlos.methods`)."""
+    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
     return APF.from_world(world, config, None, radius_u, radius_v)

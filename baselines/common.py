@@ -7,12 +7,12 @@ the obstacle model and the policy shell.
   composed from the same functions (:func:`mission_goal`). ``uav_goal="independent"`` flies to
   the fixed final goal instead.
 - **LOS protocol.** ``Φ̄_pred = (1/H) Σ_{j=1..H} Φ̄(x_u(j), x_v(j))``, ``H = 3``, over the
-  positions a candidate command reaches (:func:`mjlos.los.phi_pred`); Φ̄ is
-  :func:`mjlos.los.assess` (eq. 36), the proposed controller's own metric.
+  positions a candidate command reaches (:func:`mjlos.core.los.phi_pred`); Φ̄ is
+  :func:`mjlos.core.los.assess` (eq. 36), the proposed controller's own metric.
 - **Obstacles.** Each cylinder grows by the vehicle's radius plus ``config.buffer`` (as the
   proposed method's avoidance does); the UAV sees the exact signed distance, the rover the
   horizontal one to ground-standing cylinders. A move collides when the exact segment test
-  (:func:`mjlos.geometry.segment_meets`) finds the step meeting a grown cylinder.
+  (:func:`mjlos.core.geometry.segment_meets`) finds the step meeting a grown cylinder.
 - **Limits.** Every command is saturated at ``v_max_u`` / ``v_max_v``; the rover's z is 0.
 
 Compiled pieces are small functions of 3-tuples; each baseline's step composes them.
@@ -26,27 +26,27 @@ import time
 
 import numpy as np
 
-from mjlos.config import ControllerConfig
-from mjlos.controller import ControlOutput, RecordBlock, check_sized, policy_inputs, run_kernel
-from mjlos.diagnostics import (
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import ControlOutput, RecordBlock, check_sized, policy_inputs, run_kernel
+from mjlos.core.diagnostics import (
     DIAGNOSTICS,
     vector3,
 )
-from mjlos.errors import InputError
-from mjlos.fields import ahead_score, handover_weight, ugv_forward
-from mjlos.geometry import (
+from mjlos.core.fields import ahead_score, handover_weight, ugv_forward
+from mjlos.core.geometry import (
     Cylinders,
     cylinder_planar_sdf,
     cylinder_sdf,
     segment_meets,
 )
-from mjlos.jit import njit, pin, records
-from mjlos.los import H_PRED as H
-from mjlos.los import assess, controller_table, cv_path, phi_pred, phi_pred_cv
-from mjlos.params import pack_params
-from mjlos.step import put_commands_and_los
-from mjlos.vec3 import add, finite, norm, put, scale, sub
-from mjlos.viewpoint import spot
+from mjlos.core.jit import njit, pin, records
+from mjlos.core.los import H_PRED as H
+from mjlos.core.los import assess, controller_table, cv_path, phi_pred, phi_pred_cv
+from mjlos.core.params import pack_params
+from mjlos.core.step import put_commands_and_los
+from mjlos.core.vec3 import add, finite, norm, put, scale, sub
+from mjlos.core.viewpoint import spot
+from mjlos.errors import InputError
 
 __all__ = [
     "CANDIDATE",
@@ -98,7 +98,7 @@ def mission_goal(x_v, p):
     """``(x_u^g, t̂_v)``: the UAV's goal this step and the rover's heading (eq. 3).
 
     ``P x_v + min(ℓ, remaining) t̂_v + z_alt ẑ``, blended into the final UAV goal by
-    :func:`~mjlos.fields.handover_weight` (the proposed method's "ahead" mode, spec §7), or the
+    :func:`~mjlos.core.fields.handover_weight` (the proposed method's "ahead" mode, spec §7.4), or the
     fixed final goal when ``p.fixed_uav_goal``.
     """
     goal_u = (p.goal_u[0], p.goal_u[1], p.goal_u[2])
@@ -200,7 +200,7 @@ def path_clearance(path, tab, inflate: float, planar: bool) -> float:
 # --- diagnostics ------------------------------------------------------------------------------------
 @njit
 def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
-    """The :data:`~mjlos.diagnostics.DIAGNOSTICS` fields a baseline has: the commands, its
+    """The :data:`~mjlos.core.diagnostics.DIAGNOSTICS` fields a baseline has: the commands, its
     preference ``f`` (APF: the force; VO: the desired velocity; DWA: 0), the UAV goal, the LOS
     assessment of the current state (eqs. 10–24, 36), the lead (eq. 4) and ``e_d``. The
     modulation fields read as no modulation (``M = I``)."""
@@ -228,7 +228,7 @@ def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
 @njit
 def check_step_input(x_u_in, x_v_in):
     """``(x_u, x_v, status)``: the positions as tuples, the rover's on z = 0, and the status the
-    proposed step would return (1: not finite, 2: coincident; :data:`mjlos.diagnostics.STATUS`)."""
+    proposed step would return (1: not finite, 2: coincident; :data:`mjlos.core.diagnostics.STATUS`)."""
     x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
     x_v = (x_v_in[0], x_v_in[1], 0.0)
     if not (finite(x_u) and finite(x_v)):
@@ -241,7 +241,7 @@ def check_step_input(x_u_in, x_v_in):
 # --- the policy shell -------------------------------------------------------------------------------
 class BaselinePolicy:
     """A baseline as a policy (``reset()``, ``step(x_u, x_v)``), like
-    :class:`~mjlos.controller.Controller`: one compiled step per call, its carried state in a
+    :class:`~mjlos.core.controller.Controller`: one compiled step per call, its carried state in a
     record that ``reset()`` restores.
 
     Subclasses set ``kernel`` (the compiled step, a staticmethod), ``STATE`` (the carried state's dtype),

@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from mjlos.baselines.common import (
     BaselinePolicy,
     H,
@@ -45,11 +46,10 @@ from mjlos.baselines.common import (
     path_clearance,
     phi_pred,
 )
-
-from mjlos.config import check_fields, require
-from mjlos.jit import njit
-from mjlos.vec3 import dot, finite, sub, unit
-from mjlos.viewpoint import near_table
+from mjlos.core.config import check_fields, require
+from mjlos.core.jit import njit
+from mjlos.core.vec3 import dot, finite, sub, unit
+from mjlos.core.viewpoint import near_table
 
 __all__ = ["DWA", "DWAConfig", "arc_step", "build", "rover_window", "uav_window"]
 
@@ -182,7 +182,7 @@ def _score(row, x0, path, speed, g, v_max, accel, near, inflate, planar, c, dt) 
 @njit
 def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     """One DWA-LOS step into ``out[0]``: the rover's window, then the UAV's; the candidates into
-    ``cand``; returns a status (0: ok, see :data:`mjlos.diagnostics.STATUS`)."""
+    ``cand``; returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
     p = params[0]
     q = pp[0]
     c = cfg[0]
@@ -320,5 +320,5 @@ class DWA(BaselinePolicy):
 
 
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> DWA:
-    """The method registry's constructor (:mod:`mjlos.methods`)."""
+    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
     return DWA.from_world(world, config, None, radius_u, radius_v)

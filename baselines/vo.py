@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
 from mjlos.baselines.common import (
     BaselinePolicy,
     H,
@@ -41,12 +42,11 @@ from mjlos.baselines.common import (
     path_clearance,
     phi_pred,
 )
-
-from mjlos.config import check_fields, require
+from mjlos.core.config import check_fields, require
+from mjlos.core.jit import njit
+from mjlos.core.vec3 import dot, finite, norm, scale, sub
+from mjlos.core.viewpoint import near_table
 from mjlos.errors import InputError
-from mjlos.jit import njit
-from mjlos.vec3 import dot, finite, norm, scale, sub
-from mjlos.viewpoint import near_table
 
 __all__ = ["VO", "VOConfig", "build", "candidate_direction"]
 
@@ -161,7 +161,7 @@ def _choose(x, g, v_max, inflate, planar, x_other, v_other, levels, tab, near, q
 @njit
 def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> int:
     """One VO-LOS step into ``out[0]``: the rover's candidates, then the UAV's, into ``cand``;
-    returns a status (0: ok, see :data:`mjlos.diagnostics.STATUS`)."""
+    returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
     p = params[0]
     q = pp[0]
     c = cfg[0]
@@ -215,5 +215,5 @@ class VO(BaselinePolicy):
 
 
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VO:
-    """The method registry's constructor (:mod:`mjlos.methods`)."""
+    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
     return VO.from_world(world, config, None, radius_u, radius_v)

@@ -10,21 +10,21 @@ from __future__ import annotations
 
 import importlib
 
-from mjlos import gl
+from mjlos.sim import gl
 
 # Headless rendering by default (EGL); a MUJOCO_GL value that mujoco or dm_control would refuse
-# at import is set aside, so that only rendering fails, in one line (mjlos.gl).
+# at import is set aside, so that only rendering fails, in one line (mjlos.sim.gl).
 gl.configure()
 
 _EXPORTS = {
-    "ControllerConfig": "mjlos.config",
-    "Controller": "mjlos.controller",
+    "ControllerConfig": "mjlos.core.config",
+    "Controller": "mjlos.core.controller",
     "InputError": "mjlos.errors",
-    "Cylinders": "mjlos.geometry",
-    "PRESETS": "mjlos.world",
-    "World": "mjlos.world",
-    "WorldConfig": "mjlos.world",
-    "sample_world": "mjlos.world",
+    "Cylinders": "mjlos.core.geometry",
+    "PRESETS": "mjlos.core.world",
+    "World": "mjlos.core.world",
+    "WorldConfig": "mjlos.core.world",
+    "sample_world": "mjlos.core.world",
 }
 __all__ = sorted(_EXPORTS)
 __version__ = "0.2.0"

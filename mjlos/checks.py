@@ -1,7 +1,7 @@
 """One rule per quantity: the range of each setting that several entry points take, written once.
 
-Every entry point (the command line, :class:`~mjlos.study.RunOptions`,
-:func:`~mjlos.episode.run_episode`, :func:`~mjlos.world.sample_world`, the scenario loader, the
+Every entry point (the command line, :class:`~mjlos.experiments.study.RunOptions`,
+:func:`~mjlos.experiments.episode.run_episode`, :func:`~mjlos.core.world.sample_world`, the scenario loader, the
 dm_control tasks, the Gymnasium view) checks a seed, ``max_steps``, ``goal_tol`` or the noise
 with the function here, so a value is accepted everywhere or nowhere. Each returns the value as
 a plain ``int`` or ``float`` and raises :class:`~mjlos.errors.InputError` naming ``field``, the

@@ -14,14 +14,14 @@ import inspect
 from collections.abc import Callable
 
 from dm_control.utils import containers
-from mjlos.tasks.environment import Environment
-from mjlos.tasks.reconnaissance import Reconnaissance
 
 from mjlos import checks
-from mjlos.config import ControllerConfig
+from mjlos.core.config import ControllerConfig
+from mjlos.core.world import World, sample_world
 from mjlos.errors import InputError
-from mjlos.sim import LOSPhysics
-from mjlos.world import World, sample_world
+from mjlos.sim.physics import LOSPhysics
+from mjlos.tasks.environment import Environment
+from mjlos.tasks.reconnaissance import Reconnaissance
 
 __all__ = ["ALL_TASKS", "SUITE", "Environment", "load", "make_environment"]
 

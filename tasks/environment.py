@@ -17,14 +17,15 @@ from __future__ import annotations
 import dm_env
 from dm_control.rl import control
 
-from mjlos import checks, mjcf
+from mjlos import checks
 from mjlos.errors import InputError
+from mjlos.sim import mjcf
 
 __all__ = ["Environment"]
 
 
 class Environment(control.Environment):
-    """A ``dm_env.Environment`` over an :class:`~mjlos.sim.LOSPhysics` and a task."""
+    """A ``dm_env.Environment`` over an :class:`~mjlos.sim.physics.LOSPhysics` and a task."""
 
     def __init__(
         self, physics, task, max_steps: int, control_timestep: float, auto_reset: bool = True

@@ -22,11 +22,12 @@ auto-reset); any call after ``close()`` raises too.
 from __future__ import annotations
 
 import gymnasium
-from mjlos.tasks import ALL_TASKS, load
 from shimmy import DmControlCompatibilityV0
 
-from mjlos import checks, gl
+from mjlos import checks
 from mjlos.errors import InputError
+from mjlos.sim import gl
+from mjlos.tasks import ALL_TASKS, load
 
 __all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "make"]
 

@@ -1,8 +1,8 @@
-"""MuJoCo plants for :func:`mjlos.episode.run_episode`, and a dm_control-style policy adapter.
+"""MuJoCo plants for :func:`mjlos.experiments.episode.run_episode`, and a dm_control-style policy adapter.
 
 - :class:`TaskPlant`: the dm_control environment of :mod:`mjlos.tasks` (observation, reward,
   termination, time limit), the way an RL user meets it.
-- :class:`PhysicsPlant`: the bare :class:`~mjlos.sim.LOSPhysics`, commands held for the control
+- :class:`PhysicsPlant`: the bare :class:`~mjlos.sim.physics.LOSPhysics`, commands held for the control
   period, one ``mj_ray`` per step: the floor under the task (``mjlos bench`` compares the two).
 
 Both record per step the ray's verdict (``los_ray``), whether a vehicle touched an obstacle
@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from mjlos.sim import LOSPhysics
+from mjlos.sim.physics import LOSPhysics
 
 __all__ = ["ControllerPolicy", "PhysicsPlant", "TaskPlant"]
 
@@ -53,7 +53,7 @@ class _MuJoCoPlant:
                 }
 
     def set_obstacles(self, scene) -> None:
-        """Obstacles appeared or moved (:class:`mjlos.scenarios.Scene`): place them in the
+        """Obstacles appeared or moved (:class:`mjlos.experiments.scenarios.Scene`): place them in the
         physics; the ray is then cast against them."""
         self._physics().set_obstacles(scene)
         self.scene = scene

@@ -18,13 +18,13 @@ from dm_control.suite import base
 from dm_env import specs
 
 from mjlos import checks
-from mjlos.config import ControllerConfig
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import nearest_rows
+from mjlos.core.jit import njit
+from mjlos.core.los import Assessor, assess_into
+from mjlos.core.world import World
 from mjlos.errors import InputError
-from mjlos.geometry import nearest_rows
-from mjlos.jit import njit
-from mjlos.los import Assessor, assess_into
-from mjlos.sim import LOSPhysics
-from mjlos.world import World
+from mjlos.sim.physics import LOSPhysics
 
 __all__ = ["SPEED_TOLERANCE", "Reconnaissance", "action_array", "limit_speed"]
 
@@ -237,7 +237,7 @@ class Reconnaissance(base.Task):
         )
 
     def set_obstacles(self, obstacles) -> None:
-        """The obstacles as they are now (some appeared or moved: :class:`mjlos.scenarios.Scene`,
+        """The obstacles as they are now (some appeared or moved: :class:`mjlos.experiments.scenarios.Scene`,
         placed in the physics by the plant): the next observation's LOS assessment and nearest
         obstacles are of these. A reset goes back to the world's."""
         self._assessor.set_obstacles(obstacles)

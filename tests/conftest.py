@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from mjlos.world import sample_world
+from mjlos.core.world import sample_world
 
 
 @pytest.fixture(scope="session")

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mjlos.tools.cli import main
 
 from mjlos import checks
+from mjlos.core.geometry import CX, CY, Cylinders, R
+from mjlos.core.route import MAX_CELLS, MAX_WORK, _cells, _work, grid_step, plan_route
+from mjlos.core.world import MAX_OBSTACLES, PRESETS, World, sample_world
 from mjlos.errors import InputError
-from mjlos.geometry import CX, CY, Cylinders, R
-from mjlos.route import MAX_CELLS, MAX_WORK, _cells, _work, grid_step, plan_route
-from mjlos.study import RunOptions, parse_seeds, run
-from mjlos.world import MAX_OBSTACLES, PRESETS, World, sample_world
+from mjlos.experiments.study import RunOptions, parse_seeds, run
+from mjlos.tools.cli import main
 
 GiB = 2**30
 
@@ -143,9 +143,9 @@ _LIMITED = """
 import json, resource, sys
 limit = int(sys.argv[1])
 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-from mjlos.config import ControllerConfig
-from mjlos.route import plan_route
-from mjlos.world import World
+from mjlos.core.config import ControllerConfig
+from mjlos.core.route import plan_route
+from mjlos.core.world import World
 c = ControllerConfig()
 out = {}
 for path in sys.argv[2:]:
@@ -194,8 +194,8 @@ def test_the_uav_at_the_rovers_start_or_goal_is_refused(tmp_path, capsys, pair):
 
 _RAY = """
 import numpy as np
-from mjlos.sim import LOSPhysics
-from mjlos.world import sample_world
+from mjlos.sim.physics import LOSPhysics
+from mjlos.core.world import sample_world
 p = LOSPhysics.from_world(sample_world("sparse", 0))
 p.forward()
 a = np.array([3.0, 4.0, 0.0])
@@ -316,9 +316,9 @@ def test_world_seeds_follow_one_rule_everywhere(tmp_path, capsys):
 
 def test_task_seeds_take_numpy_integers():
     import gymnasium  # noqa: F401
-    from mjlos.tasks import gym as mjlos_gym
 
     from mjlos import tasks
+    from mjlos.tasks import gym as mjlos_gym
 
     env = tasks.load("recon_sparse_kinematic", seed=np.int64(3), max_steps=np.int32(5))
     assert env.task.world_seed == 3 and env.max_steps == 5
@@ -371,12 +371,11 @@ def test_raycheck_seeds_stay_world_seeds(capsys):
 
 def test_one_rule_per_quantity():
     """max_steps, goal_tol and the noise: the same range at every entry point."""
+    from mjlos.core.controller import Controller
+    from mjlos.experiments.episode import KinematicPlant, run_episode
+    from mjlos.experiments.scenarios import NoisyPolicy
     from mjlos.tasks import make_environment
     from mjlos.tasks.environment import Environment
-
-    from mjlos.controller import Controller
-    from mjlos.episode import KinematicPlant, run_episode
-    from mjlos.scenarios import NoisyPolicy
 
     w = sample_world("sparse", 0)
     ctl = Controller.from_world(w)
@@ -427,7 +426,7 @@ def test_the_rules_module_imports_nothing_of_the_controller():
         """
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert set(eval(r.stdout)) <= {"mjlos.checks", "mjlos.errors", "mjlos.gl"}
+    assert set(eval(r.stdout)) <= {"mjlos.checks", "mjlos.errors", "mjlos.sim", "mjlos.sim.gl"}
 
 
 def test_valid_runs_are_unchanged_by_the_rules(tmp_path):

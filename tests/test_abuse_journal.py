@@ -15,12 +15,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from mjlos.tools.cli import main
 
-from mjlos.compare import TIMING_KEYS, Sweep, run_sweep
-from mjlos.missions import MISSIONS
-from mjlos.scenarios import scenario
-from mjlos.study import RunOptions, default_folder
+from mjlos.experiments.compare import TIMING_KEYS, Sweep, run_sweep
+from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.scenarios import scenario
+from mjlos.experiments.study import RunOptions, default_folder
+from mjlos.tools.cli import main
 
 fcntl = pytest.importorskip("fcntl")  # the journal's lock is POSIX's
 

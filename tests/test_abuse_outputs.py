@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mjlos.tools.cli import main
 
 import mjlos.io
-from mjlos import mjcf
-from mjlos.missions import get_mission
-from mjlos.scenarios import KINDS, scenario
+from mjlos.experiments.missions import get_mission
+from mjlos.experiments.scenarios import KINDS, scenario
+from mjlos.sim import mjcf
+from mjlos.tools.cli import main
 from mjlos.viz.rundir import RUN_FILES, check_world_xml
 
 

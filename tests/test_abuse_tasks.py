@@ -11,18 +11,19 @@ import textwrap
 import warnings
 
 import gymnasium
-import mjlos.tasks.gym as mjlos_gym
 import numpy as np
 import pytest
 from dm_control.mujoco import engine
-from mjlos.tasks.plants import PhysicsPlant, TaskPlant
 
-from mjlos import gl, tasks
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
-from mjlos.episode import run_episode
+import mjlos.tasks.gym as mjlos_gym
+from mjlos import tasks
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
 from mjlos.errors import InputError
-from mjlos.sim import CMD_U, CMD_V, LOSPhysics
+from mjlos.experiments.episode import run_episode
+from mjlos.sim import gl
+from mjlos.sim.physics import CMD_U, CMD_V, LOSPhysics
+from mjlos.tasks.plants import PhysicsPlant, TaskPlant
 
 V_U, V_V = ControllerConfig().v_max_u, ControllerConfig().v_max_v
 FIDELITIES = ("kinematic", "dynamic")

@@ -1,11 +1,11 @@
-"""Obstacle modulation (spec §7): impenetrability, tangency, locality, the away rule."""
+"""Obstacle modulation (spec §7.1): impenetrability, tangency, locality, the away rule."""
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjlos.avoidance import avoidance_weights, modulate_obstacles
-from mjlos.geometry import Cylinders, signed_distance, signed_distance_gradient
+from mjlos.core.avoidance import avoidance_weights, modulate_obstacles
+from mjlos.core.geometry import Cylinders, signed_distance, signed_distance_gradient
 
 ARGS = dict(buffer=0.0, gamma_scale=1.0, tangent_bias=1.0, away_taper=0.1)
 ONE = Cylinders([[0.0, 0.0, 0.0]], [2.0], [10.0])

@@ -7,20 +7,25 @@ import math
 
 import numpy as np
 import pytest
+
 from mjlos.baselines import apf
 from mjlos.baselines.apf import APF, APFConfig
 from mjlos.baselines.common import H, LOSPredictor
 from mjlos.baselines.dwa import DWA, DWAConfig
 from mjlos.baselines.vo import VO, VOConfig
-
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
-from mjlos.episode import rollout
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
+from mjlos.core.geometry import (
+    Cylinders,
+    planar_signed_distance,
+    segment_intersects,
+    signed_distance,
+)
+from mjlos.core.los import Assessor
 from mjlos.errors import InputError
-from mjlos.geometry import Cylinders, planar_signed_distance, segment_intersects, signed_distance
-from mjlos.los import Assessor
-from mjlos.methods import METHODS, make_policy
-from mjlos.metrics import episode_metrics, lead_along_heading
+from mjlos.experiments.episode import rollout
+from mjlos.experiments.methods import METHODS, make_policy
+from mjlos.experiments.metrics import episode_metrics, lead_along_heading
 
 POLICIES = {"apf": APF, "dwa": DWA, "vo": VO}
 R_U, R_V = 0.3, 0.4  # vehicle radii for the tests [m]
@@ -168,8 +173,8 @@ def test_proposed_with_predicted_phi_follows_phi_pred_of_its_first_command(dense
     """``los_feedback="predicted"`` (the method ``proposed_pred``): the eigenvalues are eq. 38 at
     Φ̄_pred of the command the current-state eigenvalues give; the reported Φ̄ stays the
     current state's."""
-    from mjlos.methods import method_config
-    from mjlos.modulation import anchor_designs, interpolate_eigenvalues
+    from mjlos.core.modulation import anchor_designs, interpolate_eigenvalues
+    from mjlos.experiments.methods import method_config
 
     cur = ControllerConfig()
     pred_cfg = method_config("proposed_pred", cur)
@@ -371,7 +376,7 @@ def test_vo_rejects_exactly_the_candidates_whose_rollout_collides(preset_seed):
     """Every candidate's H-step rollout against the grown cylinders by the exact segment test
     (and the UAV's against the ground): the admissible ones are clear, the rejected ones are
     not; the command is the best-scoring admissible one. 64 per vehicle."""
-    from mjlos.world import sample_world
+    from mjlos.core.world import sample_world
 
     world = sample_world(*preset_seed)
     cfg = ControllerConfig()
@@ -447,8 +452,8 @@ _INTERPRETED = """
 import json, sys
 import numpy as np
 from mjlos.baselines.{mod} import {cls}
-from mjlos.episode import rollout
-from mjlos.world import sample_world
+from mjlos.experiments.episode import rollout
+from mjlos.core.world import sample_world
 w = sample_world("dense", 0)
 tr = rollout(w, policy={cls}.from_world(w, radius_u=0.3, radius_v=0.4), max_steps=6)
 print(json.dumps(np.hstack([tr.x_u, tr.x_v, tr.phi_bar[:, None]]).tolist()))
@@ -496,7 +501,7 @@ def test_apf_stalls_in_a_local_minimum_between_two_cylinders():
     """The APF failure seen in 7 of 20 dense worlds: the rover heads into the gap between two
     cylinders towards its goal and stops where the two repulsions cancel the attraction (the
     force vanishes), short of both (dense seed 2, from step 499)."""
-    from mjlos.world import sample_world
+    from mjlos.core.world import sample_world
 
     world = sample_world("dense", 2)
     pol = APF.from_world(world, radius_u=R_U, radius_v=R_V)
@@ -520,7 +525,7 @@ def test_rollout_command_runs_a_baseline(capsys, name):
 
 
 def test_study_runs_a_baseline_with_its_metrics(dense0):
-    from mjlos.study import RunOptions, run
+    from mjlos.experiments.study import RunOptions, run
 
     ep = run(dense0, RunOptions(method="dwa", fidelity="rollout", max_steps=60))
     m = ep.metrics
@@ -564,7 +569,7 @@ def test_docs_python_block_runs():
 @pytest.mark.parametrize("cls", [APF, DWA, VO, Controller])
 @pytest.mark.parametrize("bad", [None, 3.0, [1.0, 2.0], [0.0, float("nan"), 1.0]])
 def test_every_policy_refuses_a_bad_position_in_one_line(cls, bad, dense0):
-    """The policies share one checked call (``mjlos.controller.run_kernel``): a position that
+    """The policies share one checked call (``mjlos.core.controller.run_kernel``): a position that
     is not 3 finite numbers is an InputError naming ``x_u``, not a TypeError from inside."""
     pol = cls.from_world(dense0, ControllerConfig())
     with pytest.raises(InputError, match="x_u"):

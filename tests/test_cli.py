@@ -5,10 +5,10 @@ import os
 
 import numpy as np
 import pytest
-from mjlos.tools.cli import main
 
+from mjlos.core.world import sample_world
 from mjlos.io import atomic_write_text
-from mjlos.world import sample_world
+from mjlos.tools.cli import main
 
 
 def test_help_lists_commands(capsys):

@@ -3,7 +3,7 @@ proposed controller from random starts (the forward-reconnaissance studies are i
 ``test_reconnaissance.py``).
 
 Marked slow; they run in CI too. Every failure is reported with its cause by
-``mjlos.metrics.failure_cause``; the thresholds are the issue's, not tuned to the seeds.
+``mjlos.experiments.metrics.failure_cause``; the thresholds are the issue's, not tuned to the seeds.
 """
 
 import dataclasses
@@ -11,11 +11,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mjlos.config import ControllerConfig
-from mjlos.episode import rollout
-from mjlos.geometry import planar_signed_distance, segment_intersects, signed_distance
-from mjlos.metrics import episode_metrics, failure_cause
-from mjlos.world import sample_world
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import planar_signed_distance, segment_intersects, signed_distance
+from mjlos.core.world import sample_world
+from mjlos.experiments.episode import rollout
+from mjlos.experiments.metrics import episode_metrics, failure_cause
 
 pytestmark = pytest.mark.slow
 
@@ -33,7 +33,7 @@ def _study(config, seeds):
 
 
 def test_paper_mode_collides_as_spec_predicts():
-    """Algorithm 1 as printed cannot steer (spec §7): it drives through cylinders on these seeds."""
+    """Algorithm 1 as printed cannot steer (spec §7.1): it drives through cylinders on these seeds."""
     rows = _study(ControllerConfig.paper(), range(10))
     for r in rows:
         print(

@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 
 from mjlos import sample_world
-from mjlos.avoidance import barrier_filter
-from mjlos.config import ControllerConfig
+from mjlos.core.avoidance import barrier_filter
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import Cylinders, planar_signed_distance, signed_distance
+from mjlos.core.jit import records
+from mjlos.core.los import controller_table
+from mjlos.core.params import pack_params
+from mjlos.core.route import plan_route, route_carrot, route_clear
+from mjlos.core.step import STATE, keep_detour, uav_detour
+from mjlos.core.world import World, WorldConfig
 from mjlos.errors import InputError
-from mjlos.geometry import Cylinders, planar_signed_distance, signed_distance
-from mjlos.jit import records
-from mjlos.los import controller_table
-from mjlos.metrics import rover_step_collisions
-from mjlos.params import pack_params
-from mjlos.route import plan_route, route_carrot, route_clear
-from mjlos.step import STATE, keep_detour, uav_detour
-from mjlos.study import RunOptions, run
-from mjlos.world import World, WorldConfig
+from mjlos.experiments.metrics import rover_step_collisions
+from mjlos.experiments.study import RunOptions, run
 
 DT = 0.1
 

@@ -5,13 +5,13 @@ import json
 
 import numpy as np
 import pytest
-from mjlos.tools.cli import main
 
-from mjlos import compare
-from mjlos.compare import COLUMNS, TIMING_KEYS, Sweep, run_sweep, summarize
-from mjlos.episode import ScriptedPolicy
-from mjlos.methods import ABLATIONS, METHODS, Method
-from mjlos.missions import MISSIONS
+from mjlos.experiments import compare
+from mjlos.experiments.compare import COLUMNS, TIMING_KEYS, Sweep, run_sweep, summarize
+from mjlos.experiments.episode import ScriptedPolicy
+from mjlos.experiments.methods import ABLATIONS, METHODS, Method
+from mjlos.experiments.missions import MISSIONS
+from mjlos.tools.cli import main
 
 ABLATION_NAMES = [name for name, _, _ in ABLATIONS]
 CI_METHODS = ["proposed", "paper", *ABLATION_NAMES]

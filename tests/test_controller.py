@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
-from mjlos.episode import rollout
-from mjlos.geometry import Cylinders, segment_intersects
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
+from mjlos.core.geometry import Cylinders, segment_intersects
+from mjlos.experiments.episode import rollout
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_matrices_spd_and_rover_planar_along_a_rollout(dense0, dense_traj):
 
 
 def test_paper_mode_only_rescales_the_uav_velocity():
-    """spec §7 defect: Algorithm 1 with no ahead or recovery term gives v_u ∥ f_u (no steering)."""
+    """spec §7.1 defect: Algorithm 1 with no ahead or recovery term gives v_u ∥ f_u (no steering)."""
     obs = Cylinders([[30.0, 2.0, 0.0], [60.0, -3.0, 0.0]], [4.0, 5.0], [30.0, 30.0])
     goal_u, goal_v = np.array([100.0, 0.0, 20.0]), np.array([80.0, 0.0, 0.0])
     ctl = Controller(obs, goal_u, goal_v, ControllerConfig.paper())

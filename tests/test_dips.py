@@ -7,12 +7,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from mjlos.tools import dips as dips_tool
 
-from mjlos.dips import CAUSES, classify_dips, dip_spans, open_spots, reachable
-from mjlos.geometry import Cylinders
-from mjlos.missions import get_mission
-from mjlos.study import RunOptions, run
+from mjlos.core.geometry import Cylinders
+from mjlos.experiments.dips import CAUSES, classify_dips, dip_spans, open_spots, reachable
+from mjlos.experiments.missions import get_mission
+from mjlos.experiments.study import RunOptions, run
+from mjlos.tools import dips as dips_tool
 
 GOAL = np.array([100.0, 0.0, 0.0])
 TOWER = Cylinders([[20.0, 0.0, 0.0]], [2.0], [30.0])  # on the rover's way, 20 m ahead

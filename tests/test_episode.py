@@ -7,8 +7,8 @@ and an obstacle at any physics substep, and by exact geometry on the swept steps
 import numpy as np
 import pytest
 
-from mjlos.study import RunOptions, run
-from mjlos.world import sample_world
+from mjlos.core.world import sample_world
+from mjlos.experiments.study import RunOptions, run
 
 pytestmark = pytest.mark.slow
 

@@ -1,4 +1,4 @@
-"""Tests for ``mjlos.fields`` (eqs. 1, 3–7, 25–29; spec §7 derived goal and distance term).
+"""Tests for ``mjlos.core.fields`` (eqs. 1, 3–7, 25–29; spec §7.4 derived goal, §7.2 distance term).
 
 Expected values are hand computations written out with plain arithmetic (math module), on
 inputs picked so the numbers are easy (3-4-5 triangles and the like).
@@ -14,8 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjlos.config import ControllerConfig
-from mjlos.fields import (
+from mjlos.core.config import ControllerConfig
+from mjlos.core.fields import (
     ahead_push,
     distance_term,
     handover_weight,
@@ -23,8 +23,8 @@ from mjlos.fields import (
     recovery_terms,
     ugv_forward,
 )
-from mjlos.geometry import Cylinders
-from mjlos.viewpoint import spot
+from mjlos.core.geometry import Cylinders
+from mjlos.core.viewpoint import spot
 
 # ----------------------------------------------------------------------------- eq. 1 + cruise
 
@@ -36,14 +36,14 @@ def test_nominal_field_eq1_no_cruise():
 
 
 def test_nominal_field_cruise_saturates_above():
-    """spec §7: ‖f‖ = 6 > cruise 2.5 -> f rescaled to norm 2.5, direction (0.6, 0.8, 0)."""
+    """spec §7.3: ‖f‖ = 6 > cruise 2.5 -> f rescaled to norm 2.5, direction (0.6, 0.8, 0)."""
     f = nominal_field(np.array([1.0, 2.0, 3.0]), np.array([4.0, 6.0, 3.0]), 1.2, 2.5)
     np.testing.assert_allclose(f, [1.5, 2.0, 0.0], atol=1e-14)
     assert math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2) == pytest.approx(2.5, rel=1e-14)
 
 
 def test_nominal_field_cruise_unchanged_below():
-    """spec §7: ‖f‖ = 6 ≤ cruise 10 -> f unchanged from eq. 1."""
+    """spec §7.3: ‖f‖ = 6 ≤ cruise 10 -> f unchanged from eq. 1."""
     f = nominal_field(np.array([1.0, 2.0, 3.0]), np.array([4.0, 6.0, 3.0]), 1.2, 10.0)
     np.testing.assert_allclose(f, [3.6, 4.8, 0.0], atol=1e-14)
 
@@ -55,7 +55,7 @@ def test_nominal_field_cruise_unchanged_below():
     cruise=st.floats(0.1, 20.0),
 )
 def test_nominal_field_cruise_invariant(x, g, cruise):
-    """Eq. 1 + spec §7: ‖f‖ = min(μ‖x − x^g‖, cruise) and f ∥ (x^g − x), same sense."""
+    """Eq. 1 + spec §7.3: ‖f‖ = min(μ‖x − x^g‖, cruise) and f ∥ (x^g − x), same sense."""
     mu = 1.2
     f = nominal_field(np.array(x), np.array(g), mu, cruise)
     d = [gi - xi for gi, xi in zip(g, x, strict=True)]
@@ -114,7 +114,7 @@ def test_ahead_push_behind_oblique_eqs4_6():
 
 
 def test_distance_term_spec7():
-    """spec §7: −k_d e_d r̂; x_u − x_v = (3, 0, 4): ‖·‖ = 5, e_d = 5 − 20 = −15,
+    """spec §7.2: −k_d e_d r̂; x_u − x_v = (3, 0, 4): ‖·‖ = 5, e_d = 5 − 20 = −15,
     r̂ = (0.6, 0, 0.8) -> −0.5 (−15) r̂ = (4.5, 0, 6.0) (pushes apart when too close)."""
     term, e_d = distance_term(np.array([3.0, 0.0, 4.0]), np.zeros(3), 20.0, 0.5)
     assert e_d == pytest.approx(-15.0, abs=1e-14)
@@ -122,7 +122,7 @@ def test_distance_term_spec7():
 
 
 def test_distance_term_too_far_and_zero_gain():
-    """spec §7: e_d > 0 pulls together; k_d = 0 gives Algorithm 1 (zero term)."""
+    """spec §7.2: e_d > 0 pulls together; k_d = 0 gives Algorithm 1 (zero term)."""
     x_u, x_v = np.array([0.0, 30.0, 40.0]), np.zeros(3)  # distance 50, e_d = 30
     term, e_d = distance_term(x_u, x_v, 20.0, 0.1)
     assert e_d == pytest.approx(30.0, abs=1e-13)
@@ -148,7 +148,7 @@ LEAD30 = math.sqrt(30.0**2 - 20.0**2)  # the lead of d_d = 30 m at 20 m altitude
 
 
 def test_derived_goal_ahead_distance_spec7():
-    """spec §7: d_d = 30, z = 20 -> ℓ = sqrt(900 − 400) = sqrt(500) ≈ 22.36 m ahead along t̂."""
+    """spec §7.4: d_d = 30, z = 20 -> ℓ = sqrt(900 − 400) = sqrt(500) ≈ 22.36 m ahead along t̂."""
     g = derived_uav_goal(np.zeros(3), np.array([100.0, 0.0, 0.0]), GOAL_U, T_X, LEAD30, 20.0, 10.0)
     ell = math.sqrt(30.0**2 - 20.0**2)
     assert ell == pytest.approx(22.36, abs=0.005)
@@ -156,7 +156,7 @@ def test_derived_goal_ahead_distance_spec7():
 
 
 def test_derived_goal_oblique_and_overhead_spec7():
-    """spec §7: g = P x_v + ℓ t̂ + z ẑ for an oblique t̂; ℓ = 0 is overhead."""
+    """spec §7.4: g = P x_v + ℓ t̂ + z ẑ for an oblique t̂; ℓ = 0 is overhead."""
     x_v = np.array([5.0, -2.0, 0.3])  # P removes the rover's z
     t = np.array([0.6, 0.8, 0.0])
     g = derived_uav_goal(x_v, np.array([500.0, 500.0, 0.0]), GOAL_U, t, 20.0, 15.0, 10.0)
@@ -166,7 +166,7 @@ def test_derived_goal_oblique_and_overhead_spec7():
 
 
 def test_derived_goal_handover_endpoints_spec7():
-    """spec §7 handover: UGV at its goal -> final UAV goal; beyond the radius -> pure derived."""
+    """spec §7.4 handover: UGV at its goal -> final UAV goal; beyond the radius -> pure derived."""
     goal_v = np.array([100.0, 0.0, 0.0])
     at = derived_uav_goal(goal_v.copy(), goal_v, GOAL_U, T_X, LEAD30, 20.0, 10.0)
     np.testing.assert_allclose(at, GOAL_U, atol=1e-12)
@@ -178,7 +178,7 @@ def test_derived_goal_handover_endpoints_spec7():
 
 
 def test_derived_goal_zero_handover_radius_spec7():
-    """spec §7 / config: "hands over to the final goal within handover_radius". With radius 0
+    """spec §7.4 / config: "hands over to the final goal within handover_radius". With radius 0
     (allowed, ≥ 0) the UGV is "within" only at its goal, so 50 m away the goal is the pure
     derived one — the limit of radius → 0⁺, which a tiny positive radius gives."""
     goal_v = np.array([100.0, 0.0, 0.0])
@@ -193,7 +193,7 @@ def test_derived_goal_zero_handover_radius_spec7():
 
 
 def test_derived_goal_handover_blend_continuous_spec7():
-    """spec §7: between the endpoints the goal moves continuously (no jump on any small step)
+    """spec §7.4: between the endpoints the goal moves continuously (no jump on any small step)
     and at half the radius it lies between the derived and final goals."""
     goal_v = np.array([100.0, 0.0, 0.0])
     ell = math.sqrt(500.0)
@@ -272,7 +272,7 @@ def test_d_d_is_the_distance_of_lead_and_altitude_spec7():
     20 m is sqrt(500); the paper's Fig. 8 (15 m, d_d = 30) sits at sqrt(675) m."""
     assert ControllerConfig(lead=0.0, altitude=20.0).d_d == 20.0
     assert ControllerConfig(lead=10.0, altitude=20.0).d_d == pytest.approx(math.sqrt(500.0))
-    from mjlos.missions import MISSIONS
+    from mjlos.experiments.missions import MISSIONS
 
     assert MISSIONS["fig8"].altitude == pytest.approx(math.sqrt(30.0**2 - 15.0**2))
     assert MISSIONS["fig8"].d_d == pytest.approx(30.0)

@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from mjlos.tools.cli import COMMANDS
 
 from mjlos import Controller, ControllerConfig, InputError, World, WorldConfig, sample_world
+from mjlos.tools.cli import COMMANDS
 
 SCALE = int(os.environ.get("MJLOS_FUZZ_SCALE", "1"))
 
@@ -64,8 +64,8 @@ VALID = sample_world("sparse", 0).to_dict()
 
 def _moving_scenario() -> dict:
     """A valid scenario with motions: moving obstacles and a sudden occluder."""
-    from mjlos.missions import MISSIONS
-    from mjlos.scenarios import scenario
+    from mjlos.experiments.missions import MISSIONS
+    from mjlos.experiments.scenarios import scenario
 
     forward = MISSIONS["forward"]
     doc = json.loads(scenario("moving_obstacles", "sparse", 0, forward)[0].to_json())

@@ -1,4 +1,4 @@
-"""Tests for ``mjlos.geometry`` (spec §1, §3), each checked against an independent truth.
+"""Tests for ``mjlos.core.geometry`` (spec §1, §3), each checked against an independent truth.
 
 The truths used here are written from the geometry itself, never from the code under test:
 the distance to the cylinder surface as the minimum over its three pieces (side, top disc,
@@ -18,7 +18,7 @@ from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from mjlos.geometry import (
+from mjlos.core.geometry import (
     Cylinders,
     printed_clearance,
     segment_clearance,

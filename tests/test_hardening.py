@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mjlos.tools import cli
-from mjlos.tools.cli import main
 
 import mjlos.io
 from mjlos import Controller, ControllerConfig, InputError, World, WorldConfig, sample_world
-from mjlos.geometry import Cylinders
-from mjlos.study import RunOptions, parse_seeds, run, save
-from mjlos.world import MAX_SCENARIO_BYTES
+from mjlos.core.geometry import Cylinders
+from mjlos.core.world import MAX_SCENARIO_BYTES
+from mjlos.experiments.study import RunOptions, parse_seeds, run, save
+from mjlos.tools import cli
+from mjlos.tools.cli import main
 
 MJLOS = [sys.executable, "-m", "mjlos.tools.cli"]
 
@@ -98,7 +98,6 @@ def old_limit_steps(n: int, dt: float, timestep: float) -> int:
 @pytest.mark.parametrize("fidelity,timestep", [("kinematic", 0.02), ("dynamic", 0.01)])
 def test_max_steps_is_exact_in_mujoco_and_gymnasium(fidelity, timestep):
     import mjlos.tasks.gym
-
     from mjlos import tasks
 
     broken = [n for n in range(1, 60) if old_limit_steps(n, 0.1, timestep) != n]
@@ -264,7 +263,7 @@ def test_a_huge_seed_range_is_lazy(monkeypatch, capsys):
             raise KeyboardInterrupt
         return run(world, options)
 
-    monkeypatch.setattr("mjlos.study.run", fake_run)
+    monkeypatch.setattr("mjlos.experiments.study.run", fake_run)
     tracemalloc.start()
     t0 = time.perf_counter()
     try:

@@ -1,4 +1,4 @@
-"""Tests for ``mjlos.los.assess_los`` (eqs. 10–24, 36; spec §3, §4, §7).
+"""Tests for ``mjlos.core.los.assess_los`` (eqs. 10–24, 36; spec §3, §4, §7).
 
 Every expected value is written out by hand below with the math module and explicit sums over
 the (few) samples and obstacles, never taken from the code under test. Worlds are chosen so
@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjlos.config import ControllerConfig
-from mjlos.geometry import Cylinders, segment_intersects
-from mjlos.los import assess_los
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import Cylinders, segment_intersects
+from mjlos.core.los import assess_los
 
 KAPPA = 10.0
 EPS = 1e-3  # ε_LOS = ε_c
@@ -172,7 +172,7 @@ def test_blockage_softmin_through_axis_eq24():
 
 
 def test_blockage_exact_through_axis_spec7():
-    """spec §7: exact σ_blk = max(0, ε − min segment clearance) = ε + R + b through the axis."""
+    """spec §7.9: exact σ_blk = max(0, ε − min segment clearance) = ε + R + b through the axis."""
     a = assess_los(AU, AV, CYL1, _cfg(blockage="exact", blockage_buffer=B))
     assert a.sigma_blk == pytest.approx(EPS + 1.0 + B, abs=1e-9)
     true = assess_los(AU, AV, CYL1, _cfg(blockage="exact"))  # default: the true cylinder
@@ -189,7 +189,7 @@ def test_blockage_exact_through_axis_spec7():
     ],
 )
 def test_blockage_exact_penetration_depths_spec7(y, z, expected):
-    """spec §7: σ_blk (exact) equals ε + penetration depth, and 0 when the segment is clear."""
+    """spec §7.9: σ_blk (exact) equals ε + penetration depth, and 0 when the segment is clear."""
     a = assess_los(
         np.array([-5.0, y, z]),
         np.array([5.0, y, z]),
@@ -209,7 +209,7 @@ def test_blockage_exact_penetration_depths_spec7(y, z, expected):
     ],
 )
 def test_blockage_is_zero_whenever_the_true_link_is_clear(x_v, x_u):
-    """spec §7 / issue 9: σ_blk measures actual blockage, on the true cylinder, so a clear link
+    """spec §7.9 / issue 9: σ_blk measures actual blockage, on the true cylinder, so a clear link
     (even inside the buffer, even with the rover in it) never brakes the rover."""
     a, b = np.array(x_u), np.array(x_v)
     assert not segment_intersects(a, b, CYL1).any()
@@ -217,7 +217,7 @@ def test_blockage_is_zero_whenever_the_true_link_is_clear(x_v, x_u):
 
 
 def test_blockage_exact_vs_softmin_near_miss_spec7():
-    """spec §7: a segment 0.05 m clear of a cylinder gives exact σ_blk = 0, but the eq. 24
+    """spec §7.9: a segment 0.05 m clear of a cylinder gives exact σ_blk = 0, but the eq. 24
     soft-min over 50 samples drops below the true clearance and fires."""
     y = 1.55  # R̃ = 1.5 -> true clearance 0.05 m at x = 0
     xu, xv = np.array([-5.0, y, 5.0]), np.array([5.0, y, 5.0])

@@ -1,4 +1,4 @@
-"""Tests for ``mjlos.modulation`` (eqs. 30–38; spec §5, §6, §7).
+"""Tests for ``mjlos.core.modulation`` (eqs. 30–38; spec §5, §6, §7).
 
 Truths: the paper's Table 2 and spec §6's four-place designs (typed in here), eq. 35 and the
 eq. 37 kernel evaluated by hand with the math module, and invariants of orthonormal bases and
@@ -14,8 +14,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from mjlos.config import ControllerConfig
-from mjlos.modulation import (
+from mjlos.core.config import ControllerConfig
+from mjlos.core.modulation import (
     eq35_designs,
     interpolate_eigenvalues,
     kernel_weights,
@@ -399,13 +399,13 @@ def test_ugv_modulation_keeps_ground_plane(x_u, x_v, goal, fx, fy, lam):
     assert v[2] == 0.0
 
 
-# ----------------------------------------------------------------------------- spec §7 defect
+# ----------------------------------------------------------------------------- spec §7.1 defect
 
 
 @settings(deadline=None, max_examples=60)
 @given(x_u=_pt, x_v=_pt, goal=_pt, phi=st.floats(0.0, 0.999))
 def test_paper_defect_modulation_only_rescales_uav_spec7(x_u, x_v, goal, phi):
-    """spec §7: f_u = −μ(x_u − x_u^g) ∥ e_u1, so M_u f_u = λ_u1 f_u: (M f) × f vanishes
+    """spec §7.1: f_u = −μ(x_u − x_u^g) ∥ e_u1, so M_u f_u = λ_u1 f_u: (M f) × f vanishes
     (to 1e-12, relative to ‖M f‖‖f‖) — Algorithm 1 alone never turns the UAV."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.linalg.norm(goal - x_u) > 1e-2 and np.linalg.norm(x_v - x_u) > 1e-2)
@@ -426,7 +426,7 @@ def test_paper_defect_modulation_only_rescales_uav_spec7(x_u, x_v, goal, phi):
     phi=st.floats(0.0, 0.999),
 )
 def test_paper_defect_modulation_only_rescales_ugv_spec7(x_u, x_v, goal, phi):
-    """spec §7: the same for the UGV: f_v ∥ e_v1 = t̂_v, so M_v f_v = λ_v1 f_v."""
+    """spec §7.1: the same for the UGV: f_v ∥ e_v1 = t̂_v, so M_v f_v = λ_v1 f_v."""
     x_u, x_v, goal = np.array(x_u), np.array(x_v), np.array(goal)
     assume(np.hypot(*(goal - x_v)[:2]) > 1e-2 and np.linalg.norm(x_v - x_u) > 1e-2)
     f = -1.2 * (x_v - goal)

@@ -10,12 +10,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mjlos.config import ControllerConfig
-from mjlos.geometry import Cylinders, signed_distance
-from mjlos.metrics import derived_columns, los_clear
-from mjlos.missions import MISSIONS
-from mjlos.study import RunOptions, run
-from mjlos.world import World
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import Cylinders, signed_distance
+from mjlos.core.world import World
+from mjlos.experiments.metrics import derived_columns, los_clear
+from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.study import RunOptions, run
 
 TOWER = Cylinders([[12.0, 0.0, 0.0]], [2.5], [35.0])  # taller than the UAV ever flies
 

@@ -5,10 +5,10 @@ import json
 
 import numpy as np
 import pytest
-from mjlos.tools.cli import main
 
-from mjlos import reproduce as rp
-from mjlos.methods import METHODS
+from mjlos.experiments import reproduce as rp
+from mjlos.experiments.methods import METHODS
+from mjlos.tools.cli import main
 
 
 def test_table2_gives_the_paper_back(capsys):

@@ -6,12 +6,12 @@ import json
 import numpy as np
 import pytest
 
-from mjlos.geometry import signed_distance
-from mjlos.metrics import derived_columns, los_clear
-from mjlos.missions import MISSIONS
-from mjlos.scenarios import KINDS, NOISE_STD, NoisyPolicy, Scene, noise_buffer, scenario
-from mjlos.study import Job, RunOptions, run, run_job
-from mjlos.world import World
+from mjlos.core.geometry import signed_distance
+from mjlos.core.world import World
+from mjlos.experiments.metrics import derived_columns, los_clear
+from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.scenarios import KINDS, NOISE_STD, NoisyPolicy, Scene, noise_buffer, scenario
+from mjlos.experiments.study import Job, RunOptions, run, run_job
 
 FORWARD = MISSIONS["forward"]
 
@@ -101,7 +101,7 @@ def test_the_scene_reports_changes_only():
 def test_mujoco_places_what_moves_and_the_ray_sees_it():
     """The mocap bodies follow the scene, and after the occluder appears mj_ray agrees with
     the exact test on the set present then."""
-    from mjlos.sim import LOSPhysics
+    from mjlos.sim.physics import LOSPhysics
 
     w, _ = scenario("moving_obstacles", "sparse", 5, FORWARD)
     ph = LOSPhysics.from_world(w, "kinematic")
@@ -183,7 +183,7 @@ def test_soak_grid_runs_every_preset_and_kind_on_the_seeds(tmp_path, capsys):
 def test_a_study_of_a_world_that_changes_resumes(tmp_path):
     """A row's keys are those of the scenario as given, not of the world the occluder's
     appearance realised, so a rerun of a ``sudden_occluder`` study reuses the finished row."""
-    from mjlos.study import run_study
+    from mjlos.experiments.study import run_study
 
     opts = RunOptions(fidelity="rollout", config=FORWARD.config(), max_steps=300)
 
@@ -202,10 +202,9 @@ def test_the_task_observation_follows_the_obstacles_that_appear():
     """Once the sudden occluder stands between the vehicles, the task's observed Φ̄ and nearest
     obstacles are those of the current set (an assessor of it says so), not of the world at
     t = 0; a reset goes back to the world's."""
+    from mjlos.core.los import Assessor
     from mjlos.tasks import make_environment
     from mjlos.tasks.plants import TaskPlant
-
-    from mjlos.los import Assessor
 
     w, _ = scenario("sudden_occluder", "dense", 0, FORWARD)
     cfg = FORWARD.config()

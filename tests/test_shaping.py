@@ -1,4 +1,4 @@
-"""The UAV's shaped commands (spec §7, issues 15 and 22): the projection onto a ball and
+"""The UAV's shaped commands (spec §7.8, issues 15 and 22): the projection onto a ball and
 half-spaces, the jerk- and acceleration-bounded command that keeps the barrier, and the bounds
 on every step of closed-loop episodes."""
 
@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from mjlos.avoidance import _ball_and_halfspaces, shape_command
-from mjlos.config import ControllerConfig
-from mjlos.episode import rollout
-from mjlos.geometry import Cylinders, cylinder_normal, cylinder_sdf
-from mjlos.missions import get_mission
+from mjlos.core.avoidance import _ball_and_halfspaces, shape_command
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import Cylinders, cylinder_normal, cylinder_sdf
+from mjlos.experiments.episode import rollout
+from mjlos.experiments.missions import get_mission
 
 DT = 0.1
 

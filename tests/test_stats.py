@@ -1,4 +1,4 @@
-"""The confidence intervals of mjlos.stats against published values and their defining properties."""
+"""The confidence intervals of mjlos.experiments.stats against published values and their defining properties."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mjlos.errors import InputError
-from mjlos.stats import (
+from mjlos.experiments.stats import (
     mean_ci,
     normal_quantile,
     paired_mean_ci,

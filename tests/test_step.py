@@ -9,12 +9,12 @@ import sys
 import numpy as np
 import pytest
 
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
-from mjlos.diagnostics import DIAGNOSTICS
-from mjlos.episode import rollout
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
+from mjlos.core.diagnostics import DIAGNOSTICS
+from mjlos.core.jit import exp_fast, njit
 from mjlos.errors import InputError
-from mjlos.jit import exp_fast, njit
+from mjlos.experiments.episode import rollout
 
 
 def test_fallback_hysteresis_sequence_and_reset(dense0):
@@ -124,7 +124,7 @@ def test_deterministic_bit_for_bit(dense0):
 _INTERPRETED = """
 import json, sys, numpy as np
 from mjlos import Controller, ControllerConfig, sample_world
-from mjlos.jit import JIT_DISABLED
+from mjlos.core.jit import JIT_DISABLED
 assert JIT_DISABLED
 states = np.array(json.loads(sys.stdin.read()))
 ctl = Controller.from_world(sample_world("dense", 0), ControllerConfig(**{cfg}))

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 from dm_env import test_utils
 from gymnasium.utils.env_checker import check_env
-from mjlos.tasks import gym as mjlos_gym
-from mjlos.tasks.plants import TaskPlant
 
 from mjlos import tasks
-from mjlos.controller import Controller
-from mjlos.episode import run_episode
+from mjlos.core.controller import Controller
+from mjlos.core.geometry import Cylinders
+from mjlos.core.world import sample_world
 from mjlos.errors import InputError
-from mjlos.geometry import Cylinders
-from mjlos.study import RunOptions, run
-from mjlos.world import sample_world
+from mjlos.experiments.episode import run_episode
+from mjlos.experiments.study import RunOptions, run
+from mjlos.tasks import gym as mjlos_gym
+from mjlos.tasks.plants import TaskPlant
 
 SHORT = 25  # steps per episode in the conformance runs, so that episodes also end
 
@@ -133,9 +133,9 @@ def test_gymnasium_view_passes_the_checker(gym_id):
 
 
 def test_nearest_obstacles_observation_matches_geometry():
-    """The k-nearest rows equal a brute-force sort by mjlos.geometry's distances."""
-    from mjlos.geometry import planar_signed_distance, signed_distance
-    from mjlos.world import WorldConfig, sample_world
+    """The k-nearest rows equal a brute-force sort by mjlos.core.geometry's distances."""
+    from mjlos.core.geometry import planar_signed_distance, signed_distance
+    from mjlos.core.world import WorldConfig, sample_world
 
     w = sample_world(WorldConfig(n_obstacles=30, n_elevated=4), 0)
     env = tasks.make_environment(w, "kinematic")
@@ -286,7 +286,7 @@ def _obstacle_xy(env):
 
 
 def test_a_new_world_per_episode_is_selected_by_the_reset_seed():
-    from mjlos.geometry import segment_intersects
+    from mjlos.core.geometry import segment_intersects
 
     env = _gym("recon_dense_kinematic", new_world_per_episode=True, max_steps=3)
     worlds = {}

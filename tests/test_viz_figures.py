@@ -7,10 +7,10 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.patches import Circle
-from mjlos.tools import figure as figure_tool
 
+from mjlos.core.world import sample_world
+from mjlos.tools import figure as figure_tool
 from mjlos.viz import demo, figures
-from mjlos.world import sample_world
 
 
 @pytest.fixture(scope="module")
@@ -139,6 +139,7 @@ def test_figure_cli(world, arrays, tmp_path, kind):
 def test_mjlos_eigen_plot_draws_fig6(tmp_path):
     """``mjlos eigen --plot FILE``: Fig. 6, a non-trivial image."""
     import imageio.v2 as iio
+
     from mjlos.tools import eigen
 
     out = tmp_path / "fig6.png"

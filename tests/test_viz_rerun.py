@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+
+from mjlos.core.world import sample_world
 from mjlos.tools import replay
 from mjlos.tools import run as run_tool
-
 from mjlos.viz import demo, rerun_log
 from mjlos.viz.rerun_log import RunLogger
-from mjlos.world import sample_world
 
 ENTITIES = {
     "/world/obstacles", "/world/ground", "/world/uav", "/world/ugv", "/world/uav/hull",

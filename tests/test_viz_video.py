@@ -9,15 +9,15 @@ import imageio.v2 as iio
 import mujoco
 import numpy as np
 import pytest
+
+from mjlos.core.world import sample_world
+from mjlos.experiments.episode import ScriptedPolicy, run_episode
+from mjlos.sim import mjcf
+from mjlos.sim.physics import LOSPhysics
 from mjlos.tasks.plants import PhysicsPlant
 from mjlos.tools import video as video_tool
-
-from mjlos import mjcf
-from mjlos.episode import ScriptedPolicy, run_episode
-from mjlos.sim import LOSPhysics
 from mjlos.viz import demo, video
 from mjlos.viz.rundir import load_run
-from mjlos.world import sample_world
 
 FAST = {"shadows": False, "width": 320, "height": 240}
 
@@ -139,7 +139,7 @@ def test_live_recorder_one_frame_per_step(tmp_path):
 
 def test_render_a_qpos_sequence(blocking_run, tmp_path):
     """A physics and a qpos sequence, no run directory: one frame per stride, the physics untouched."""
-    from mjlos.sim import LOSPhysics
+    from mjlos.sim.physics import LOSPhysics
 
     run = load_run(blocking_run)
     physics = LOSPhysics.from_world(run.world, "kinematic")
@@ -158,7 +158,7 @@ def test_render_a_qpos_sequence(blocking_run, tmp_path):
 def test_draw_los_into_a_scene():
     """The segment reaches any MjvScene: a chain of capsules from the UAV to the rover, in the
     verdict's colour; ``radius_m`` thick where the scene has no camera (a viewer's user_scn)."""
-    from mjlos import mjcf
+    from mjlos.sim import mjcf
 
     world = demo.blocking_world()
     model = mujoco.MjModel.from_xml_string(mjcf.to_xml(world))

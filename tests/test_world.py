@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from mjlos.core.geometry import planar_signed_distance, signed_distance
+from mjlos.core.world import PRESETS, World, WorldConfig, sample_world
 from mjlos.errors import InputError
-from mjlos.geometry import planar_signed_distance, signed_distance
-from mjlos.world import PRESETS, World, WorldConfig, sample_world
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))

@@ -26,17 +26,17 @@ import sys
 import time
 
 import numpy as np
-from mjlos.baselines.common import LOSPredictor
-from mjlos.tools.common import ascii_int
 
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller
-from mjlos.diagnostics import DIAGNOSTICS
-from mjlos.episode import rollout, run_episode
+from mjlos.baselines.common import LOSPredictor
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
+from mjlos.core.diagnostics import DIAGNOSTICS
+from mjlos.core.step import controller_step
+from mjlos.core.world import WorldConfig, sample_world
 from mjlos.errors import InputError
-from mjlos.methods import make_policy
-from mjlos.step import controller_step
-from mjlos.world import WorldConfig, sample_world
+from mjlos.experiments.episode import rollout, run_episode
+from mjlos.experiments.methods import make_policy
+from mjlos.tools.common import ascii_int
 
 
 def replay_states(n: int, config: ControllerConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -155,10 +155,9 @@ def phi_pred_cost(x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarr
 
 def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
     """The same episode on the bare physics and through the task, alternated; fastest kept."""
+    from mjlos.sim.physics import LOSPhysics
     from mjlos.tasks import make_environment
     from mjlos.tasks.plants import PhysicsPlant, TaskPlant
-
-    from mjlos.sim import LOSPhysics
 
     cfg = ControllerConfig()
     plants = {
@@ -186,7 +185,7 @@ def _sweep_bench(args) -> int:
     import importlib.util
     import tempfile
 
-    from mjlos.compare import Sweep, throughput
+    from mjlos.experiments.compare import Sweep, throughput
 
     if args.sweep < 1 or args.repeat < 1:
         raise InputError(f"--sweep >= 1 and --repeat >= 1 expected, got {args.sweep}/{args.repeat}")

@@ -7,11 +7,11 @@ import dataclasses
 import json
 
 from mjlos import checks
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.methods import METHODS
-from mjlos.missions import MISSIONS, Mission, get_mission
-from mjlos.study import parse_seeds
-from mjlos.world import PRESETS
+from mjlos.experiments.methods import METHODS
+from mjlos.experiments.missions import MISSIONS, Mission, get_mission
+from mjlos.experiments.study import parse_seeds
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
 COLUMNS = (

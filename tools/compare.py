@@ -27,16 +27,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mjlos.tools.common import ascii_int, parse_seeds
-
-from mjlos.backends import BACKENDS, check_backend
-from mjlos.compare import Sweep, run_sweep, seed_span, summary_markdown
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.methods import METHODS
-from mjlos.missions import MISSIONS, get_mission
-from mjlos.scenarios import KINDS
-from mjlos.study import FIDELITIES
-from mjlos.world import PRESETS
+from mjlos.experiments.backends import BACKENDS, check_backend
+from mjlos.experiments.compare import Sweep, run_sweep, seed_span, summary_markdown
+from mjlos.experiments.methods import METHODS
+from mjlos.experiments.missions import MISSIONS, get_mission
+from mjlos.experiments.scenarios import KINDS
+from mjlos.experiments.study import FIDELITIES
+from mjlos.tools.common import ascii_int, parse_seeds
 
 MAX_RUNS = 1_000_000  # (method, seed) pairs in one sweep
 
@@ -70,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
-    """The options, checked; ``args.sweep`` (a :class:`~mjlos.compare.Sweep`) and ``args.out``
+    """The options, checked; ``args.sweep`` (a :class:`~mjlos.experiments.compare.Sweep`) and ``args.out``
     (with its default) filled in. Nothing is run or written."""
     args = build_parser().parse_args(argv)
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())

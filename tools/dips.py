@@ -1,7 +1,7 @@
 """``mjlos dips``: why the UAV's lead dips under half its target (issue 22).
 
 Runs the proposed controller on the seeds and names the cause of every cruise stretch with a
-lead under half the target (:mod:`mjlos.dips`): the mission's start, a blocked link, the rover
+lead under half the target (:mod:`mjlos.experiments.dips`): the mission's start, a blocked link, the rover
 turning, a short spot chosen because no spot at half the lead could see the rover (now, or
 over the next 3 s), or chosen although one could, and the UAV catching up with a spot that
 moved ahead. Prints one row per cause: stretches, steps and their share of all cruise steps;
@@ -13,14 +13,13 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
-from mjlos.tools.common import ascii_int, parse_seeds
-
-from mjlos.backends import imap_unordered
-from mjlos.dips import CAUSES, classify_dips
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.missions import MISSIONS, get_mission
-from mjlos.study import FIDELITIES, Job, RunOptions, fidelity_config, run, vehicle_sizes
-from mjlos.world import PRESETS
+from mjlos.experiments.backends import imap_unordered
+from mjlos.experiments.dips import CAUSES, classify_dips
+from mjlos.experiments.missions import MISSIONS, get_mission
+from mjlos.experiments.study import FIDELITIES, Job, RunOptions, fidelity_config, run, vehicle_sizes
+from mjlos.tools.common import ascii_int, parse_seeds
 
 
 def _one(job: Job) -> tuple[int, int, list[dict]]:

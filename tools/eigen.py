@@ -7,9 +7,9 @@ import json
 
 import numpy as np
 
-from mjlos.config import TABLE2_ANCHORS, ControllerConfig
+from mjlos.core.config import TABLE2_ANCHORS, ControllerConfig
+from mjlos.core.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eigenvalues
 from mjlos.errors import InputError
-from mjlos.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eigenvalues
 
 NAMES = ("lambda_u1", "lambda_u2", "lambda_u3", "lambda_v1", "lambda_v2")
 

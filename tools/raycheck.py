@@ -12,15 +12,15 @@ import argparse
 import json
 
 import numpy as np
-from mjlos.tools.common import int_option
 
 from mjlos import checks
-from mjlos.config import ControllerConfig
+from mjlos.core.config import ControllerConfig
+from mjlos.core.geometry import segment_clearance, segment_intersects, signed_distance
+from mjlos.core.los import assess_los
+from mjlos.core.world import WorldConfig, sample_world
 from mjlos.errors import InputError
-from mjlos.geometry import segment_clearance, segment_intersects, signed_distance
-from mjlos.los import assess_los
-from mjlos.sim import LOSPhysics
-from mjlos.world import WorldConfig, sample_world
+from mjlos.sim.physics import LOSPhysics
+from mjlos.tools.common import int_option
 
 
 def random_segments(world, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

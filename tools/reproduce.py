@@ -3,7 +3,7 @@
 Each runs the paper's single-seed set-up (``--seed``, default 0: the paper's worlds are not
 published) and, with ``--seeds A-B``, the same over many seeds (mean with its 95 % t-interval,
 rates with Wilson intervals). Where the paper leaves the set-up open the choice made is printed
-with the table (``mjlos.reproduce.CHOICES``).
+with the table (``mjlos.experiments.reproduce.CHOICES``).
 
 - table1: velocity modulation at the turning points (peaks of angular deviation between the field
   and the command), UAV and UGV, in the efficacy set-up (10 / 8 m/s, centroid reference).
@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import argparse
 
-from mjlos.tools.common import ascii_int, dump_json, parse_seeds
-
-from mjlos import reproduce as rp
-from mjlos.backends import BACKENDS, check_backend
-from mjlos.compare import fmt_rate
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.study import FIDELITIES
-from mjlos.world import PRESETS
+from mjlos.experiments import reproduce as rp
+from mjlos.experiments.backends import BACKENDS, check_backend
+from mjlos.experiments.compare import fmt_rate
+from mjlos.experiments.study import FIDELITIES
+from mjlos.tools.common import ascii_int, dump_json, parse_seeds
 
 MAX_SEEDS = 100_000
 WHAT = ("table1", "table2", "table4", "table5", "fig6")
@@ -179,7 +178,10 @@ def main(argv: list[str] | None = None) -> int:
     elif args.what == "table5":
         r = rp.table5(args.seed, seeds, args.preset, args.repeat)
     else:
-        r = rp.fig6(args.out or "runs/fig6.png", args.seed, seeds, args.preset)
+        from mjlos.viz.figures import eigen_figure, save_figure  # matplotlib only here
+
+        r = rp.fig6(args.seed, seeds, args.preset)
+        r["path"] = str(save_figure(eigen_figure(r.pop("arrays")), args.out or "runs/fig6.png"))
     if args.json:
         print(dump_json(r))
         return 0

@@ -16,6 +16,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mjlos import checks
+from mjlos.core.world import World
+from mjlos.errors import InputError
+from mjlos.experiments.scenarios import KINDS, scenario, scenario_noise
+from mjlos.experiments.study import (
+    FIDELITIES,
+    RunOptions,
+    default_folder,
+    output_clash,
+    run,
+    run_study,
+    save,
+)
+from mjlos.io import check_output, ensure_writable_dir
 from mjlos.tools.common import (
     add_episode_args,
     ascii_int,
@@ -27,20 +41,6 @@ from mjlos.tools.common import (
     print_metrics,
     row,
     summary_line,
-)
-
-from mjlos import checks
-from mjlos.errors import InputError
-from mjlos.io import check_output, ensure_writable_dir
-from mjlos.scenarios import KINDS, scenario, scenario_noise
-from mjlos.study import (
-    FIDELITIES,
-    RunOptions,
-    default_folder,
-    output_clash,
-    run,
-    run_study,
-    save,
 )
 from mjlos.viz.rerun_log import (
     RunLogger,
@@ -54,7 +54,6 @@ from mjlos.viz.rerun_log import (
 )
 from mjlos.viz.rundir import load_run, run_files
 from mjlos.viz.video import CAMERAS, VideoConfig, render_run
-from mjlos.world import World
 
 KEYS = (
     "steps", "reached", "collisions", "collisions_contact", "los_fraction_ray", "los_fraction_exact",
@@ -101,7 +100,7 @@ def parse(
     argv: list[str] | None = None, prog: str = "mjlos run", fidelity: str = "kinematic"
 ) -> argparse.Namespace:
     """The options, checked, without running anything: adds ``mission``, ``options`` (the
-    :class:`~mjlos.study.RunOptions`) and ``seed_list`` (lazy; ``None`` for one episode).
+    :class:`~mjlos.experiments.study.RunOptions`) and ``seed_list`` (lazy; ``None`` for one episode).
     Raises :class:`InputError` (or argparse's ``SystemExit(2)``)."""
     args = build_parser(prog, fidelity).parse_args(argv)
     check_episode_args(args)

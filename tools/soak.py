@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from mjlos import checks
+from mjlos.core.world import PRESETS, sample_world
 from mjlos.errors import InputError
+from mjlos.experiments.journal import Journal
+from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.scenarios import KINDS
+from mjlos.experiments.study import Job, RunOptions, parse_seeds, run_jobs
 from mjlos.io import ensure_writable_dir
-from mjlos.journal import Journal
-from mjlos.missions import MISSIONS
-from mjlos.scenarios import KINDS
-from mjlos.study import Job, RunOptions, parse_seeds, run_jobs
-from mjlos.world import PRESETS, sample_world
 
 
 def _positive(text: str, option: str) -> int:

@@ -11,12 +11,12 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from mjlos.tools.common import ascii_int, parse_seeds
 
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.missions import Mission
-from mjlos.study import FIDELITIES, Job, RunOptions, run_jobs
-from mjlos.world import PRESETS
+from mjlos.experiments.missions import Mission
+from mjlos.experiments.study import FIDELITIES, Job, RunOptions, run_jobs
+from mjlos.tools.common import ascii_int, parse_seeds
 
 
 def _floats(text: str, option: str) -> list[float]:

@@ -5,7 +5,7 @@ final error, largest tilt), and a ramp: from rest to 2.5 m/s at 4 m/s², then a 
 same rate, the tracking error at the end of every 0.1 s period. The dynamic quadrotor is shown
 with today's cascade and with the pre-issue-15 P loop (``legacy``). The rover: its mean velocity
 at a constant command (straight ahead, 100° to its heading), a 1.5 m/s step and a 2 m/s ramp
-with a turn at 2 m/s². (``mjlos.responses`` measures them.)
+with a turn at 2 m/s². (``mjlos.sim.responses`` measures them.)
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from mjlos.mjcf import FIDELITIES
-from mjlos.responses import quadrotor_ramp, quadrotor_step, rover_ramp, rover_step
-from mjlos.vehicles import LEGACY_QUADROTOR
+from mjlos.sim.mjcf import FIDELITIES
+from mjlos.sim.responses import quadrotor_ramp, quadrotor_step, rover_ramp, rover_step
+from mjlos.sim.vehicles import LEGACY_QUADROTOR
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:

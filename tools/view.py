@@ -20,10 +20,9 @@ import os
 import sys
 from pathlib import Path
 
-from mjlos.tools.common import ascii_int
-
 from mjlos.errors import InputError
-from mjlos.methods import METHODS, make_policy, method_config
+from mjlos.experiments.methods import METHODS, make_policy, method_config
+from mjlos.tools.common import ascii_int
 
 DEFAULT_TASK = "recon_dense_kinematic"
 XVFB_HINT = 'xvfb-run -s "-screen 0 1280x720x24" mjlos view'
@@ -129,9 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         return _web(args)
     _use_glfw()
     from dm_control.viewer import application
+
     from mjlos.tasks import load
     from mjlos.tasks.plants import ControllerPolicy
-
     from mjlos.viz.video import draw_los
 
     cfg = method_config(args.method)

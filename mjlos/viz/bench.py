@@ -49,9 +49,9 @@ def bench_video(
 def _episode(world, steps: int, logger=None, fidelity: str = "kinematic") -> float:
     """Wall time of an episode through the one loop on the bare physics (``steps`` control
     steps), optionally logging every step to ``logger``."""
-    from mjlos.controller import Controller
-    from mjlos.episode import run_episode
-    from mjlos.sim import LOSPhysics
+    from mjlos.core.controller import Controller
+    from mjlos.experiments.episode import run_episode
+    from mjlos.sim.physics import LOSPhysics
     from mjlos.tasks.plants import PhysicsPlant
 
     plant = PhysicsPlant(LOSPhysics.from_world(world, fidelity), 0.1)
@@ -102,7 +102,7 @@ def bench_run_save(world, fidelity: str = "kinematic", repeats: int = 3) -> dict
     recording written after it (load, pose, send, write)."""
     import rerun as rr
 
-    from mjlos.study import RunOptions, run, save
+    from mjlos.experiments.study import RunOptions, run, save
     from mjlos.viz.rerun_log import blueprint, replay_run
     from mjlos.viz.rundir import load_run
 
@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=40, help="frames per video measurement")
     p.add_argument("--steps", type=int, default=462, help="episode steps for the Rerun overhead")
     args = p.parse_args(argv)
-    from mjlos.world import sample_world
+    from mjlos.core.world import sample_world
 
     world = sample_world("dense", 0)
     print("replay of a 600-step run into .rrd (load, pose, send, write; best of 3):")

@@ -1,6 +1,6 @@
 """Run directories made here, for the viz tests, the benchmark and the docs' pictures.
 
-``simulate`` steps :class:`mjlos.sim.LOSPhysics` under a policy and records every column the viz
+``simulate`` steps :class:`mjlos.sim.physics.LOSPhysics` under a policy and records every column the viz
 tools read, ``qpos`` included (the data contract of :mod:`mjlos.viz.rundir`); ``straight_run``
 makes one without MuJoCo. ``write_run`` writes the four files of a run directory.
 """
@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mjlos.diagnostics import DIAGNOSTICS
-from mjlos.episode import ScriptedPolicy, run_episode
-from mjlos.geometry import planar_signed_distance, signed_distance
-from mjlos.metrics import derived_columns
-from mjlos.world import World
+from mjlos.core.diagnostics import DIAGNOSTICS
+from mjlos.core.geometry import planar_signed_distance, signed_distance
+from mjlos.core.world import World
+from mjlos.experiments.episode import ScriptedPolicy, run_episode
+from mjlos.experiments.metrics import derived_columns
 
 __all__ = [
     "ConstantPolicy",
@@ -42,7 +42,7 @@ def blocking_world() -> World:
     """A 50 m scene with one tall cylinder (centre (15, 15), radius 3 m, 30 m high) and the rover
     parked at (5, 5): a UAV flying from (5, 25, 15) towards (25, 25, 15) sees it clear at first,
     then through the cylinder (blocked from x ≈ 17 m on)."""
-    from mjlos.geometry import Cylinders
+    from mjlos.core.geometry import Cylinders
 
     cyl = Cylinders(np.array([[15.0, 15.0, 0.0]]), np.array([3.0]), np.array([30.0]))
     return World(
@@ -98,12 +98,12 @@ def simulate(
     once both vehicles are within ``goal_tol`` m of their goals; ``None``: never stop); returns
     (the ``trajectory.npz`` columns, T rows, and the MJCF).
 
-    ``controller`` (an :class:`mjlos.controller.Controller`) supplies the commands and the LOS
+    ``controller`` (an :class:`mjlos.core.controller.Controller`) supplies the commands and the LOS
     diagnostics; otherwise ``policy`` (default :class:`PursuitPolicy`) does, and only the commands
     of the diagnostic columns are kept.
     """
-    from mjlos import mjcf
-    from mjlos.sim import LOSPhysics
+    from mjlos.sim import mjcf
+    from mjlos.sim.physics import LOSPhysics
     from mjlos.tasks.plants import PhysicsPlant
 
     xml = mjcf.to_xml(world, fidelity)

@@ -25,10 +25,10 @@ from pathlib import Path
 import imageio.v2 as iio
 import numpy as np
 
-from mjlos.config import ControllerConfig
-from mjlos.missions import MISSIONS
-from mjlos.scenarios import scenario
-from mjlos.study import RunOptions, run, save
+from mjlos.core.config import ControllerConfig
+from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.scenarios import scenario
+from mjlos.experiments.study import RunOptions, run, save
 from mjlos.viz import figures
 from mjlos.viz.rundir import load_run
 from mjlos.viz.video import VideoConfig, frame_at

@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from mjlos.errors import InputError
+from mjlos.experiments.metrics import angular_deviation, turning_points
 from mjlos.viz.rundir import check_arrays, los_verdict
 
 __all__ = [
@@ -52,59 +53,14 @@ def los_lost_spans(clear: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
 
-def angular_deviation(a: Mapping[str, np.ndarray], vehicle: str = "u") -> np.ndarray:
-    """Angle (T,) in degrees: between the nominal field ``f`` and the command ``v`` where both are
-    recorded (the modulation's deviation, Table 1), else the path's turning angle per step."""
-    f, v = a.get(f"f_{vehicle}"), a.get(f"v_{vehicle}")
-    if f is not None and v is not None:
-        num = np.sum(f * v, axis=1)
-        den = np.linalg.norm(f, axis=1) * np.linalg.norm(v, axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ang = np.degrees(np.arccos(np.clip(num / den, -1.0, 1.0)))
-        return np.nan_to_num(ang)
-    x = np.asarray(a[f"x_{vehicle}"], dtype=float)
-    d = np.diff(x, axis=0)
-    h = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    moving = np.hypot(d[:, 0], d[:, 1]) > 1e-3
-    turn = np.zeros(len(x))
-    if len(d) > 1:
-        step = np.abs(np.diff(h)) * (moving[1:] & moving[:-1])
-        turn[1:-1] = np.degrees(step)
-    return turn
-
-
-def turning_points(
-    a: Mapping[str, np.ndarray], vehicle: str = "u", n: int = 6, min_separation: int = 15
-) -> np.ndarray:
-    """Rows of the ``n`` largest peaks of :func:`angular_deviation` (smoothed over 5 steps), at
-    least ``min_separation`` rows apart, in time order (the paper's Turn 1–6)."""
-    dev = angular_deviation(a, vehicle)
-    if len(dev) < 3 or n <= 0:
-        return np.zeros(0, dtype=int)
-    k = np.ones(5) / 5
-    s = np.convolve(dev, k, mode="same")
-    peaks = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] > s[2:])) + 1
-    peaks = peaks[s[peaks] > max(1e-6, 0.05 * s.max())]
-    # move each peak of the smoothed curve to the largest raw deviation within the window
-    lo = np.maximum(peaks - 2, 0)
-    peaks = np.unique([a + int(np.argmax(dev[a : p + 3])) for a, p in zip(lo, peaks)]).astype(int)
-    chosen: list[int] = []
-    for p in peaks[np.argsort(-s[peaks], kind="stable")]:
-        if all(abs(p - c) >= min_separation for c in chosen):
-            chosen.append(int(p))
-        if len(chosen) == n:
-            break
-    return np.array(sorted(chosen), dtype=int)
-
-
 def eigen_curves(phi_bar: np.ndarray, config=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The eigenvalue schedule of the core: ``(λ(Φ̄) (n, 5), anchors (M,), Table 2 (M, 5))``.
 
-    The one place this module touches :mod:`mjlos.modulation` (eq. 38 with the configured anchor
+    The one place this module touches :mod:`mjlos.core.modulation` (eq. 38 with the configured anchor
     designs); columns λ_u1 λ_u2 λ_u3 λ_v1 λ_v2.
     """
-    from mjlos import modulation
-    from mjlos.config import ControllerConfig
+    from mjlos.core import modulation
+    from mjlos.core.config import ControllerConfig
 
     cfg = config if config is not None else ControllerConfig()
     anchors = np.asarray(cfg.anchors, dtype=float)

@@ -13,8 +13,8 @@ import math
 import mujoco
 import numpy as np
 
-from mjlos import mjcf
 from mjlos.errors import InputError
+from mjlos.sim import mjcf
 
 __all__ = ["VehicleIds", "body_poses", "qpos_from_positions", "qpos_sequence", "rover_headings"]
 

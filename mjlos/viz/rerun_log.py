@@ -465,7 +465,7 @@ class RunLogger:
             self.flush()
 
     def on_step(self, dt: float):
-        """A callback for :func:`mjlos.episode.run_episode` (``on_step``) that logs every step:
+        """A callback for :func:`mjlos.experiments.episode.run_episode` (``on_step``) that logs every step:
         the positions, the policy's diagnostics the recording shows (commands, nominal fields,
         Φ, σ_blk, eigenvalues and bases, e_d, V, lead) and the plant's ray verdict."""
         fields = ("v_u", "v_v", "f_u", "f_v", "phi_los", "phi_bar", "sigma_blk",
@@ -685,14 +685,14 @@ def replay_run(
         run = load_run(run)
     a = dict(run.arrays)
     if "qpos" in a:
-        from mjlos import mjcf
+        from mjlos.sim import mjcf
         from mjlos.viz.poses import body_poses, qpos_sequence
 
         model = mjcf.vehicles_model(run.world, run.fidelity)  # attitudes need the vehicles only
         p = body_poses(model, qpos_sequence(model, a, 0.0))
         a["quat_u"], a["quat_v"] = p["quat_u"], p["quat_v"]
     else:
-        from mjlos.mjcf import start_yaw
+        from mjlos.sim.mjcf import start_yaw
         from mjlos.viz.poses import rover_headings
 
         yaw = rover_headings(a["x_v"], start_yaw(run.world))

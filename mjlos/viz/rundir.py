@@ -1,6 +1,6 @@
 """A finished run directory, read once and checked: the data contract of the viz tools.
 
-A run directory holds ``scenario.json`` (a :class:`~mjlos.world.World`), ``trajectory.npz`` (one
+A run directory holds ``scenario.json`` (a :class:`~mjlos.core.world.World`), ``trajectory.npz`` (one
 row per control step, the initial state included), ``metrics.json`` and, for MuJoCo runs,
 ``world.xml``. Only ``t``, ``x_u`` and ``x_v`` are required; every other column is optional and
 the viewers skip what is missing, so older run directories still work.
@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from numpy.lib.npyio import NpzFile
 
+from mjlos.core.world import World
 from mjlos.errors import InputError
-from mjlos.study import OUTPUT_FILES
-from mjlos.world import World
+from mjlos.experiments.study import OUTPUT_FILES
 
 __all__ = [
     "COLUMNS",
@@ -145,7 +145,7 @@ class RunDir:
         point vehicles drawn as the kinematic model's)."""
         if self.xml is not None:
             return self.xml
-        from mjlos import mjcf
+        from mjlos.sim import mjcf
 
         return mjcf.to_xml(self.world, "kinematic" if self.fidelity == "rollout" else self.fidelity)
 

@@ -27,12 +27,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjlos import gl, mjcf
+from mjlos.core.world import PARK
 from mjlos.errors import InputError
 from mjlos.io import atomic_output, atomic_write_bytes
+from mjlos.sim import gl, mjcf
 from mjlos.viz.poses import VehicleIds, qpos_sequence
 from mjlos.viz.rundir import RunDir, load_run, los_verdict
-from mjlos.world import PARK
 
 __all__ = [
     "BLOCKED_RGBA",

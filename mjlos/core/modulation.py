@@ -13,9 +13,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from mjlos.config import TABLE2_ANCHORS, ControllerConfig
-from mjlos.jit import exp_fast, njit
-from mjlos.vec3 import cross, dot, scale, sub, unit
+from mjlos.core.config import TABLE2_ANCHORS, ControllerConfig
+from mjlos.core.jit import exp_fast, njit
+from mjlos.core.vec3 import cross, dot, scale, sub, unit
 
 __all__ = [
     "TABLE2_EIGENVALUES",

@@ -2,8 +2,8 @@
 
 Each ``tableN``/``fig6`` function runs the experiment on the paper's single-seed set-up (one
 world, ``seed``) and, given ``seeds``, on many; it returns plain dicts (the tool prints them).
-Every episode goes through :func:`mjlos.study.run`; Table 4 goes through the comparison sweep
-(:func:`mjlos.compare.run_sweep`).
+Every episode goes through :func:`mjlos.experiments.study.run`; Table 4 goes through the comparison sweep
+(:func:`mjlos.experiments.compare.run_sweep`).
 
 Where the paper leaves its set-up open, the choice made here is stated in the function's
 docstring and in :data:`CHOICES` (printed with each table).
@@ -16,13 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from mjlos import stats
-from mjlos.compare import Sweep, run_sweep, summarize
-from mjlos.config import TABLE2_ANCHORS, ControllerConfig
-from mjlos.methods import METHODS
-from mjlos.missions import MISSIONS, Mission
-from mjlos.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eigenvalues
-from mjlos.study import RunOptions, run
+from mjlos.core.config import TABLE2_ANCHORS, ControllerConfig
+from mjlos.core.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eigenvalues
+from mjlos.experiments import stats
+from mjlos.experiments.compare import Sweep, run_sweep, summarize
+from mjlos.experiments.methods import METHODS
+from mjlos.experiments.metrics import angular_deviation, turning_points
+from mjlos.experiments.missions import MISSIONS, Mission
+from mjlos.experiments.study import RunOptions, run
 
 __all__ = [
     "CHOICES",
@@ -102,13 +103,11 @@ def turns_of(traj, vehicle: str, n: int = 6) -> list[dict]:
     A turning point is one of the ``n`` largest peaks of the angular deviation between the
     vehicle's field ``f_k`` (before modulation) and its command ``v_k`` (after the LOS and
     obstacle modulations and the saturation), smoothed over 5 steps, at least 15 steps apart
-    (:func:`mjlos.viz.figures.turning_points`). At each: the step, the position, ``v_init =
+    (:func:`mjlos.experiments.metrics.turning_points`). At each: the step, the position, ``v_init =
     ‖f_k‖``, ``v_mod = ‖v_k‖``, the signed change ``(v_mod − v_init)/v_init`` (the paper prints
     its magnitude as "reduction"), the deviation angle, and ``‖M_k^LOS f_k‖/‖f_k‖``, the share
     of the change made by the LOS modulation alone.
     """
-    from mjlos.viz.figures import angular_deviation, turning_points  # matplotlib only here
-
     a = {f"{k}_{vehicle}": getattr(traj, f"{k}_{vehicle}") for k in ("f", "v", "m")}
     a[f"x_{vehicle}"] = getattr(traj, f"x_{vehicle}")
     rows = []
@@ -280,11 +279,10 @@ def table5(seed: int = 0, seeds=None, preset: str = "dense", repeat: int = 3) ->
 
 
 # --- Fig. 6 -------------------------------------------------------------------------------------
-def fig6(path: str | Path, seed: int = 0, seeds=None, preset: str = "dense") -> dict:
-    """The eigenvalues against Φ̄ (eq. 38) with Table 2 as markers and the closed-loop steps of
-    the seed (or of every seed of ``seeds``) over them (:func:`mjlos.viz.figures.eigen_figure`)."""
-    from mjlos.viz.figures import eigen_figure, save_figure  # matplotlib only here
-
+def fig6(seed: int = 0, seeds=None, preset: str = "dense") -> dict:
+    """Fig. 6's data: the closed-loop steps (``phi_bar``, ``eig_u``, ``eig_v``) of the seed (or of
+    every seed of ``seeds``), to be drawn over eq. 38 with Table 2 as markers
+    (:func:`mjlos.viz.figures.eigen_figure`; ``mjlos reproduce fig6`` draws it)."""
     mission = MISSIONS["forward"]
     opts = RunOptions(fidelity="rollout", config=mission.config())
     cols: dict = {"phi_bar": [], "eig_u": [], "eig_v": []}
@@ -293,6 +291,5 @@ def fig6(path: str | Path, seed: int = 0, seeds=None, preset: str = "dense") -> 
         for k in cols:
             cols[k].append(getattr(tr, k))
     arrays = {k: np.concatenate(v) for k, v in cols.items()}
-    written = save_figure(eigen_figure(arrays), path)
-    return {"path": str(written), "steps": len(arrays["phi_bar"]),
+    return {"arrays": arrays, "steps": len(arrays["phi_bar"]),
             "phi_bar_max": float(arrays["phi_bar"].max()), "table2": table2()["max_abs_diff"]}  # fmt: skip

@@ -1,4 +1,4 @@
-"""Named missions: how far ahead the UAV scouts, how high, and where it starts (spec §7).
+"""Named missions: how far ahead the UAV scouts, how high, and where it starts (spec §7.4).
 
 A mission fixes the target horizontal lead ``ℓ``, the cruise altitude ``z`` (so the distance
 setpoint is ``d_d = hypot(ℓ, z)``) and the UAV's initial forward offset, for both the world
@@ -13,9 +13,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from mjlos.config import ControllerConfig
+from mjlos.core.config import ControllerConfig
+from mjlos.core.world import World, sample_world
 from mjlos.errors import InputError
-from mjlos.world import World, sample_world
 
 __all__ = ["MISSIONS", "Mission", "get_mission"]
 

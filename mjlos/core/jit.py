@@ -27,7 +27,7 @@ JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 
 
 def _numba_cache_dir() -> None:
-    """Keep numba's on-disk cache in a folder named by a hash of mjlos's own sources.
+    """Keep numba's on-disk cache in a folder named by a hash of mjlos's compiled sources.
 
     Numba checks a cached function against its own file only, not against the functions it
     inlined from other files; keying the folder on every source file means an edit anywhere
@@ -36,9 +36,9 @@ def _numba_cache_dir() -> None:
     """
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
-    root = Path(__file__).resolve().parent
+    pkg = Path(__file__).resolve().parents[1]  # mjlos/: its compiled code is in core/, sim/
     h = hashlib.sha256()
-    for d in (root, root.parent / "baselines"):
+    for d in (pkg / "core", pkg / "sim", pkg / "baselines", pkg.parent / "baselines"):
         for f in sorted(d.glob("*.py")) if d.is_dir() else ():
             h.update(f.name.encode() + f.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")

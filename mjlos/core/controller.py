@@ -1,8 +1,8 @@
 """The LOS-maintaining modulation controller (Algorithm 1 with the spec §7 additions) as a policy.
 
 ``Controller.step(x_u, x_v)`` returns the UAV and UGV velocity commands and a
-:class:`~mjlos.diagnostics.Diagnostics` view. The work is one compiled function,
-:func:`mjlos.step.controller_step`; ``NUMBA_DISABLE_JIT=1`` runs the same code as plain Python.
+:class:`~mjlos.core.diagnostics.Diagnostics` view. The work is one compiled function,
+:func:`mjlos.core.step.controller_step`; ``NUMBA_DISABLE_JIT=1`` runs the same code as plain Python.
 """
 
 from __future__ import annotations
@@ -12,22 +12,22 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mjlos.config import ControllerConfig
-from mjlos.diagnostics import (
+from mjlos.core.config import ControllerConfig
+from mjlos.core.diagnostics import (
     DIAGNOSTICS,
     Diagnostics,
     check_positions,
     raise_for_status,
     vector3,
 )
+from mjlos.core.geometry import Cylinders, check_outside
+from mjlos.core.jit import pin, records
+from mjlos.core.los import controller_table
+from mjlos.core.modulation import anchor_table
+from mjlos.core.params import pack_params
+from mjlos.core.route import plan_route, route_clear
+from mjlos.core.step import STATE, controller_step
 from mjlos.errors import InputError
-from mjlos.geometry import Cylinders, check_outside
-from mjlos.jit import pin, records
-from mjlos.los import controller_table
-from mjlos.modulation import anchor_table
-from mjlos.params import pack_params
-from mjlos.route import plan_route, route_clear
-from mjlos.step import STATE, controller_step
 
 __all__ = ["ControlOutput", "Controller", "RecordBlock", "policy_inputs", "run_kernel"]
 
@@ -48,7 +48,7 @@ def _goal(g, name: str) -> np.ndarray:
 
 
 class RecordBlock:
-    """One-record slices of :data:`~mjlos.diagnostics.DIAGNOSTICS` for each step, handed out from
+    """One-record slices of :data:`~mjlos.core.diagnostics.DIAGNOSTICS` for each step, handed out from
     blocks (allocating a structured array costs more than a step); a slice stays valid."""
 
     def __init__(self, size: int = _BLOCK):
@@ -93,7 +93,7 @@ def run_kernel(kernel, x_u, x_v, args: tuple, out: np.ndarray, t0: float) -> Con
 def _check_cylinders(obstacles) -> None:
     if not isinstance(obstacles, Cylinders):
         raise InputError(
-            f"obstacles: expected mjlos.geometry.Cylinders, got {type(obstacles).__name__}"
+            f"obstacles: expected mjlos.core.geometry.Cylinders, got {type(obstacles).__name__}"
         )
 
 
@@ -186,12 +186,12 @@ class Controller:
 
     @property
     def route(self) -> np.ndarray | None:
-        """The rover's route ``(K, 3)`` (:mod:`mjlos.route`), planned at the first step after a
+        """The rover's route ``(K, 3)`` (:mod:`mjlos.core.route`), planned at the first step after a
         reset; None before that or with ``config.route`` off."""
         return self._route if len(self._route) else None
 
     def compiled_args(self) -> tuple:
-        """The arguments of :func:`~mjlos.step.controller_step` after the two positions and
+        """The arguments of :func:`~mjlos.core.step.controller_step` after the two positions and
         before the output record (to time or call the compiled step directly)."""
         return self._table, self._anchors, self._route, self._params, self._state
 
@@ -209,7 +209,7 @@ class Controller:
 
     @property
     def state(self) -> np.void:
-        """A copy of the state carried to the next step (a :data:`mjlos.step.STATE` record)."""
+        """A copy of the state carried to the next step (a :data:`mjlos.core.step.STATE` record)."""
         return self._state[0].copy()
 
     def step(self, x_u, x_v) -> ControlOutput:

@@ -1,7 +1,7 @@
 """The method registry: one name per policy the tools, studies and comparisons can run.
 
 ``METHODS[name]`` is a :class:`Method`; ``make_policy(name, world, config)`` builds its policy for
-a world. Every method starts from the same :class:`~mjlos.config.ControllerConfig` (the mission:
+a world. Every method starts from the same :class:`~mjlos.core.config.ControllerConfig` (the mission:
 speeds, control period, lead, altitude) and may change it (``Method.configure``); variants are
 registered with :func:`register`, not copied.
 """
@@ -12,8 +12,8 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from mjlos.config import PAPER_OVERRIDES, ControllerConfig
-from mjlos.controller import Controller
+from mjlos.core.config import PAPER_OVERRIDES, ControllerConfig
+from mjlos.core.controller import Controller
 from mjlos.errors import InputError
 
 __all__ = ["ABLATIONS", "METHODS", "Method", "make_policy", "method_config", "register"]
@@ -41,7 +41,7 @@ class Method:
         radius_v=0.0,
         height_v=0.0,
     ):
-        """The policy for ``world``; the vehicles' sizes as in :class:`~mjlos.controller.Controller`."""
+        """The policy for ``world``; the vehicles' sizes as in :class:`~mjlos.core.controller.Controller`."""
         cfg = self.configure(config)
         if self.build is None:
             return Controller.from_world(

@@ -16,8 +16,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from mjlos.core.world import PARK, World
 from mjlos.errors import InputError
-from mjlos.world import PARK, World
 
 __all__ = [
     "FIDELITIES",
@@ -42,7 +42,7 @@ GROUND = "ground"
 ROVER_YAW_JOINT = "rover/yaw"  # the kinematic rover's heading joint
 START_KEY = "start"  # keyframe of the start state
 USERDATA = 24  # mjData.userdata slots: the held command (5), a contact count (1), the onboard
-# controllers' setpoint memories (13 + 5; mjlos.sim)
+# controllers' setpoint memories (13 + 5; mjlos.sim.physics)
 CAMERAS = ("overview", "chase", "uav_view")
 PHYSICS_TIMESTEP = {"kinematic": 0.02, "dynamic": 0.01}  # s; control period Δt = 0.1 s
 
@@ -194,7 +194,7 @@ def _add_start_key(spec: mujoco.MjSpec, fidelity: str, yaw: float) -> None:
 
 
 class VehicleSizes(NamedTuple):
-    """How far each vehicle's collision geoms reach [m] (spec §7, vehicles have size)."""
+    """How far each vehicle's collision geoms reach [m] (spec §7.8, vehicles have size)."""
 
     radius_u: float  # the UAV's: a ball about its centre (it moves in 3D)
     radius_v: float  # the rover's: a horizontal radius about its ground point
@@ -248,5 +248,5 @@ def _upper_bound(m: mujoco.MjModel, g: int) -> float:
 
 
 def to_xml(world: World, fidelity: str = "kinematic") -> str:
-    """The exact MJCF text that :mod:`mjlos.sim` compiles for ``world``."""
+    """The exact MJCF text that :mod:`mjlos.sim.physics` compiles for ``world``."""
     return build_spec(world, fidelity).to_xml()

@@ -1,4 +1,4 @@
-"""Where the UAV scouts from: the viewpoint search of forward reconnaissance (spec §7).
+"""Where the UAV scouts from: the viewpoint search of forward reconnaissance (spec §7.5).
 
 The UAV's goal is a spot in the rover's heading frame (``t̂_v`` of eq. 3, ``n̂ = ẑ × t̂_v``):
 ``x^g_u = P x_v + a t̂_v + b n̂ + z ẑ``, with lead ``a``, lateral offset ``b`` and altitude ``z``.
@@ -29,17 +29,17 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import rover_avoidance
-from mjlos.fields import nominal_field
-from mjlos.geometry import (
+from mjlos.core.avoidance import rover_avoidance
+from mjlos.core.fields import nominal_field
+from mjlos.core.geometry import (
     cylinder_planar_sdf,
     cylinder_sdf,
     radial_gap,
     segment_meets,
     segment_xy_clearance,
 )
-from mjlos.jit import njit
-from mjlos.route import route_carrot
+from mjlos.core.jit import njit
+from mjlos.core.route import route_carrot
 
 __all__ = [
     "choose_viewpoint",
@@ -79,7 +79,7 @@ def near_table(x_v, tab, reach: float) -> np.ndarray:
 def predict_rover(x_v, goal_v, near, route, seg: int, p, out) -> None:
     """The rover's path ``out (K, 3)``: ``K`` steps of ``p.predict_dt`` seconds of its own field
     (eq. 1 at cruise speed towards its aim on the route, or the goal, made safe as the
-    controller makes it: :func:`~mjlos.avoidance.rover_avoidance`), from ``x_v``. The LOS terms
+    controller makes it: :func:`~mjlos.core.avoidance.rover_avoidance`), from ``x_v``. The LOS terms
     that would slow it are left out: a guide to where it goes, not how fast."""
     x = (x_v[0], x_v[1], 0.0)
     aim = (goal_v[0], goal_v[1], goal_v[2])
@@ -94,7 +94,7 @@ def predict_rover(x_v, goal_v, near, route, seg: int, p, out) -> None:
 @njit
 def link_clearance(a, b, near, pad: float) -> float:
     """The least horizontal clearance of the link ``[a, b]`` from the cylinders of ``near``
-    (:func:`~mjlos.geometry.segment_xy_clearance`, slabs grown by ``pad``)."""
+    (:func:`~mjlos.core.geometry.segment_xy_clearance`, slabs grown by ``pad``)."""
     c = math.inf
     for i in range(near.shape[1]):
         c = min(c, segment_xy_clearance(a, b, near, i, pad))

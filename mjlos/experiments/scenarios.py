@@ -22,10 +22,10 @@ import math
 import numpy as np
 
 from mjlos import checks
+from mjlos.core.geometry import Cylinders, signed_distance
+from mjlos.core.world import PARK, Motion, World
 from mjlos.errors import InputError
-from mjlos.geometry import Cylinders, signed_distance
-from mjlos.missions import Mission
-from mjlos.world import PARK, Motion, World
+from mjlos.experiments.missions import Mission
 
 __all__ = [
     "KINDS",
@@ -78,7 +78,7 @@ def scenario(kind: str, preset: str, seed: int, mission: Mission) -> tuple[World
     noise (std per axis, m). The same arguments always give the same world."""
     _check(kind)
     if kind == "elevated_occluders":
-        from mjlos.world import sample_world
+        from mjlos.core.world import sample_world
 
         w = sample_world(
             preset, seed, altitude=mission.altitude, uav_ahead=mission.start_ahead,

@@ -1,8 +1,8 @@
 """Comparisons of methods over many seeds: the library behind ``mjlos compare``.
 
 A :class:`Sweep` is every (method, seed) pair of one preset, mission, fidelity and episode
-limit. :func:`run_sweep` runs the pairs not yet done (each through :func:`mjlos.study.run_job`,
-the one place an episode is run) on a backend of :mod:`mjlos.backends`, appends every finished
+limit. :func:`run_sweep` runs the pairs not yet done (each through :func:`mjlos.experiments.study.run_job`,
+the one place an episode is run) on a backend of :mod:`mjlos.experiments.backends`, appends every finished
 row to ``OUT/results.jsonl`` at once, and writes the rows (``rows.csv``, ``rows.parquet`` when
 pyarrow is importable) and the summary (``summary.json``, ``summary.md``, :func:`summarize`).
 
@@ -10,7 +10,7 @@ Resume rule: a row is reused when the journal holds one with the job's ``run_key
 scenario, same options). ``OUT/sweep.json`` records what the folder's rows were made with
 (preset, mission, fidelity, episode limit, the shared controller config); a sweep that differs
 in any of those is refused, naming the difference. Other seeds or methods may be added freely.
-The journal is a :class:`mjlos.journal.Journal`: one sweep writes it at a time, and each of its
+The journal is a :class:`mjlos.experiments.journal.Journal`: one sweep writes it at a time, and each of its
 rows is checked against the keys recomputed from its own seed and method (a row that does not
 match, or of an unknown method, is dropped with one warning line).
 
@@ -33,9 +33,22 @@ from pathlib import Path
 
 import numpy as np
 
-from mjlos import stats
-from mjlos.backends import check_backend, imap_unordered
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
+from mjlos.experiments import stats
+from mjlos.experiments.backends import check_backend, imap_unordered
+from mjlos.experiments.journal import (
+    Journal,
+    differences,
+    read_record,
+    row_problem,
+    warn_dropped,
+    write_record,
+)
+from mjlos.experiments.methods import METHODS
+from mjlos.experiments.missions import MISSIONS, Mission
+from mjlos.experiments.scenarios import KINDS, scenario
+from mjlos.experiments.study import Job, RowKeys, RunOptions, result_row, run_job
 from mjlos.io import (
     atomic_write_bytes,
     atomic_write_json,
@@ -43,12 +56,6 @@ from mjlos.io import (
     ensure_writable_dir,
     to_json,
 )
-from mjlos.journal import Journal, differences, read_record, row_problem, warn_dropped, write_record
-from mjlos.methods import METHODS
-from mjlos.missions import MISSIONS, Mission
-from mjlos.scenarios import KINDS, scenario
-from mjlos.study import Job, RowKeys, RunOptions, result_row, run_job
-from mjlos.world import PRESETS
 
 __all__ = [
     "COLUMNS",
@@ -126,7 +133,7 @@ class Sweep:
     mission: Mission = field(default_factory=lambda: MISSIONS["forward"])
     fidelity: str = "rollout"
     max_steps: int = 4000
-    kind: str = "plain"  # the scenario kind (:data:`mjlos.scenarios.KINDS`)
+    kind: str = "plain"  # the scenario kind (:data:`mjlos.experiments.scenarios.KINDS`)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -161,7 +168,7 @@ class Sweep:
 
     def row_keys(self) -> RowKeys:
         """``keys(seed, method) -> (world_key, run_key)`` of this sweep's runs, any seed and
-        registered method (those of :meth:`jobs`' :func:`~mjlos.study.run_job`)."""
+        registered method (those of :meth:`jobs`' :func:`~mjlos.experiments.study.run_job`)."""
         return RowKeys(lambda s: scenario(self.kind, self.preset, s, self.mission)[0],
                        lambda m: Job(self.preset, 0, self.mission, self.options(m),
                                      kind=self.kind).episode_options())  # fmt: skip
@@ -216,7 +223,7 @@ def _check_manifest(path: Path, want: dict) -> bool:
 
 
 def _journal_row(value) -> tuple[dict | None, str | None]:
-    """A line's row: a finished run (:func:`mjlos.study.result_row`) or a recorded failure (an
+    """A line's row: a finished run (:func:`mjlos.experiments.study.result_row`) or a recorded failure (an
     ``error``, a seed and a run_key, which has no metrics)."""
     row, problem = result_row(value)
     if row is None and isinstance(value, dict) and isinstance(value.get("error"), str) and \

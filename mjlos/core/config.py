@@ -95,8 +95,8 @@ class ControllerConfig:
     dt: float = 0.1  # control period [s], Table 3
     mu_u: float = 1.2  # UAV nominal field gain [1/s], eq. 1, Table 3
     mu_v: float = 1.2  # UGV nominal field gain [1/s], eq. 1, Table 3
-    cruise_u: float | None = 2.5  # UAV nominal-field saturation [m/s], spec §7 (None: off)
-    cruise_v: float | None = 2.0  # UGV nominal-field saturation [m/s], spec §7 (None: off)
+    cruise_u: float | None = 2.5  # UAV nominal-field saturation [m/s], spec §7.3 (None: off)
+    cruise_v: float | None = 2.0  # UGV nominal-field saturation [m/s], spec §7.3 (None: off)
     v_max_u: float = 4.0  # UAV output speed limit [m/s], Section 3.4
     v_max_v: float = 3.0  # UGV output speed limit [m/s], Section 3.4
 
@@ -111,8 +111,8 @@ class ControllerConfig:
     eps_n: float = 1e-6  # recovery-normal regulariser ε_n [m], eq. 27, spec §4
     clearance: str = "sdf"  # "sdf" (exact signed distance) or "printed" (eqs. 11-12), spec §3
     reference: str = "adaptive"  # x_c: "adaptive" (eq. 15) or "centroid" (c_u = c_v = 1)
-    blockage: str = "exact"  # σ_blk from the exact segment test, or eq. 24 "softmin", spec §7
-    blockage_buffer: float = 0.0  # cylinders grow by this for the exact σ_blk [m], spec §7
+    blockage: str = "exact"  # σ_blk from the exact segment test, or eq. 24 "softmin", spec §7.9
+    blockage_buffer: float = 0.0  # cylinders grow by this for the exact σ_blk [m], spec §7.9
 
     # --- modulation (eqs. 30-38) ---------------------------------------------------------
     anchors: tuple[float, ...] = TABLE2_ANCHORS  # Φ̄*_m, eq. 37, Table 3
@@ -128,16 +128,16 @@ class ControllerConfig:
     delta_in: float = 1e-3  # basis fallback when ‖p‖ < δ_in, eq. 33, spec §5
     delta_out: float = 1e-2  # ... and back only when ‖p‖ > δ_out (hysteresis), spec §5
 
-    # --- spec §7 additions: the mission --------------------------------------------------
+    # --- spec §7.4 additions: the mission ------------------------------------------------
     # The UAV's goal: "search" (the viewpoint search of forward reconnaissance), "ahead" (the
     # spot straight ahead at the target lead) or "independent" (the fixed final goal, Algorithm 1).
     uav_goal: str = "search"
-    lead: float = 10.0  # target horizontal lead of the UAV ahead of the rover [m], spec §7
-    altitude: float = 20.0  # UAV cruise altitude [m]; d_d = hypot(lead, altitude), spec §7
+    lead: float = 10.0  # target horizontal lead of the UAV ahead of the rover [m], spec §7.4
+    altitude: float = 20.0  # UAV cruise altitude [m]; d_d = hypot(lead, altitude), spec §7.4
     handover_radius: float = 10.0  # the goal blends into the final UAV goal within it [m]
     k_d: float = 0.5  # distance-setpoint gain [1/s], eq. 46 (0: Algorithm 1 as printed)
-    feedforward: bool = True  # the UAV goal moves with the rover: add its velocity, spec §7
-    # --- the viewpoint search (uav_goal="search"), spec §7 ---------------------------------
+    feedforward: bool = True  # the UAV goal moves with the rover: add its velocity, spec §7.4
+    # --- the viewpoint search (uav_goal="search"), spec §7.5 ---------------------------------
     search_leads: int = 5  # lead levels from the target down to 0
     search_lateral: int = 6  # lateral offsets on each side ...
     lateral_step: float = 2.0  # ... this far apart [m]
@@ -158,7 +158,7 @@ class ControllerConfig:
     w_keep: float = 5.0  # ... plus this for the current choice (hysteresis)
     transit_points: int = 4  # links checked on the way to a candidate (w_transit) ...
     transit_near: float = 2.0  # ... and one this far along it [m]
-    # --- recovery and the rover's pace, spec §7 ------------------------------------------
+    # --- recovery and the rover's pace, spec §7.6, 7.7 ------------------------------------------
     recovery: bool = True  # react to a blocked link: brake (eq. 29), hurry, search for recovery
     recovery_push: bool = False  # eq. 28's push along the blocking cylinder's normal
     brake_timeout: float = 5.0  # eq. 29 brakes the rover at most this long in a row [s]
@@ -170,7 +170,7 @@ class ControllerConfig:
     leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
     leash_min: float = 0.05  # the least share of its field the leash leaves the rover
     pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
-    # the rover's route (spec §7): its field aims along a shortest path among the grown
+    # the rover's route (spec §7.7): its field aims along a shortest path among the grown
     # cylinders instead of straight at the goal, so concave clusters are no trap
     route: bool = True
     route_lookahead: float = 5.0  # the aim is this far along the route past the rover [m]
@@ -178,7 +178,7 @@ class ControllerConfig:
     route_margin: float = 2.0  # cells this close to a grown cylinder cost more ... [m]
     route_weight: float = 4.0  # ... up to 1 + this times a free one
     route_shade: float = 8.0  # ... and a cell under an elevated occluder this much more
-    # the UAV's escape from a local minimum (spec §7): no headway for a while -> a planned detour
+    # the UAV's escape from a local minimum (spec §7.7): no headway for a while -> a planned detour
     detour: bool = True
     detour_after: float = 0.5  # no headway this long [s] ...
     detour_speed: float = 0.3  # ... meaning less than this towards the goal [m/s] ...
@@ -190,12 +190,12 @@ class ControllerConfig:
     # the Φ̄ the eigenvalues follow: the current state's (eq. 36), or "predicted": Φ̄_pred of the
     # command the current one gives, over H = 3 steps (Section 3.4's unified protocol)
     los_feedback: str = "current"
-    avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7
+    avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7.1
     gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
     # the barrier: a step may close at most this share of the clearance to any grown cylinder
-    # (0: off), spec §7; it binds where several modulations meet (touching cylinders)
+    # (0: off), spec §7.8; it binds where several modulations meet (touching cylinders)
     barrier_rate: float = 0.5
-    tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7
+    tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7.1
     away_taper: float = 0.1  # modulation fades out over this range of f̂·n > 0 (moving away)
     # a UAV that answers late: its approach speed is capped so it can stop in time (0: off)
     approach_accel_u: float = 2.0  # the deceleration it can count on [m/s²]

@@ -4,7 +4,7 @@
 (``"rollout"``: the pure kinematic plant; ``"kinematic"``/``"dynamic"``: MuJoCo through the
 dm_control task) and measures it. ``save(episode, folder)`` writes it; :func:`default_folder`
 claims a folder for one run before it starts. ``run_study`` runs many seeds, appending each
-finished row to ``results.jsonl`` (a :class:`mjlos.journal.Journal`: one writer at a time) at
+finished row to ``results.jsonl`` (a :class:`mjlos.experiments.journal.Journal`: one writer at a time) at
 once, and resumes from it: a row is reused only if it was made with exactly the same scenario
 and options (its ``run_key``, recomputed from the row's own seed and method). A study folder
 records its scenario and options in ``study.json``, and a rerun with others is refused, naming
@@ -27,19 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from mjlos import checks
-from mjlos.backends import imap_unordered
-from mjlos.config import ControllerConfig
-from mjlos.episode import KinematicPlant, Trajectory, run_episode
+from mjlos.core.config import ControllerConfig
+from mjlos.core.world import World
 from mjlos.errors import InputError
-from mjlos.io import (
-    atomic_savez,
-    atomic_write_json,
-    atomic_write_text,
-    ensure_writable_dir,
-    to_json,
-    write_error,
-)
-from mjlos.journal import (
+from mjlos.experiments.backends import imap_unordered
+from mjlos.experiments.episode import KinematicPlant, Trajectory, run_episode
+from mjlos.experiments.journal import (
     Journal,
     differences,
     flat_keys,
@@ -49,11 +42,18 @@ from mjlos.journal import (
     warn_dropped,
     write_record,
 )
-from mjlos.methods import METHODS, make_policy, method_config
-from mjlos.metrics import derived_columns, episode_metrics, failure_cause
-from mjlos.missions import Mission
-from mjlos.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
-from mjlos.world import World
+from mjlos.experiments.methods import METHODS, make_policy, method_config
+from mjlos.experiments.metrics import derived_columns, episode_metrics, failure_cause
+from mjlos.experiments.missions import Mission
+from mjlos.experiments.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
+from mjlos.io import (
+    atomic_savez,
+    atomic_write_json,
+    atomic_write_text,
+    ensure_writable_dir,
+    to_json,
+    write_error,
+)
 
 __all__ = [
     "FIDELITIES",
@@ -232,19 +232,19 @@ def run(
 
 def fidelity_config(config: ControllerConfig, fidelity: str) -> ControllerConfig:
     """``config`` with what the fidelity's vehicles need: for the dynamic quadrotor the command
-    limits of its onboard controller (:meth:`mjlos.vehicles.QuadrotorGains.command_limits`),
+    limits of its onboard controller (:meth:`mjlos.sim.vehicles.QuadrotorGains.command_limits`),
     unless ``config`` sets them itself; the kinematic vehicles follow any command."""
     if fidelity != "dynamic" or config.response_time_u:
         return config
-    from mjlos.vehicles import QuadrotorGains  # the dynamic airframe's onboard gains
+    from mjlos.sim.vehicles import QuadrotorGains  # the dynamic airframe's onboard gains
 
     return dataclasses.replace(config, **QuadrotorGains().command_limits())
 
 
 def vehicle_sizes(fidelity: str):
-    """The vehicles' sizes at a fidelity, read from its models (:func:`mjlos.mjcf.vehicle_sizes`;
+    """The vehicles' sizes at a fidelity, read from its models (:func:`mjlos.sim.mjcf.vehicle_sizes`;
     the rollout uses the kinematic ones)."""
-    from mjlos import mjcf  # reads the vehicle assets with MuJoCo
+    from mjlos.sim import mjcf  # reads the vehicle assets with MuJoCo
 
     return mjcf.vehicle_sizes("kinematic" if fidelity == "rollout" else fidelity)
 
@@ -262,7 +262,7 @@ def save(episode: Episode, folder: str | os.PathLike) -> Path:
     used = method_config(opts.method, fidelity_config(opts.config, opts.fidelity))
     world.save(out / "scenario.json")
     if opts.fidelity != "rollout":
-        from mjlos import mjcf
+        from mjlos.sim import mjcf
 
         atomic_write_text(out / "world.xml", mjcf.to_xml(world, opts.fidelity))
     derived = derived_columns(traj, world, vehicle_sizes(opts.fidelity).height_v)
@@ -632,7 +632,7 @@ class Job:
     mission: Mission
     options: RunOptions
     tag: dict = field(default_factory=dict)  # carried into the row (e.g. the sweep's cell)
-    kind: str = "plain"  # the scenario kind (:data:`mjlos.scenarios.KINDS`)
+    kind: str = "plain"  # the scenario kind (:data:`mjlos.experiments.scenarios.KINDS`)
 
     def world(self) -> World:
         return scenario(self.kind, self.preset, self.seed, self.mission)[0]
@@ -671,7 +671,7 @@ def run_jobs(
     address: str | None = None,
 ) -> list[dict]:
     """Every job's row, in the jobs' order; ``n_jobs > 1`` runs them in a local process pool,
-    ``backend="ray"`` as Ray tasks (:func:`mjlos.backends.imap_unordered`). ``on_done(row)`` is
+    ``backend="ray"`` as Ray tasks (:func:`mjlos.experiments.backends.imap_unordered`). ``on_done(row)`` is
     called as each finishes (in the order they finish)."""
     rows: list = [None] * len(jobs)
     for i, row in imap_unordered(run_job, jobs, n_jobs, backend, address):

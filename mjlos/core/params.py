@@ -1,7 +1,7 @@
 """The controller's parameters as the compiled code reads them: one typed record.
 
 :data:`PARAMS` is a numpy structured dtype; :func:`pack_params` fills a one-element array of it
-from a :class:`~mjlos.config.ControllerConfig` and the mission's goals. Compiled functions take
+from a :class:`~mjlos.core.config.ControllerConfig` and the mission's goals. Compiled functions take
 the record (``p = params[0]``) and read fields by name (``p.kappa``); choices become flags and an
 unset cruise speed becomes ``inf`` (saturating at ``inf`` changes nothing).
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjlos.config import ControllerConfig
-from mjlos.jit import records
+from mjlos.core.config import ControllerConfig
+from mjlos.core.jit import records
 
 __all__ = ["PARAMS", "pack_params"]
 

@@ -1,4 +1,4 @@
-"""Obstacle-avoidance modulation ``M^obs`` (spec §7; Khansari-Zadeh & Billard 2012).
+"""Obstacle-avoidance modulation ``M^obs`` (spec §7.1; Khansari-Zadeh & Billard 2012).
 
 Per cylinder ``i``: the outward normal ``n_i = ∇sdf_i``, the distance function
 ``Γ_i = 1 + max(sdf_i, 0)/ℓ_Γ`` and the eigenvalues ``1 − h_i`` (normal), ``1 + h_i`` (tangents),
@@ -16,16 +16,16 @@ import math
 
 import numpy as np
 
-from mjlos.fields import saturate
-from mjlos.geometry import (
+from mjlos.core.fields import saturate
+from mjlos.core.geometry import (
     Cylinders,
     cylinder_normal,
     cylinder_planar_sdf,
     cylinder_sdf,
     horizontal_normal,
 )
-from mjlos.jit import njit
-from mjlos.vec3 import dot, norm
+from mjlos.core.jit import njit
+from mjlos.core.vec3 import dot, norm
 
 __all__ = [
     "approach_allowance",
@@ -105,7 +105,7 @@ def obstacle_modulation(
     planar: bool,
     top: float = 0.0,
 ):
-    """``M^obs(x) f`` (spec §7) for the UAV (3D) or the rover (``planar``: horizontal, the
+    """``M^obs(x) f`` (spec §7.1) for the UAV (3D) or the rover (``planar``: horizontal, the
     cylinders based below ``top`` only, vertical velocity 0), cylinders grown by ``inflate``.
 
     Distances and weights are computed for every cylinder; normals, taper and bias only for the
@@ -254,7 +254,7 @@ def _closer(w0, nrm, b, m: int, idx, k: int, best, gap):
 
 @njit
 def approach_allowance(d: float, accel: float, delay: float, rate: float, dt: float) -> float:
-    """The largest speed towards a cylinder at distance ``d`` from its grown surface (spec §7,
+    """The largest speed towards a cylinder at distance ``d`` from its grown surface (spec §7.8,
     the approach limit): a vehicle that answers ``delay`` s late and brakes at ``accel`` stops
     in time, ``v τ + v²/(2a) <= d``, so ``v <= a (sqrt(τ² + 2d/a) − τ)``; and at most
     ``rate/(1 + rate)·d/Δt``, so that a command kept for one more step still meets the barrier
@@ -267,7 +267,7 @@ def approach_allowance(d: float, accel: float, delay: float, rate: float, dt: fl
 @njit
 def safety_constraints(x, speed, tab, inflate, rate, dt, planar, top, v_max, accel, delay, nrm, b):
     """The half-spaces ``nrm[k]·w >= b[k]`` (``k < m``, returned) a command ``w`` of speed at most
-    ``speed`` must meet at ``x`` (spec §7): for each of the :data:`_BARRIER_MAX` nearest cylinders
+    ``speed`` must meet at ``x`` (spec §7.8): for each of the :data:`_BARRIER_MAX` nearest cylinders
     that can bind, the barrier ``n·w >= −rate·sdf/Δt`` (inside one, an outward speed capped at
     ``v_max``), tightened by the approach allowance (:func:`approach_allowance`) with
     ``accel > 0``."""
@@ -343,7 +343,7 @@ def barrier_filter(
     v_max: float = math.inf, accel: float = 0.0, delay: float = 0.0,
 ):  # fmt: skip
     """The command nearest ``v`` that keeps every step outside every cylinder grown by
-    ``inflate`` (spec §7, a discrete-time barrier): ``n_i·w >= −rate·sdf_i/Δt`` for each, and with
+    ``inflate`` (spec §7.8, a discrete-time barrier): ``n_i·w >= −rate·sdf_i/Δt`` for each, and with
     ``accel > 0`` the approach allowance as well (:func:`safety_constraints`).
 
     A convex body's signed distance is a convex function, so ``sdf_i(x + Δt w) >= sdf_i(x) +
@@ -468,7 +468,7 @@ def shape_command(
     x, prev, a_prev, v, tab, inflate: float, rate: float, dt: float, top: float, v_max: float,
     accel: float, delay: float, accel_limit: float, jerk: float,
 ):  # fmt: skip
-    """``(w, relaxed)``: the UAV's command, shaped (spec §7): from the last one ``prev`` (its
+    """``(w, relaxed)``: the UAV's command, shaped (spec §7.8): from the last one ``prev`` (its
     acceleration ``a_prev``) towards the command nearest ``v`` that meets the safety constraints
     of :func:`barrier_filter` (the barrier, and the approach allowance ``accel``, ``delay``),
     with an acceleration of at most ``accel_limit`` that changes by at most ``jerk·Δt`` per step
@@ -542,7 +542,7 @@ def modulate_obstacles(
 
 @njit
 def rover_avoidance(x, v, tab, p, dt: float):
-    """The rover's command ``v`` at ``x`` made safe (spec §7), as the controller and its
+    """The rover's command ``v`` at ``x`` made safe (spec §7.8), as the controller and its
     prediction of the rover both apply it: the obstacle modulation (with ``p.avoidance``),
     saturation at ``v_max_v`` on the ground plane, then the barrier over a step ``dt`` (with
     ``p.barrier_rate > 0``)."""

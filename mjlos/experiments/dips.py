@@ -2,7 +2,7 @@
 named by its cause from the episode's diagnostics and checked against exact geometry.
 
 The lead is the metrics' (eq. 4 from the positions, along the rover's goal direction) over the
-cruise steps (:func:`mjlos.metrics.episode_metrics`). A dip is a run of cruise steps with
+cruise steps (:func:`mjlos.experiments.metrics.episode_metrics`). A dip is a run of cruise steps with
 ``lead < ½ target``. Its cause, the first that applies:
 
 - ``start``: it begins at step 0: the mission starts the UAV short of half the lead, or at
@@ -32,8 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjlos.geometry import segment_intersects, signed_distance
-from mjlos.metrics import derived_columns
+from mjlos.core.geometry import segment_intersects, signed_distance
+from mjlos.experiments.metrics import derived_columns
 
 __all__ = ["CAUSES", "classify_dips", "dip_spans", "open_spots", "reachable"]
 

@@ -1,8 +1,8 @@
 """The MuJoCo edge: a dm_control ``Physics`` for one world, velocity actuation and the LOS ray.
 
-``LOSPhysics.from_world(world, fidelity)`` compiles the MJCF of :mod:`mjlos.mjcf`. Velocity
+``LOSPhysics.from_world(world, fidelity)`` compiles the MJCF of :mod:`mjlos.sim.mjcf`. Velocity
 commands are set with :meth:`LOSPhysics.set_command` and held over the control period; the
-dynamic fidelity runs the onboard controllers of :mod:`mjlos.vehicles` at every physics substep.
+dynamic fidelity runs the onboard controllers of :mod:`mjlos.sim.vehicles` at every physics substep.
 Readouts are named (``uav_position()``, never ``qpos[3]``), actuators and joints are found by
 name, and everything that changes is kept in ``mjData`` (the held command and the last step's
 contact count live in ``userdata``), so ``copy()`` and pickling keep the whole state; what is
@@ -17,8 +17,9 @@ import mujoco
 import numpy as np
 from dm_control.mujoco import Physics
 
-from mjlos import gl, mjcf
-from mjlos.vehicles import (
+from mjlos.core.world import PARK, World
+from mjlos.sim import gl, mjcf
+from mjlos.sim.vehicles import (
     QUAD_MEMORY,
     ROVER_MEMORY,
     ROVER_WHEELS,
@@ -30,7 +31,6 @@ from mjlos.vehicles import (
     new_command,
     ramped,
 )
-from mjlos.world import PARK, World
 
 __all__ = ["MIN_RAY", "LOSPhysics"]
 
@@ -38,7 +38,7 @@ _OBJ = mujoco.mjtObj
 _SITE = _OBJ.mjOBJ_SITE
 # mjData.userdata slots (mjcf.USERDATA of them): the held command [v_u (3), v_v (2)], the
 # number of substeps of the last control step with a vehicle-obstacle contact, and the onboard
-# controllers' setpoint memories (mjlos.vehicles).
+# controllers' setpoint memories (mjlos.sim.vehicles).
 CMD_U, CMD_V, CONTACT_SUBSTEPS = slice(0, 3), slice(3, 5), 5
 QUAD_MEM = slice(6, 6 + QUAD_MEMORY)
 ROVER_MEM = slice(QUAD_MEM.stop, QUAD_MEM.stop + ROVER_MEMORY)
@@ -231,7 +231,7 @@ class LOSPhysics(Physics):
 
     def set_obstacles(self, scene) -> None:
         """Place the obstacles that appear or move where ``scene`` (a
-        :class:`mjlos.scenarios.Scene`) has them now: their mocap bodies (an absent one waits
+        :class:`mjlos.experiments.scenarios.Scene`) has them now: their mocap bodies (an absent one waits
         far away), and the radius an occluder was given when it appeared."""
         m, d = self._m, self._d
         obs = scene.world.obstacles

@@ -1,7 +1,7 @@
 """The one episode loop of mjlos, and the pure kinematic plant.
 
 A *policy* maps the two positions to velocity commands (``reset()``, ``step(x_u, x_v) ->
-(v_u, v_v, diagnostics)``: the proposed :class:`~mjlos.controller.Controller`, the paper's
+(v_u, v_v, diagnostics)``: the proposed :class:`~mjlos.core.controller.Controller`, the paper's
 variant, the baselines). A *plant* is what the commands move: :class:`KinematicPlant` integrates
 ``x ← x + v Δt`` (the "rollout" fidelity); :mod:`mjlos.tasks.plants` has the MuJoCo ones (the
 bare physics and the dm_control task). :func:`run_episode` is the only loop; every tool uses it.
@@ -18,9 +18,9 @@ from typing import Protocol
 import numpy as np
 
 from mjlos import checks
-from mjlos.config import ControllerConfig
-from mjlos.controller import Controller, ControlOutput
-from mjlos.diagnostics import DIAGNOSTICS, Diagnostics
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller, ControlOutput
+from mjlos.core.diagnostics import DIAGNOSTICS, Diagnostics
 from mjlos.errors import InputError
 
 __all__ = [
@@ -113,7 +113,7 @@ class Trajectory:
     """One row per control step, the initial state included (T rows).
 
     Row ``k`` holds the state after ``k`` control steps and the policy's output there
-    (``diagnostics[k]``, a :data:`~mjlos.diagnostics.DIAGNOSTICS` record: the commands, Φ̄, the
+    (``diagnostics[k]``, a :data:`~mjlos.core.diagnostics.DIAGNOSTICS` record: the commands, Φ̄, the
     eigenvalues, ...). ``extras`` holds the plant's per-step records (the ray verdict, qpos, ...).
     Units: s, m, m/s.
     """
@@ -161,7 +161,7 @@ def run_episode(
     one step).
 
     ``on_step(k, x_u, x_v, output, extras)`` is called at every row (a logger, a video).
-    ``scene`` (a :class:`mjlos.scenarios.Scene`) makes obstacles appear or move: whenever the
+    ``scene`` (a :class:`mjlos.experiments.scenarios.Scene`) makes obstacles appear or move: whenever the
     set changes, the policy's and the plant's ``set_obstacles`` are given it before the step.
     """
     if scene is not None and not hasattr(policy, "set_obstacles"):
@@ -214,7 +214,7 @@ def run_episode(
 
 def rollout(world, config=None, *, policy=None, max_steps: int = 4000, goal_tol: float = 1.0):
     """A kinematic rollout (:class:`KinematicPlant`) of ``policy`` (default: the proposed
-    :class:`~mjlos.controller.Controller` with ``config``) from the world's starts."""
+    :class:`~mjlos.core.controller.Controller` with ``config``) from the world's starts."""
     cfg = config if config is not None else getattr(policy, "config", None) or ControllerConfig()
     if policy is None:
         policy = Controller.from_world(world, cfg)

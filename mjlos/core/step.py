@@ -1,10 +1,10 @@
-"""The controller step, compiled: the equations of :mod:`mjlos.fields`, :mod:`mjlos.los`,
-:mod:`mjlos.modulation` and :mod:`mjlos.avoidance`, composed in the order of Algorithm 1.
+"""The controller step, compiled: the equations of :mod:`mjlos.core.fields`, :mod:`mjlos.core.los`,
+:mod:`mjlos.core.modulation` and :mod:`mjlos.core.avoidance`, composed in the order of Algorithm 1.
 
 Arguments cross the compiled boundary as typed arrays: the positions ``(3,)``, the cylinder
-table (:func:`mjlos.los.controller_table`), the anchor table (:func:`mjlos.modulation.anchor_table`)
-and one-element records of :data:`mjlos.params.PARAMS`, :data:`STATE` and
-:data:`mjlos.diagnostics.DIAGNOSTICS`.
+table (:func:`mjlos.core.los.controller_table`), the anchor table (:func:`mjlos.core.modulation.anchor_table`)
+and one-element records of :data:`mjlos.core.params.PARAMS`, :data:`STATE` and
+:data:`mjlos.core.diagnostics.DIAGNOSTICS`.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from mjlos.avoidance import barrier_filter, obstacle_modulation, rover_avoidance, shape_command
-from mjlos.fields import (
+from mjlos.core.avoidance import barrier_filter, obstacle_modulation, rover_avoidance, shape_command
+from mjlos.core.fields import (
     ahead_push,
     ahead_score,
     brake_keep,
@@ -25,12 +25,18 @@ from mjlos.fields import (
     saturate,
     ugv_forward,
 )
-from mjlos.jit import njit
-from mjlos.los import assess, phi_pred_cv
-from mjlos.modulation import eigenvalues, modulate, modulation_matrix_into, uav_basis, ugv_basis
-from mjlos.route import plan_path, route_carrot, route_clear, segment_gap
-from mjlos.vec3 import add, dot, finite, norm, put, scale, sub
-from mjlos.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
+from mjlos.core.jit import njit
+from mjlos.core.los import assess, phi_pred_cv
+from mjlos.core.modulation import (
+    eigenvalues,
+    modulate,
+    modulation_matrix_into,
+    uav_basis,
+    ugv_basis,
+)
+from mjlos.core.route import plan_path, route_carrot, route_clear, segment_gap
+from mjlos.core.vec3 import add, dot, finite, norm, put, scale, sub
+from mjlos.core.viewpoint import choose_viewpoint, link_clearance, near_table, predict_rover, spot
 
 __all__ = [
     "DETOUR_POINTS",
@@ -83,7 +89,7 @@ def _put_basis(arr, e1, e2, e3) -> None:
 @njit
 def put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los) -> None:
     """The fields every policy's record shares: the commands, the fields they came from, the
-    UAV goal and the LOS assessment of the state (a :class:`mjlos.los.LOSValues`)."""
+    UAV goal and the LOS assessment of the state (a :class:`mjlos.core.los.LOSValues`)."""
     put(d.v_u, v_u)
     put(d.v_v, v_v)
     put(d.f_u, f_u)
@@ -99,7 +105,7 @@ def put_commands_and_los(d, v_u, v_v, f_u, f_v, g_u, los) -> None:
 
 @njit
 def committed_position(x_u, s, p):
-    """Where the UAV's present motion carries it before a new command takes hold (spec §7): its
+    """Where the UAV's present motion carries it before a new command takes hold (spec §7.8): its
     last command ``v`` for the response time ``τ`` (``response_time_u``), then braking at the
     command's acceleration limit ``a``: ``x + v (τ + ‖v‖/(2a))``. The exact-follow model
     (``τ = 0``, no limit) gives ``x`` itself."""
@@ -122,7 +128,7 @@ def _lag(p) -> float:
 
 @njit
 def tracking_error(x_u, s, p) -> float:
-    """The UAV's tracking error, measured (spec §7): how far its mean velocity over the last
+    """The UAV's tracking error, measured (spec §7.8): how far its mean velocity over the last
     step, from the two positions, missed what the response model expected (the command ``v``
     reached from the model's velocity ``v_m`` along a first-order lag of ``τ =
     response_time_u``: ``v + (v_m − v)(τ/Δt)(1 − e^(−Δt/τ))``), averaged over ``track_time``
@@ -175,7 +181,7 @@ def uav_detour(x_u, g_u, tab, p, s):
     """``(aim, detouring, path, segment, fresh)``: while the straight way from ``x_u`` to ``g_u`` meets a
     cylinder at the UAV's height, a point ``detour_lookahead`` along a path round them at that
     height: last step's while it serves (:func:`_kept_detour`), else one planned by
-    :func:`mjlos.route.plan_path` on a window ``detour_border`` around both (``fresh``). ``path``
+    :func:`mjlos.core.route.plan_path` on a window ``detour_border`` around both (``fresh``). ``path``
     is empty when there is none."""
     none = np.empty((0, 3))
     lo = min(x_u[2], g_u[2]) - p.inflate_u
@@ -222,19 +228,19 @@ def keep_detour(s, path, seg: int, g_u, fresh: bool) -> None:
 @njit
 def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit):
     """``(v_u, relaxed, v_v)``: the fields modulated by the eigenvalues ``lam`` on the bases
-    (eqs. 30–31), then by the obstacles (spec §7), saturated, and the UAV's made safe and shaped
-    (:func:`~mjlos.avoidance.shape_command`: the barrier, the approach allowance, the bounds on
+    (eqs. 30–31), then by the obstacles (spec §7.1), saturated, and the UAV's made safe and shaped
+    (:func:`~mjlos.core.avoidance.shape_command`: the barrier, the approach allowance, the bounds on
     its acceleration and jerk; ``relaxed`` says which bound gave way to safety, if any)."""
     e_u1, e_u2, e_u3 = basis_u
     e_v1, e_v2, e_v3 = basis_v
     v_u = modulate(e_u1, e_u2, e_u3, lam[0], lam[1], lam[2], f_u)  # eqs. 30-31
     v_v = modulate(e_v1, e_v2, e_v3, lam[3], lam[4], 1.0, f_v)
-    if p.avoidance:  # spec §7
+    if p.avoidance:  # spec §7.1
         v_u = obstacle_modulation(
             x_u, v_u, tab, p.inflate_u, p.gamma_scale, p.tangent_bias, p.away_taper, False
         )
     v_u = saturate(v_u, p.v_max_u)
-    # spec §7: no step enters a grown cylinder (the barrier), the UAV can stop in time (the
+    # spec §7.8: no step enters a grown cylinder (the barrier), the UAV can stop in time (the
     # approach allowance, for one that answers late), and its command changes by a bounded
     # acceleration: the command nearest v_u that meets all three
     rate, acc, lag = p.barrier_rate, p.approach_accel_u, p.response_time_u
@@ -260,8 +266,8 @@ def _commands(x_u, x_v, f_u, f_v, lam, basis_u, basis_v, tab, p, s, accel_limit)
 @njit
 def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> int:
     """One step of the proposed controller into ``out[0]``; returns a status (0: ok, see
-    :data:`mjlos.diagnostics.STATUS`). ``state[0]`` is read and, on success, updated.
-    ``route (K, 3)`` is the rover's (:mod:`mjlos.route`; used when ``p.route`` and K >= 2)."""
+    :data:`mjlos.core.diagnostics.STATUS`). ``state[0]`` is read and, on success, updated.
+    ``route (K, 3)`` is the rover's (:mod:`mjlos.core.route`; used when ``p.route`` and K >= 2)."""
     p = params[0]
     s = state[0]
     d = out[0]
@@ -274,7 +280,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     goal_u = (p.goal_u[0], p.goal_u[1], p.goal_u[2])
     goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
     aim, ahead, seg = goal_v, goal_v, s.route_seg
-    if p.route and route.shape[0] >= 2:  # spec §7: along the route, not straight at the goal
+    if p.route and route.shape[0] >= 2:  # spec §7.7: along the route, not straight at the goal
         aim, seg, _ = route_carrot(route, x_v, s.route_seg, p.route_lookahead)
         # the heading: towards where the rover will be a lead on, so the UAV scouts its way
         ahead, _, _ = route_carrot(route, x_v, seg, max(p.lead, p.route_lookahead))
@@ -326,7 +332,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
         g_u = add(scale(g, 1.0 - h), scale(goal_u, h))
         d_set = norm(sub(g_u, x_v))  # the setpoint follows the goal, so the two never fight
 
-    # the UAV's escape from a local minimum (spec §7): stuck on its way to the goal behind
+    # the UAV's escape from a local minimum (spec §7.7): stuck on its way to the goal behind
     # touching cylinders, it follows a path planned round them at its altitude
     stuck_time, detour = _stuck(x_u, g_u, s, p)
     aim_u, detour_path, detour_seg, fresh = g_u, np.empty((0, 3)), 0, False
@@ -338,7 +344,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, route, params, state, out) -> 
     if p.feedforward:
         f_u = add(f_u, v_prev)  # its goal moves with the rover
     push, sigma_f = ahead_push(x_u, x_v, t_hat)  # eqs. 4-6
-    f_dist, e_d = distance_term(x_u, x_v, d_set, p.k_d)  # spec §7
+    f_dist, e_d = distance_term(x_u, x_v, d_set, p.k_d)  # spec §7.2
     if not detour:
         f_u = add(add(f_u, push), f_dist)  # eq. 7
     if p.recovery_push:  # eqs. 25-28

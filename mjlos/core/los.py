@@ -1,6 +1,6 @@
 """LOS assessment (eqs. 10–24, 36): the differentiable metric Φ_LOS and the blockage indicator.
 
-The compiled pieces take the controller's cylinder table (see :mod:`mjlos.geometry`) sorted by
+The compiled pieces take the controller's cylinder table (see :mod:`mjlos.core.geometry`) sorted by
 top height, which lets :func:`sample_clearances` skip a square root exactly where a sample lies
 inside a cylinder's slab. :func:`assess_los` is the Python entry point for analysis and tests.
 """
@@ -13,8 +13,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import uint64
 
-from mjlos.diagnostics import vector3
-from mjlos.geometry import (
+from mjlos.core.diagnostics import vector3
+from mjlos.core.geometry import (
     CX,
     CY,
     Z0,
@@ -30,8 +30,8 @@ from mjlos.geometry import (
     softmin_of,
     xy_gap,
 )
-from mjlos.jit import exp_fast, njit, pin, records
-from mjlos.params import pack_params
+from mjlos.core.jit import exp_fast, njit, pin, records
+from mjlos.core.params import pack_params
 
 __all__ = [
     "H_PRED",
@@ -133,7 +133,7 @@ def segment_softmin(clr, kappa: float, out) -> None:
 @njit
 def blockage_exact(a, b, tab, inflate: float, eps_los: float) -> float:
     """``σ_blk = max(0, e − D)``: how far the link's closest approach to a cylinder falls short of
-    the margin (spec §7, replacing eq. 24's soft-min).
+    the margin (spec §7.9, replacing eq. 24's soft-min).
 
     ``D = min_s sdf(p(s)) − min(sdf(a), sdf(b), 0)`` is the exact minimum clearance of the
     segment, less the deeper endpoint's own penetration, and ``e = clip(min(sdf(a), sdf(b)), 0,
@@ -157,7 +157,7 @@ class LOSValues(NamedTuple):
     phi_los: float  # Φ_LOS, eq. 22
     phi_bar: float  # Φ̄ = Φ/(1 + Φ), eq. 36
     delta_los_min: float  # Δ_LOS^min, eq. 23 (+inf with no obstacles)
-    sigma_blk: float  # blockage indicator (eq. 24 or spec §7's exact one)
+    sigma_blk: float  # blockage indicator (eq. 24 or spec §7.9's exact one)
     d_min_u: float  # d_u^min, eq. 19
     d_min_v: float  # d_v^min, eq. 19
     c_u: float  # eq. 20

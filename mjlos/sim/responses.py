@@ -5,7 +5,7 @@ and measures what a roboticist would: for a step, the 10–90 % rise time, the o
 the final error; for a ramp (a command that changes by a bounded acceleration, as the
 controller's shaped commands do) the tracking error ``‖v(t_{k+1}) − v_cmd(k)‖`` at the end of
 each period. ``mjlos vehicles`` prints them for both fidelities, the pre-issue-15 quadrotor
-cascade (:data:`mjlos.vehicles.LEGACY_QUADROTOR`) beside today's.
+cascade (:data:`mjlos.sim.vehicles.LEGACY_QUADROTOR`) beside today's.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from mjlos.sim import LOSPhysics
-from mjlos.vehicles import QuadrotorGains, RoverGains
-from mjlos.world import WorldConfig, sample_world
+from mjlos.core.world import WorldConfig, sample_world
+from mjlos.sim.physics import LOSPhysics
+from mjlos.sim.vehicles import QuadrotorGains, RoverGains
 
 __all__ = ["quadrotor_ramp", "quadrotor_step", "rover_ramp", "rover_step"]
 

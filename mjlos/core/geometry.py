@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mjlos.core.jit import exp_fast, njit
 from mjlos.errors import InputError
-from mjlos.jit import exp_fast, njit
 
 __all__ = [
     "CX",

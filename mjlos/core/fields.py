@@ -1,4 +1,4 @@
-"""Nominal vector fields and their additive terms (eqs. 1, 3–7, 25–29; spec §7 additions).
+"""Nominal vector fields and their additive terms (eqs. 1, 3–7, 25–29; spec §7.2–7.4).
 
 Compiled scalar functions of 3-tuples (metres, m/s); Python may call them with tuples or
 length-3 arrays.
@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 
-from mjlos.geometry import CX, CY, softmax_neg_into
-from mjlos.jit import njit
-from mjlos.vec3 import norm, scale, sub
+from mjlos.core.geometry import CX, CY, softmax_neg_into
+from mjlos.core.jit import njit
+from mjlos.core.vec3 import norm, scale, sub
 
 __all__ = [
     "ahead_push",
@@ -35,7 +35,7 @@ def saturate(v, v_max: float):
 
 @njit
 def nominal_field(x, goal, mu: float, cruise: float):
-    """``f = −μ (x − x^g)`` (eq. 1), saturated at ``cruise`` m/s before modulation (spec §7)."""
+    """``f = −μ (x − x^g)`` (eq. 1), saturated at ``cruise`` m/s before modulation (spec §7.3)."""
     return saturate(scale(sub(x, goal), -mu), cruise)
 
 
@@ -66,7 +66,7 @@ def ahead_push(x_u, x_v, t_hat):
 @njit
 def handover_weight(x_v, goal_v, radius: float) -> float:
     """Share of the final UAV goal in the UAV's goal: 0 beyond ``radius`` of the UGV goal,
-    rising linearly to 1 at it (spec §7), so the goal is continuous in the UGV's position."""
+    rising linearly to 1 at it (spec §7.4), so the goal is continuous in the UGV's position."""
     dist = math.sqrt((goal_v[0] - x_v[0]) ** 2 + (goal_v[1] - x_v[1]) ** 2)
     if radius > 0.0:
         return min(max(1.0 - dist / radius, 0.0), 1.0)

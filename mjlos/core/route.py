@@ -1,4 +1,4 @@
-"""The rover's route: a shortest path among the grown cylinders, followed by pursuit (spec §7).
+"""The rover's route: a shortest path among the grown cylinders, followed by pursuit (spec §7.7).
 
 The modulation of eq. 30 and the obstacle modulation are local: in front of touching or
 overlapping cylinders (a concave cluster) the rover's straight-to-goal field (eq. 1) leads into a
@@ -27,8 +27,8 @@ import math
 
 import numpy as np
 
-from mjlos.geometry import CX, CY, Z0, Z1, R
-from mjlos.jit import njit
+from mjlos.core.geometry import CX, CY, Z0, Z1, R
+from mjlos.core.jit import njit
 
 __all__ = [
     "MAX_CELLS",

@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from mjlos import checks
+from mjlos.core.geometry import Cylinders, check_outside
 from mjlos.errors import InputError
-from mjlos.geometry import Cylinders, check_outside
 from mjlos.io import atomic_write_text
 
 __all__ = ["PRESETS", "Motion", "World", "WorldConfig", "sample_world"]
@@ -102,8 +102,8 @@ class WorldConfig:
     r_max: float = 8.0  # Table 3
     h_min: float = 10.0  # Table 3
     h_max: float = 30.0  # Table 3
-    field_size: float = 100.0  # obstacle centres drawn in [0, L]² (spec §7: ~100 m field)
-    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (spec §7); < 0: overlaps
+    field_size: float = 100.0  # obstacle centres drawn in [0, L]² (spec §7.10: ~100 m field)
+    min_gap: float = 3.0  # minimum edge-to-edge gap between cylinders (spec §7.10); < 0: overlaps
     cluster: float = 0.0  # share of cylinders set against one already placed (clutter), [0, 1]
     keep_out: float = 8.0  # minimum edge distance from any start or goal
     start_v: tuple[float, float] = (0.0, 0.0)  # UGV start (x, y), z = 0
@@ -265,7 +265,7 @@ class Motion:
     """How obstacle ``index`` changes during an episode: absent before ``appear`` seconds (a
     sudden occluder), and its centre patrolling back and forth between where it stands and
     ``to`` (x, y) at ``speed`` m/s (a moving obstacle). ``between``: where it appears is decided
-    during the run, midway between the vehicles (:class:`mjlos.scenarios.Scene` resolves it and
+    during the run, midway between the vehicles (:class:`mjlos.experiments.scenarios.Scene` resolves it and
     records the place, so the finished episode's world says where it was).
     """
 

@@ -7,14 +7,21 @@ never depends on what a policy chose to report.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
-from mjlos.geometry import Cylinders, planar_signed_distance, segment_intersects, signed_distance
+from mjlos.core.geometry import (
+    Cylinders,
+    planar_signed_distance,
+    segment_intersects,
+    signed_distance,
+)
 
 __all__ = [
     "STALL_SECONDS",
     "STALL_SPEED",
+    "angular_deviation",
     "derived_columns",
     "episode_metrics",
     "failure_cause",
@@ -28,6 +35,7 @@ __all__ = [
     "smoothness_deg",
     "stall_windows",
     "step_collisions",
+    "turning_points",
 ]
 
 STALL_SPEED = 0.1  # m/s: both vehicles slower than this ...
@@ -380,3 +388,48 @@ def failure_cause(
                 f"{who} {state} {dist:.1f} m from its goal after {traj.steps} steps{where}"
             )
     return "; ".join(causes)
+
+
+def angular_deviation(a: Mapping[str, np.ndarray], vehicle: str = "u") -> np.ndarray:
+    """Angle (T,) in degrees: between the nominal field ``f`` and the command ``v`` where both are
+    recorded (the modulation's deviation, Table 1), else the path's turning angle per step."""
+    f, v = a.get(f"f_{vehicle}"), a.get(f"v_{vehicle}")
+    if f is not None and v is not None:
+        num = np.sum(f * v, axis=1)
+        den = np.linalg.norm(f, axis=1) * np.linalg.norm(v, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ang = np.degrees(np.arccos(np.clip(num / den, -1.0, 1.0)))
+        return np.nan_to_num(ang)
+    x = np.asarray(a[f"x_{vehicle}"], dtype=float)
+    d = np.diff(x, axis=0)
+    h = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    moving = np.hypot(d[:, 0], d[:, 1]) > 1e-3
+    turn = np.zeros(len(x))
+    if len(d) > 1:
+        step = np.abs(np.diff(h)) * (moving[1:] & moving[:-1])
+        turn[1:-1] = np.degrees(step)
+    return turn
+
+
+def turning_points(
+    a: Mapping[str, np.ndarray], vehicle: str = "u", n: int = 6, min_separation: int = 15
+) -> np.ndarray:
+    """Rows of the ``n`` largest peaks of :func:`angular_deviation` (smoothed over 5 steps), at
+    least ``min_separation`` rows apart, in time order (the paper's Turn 1–6)."""
+    dev = angular_deviation(a, vehicle)
+    if len(dev) < 3 or n <= 0:
+        return np.zeros(0, dtype=int)
+    k = np.ones(5) / 5
+    s = np.convolve(dev, k, mode="same")
+    peaks = np.flatnonzero((s[1:-1] >= s[:-2]) & (s[1:-1] > s[2:])) + 1
+    peaks = peaks[s[peaks] > max(1e-6, 0.05 * s.max())]
+    # move each peak of the smoothed curve to the largest raw deviation within the window
+    lo = np.maximum(peaks - 2, 0)
+    peaks = np.unique([a + int(np.argmax(dev[a : p + 3])) for a, p in zip(lo, peaks)]).astype(int)
+    chosen: list[int] = []
+    for p in peaks[np.argsort(-s[peaks], kind="stable")]:
+        if all(abs(p - c) >= min_separation for c in chosen):
+            chosen.append(int(p))
+        if len(chosen) == n:
+            break
+    return np.array(sorted(chosen), dtype=int)

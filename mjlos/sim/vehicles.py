@@ -8,7 +8,7 @@
 The airframes (mass, inertia, rotor positions, drag torque, thrust range, wheel radius, track)
 are read from the compiled MuJoCo model by :meth:`QuadrotorOnboard.from_model` and
 :meth:`DiffDriveOnboard.from_model`; only the controllers' gains live here. Both controllers are
-stateless: the command they follow is kept in ``mjData.userdata`` (:mod:`mjlos.sim`).
+stateless: the command they follow is kept in ``mjData.userdata`` (:mod:`mjlos.sim.physics`).
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mjlos.jit import njit
-from mjlos.mjcf import UAV_BODY
+from mjlos.core.jit import njit
+from mjlos.sim.mjcf import UAV_BODY
 
 __all__ = [
     "LEGACY_QUADROTOR",
@@ -79,7 +79,7 @@ class QuadrotorGains:
         return 1.0 / self.k_vel
 
     def command_limits(self) -> dict:
-        """What a velocity-level controller must know of this quadrotor to follow it (spec §7):
+        """What a velocity-level controller must know of this quadrotor to follow it (spec §7.8):
         it answers a command :meth:`response_time` late. ControllerConfig fields."""
         return {"response_time_u": self.response_time()}
 
@@ -139,7 +139,7 @@ class QuadrotorOnboard:
         return out
 
 
-# The setpoint memory of an onboard controller (kept in mjData.userdata by mjlos.sim): the
+# The setpoint memory of an onboard controller (kept in mjData.userdata by mjlos.sim.physics): the
 # command (n), where its ramp starts (n), the time since it arrived (1), and for the quadrotor
 # the velocity error's integral (3) and the last acceleration demand (3).
 QUAD_MEMORY = 13  # n = 3

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from mjlos.jit import njit
+from mjlos.core.jit import njit
 
 __all__ = ["add", "cross", "dot", "finite", "norm", "put", "scale", "sub", "unit"]
 
