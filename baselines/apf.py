@@ -30,10 +30,9 @@ import numpy as np
 from mjlos.baselines.common import (
     BaselinePolicy,
     H,
-    check_step_input,
+    begin_step,
     cv_path,
     fill_record,
-    mission_goal,
     phi_pred,
 )
 from mjlos.core.config import check_fields, require
@@ -123,13 +122,11 @@ def synthesise(f, v_max: float):
 def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     """One APF-LOS step into ``out[0]``; returns a status (0: ok, see
     :data:`mjlos.core.diagnostics.STATUS`)."""
-    p = params[0]
-    c = cfg[0]
-    x_u, x_v, status = check_step_input(x_u_in, x_v_in)
+    p, c = params[0], cfg[0]
+    status, frame = begin_step(x_u_in, x_v_in, p, cand)
     if status:
         return status
-    g_u, t_hat = mission_goal(x_v, p)
-    g_v = (p.goal_v[0], p.goal_v[1], 0.0)
+    x_u, x_v, g_u, g_v = frame.x_u, frame.x_v, frame.g_u, frame.g_v
     f_u = add(
         attraction(x_u, g_u, c.k_att, c.d_att),
         repulsion(x_u, tab, p.inflate_u, False, c.k_rep, c.rho0, c.rho_min),
@@ -158,7 +155,7 @@ def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     if not (finite(v_u) and finite(v_v)):
         return 3
     state[0].phi_pred = phi
-    fill_record(out[0], x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p)
+    fill_record(out[0], x_u, x_v, v_u, v_v, f_u, f_v, g_u, frame.t_hat, tab, p)
     return 0
 
 
@@ -173,4 +170,4 @@ class APF(BaselinePolicy):
 
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> APF:
     """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return APF.from_world(world, config, None, radius_u, radius_v)
+    return APF.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

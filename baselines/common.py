@@ -22,16 +22,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
+from typing import NamedTuple
 
 import numpy as np
 
 from mjlos.core.config import ControllerConfig
-from mjlos.core.controller import ControlOutput, RecordBlock, check_sized, policy_inputs, run_kernel
-from mjlos.core.diagnostics import (
-    DIAGNOSTICS,
-    vector3,
-)
+from mjlos.core.controller import CompiledPolicy
+from mjlos.core.declare import record_dtype, write_record
+from mjlos.core.diagnostics import vector3
 from mjlos.core.fields import ahead_score, handover_weight, ugv_forward
 from mjlos.core.geometry import (
     Cylinders,
@@ -39,20 +37,22 @@ from mjlos.core.geometry import (
     cylinder_sdf,
     segment_meets,
 )
-from mjlos.core.jit import njit, pin, records
+from mjlos.core.jit import njit, records
 from mjlos.core.los import H_PRED as H
 from mjlos.core.los import assess, controller_table, cv_path, phi_pred, phi_pred_cv
 from mjlos.core.params import pack_params
-from mjlos.core.step import put_commands_and_los
-from mjlos.core.vec3 import add, finite, norm, put, scale, sub
+from mjlos.core.step import put_commands_and_los, step_positions
+from mjlos.core.vec3 import add, norm, put, scale, sub
 from mjlos.core.viewpoint import spot
 from mjlos.errors import InputError
 
 __all__ = [
     "CANDIDATE",
     "BaselinePolicy",
+    "Frame",
     "H",
     "LOSPredictor",
+    "begin_step",
     "cv_path",
     "mission_goal",
     "phi_pred",
@@ -74,21 +74,16 @@ CANDIDATE = np.dtype(
 
 
 def config_dtype(cls) -> np.dtype:
-    """The record layout of a baseline config: one float64, int64 or bool per scalar field."""
-    kinds = {"float": np.float64, "int": np.int64, "bool": np.bool_}
-    out = []
-    for f in dataclasses.fields(cls):
-        t = f.type if isinstance(f.type, str) else f.type.__name__
-        if t in kinds:
-            out.append((f.name, kinds[t]))
-    return np.dtype(out, align=True)
+    """The record layout of a baseline config: its compiled fields, one float64, int64 or bool
+    per scalar field (:func:`mjlos.core.declare.record_dtype`, the generator of
+    :data:`~mjlos.core.params.PARAMS` too)."""
+    return record_dtype(cls)
 
 
 def pack_config(cfg) -> np.ndarray:
-    """A one-element record of ``cfg``'s scalar fields (:func:`config_dtype`)."""
+    """A one-element record of ``cfg``'s compiled fields (:func:`config_dtype`)."""
     rec = records(1, config_dtype(type(cfg)))
-    for name in rec.dtype.names:
-        rec[0][name] = getattr(cfg, name)
+    write_record(rec[0], cfg)
     return rec
 
 
@@ -225,72 +220,65 @@ def fill_record(d, x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p) -> None:
     d.status = 0
 
 
+class Frame(NamedTuple):
+    """What every baseline's step starts from: the positions and the shared mission's goals."""
+
+    x_u: tuple  # the UAV's position [m]
+    x_v: tuple  # the rover's, on z = 0 [m]
+    g_u: tuple  # the UAV's goal this step (:func:`mission_goal`) [m]
+    g_v: tuple  # the rover's goal [m]
+    t_hat: tuple  # the rover's heading t̂_v, eq. 3
+
+
 @njit
-def check_step_input(x_u_in, x_v_in):
-    """``(x_u, x_v, status)``: the positions as tuples, the rover's on z = 0, and the status the
-    proposed step would return (1: not finite, 2: coincident; :data:`mjlos.core.diagnostics.STATUS`)."""
-    x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
-    x_v = (x_v_in[0], x_v_in[1], 0.0)
-    if not (finite(x_u) and finite(x_v)):
-        return x_u, x_v, 1
-    if x_u[0] == x_v[0] and x_u[1] == x_v[1] and x_u[2] == x_v[2]:
-        return x_u, x_v, 2
-    return x_u, x_v, 0
+def begin_step(x_u_in, x_v_in, p, cand):
+    """``(status, Frame)`` of a baseline's step: the status the proposed step would return for
+    the positions (:func:`mjlos.core.step.step_positions`) and, when it is 0, the candidate rows
+    ``cand`` marked unused and the frame (else a frame that means nothing)."""
+    x_u, x_v, status = step_positions(x_u_in, x_v_in)
+    if status:
+        return status, Frame(x_u, x_v, x_u, x_v, (1.0, 0.0, 0.0))
+    for r in range(cand.shape[0]):
+        cand[r].vehicle = -1
+    g_u, t_hat = mission_goal(x_v, p)
+    return 0, Frame(x_u, x_v, g_u, (p.goal_v[0], p.goal_v[1], 0.0), t_hat)
 
 
 # --- the policy shell -------------------------------------------------------------------------------
-class BaselinePolicy:
-    """A baseline as a policy (``reset()``, ``step(x_u, x_v)``), like
-    :class:`~mjlos.core.controller.Controller`: one compiled step per call, its carried state in a
+class BaselinePolicy(CompiledPolicy):
+    """A baseline as a policy (``reset()``, ``step(x_u, x_v)``): the shell of
+    :class:`~mjlos.core.controller.Controller` (:class:`~mjlos.core.controller.CompiledPolicy`,
+    whose arguments it takes, and ``params``: the baseline's own config), its carried state in a
     record that ``reset()`` restores.
 
     Subclasses set ``kernel`` (the compiled step, a staticmethod), ``STATE`` (the carried state's dtype),
     ``CONFIG`` (their config class) and ``n_candidates(params)``.
     """
 
-    kernel = None
     STATE = np.dtype([("phi_pred", np.float64)])
     CONFIG = None
 
-    def __init__(
-        self,
-        obstacles: Cylinders,
-        goal_u,
-        goal_v,
-        config: ControllerConfig | None = None,
-        params=None,
-        radius_u: float = 0.0,
-        radius_v: float = 0.0,
-    ):
-        cfg, self.goal_u, self.goal_v = policy_inputs(
-            obstacles, goal_u, goal_v, config, radius_u, radius_v
-        )
-        if params is not None and not isinstance(params, self.CONFIG):
+    def __init__(self, obstacles: Cylinders, goal_u, goal_v, config: ControllerConfig | None = None,
+                 params=None, radius_u: float = 0.0, radius_v: float = 0.0):  # fmt: skip
+        self.params = params
+        super().__init__(obstacles, goal_u, goal_v, config, radius_u, radius_v)
+
+    def _build(self) -> None:
+        if self.params is None:
+            self.params = self.CONFIG()
+        elif not isinstance(self.params, self.CONFIG):
             raise InputError(
-                f"params: expected a {self.CONFIG.__name__}, got {type(params).__name__}"
+                f"params: expected a {self.CONFIG.__name__}, got {type(self.params).__name__}"
             )
-        self.config = cfg
-        self.params = params if params is not None else self.CONFIG()
-        self.obstacles = obstacles
-        self.radius_u, self.radius_v = float(radius_u), float(radius_v)
-        self._table, _ = controller_table(obstacles)
-        self._p = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v)
+        cfg = self.config
+        self._p = pack_params(cfg, self.goal_u, self.goal_v, self.radius_u, self.radius_v)
         self._pp = prediction_params(cfg)
         self._c = pack_config(self.params)
         self._state = records(1, self.STATE)
         self._cand = records(max(self.n_candidates(self.params), 1), CANDIDATE)
-        self._records = RecordBlock()
-        self.reset()
         self._args = self._extra_args()
-        x = np.array([0.0, 0.0, 1.0])
-        out = records(1, DIAGNOSTICS)
-        pin(self.kernel, x, x, self._table, self._p, self._pp, self._c, *self._args,
-            self._state, self._cand, out)  # fmt: skip
         self.reset()
-
-    @classmethod
-    def from_world(cls, world, config=None, params=None, radius_u=0.0, radius_v=0.0):
-        return cls(world.obstacles, world.goal_u, world.goal_v, config, params, radius_u, radius_v)
+        self._pin()
 
     @staticmethod
     def n_candidates(params) -> int:
@@ -300,29 +288,17 @@ class BaselinePolicy:
         """Arrays the kernel takes after the config record (VO: its speed levels)."""
         return ()
 
+    def compiled_args(self) -> tuple:
+        return (self._table, self._p, self._pp, self._c, *self._args, self._state, self._cand)
+
     def reset(self) -> None:
         """Forget the carried state: the next step is an episode's first."""
         self._state[:] = records(1, self.STATE)
         self._cand[:] = records(len(self._cand), CANDIDATE)
         self._cand["vehicle"] = -1
 
-    @property
-    def state(self) -> np.void:
-        """A copy of the state carried to the next step."""
-        return self._state[0].copy()
-
     def candidates(self) -> np.ndarray:
         """A copy of the last step's evaluated candidates (:data:`CANDIDATE` rows; unused rows
         dropped): rover rows first, then the UAV's."""
         c = self._cand[self._cand["vehicle"] >= 0]
         return np.array(c, dtype=CANDIDATE)
-
-    def step(self, x_u, x_v) -> ControlOutput:
-        """Velocity commands for the UAV at ``x_u`` and the UGV at ``x_v`` ((3,) m each); the
-        UGV's position is taken on z = 0. :class:`InputError` for non-finite or coincident
-        positions."""
-        t0 = time.perf_counter()
-        out = self._records.next()
-        check_sized(x_u, x_v)
-        args = (self._table, self._p, self._pp, self._c, *self._args, self._state, self._cand)
-        return run_kernel(self.kernel, x_u, x_v, args, out, t0)

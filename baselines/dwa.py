@@ -32,17 +32,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from mjlos.baselines.common import (
     BaselinePolicy,
     H,
-    check_step_input,
+    begin_step,
     cv_path,
     fill_record,
     first_hit,
-    mission_goal,
     path_clearance,
     phi_pred,
 )
@@ -179,48 +179,34 @@ def _score(row, x0, path, speed, g, v_max, accel, near, inflate, planar, c, dt) 
     return cost
 
 
-@njit
-def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
-    """One DWA-LOS step into ``out[0]``: the rover's window, then the UAV's; the candidates into
-    ``cand``; returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
-    p = params[0]
-    q = pp[0]
-    c = cfg[0]
-    s = state[0]
-    x_u, x_v, status = check_step_input(x_u_in, x_v_in)
-    if status:
-        return status
-    g_u, t_hat = mission_goal(x_v, p)
-    g_v = (p.goal_v[0], p.goal_v[1], 0.0)
-    dt = p.dt
-    # the first step: the rover faces its goal, both at rest
-    theta = s.heading_v if s.started else math.atan2(t_hat[1], t_hat[0])
-    n = tab.shape[1]
-    clr = np.empty((q.n_samples, n))
-    dmin = np.empty(n)
-    wts = np.empty(n)
-    span = c.horizon * dt
-    near_v = near_table(x_v, tab, p.v_max_v * span + p.inflate_v + c.obstacle_range)
-    near_u = near_table(x_u, tab, p.v_max_u * span + p.inflate_u + c.obstacle_range)
-    path = np.empty((c.horizon, 3))
-    other = np.empty((H, 3))
-    for r in range(cand.shape[0]):
-        cand[r].vehicle = -1
+class RoverPick(NamedTuple):
+    """The rover's choice in its window."""
 
-    # the rover, against the UAV holding its last velocity
-    cv_path(x_u, (s.vel_u[0], s.vel_u[1], s.vel_u[2]), dt, other)
+    v: float  # forward speed [m/s]
+    w: float  # turn rate [rad/s]
+    fell_back: bool  # no sample was admissible: braked
+    rows: int  # candidate rows it used
+
+
+@njit
+def _rover_choice(x_v, theta, g_v, other, tab, near, p, q, c, s, cand) -> RoverPick:
+    """The rover's window (:func:`rover_window`) sampled on the ``n_v × n_w`` grid into the
+    first rows of ``cand``, each arc costed (:func:`_score`, with ``w_los`` Φ̄_pred against the
+    UAV's ``other (H, 3)`` positions); the cheapest admissible, else the fallback: brake at the
+    bound, keep turning."""
+    dt = p.dt
+    n = tab.shape[1]
+    clr, dmin, wts = np.empty((q.n_samples, n)), np.empty(n), np.empty(n)
+    path = np.empty((c.horizon, 3))
     v_lo, v_hi, w_lo, w_hi = rover_window(s.speed_v, s.turn_v, dt, p.v_max_v, c)
     best = math.inf
-    pick = (v_lo, min(max(s.turn_v, w_lo), w_hi))  # the fallback: brake, keep turning
-    fb_v = True
-    k = 0
+    pick = RoverPick(v_lo, min(max(s.turn_v, w_lo), w_hi), True, c.n_v * c.n_w)
     for i in range(c.n_v):
         v = _grid(v_lo, v_hi, i, c.n_v)
         for j in range(c.n_w):
             w = _grid(w_lo, w_hi, j, c.n_w)
             _arc_path(x_v, theta, v, w, dt, path)
-            row = cand[k]
-            k += 1
+            row = cand[i * c.n_w + j]
             row.vehicle = 0
             row.command[0], row.command[1], row.command[2] = v, w, 0.0
             nx, _ = arc_step(x_v, theta, v, w, dt)
@@ -229,7 +215,7 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
                 (nx[1] - x_v[1]) / dt,
                 0.0,
             )
-            cost = _score(row, x_v, path, v, g_v, p.v_max_v, c.accel_v, near_v, p.inflate_v,
+            cost = _score(row, x_v, path, v, g_v, p.v_max_v, c.accel_v, near, p.inflate_v,
                           True, c, dt)  # fmt: skip
             row.phi_pred = math.nan
             if row.admissible:
@@ -238,23 +224,38 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
             row.objective = cost
             if cost < best:
                 best = cost
-                pick = (v, w)
-                fb_v = False
-    nx, heading = arc_step(x_v, theta, pick[0], pick[1], dt)
-    v_v = ((nx[0] - x_v[0]) / dt, (nx[1] - x_v[1]) / dt, 0.0)
-    _arc_path(x_v, theta, pick[0], pick[1], dt, other)  # the rover's chosen arc
+                pick = RoverPick(v, w, False, pick.rows)
+    return pick
 
-    # the UAV, against the rover's chosen arc
+
+class UAVPick(NamedTuple):
+    """The UAV's choice in its window."""
+
+    v: tuple  # velocity [m/s]
+    fell_back: bool  # no sample was admissible: braked
+
+
+@njit
+def _uav_choice(x_u, g_u, other, tab, near, p, q, c, s, cand, k: int) -> UAVPick:
+    """The UAV's window (:func:`uav_window`) sampled on the
+    ``n_xy × n_xy × n_z`` grid into ``cand[k:]`` (samples faster than ``v_max_u`` left out),
+    each line costed (:func:`_score`, the forward speed along its goal direction, with ``w_los``
+    Φ̄_pred against the rover's chosen arc ``other (H, 3)``); the cheapest admissible, else the
+    fallback: each component towards 0 at the bound."""
+    dt = p.dt
+    n = tab.shape[1]
+    clr, dmin, wts = np.empty((q.n_samples, n)), np.empty(n), np.empty(n)
+    path = np.empty((c.horizon, 3))
     e_u = unit(sub(g_u, x_u), (0.0, 0.0, 0.0))  # its "forward": towards its goal
     lo, hi = uav_window((s.vel_u[0], s.vel_u[1], s.vel_u[2]), dt, c)
     best = math.inf
     a_xy, a_z = c.accel_u * dt, c.accel_z * dt
-    pick_u = (  # the fallback: each component towards 0 at the bound
+    pick = (
         _towards_zero(s.vel_u[0], a_xy),
         _towards_zero(s.vel_u[1], a_xy),
         min(max(_towards_zero(s.vel_u[2], a_z), lo[2]), hi[2]),
     )
-    fb_u = True
+    fell_back = True
     for ix in range(c.n_xy):
         for iy in range(c.n_xy):
             for iz in range(c.n_z):
@@ -270,7 +271,7 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
                 for ax in range(3):
                     row.command[ax] = v[ax]
                     row.velocity[ax] = v[ax]
-                cost = _score(row, x_u, path, dot(v, e_u), g_u, p.v_max_u, c.accel_u, near_u,
+                cost = _score(row, x_u, path, dot(v, e_u), g_u, p.v_max_u, c.accel_u, near,
                               p.inflate_u, False, c, dt)  # fmt: skip
                 row.phi_pred = math.nan
                 if row.admissible:
@@ -279,19 +280,44 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
                 row.objective = cost
                 if cost < best:
                     best = cost
-                    pick_u = v
-                    fb_u = False
-    v_u = pick_u
+                    pick = v
+                    fell_back = False
+    return UAVPick(pick, fell_back)
+
+
+@njit
+def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
+    """One DWA-LOS step into ``out[0]``: the rover's window, then the UAV's; the candidates into
+    ``cand``; returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
+    p, q, c, s = params[0], pp[0], cfg[0], state[0]
+    status, f = begin_step(x_u_in, x_v_in, p, cand)
+    if status:
+        return status
+    dt = p.dt
+    # the first step: the rover faces its goal, both at rest
+    theta = s.heading_v if s.started else math.atan2(f.t_hat[1], f.t_hat[0])
+    span = c.horizon * dt
+    near_v = near_table(f.x_v, tab, p.v_max_v * span + p.inflate_v + c.obstacle_range)
+    near_u = near_table(f.x_u, tab, p.v_max_u * span + p.inflate_u + c.obstacle_range)
+    other = np.empty((H, 3))
+    cv_path(f.x_u, (s.vel_u[0], s.vel_u[1], s.vel_u[2]), dt, other)  # the UAV holding its velocity
+    rover = _rover_choice(f.x_v, theta, f.g_v, other, tab, near_v, p, q, c, s, cand)
+    nx, heading = arc_step(f.x_v, theta, rover.v, rover.w, dt)
+    v_v = ((nx[0] - f.x_v[0]) / dt, (nx[1] - f.x_v[1]) / dt, 0.0)
+    _arc_path(f.x_v, theta, rover.v, rover.w, dt, other)  # the rover's chosen arc
+    uav = _uav_choice(f.x_u, f.g_u, other, tab, near_u, p, q, c, s, cand, rover.rows)
+    v_u = uav.v
     if not (finite(v_u) and finite(v_v)):
         return 3
     s.started = True
     s.heading_v = heading
-    s.speed_v = pick[0]
-    s.turn_v = pick[1]
+    s.speed_v = rover.v
+    s.turn_v = rover.w
     s.vel_u[0], s.vel_u[1], s.vel_u[2] = v_u
-    s.fallback_v = fb_v
-    s.fallback_u = fb_u
-    fill_record(out[0], x_u, x_v, v_u, v_v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), g_u, t_hat, tab, p)
+    s.fallback_v = rover.fell_back
+    s.fallback_u = uav.fell_back
+    zero = (0.0, 0.0, 0.0)
+    fill_record(out[0], f.x_u, f.x_v, v_u, v_v, zero, zero, f.g_u, f.t_hat, tab, p)
     return 0
 
 
@@ -321,4 +347,4 @@ class DWA(BaselinePolicy):
 
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> DWA:
     """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return DWA.from_world(world, config, None, radius_u, radius_v)
+    return DWA.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

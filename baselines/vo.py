@@ -33,12 +33,11 @@ import numpy as np
 from mjlos.baselines.common import (
     BaselinePolicy,
     H,
-    check_step_input,
+    begin_step,
     cv_path,
     fill_record,
     first_hit,
     hull_clearance,
-    mission_goal,
     path_clearance,
     phi_pred,
 )
@@ -162,32 +161,25 @@ def _choose(x, g, v_max, inflate, planar, x_other, v_other, levels, tab, near, q
 def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> int:
     """One VO-LOS step into ``out[0]``: the rover's candidates, then the UAV's, into ``cand``;
     returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
-    p = params[0]
-    q = pp[0]
-    c = cfg[0]
-    s = state[0]
-    x_u, x_v, status = check_step_input(x_u_in, x_v_in)
+    p, q, c, s = params[0], pp[0], cfg[0], state[0]
+    status, f = begin_step(x_u_in, x_v_in, p, cand)
     if status:
         return status
-    g_u, t_hat = mission_goal(x_v, p)
-    g_v = (p.goal_v[0], p.goal_v[1], 0.0)
-    for r in range(cand.shape[0]):
-        cand[r].vehicle = -1
     reach = H * p.dt
-    near_v = near_table(x_v, tab, p.v_max_v * reach + p.inflate_v + c.safety_range)
-    near_u = near_table(x_u, tab, p.v_max_u * reach + p.inflate_u + c.safety_range)
+    near_v = near_table(f.x_v, tab, p.v_max_v * reach + p.inflate_v + c.safety_range)
+    near_u = near_table(f.x_u, tab, p.v_max_u * reach + p.inflate_u + c.safety_range)
     last_u = (s.vel_u[0], s.vel_u[1], s.vel_u[2])
-    v_v, f_v, fb_v, k = _choose(x_v, g_v, p.v_max_v, p.inflate_v, True, x_u, last_u, levels,
-                                tab, near_v, q, c, cand, 0)  # fmt: skip
+    v_v, f_v, fb_v, k = _choose(f.x_v, f.g_v, p.v_max_v, p.inflate_v, True, f.x_u, last_u,
+                                levels, tab, near_v, q, c, cand, 0)  # fmt: skip
     v_v = (v_v[0], v_v[1], 0.0)
-    v_u, f_u, fb_u, k = _choose(x_u, g_u, p.v_max_u, p.inflate_u, False, x_v, v_v, levels,
-                                tab, near_u, q, c, cand, k)  # fmt: skip
+    v_u, f_u, fb_u, k = _choose(f.x_u, f.g_u, p.v_max_u, p.inflate_u, False, f.x_v, v_v,
+                                levels, tab, near_u, q, c, cand, k)  # fmt: skip
     if not (finite(v_u) and finite(v_v)):
         return 3
     s.vel_u[0], s.vel_u[1], s.vel_u[2] = v_u
     s.fallback_v = fb_v
     s.fallback_u = fb_u
-    fill_record(out[0], x_u, x_v, v_u, v_v, f_u, f_v, g_u, t_hat, tab, p)
+    fill_record(out[0], f.x_u, f.x_v, v_u, v_v, f_u, f_v, f.g_u, f.t_hat, tab, p)
     return 0
 
 
@@ -216,4 +208,4 @@ class VO(BaselinePolicy):
 
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VO:
     """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return VO.from_world(world, config, None, radius_u, radius_v)
+    return VO.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

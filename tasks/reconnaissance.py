@@ -21,7 +21,7 @@ from mjlos import checks
 from mjlos.core.config import ControllerConfig
 from mjlos.core.geometry import nearest_rows
 from mjlos.core.jit import njit
-from mjlos.core.los import Assessor, assess_into
+from mjlos.core.los import Assessor, assess_checked
 from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.sim.physics import LOSPhysics
@@ -78,13 +78,12 @@ _PHI_BAR, _DELTA_MIN, _DIST_U, _DIST_V, _YAW, _RAY, _N_SCALARS = range(7)
 
 
 @njit
-def _observe(x_u, x_v, tab, params, rec, dmin, w, plain, goals, out) -> int:
+def _observe(x_u, x_v, tab, params, dmin, w, plain, goals, out) -> int:
     """The numbers of one observation into ``out``: the LOS assessment (its status returned),
     both distances to the goals, and the ``k`` nearest obstacles of each vehicle."""
-    status = assess_into(x_u, x_v, tab, params, rec, dmin, w)
-    r = rec[0]
-    out[_PHI_BAR] = r.phi_bar
-    out[_DELTA_MIN] = min(r.delta_los_min, 1e3)
+    status, los = assess_checked(x_u, x_v, tab, params, dmin, w)
+    out[_PHI_BAR] = los.phi_bar
+    out[_DELTA_MIN] = min(los.delta_los_min, 1e3)
     out[_DIST_U] = math.sqrt(
         (x_u[0] - goals[0]) ** 2 + (x_u[1] - goals[1]) ** 2 + (x_u[2] - goals[2]) ** 2
     )

@@ -18,10 +18,10 @@ import pytest
 
 import mjlos.io
 from mjlos.experiments.missions import get_mission
+from mjlos.experiments.runfolder import RUN_FILES, check_world_xml
 from mjlos.experiments.scenarios import KINDS, scenario
 from mjlos.sim import mjcf
 from mjlos.tools.cli import main
-from mjlos.viz.rundir import RUN_FILES, check_world_xml
 
 
 def one_line_error(capsys, *needles: str) -> str:

@@ -216,12 +216,12 @@ def test_the_task_observation_follows_the_obstacles_that_appear():
     plant.set_obstacles(scene)
     x_u, x_v = plant.apply(np.zeros(3), np.zeros(3))
     obs = plant._ts.observation
-    now = Assessor(scene.obstacles, cfg).record(x_u, x_v)
-    before = Assessor(w.obstacles, cfg).record(x_u, x_v)
-    assert obs["los_phi_bar"][0] == pytest.approx(now["phi_bar"], rel=1e-12)
-    assert abs(now["phi_bar"] - before["phi_bar"]) > 0.05  # the occluder matters here
+    now = Assessor(scene.obstacles, cfg)(x_u, x_v)
+    before = Assessor(w.obstacles, cfg)(x_u, x_v)
+    assert obs["los_phi_bar"][0] == pytest.approx(now.phi_bar, rel=1e-12)
+    assert abs(now.phi_bar - before.phi_bar) > 0.05  # the occluder matters here
     assert obs["los_ray_clear"][0] == 0.0  # the ray sees it too
     plant.reset()
     again = plant._ts.observation
-    start = Assessor(w.obstacles, cfg).record(again["uav_position"], again["rover_position"])
-    assert again["los_phi_bar"][0] == pytest.approx(start["phi_bar"], rel=1e-12)
+    start = Assessor(w.obstacles, cfg)(again["uav_position"], again["rover_position"])
+    assert again["los_phi_bar"][0] == pytest.approx(start.phi_bar, rel=1e-12)

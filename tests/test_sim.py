@@ -8,11 +8,11 @@ import pytest
 
 from mjlos.core.avoidance import _jerk_step
 from mjlos.core.world import WorldConfig, sample_world
+from mjlos.experiments.raycheck import check
 from mjlos.sim.mjcf import FIDELITIES, OBSTACLE_GROUP, build_spec, obstacle_name, to_xml
 from mjlos.sim.physics import LOSPhysics
 from mjlos.sim.responses import quadrotor_ramp, quadrotor_step, rover_ramp, rover_step
 from mjlos.sim.vehicles import LEGACY_QUADROTOR, _mix
-from mjlos.tools.raycheck import check
 
 
 def test_world_xml_same_seed_identical_different_seed_differs():

@@ -12,12 +12,12 @@ import pytest
 
 from mjlos.core.world import sample_world
 from mjlos.experiments.episode import ScriptedPolicy, run_episode
+from mjlos.experiments.runfolder import load_run
 from mjlos.sim import mjcf
 from mjlos.sim.physics import LOSPhysics
 from mjlos.tasks.plants import PhysicsPlant
 from mjlos.tools import video as video_tool
 from mjlos.viz import demo, video
-from mjlos.viz.rundir import load_run
 
 FAST = {"shadows": False, "width": 320, "height": 240}
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from mjlos.experiments.missions import get_mission
+from mjlos.experiments.runfolder import load_run
 from mjlos.experiments.scenarios import scenario
 from mjlos.experiments.study import RunOptions, run, save
 from mjlos.viz.rerun_log import (
@@ -24,7 +25,6 @@ from mjlos.viz.rerun_log import (
     UGV_COLOR,
     eye_pose,
 )
-from mjlos.viz.rundir import load_run
 from mjlos.viz.web import find_browser, project
 
 pytestmark = [

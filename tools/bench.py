@@ -21,181 +21,17 @@ import argparse
 import json
 import os
 import platform
-import subprocess
-import sys
-import time
 
-import numpy as np
-
-from mjlos.baselines.common import LOSPredictor
-from mjlos.core.config import ControllerConfig
-from mjlos.core.controller import Controller
-from mjlos.core.diagnostics import DIAGNOSTICS
-from mjlos.core.step import controller_step
-from mjlos.core.world import WorldConfig, sample_world
 from mjlos.errors import InputError
-from mjlos.experiments.episode import rollout, run_episode
-from mjlos.experiments.methods import make_policy
+from mjlos.experiments.bench import measure, sweep_throughput
 from mjlos.tools.common import ascii_int
-
-
-def replay_states(n: int, config: ControllerConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` (x_u, x_v) states of the proposed controller's own rollout of dense world 0, the
-    world it is timed in (repeated end to end when the rollout is shorter than ``n``)."""
-    tr = rollout(sample_world("dense", 0), config)
-    reps = -(-n // len(tr.x_u))
-    x_u, x_v = np.tile(tr.x_u, (reps, 1))[:n], np.tile(tr.x_v, (reps, 1))[:n]
-    return np.ascontiguousarray(x_u), np.ascontiguousarray(x_v)
-
-
-def time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
-    """Per-step wall time of ``ctl.step`` [µs] over the states (after one warm-up call)."""
-    ctl.step(x_u[0], x_v[0])
-    ctl.reset()
-    clock = time.perf_counter_ns
-    out = np.empty(len(x_u) * repeat)
-    k = 0
-    for _ in range(repeat):
-        for a, b in zip(x_u, x_v):
-            t0 = clock()
-            ctl.step(a, b)
-            out[k] = clock() - t0
-            k += 1
-    return out * 1e-3
-
-
-def time_compiled(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
-    """Per-step wall time of the bare compiled call (one preallocated record) [µs]."""
-    out = np.zeros(1, DIAGNOSTICS)
-    args = (*ctl.compiled_args(), out)
-    clock = time.perf_counter_ns
-    res = np.empty(len(x_u))
-    for k, (a, b) in enumerate(zip(x_u, x_v)):
-        t0 = clock()
-        controller_step(a, b, *args)
-        res[k] = clock() - t0
-    return res * 1e-3
-
-
-def stats(us: np.ndarray) -> dict:
-    return {"median_us": float(np.median(us)), "p95_us": float(np.percentile(us, 95)),
-            "min_us": float(us.min()), "max_us": float(us.max()), "steps": len(us)}  # fmt: skip
-
-
-_INTERPRETED = """
-import json, sys, time, numpy as np
-from mjlos import Controller, sample_world
-x = np.array(json.loads(sys.stdin.read()))
-ctl = Controller.from_world(sample_world("dense", 0))
-t = []
-for row in x:
-    t0 = time.perf_counter(); ctl.step(row[:3], row[3:]); t.append(time.perf_counter() - t0)
-print(json.dumps({"median_us": 1e6 * float(np.median(t)), "steps": len(t)}))
-"""
-
-
-def interpreted(x_u: np.ndarray, x_v: np.ndarray) -> dict:
-    """The same step under ``NUMBA_DISABLE_JIT=1`` (plain Python), in a fresh process."""
-    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    states = json.dumps(np.hstack([x_u, x_v]).tolist())
-    r = subprocess.run([sys.executable, "-c", _INTERPRETED], input=states, env=env,
-                       capture_output=True, text=True, check=True)  # fmt: skip
-    return json.loads(r.stdout)
-
-
-# Table 4's per-step times [ms] (i7-12700H).
-PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}  # Table 4
-
-
-def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) -> dict:
-    """Per-step compute time [µs] of each method on its own kinematic rollouts of dense worlds
-    ``seeds`` (at most ``steps`` each): the methods alternate, ``repeat`` rounds, and each keeps
-    the round with the lowest median. The ratios are of medians, which a shared machine's
-    interruptions move far less than the means."""
-    worlds = [sample_world("dense", s) for s in seeds]
-    policies = {m: [make_policy(m, w) for w in worlds] for m in methods}
-    best: dict = {}
-    for _ in range(repeat + 1):  # the first round warms up
-        for m in methods:
-            ct = np.concatenate([
-                rollout(w, policy=p, max_steps=steps).diagnostics["compute_time"][:-1]
-                for w, p in zip(worlds, policies[m])
-            ]) * 1e6  # fmt: skip
-            r = {**stats(ct), "mean_us": float(np.mean(ct))}
-            if m not in best or r["median_us"] < best[m]["median_us"]:
-                best[m] = r
-    for m, r in best.items():
-        r["over_proposed"] = (
-            r["median_us"] / best["proposed"]["median_us"] if "proposed" in best else None
-        )
-        paper = PAPER_STEP_MS.get(m)
-        r["paper_ms"] = paper
-        r["faster_than_paper"] = 1e3 * paper / r["median_us"] if paper else None
-    return best
-
-
-def phi_pred_cost(x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
-    """Per-call wall time [µs] of one Φ̄_pred (H = 3 assessments, Section 3.4) from Python on the
-    replayed states, each holding a 1 m/s command: what every sampled candidate of DWA-LOS and
-    VO-LOS costs at least."""
-    pred = LOSPredictor(sample_world("dense", 0).obstacles)
-    v = np.array([1.0, 0.0, 0.0])
-    pred(x_u[0], v, x_v[0], v)
-    clock = time.perf_counter_ns
-    out = np.empty(len(x_u) * repeat)
-    k = 0
-    for _ in range(repeat):
-        for a, b in zip(x_u, x_v):
-            t0 = clock()
-            pred(a, v, b, v)
-            out[k] = clock() - t0
-            k += 1
-    return out * 1e-3
-
-
-def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
-    """The same episode on the bare physics and through the task, alternated; fastest kept."""
-    from mjlos.sim.physics import LOSPhysics
-    from mjlos.tasks import make_environment
-    from mjlos.tasks.plants import PhysicsPlant, TaskPlant
-
-    cfg = ControllerConfig()
-    plants = {
-        "bare": PhysicsPlant(LOSPhysics.from_world(world, fidelity), cfg.dt),
-        "task": TaskPlant(make_environment(world, fidelity, cfg, max_steps=steps)),
-    }
-    policy = Controller.from_world(world, cfg)
-    best: dict = {}
-    for _ in range(repeat + 1):  # the first round warms up
-        for name, plant in plants.items():
-            t0 = time.perf_counter()
-            tr = run_episode(policy, plant, world.goal_u, world.goal_v, max_steps=steps)
-            wall = time.perf_counter() - t0
-            ctrl = float(np.sum(tr.diagnostics["compute_time"]))
-            r = {"steps": tr.steps, "wall_ms": 1e3 * wall, "controller_ms": 1e3 * ctrl,
-                 "plant_ms": 1e3 * plant.summary()["plant_time_s"]}  # fmt: skip
-            if name not in best or r["wall_ms"] < best[name]["wall_ms"]:
-                best[name] = r
-    best["task_over_bare"] = best["task"]["wall_ms"] / best["bare"]["wall_ms"]
-    return best
 
 
 def _sweep_bench(args) -> int:
     """Sweep throughput at --jobs 1, --jobs 2 and through a local Ray runtime of 2 CPUs."""
-    import importlib.util
-    import tempfile
-
-    from mjlos.experiments.compare import Sweep, throughput
-
     if args.sweep < 1 or args.repeat < 1:
         raise InputError(f"--sweep >= 1 and --repeat >= 1 expected, got {args.sweep}/{args.repeat}")
-    sweep = Sweep(seeds=tuple(range(args.sweep)), methods=("proposed", "no_los_mod"),
-                  fidelity=args.sweep_fidelity)  # fmt: skip
-    settings = [("process", 1), ("process", 2)]
-    if importlib.util.find_spec("ray") is not None:
-        settings.append(("ray", 2))
-    with tempfile.TemporaryDirectory() as tmp:
-        res = throughput(sweep, settings, tmp, args.repeat)
+    res = sweep_throughput(args.sweep, args.sweep_fidelity, args.repeat)
     if args.json:
         print(
             json.dumps(
@@ -266,53 +102,8 @@ def main(argv: list[str] | None = None) -> int:
         from mjlos.viz import bench as viz_bench
 
         return viz_bench.main([])
-    x_u, x_v = replay_states(args.steps)
-    world = sample_world("dense", 0)
-    cfg = ControllerConfig()
-    t0 = time.perf_counter()
-    ctl = Controller.from_world(world, cfg)
-    ctl.step(x_u[0], x_v[0])
-    res: dict = {
-        "machine": f"{platform.processor() or platform.machine()}, python {platform.python_version()}",
-        "N": len(world.obstacles),
-        "S": cfg.n_samples,
-        "first_call_s": time.perf_counter() - t0,
-        "step": stats(time_steps(ctl, x_u, x_v, args.repeat)),
-        "compiled_call": stats(
-            np.concatenate([time_compiled(ctl, x_u, x_v) for _ in range(args.repeat)])
-        ),
-    }
-    ahead = Controller.from_world(world, ControllerConfig(uav_goal="ahead"))
-    res["step_no_search"] = stats(time_steps(ahead, x_u, x_v, args.repeat))
-    if args.interpreted:
-        res["interpreted"] = interpreted(x_u[: args.interpreted], x_v[: args.interpreted])
-    if not args.no_scaling:
-        sub_u, sub_v = x_u[:1000], x_v[:1000]
-        res["by_N"] = {}
-        for n in (15, 30, 45, 90):
-            w = sample_world(
-                WorldConfig(n_obstacles=n, field_size=100.0 * np.sqrt(max(n, 45) / 45)), 0
-            )
-            res["by_N"][n] = stats(time_steps(Controller.from_world(w, cfg), sub_u, sub_v))
-        res["by_S"] = {}
-        for s in (25, 50, 100, 200):
-            c = ControllerConfig(n_samples=s)
-            res["by_S"][s] = stats(time_steps(Controller.from_world(world, c), sub_u, sub_v))
-        res["by_anchors"] = {}
-        for m in (3, 5, 10, 20):
-            c = ControllerConfig(
-                eigen_design="eq35", anchors=tuple(np.round(np.linspace(0, 0.99, m), 4))
-            )
-            res["by_anchors"][m] = stats(time_steps(Controller.from_world(world, c), sub_u, sub_v))
-    methods = [m for m in args.methods.split(",") if m]
-    if methods:
-        res["methods"] = method_steps(methods, repeat=args.repeat)
-        res["phi_pred"] = stats(phi_pred_cost(x_u, x_v, args.repeat))
-    if args.episode:
-        res["episode"] = {
-            f: episode_pair(world, f, args.episode, args.repeat) for f in ("kinematic", "dynamic")
-        }
-
+    res = measure(args.steps, args.repeat, args.interpreted, not args.no_scaling,
+                  [m for m in args.methods.split(",") if m], args.episode)  # fmt: skip
     if args.json:
         print(json.dumps(res, indent=1))
         return 0

@@ -67,6 +67,14 @@ COMMANDS = {
         "why the UAV's lead dips under half its target, stretch by stretch",
     ),
     "bench": ("mjlos.tools.bench", "what the controller step and an episode cost, side by side"),
+    "params": (
+        "mjlos.tools.params",
+        "the controller's parameters, generated from their declarations",
+    ),
+    "spread": (
+        "mjlos.tools.spread",
+        "in how many source files each config field's name is written",
+    ),
 }
 
 

@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 
 from mjlos.errors import InputError
+from mjlos.experiments.runfolder import load_run, run_files
 from mjlos.io import atomic_output, check_output
 from mjlos.tools.common import ascii_int
 from mjlos.viz.figures import KINDS, eigen_figure, save_figure, timeseries, topview
-from mjlos.viz.rundir import load_run, run_files
 
 SUFFIXES = (".png", ".svg", ".pdf")
 

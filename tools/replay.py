@@ -12,6 +12,7 @@ import argparse
 import time
 
 from mjlos.errors import InputError
+from mjlos.experiments.runfolder import load_run, run_files
 from mjlos.io import check_output
 from mjlos.viz.rerun_log import (
     add_rerun_args,
@@ -20,7 +21,6 @@ from mjlos.viz.rerun_log import (
     rerun_session,
     rerun_wanted,
 )
-from mjlos.viz.rundir import load_run, run_files
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:

@@ -19,6 +19,7 @@ from pathlib import Path
 from mjlos import checks
 from mjlos.core.world import World
 from mjlos.errors import InputError
+from mjlos.experiments.runfolder import load_run, run_files
 from mjlos.experiments.scenarios import KINDS, scenario, scenario_noise
 from mjlos.experiments.study import (
     FIDELITIES,
@@ -52,7 +53,6 @@ from mjlos.viz.rerun_log import (
     rerun_teardown,
     rerun_wanted,
 )
-from mjlos.viz.rundir import load_run, run_files
 from mjlos.viz.video import CAMERAS, VideoConfig, render_run
 
 KEYS = (

@@ -15,18 +15,16 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
-
 from mjlos import checks
-from mjlos.core.world import PRESETS, sample_world
+from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.journal import Journal
 from mjlos.experiments.missions import MISSIONS
 from mjlos.experiments.scenarios import KINDS
-from mjlos.experiments.study import Job, RunOptions, parse_seeds, run_jobs
+from mjlos.experiments.soak import drawn_jobs, grid_jobs, summary, world_sampling
+from mjlos.experiments.study import RunOptions, parse_seeds, run_jobs
 from mjlos.io import ensure_writable_dir
 
 
@@ -42,15 +40,9 @@ def _positive(text: str, option: str) -> int:
 
 def world_sweep(n: int, presets) -> list[str]:
     """Sample ``n`` worlds per preset: lines with the time per world and the redraws."""
-    lines = []
-    for preset in presets:
-        t0 = time.perf_counter()
-        attempts = [sample_world(preset, s).meta["attempt"] for s in range(n)]
-        dt = (time.perf_counter() - t0) / max(n, 1)
-        redrawn = sum(a > 0 for a in attempts)
-        lines.append(f"  {preset:8s} {n} seeds: every one a world, {redrawn} redrawn from the "
-                     f"seed's next stream, {1e3 * dt:.2f} ms per world")  # fmt: skip
-    return lines
+    return [f"  {w['preset']:8s} {n} seeds: every one a world, {w['redrawn']} redrawn from the "
+            f"seed's next stream, {w['ms_per_world']:.2f} ms per world"
+            for w in world_sampling(n, presets)]  # fmt: skip
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -114,15 +106,9 @@ def _soak(args: argparse.Namespace, log: Journal | None) -> int:
     noise = checks.noise(args.noise, "--noise")
     opts = RunOptions(fidelity=args.fidelity, config=mission.config(), noise=noise)
     if args.seeds is not None:  # the grid: every preset and kind on the same seeds
-        jobs = [Job(preset, seed, mission, opts, kind=kind)
-                for preset in args.presets for kind in args.kinds for seed in args.seeds]  # fmt: skip
+        jobs = grid_jobs(mission, opts, args.presets, args.kinds, args.seeds)
     else:
-        rng = np.random.default_rng(args.seed)
-        jobs = [
-            Job(str(rng.choice(presets)), int(rng.integers(0, 2**31 - 1)), mission, opts,
-                kind=str(rng.choice(KINDS)))
-            for _ in range(args.episodes)
-        ]  # fmt: skip
+        jobs = drawn_jobs(mission, opts, args.episodes, args.seed, presets)
     n, jobs_n = len(jobs), args.jobs
     done = [0]
     t0 = time.perf_counter()
@@ -140,35 +126,6 @@ def _soak(args: argparse.Namespace, log: Journal | None) -> int:
           f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
     print(summary(rows))
     return 0
-
-
-def summary(rows: list[dict]) -> str:
-    """Crashes, failures, LOS and recovery per preset and kind, then every failure's cause."""
-    crashes = [r for r in rows if "error" in r]
-    ok = [r for r in rows if "error" not in r]
-    lines = [f"crashes: {len(crashes)}"]
-    lines += [f"  {r['preset']} {r.get('kind')} seed {r['seed']}: {r['error']}" for r in crashes]
-    groups: dict = defaultdict(list)
-    for r in ok:
-        groups[(r["preset"], r["kind"])].append(r)
-    lines.append("| preset | kind | episodes | failed | collisions | LOS mean | LOS worst | "
-                 "recovery median / max [s] | least clearance UAV / rover [m] |")  # fmt: skip
-    lines.append("|---|---|---|---|---|---|---|---|---|")
-    for (preset, kind), rs in sorted(groups.items()):
-        los = np.array([r["los_fraction_exact"] for r in rs])
-        rec = [r["los_recovery_s"] for r in rs if r.get("los_recovery_s") is not None]
-        rec_s = f"{np.median(rec):.1f} / {max(rec):.1f}" if rec else "—"
-        lines.append(
-            f"| {preset} | {kind} | {len(rs)} | {sum(bool(r['failure']) for r in rs)} | "
-            f"{sum(r['collisions'] > 0 for r in rs)} | {los.mean():.4f} | {los.min():.3f} | {rec_s} | "
-            f"{min(r['min_clearance_m_uav'] for r in rs):.2f} / "
-            f"{min(r['min_clearance_m_ugv'] for r in rs):.2f} |"
-        )
-    failed = [r for r in ok if r["failure"]]
-    rate = len(failed) / max(len(ok), 1)
-    lines.append(f"failure rate {rate:.2%} ({len(failed)} of {len(ok)})")
-    lines += [f"  {r['preset']} {r['kind']} seed {r['seed']}: {r['failure']}" for r in failed]
-    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.experiments.missions import Mission
-from mjlos.experiments.study import FIDELITIES, Job, RunOptions, run_jobs
+from mjlos.experiments import tradeoff
+from mjlos.experiments.study import FIDELITIES, run_jobs
 from mjlos.tools.common import ascii_int, parse_seeds
 
 
@@ -29,27 +27,6 @@ def _floats(text: str, option: str) -> list[float]:
     if len(set(vals)) != len(vals):
         raise InputError(f"{option}: expected each value once, got {text!r}")
     return vals
-
-
-def table(rows: list[dict], leads, altitudes) -> str:
-    out = [
-        "| lead target [m] | altitude [m] | reached | collisions | LOS exact (mean / min) | "
-        "lead achieved [m] | steps | path [m] |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for lead in leads:
-        for alt in altitudes:
-            rs = [r for r in rows if r["cell"] == [lead, alt] and "error" not in r]
-            if not rs:
-                continue
-            los = np.array([r["los_fraction_exact"] for r in rs])
-            out.append(
-                f"| {lead:g} | {alt:g} | {sum(r['reached'] for r in rs)}/{len(rs)} | "
-                f"{sum(r['collisions'] > 0 for r in rs)} | {los.mean():.4f} / {los.min():.3f} | "
-                f"{np.median([r['lead_m_median'] for r in rs]):.1f} | "
-                f"{np.mean([r['steps'] for r in rs]):.0f} | {np.mean([r['path_length_m'] for r in rs]):.0f} |"
-            )
-    return "\n".join(out)
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -76,27 +53,19 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
             f"--seeds/--leads/--altitudes: expected at most 10^6 episodes, got {cells} cells x "
             f"{len(args.seed_list)} seeds"
         )
-    args.cells = []
-    for lead in args.leads:
-        for alt in args.altitudes:
-            m = Mission(f"lead{lead:g}_alt{alt:g}", lead, alt, 5.0)
-            args.cells.append((lead, alt, m, RunOptions(fidelity=args.fidelity, config=m.config())))
+    args.cells = tradeoff.cells(args.leads, args.altitudes, args.fidelity)
     return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     leads, alts = args.leads, args.altitudes
-    jobs = [
-        Job(args.preset, s, m, opts, {"cell": [lead, alt]})
-        for lead, alt, m, opts in args.cells
-        for s in args.seed_list
-    ]
+    jobs = tradeoff.jobs(args.preset, args.seed_list, args.cells)
     rows = run_jobs(jobs, args.jobs)
     for r in rows:
         if "error" in r:
             print(f"seed {r['seed']} {r['mission']}: {r['error']}")
     print(f"proposed controller, {args.preset} seeds {args.seeds}, {args.fidelity}; "
           "the UAV starts 5 m ahead at the cruise altitude")  # fmt: skip
-    print(table(rows, leads, alts))
+    print(tradeoff.table(rows, leads, alts))
     return 0

@@ -14,26 +14,13 @@ import argparse
 import json
 
 from mjlos.sim.mjcf import FIDELITIES
-from mjlos.sim.responses import quadrotor_ramp, quadrotor_step, rover_ramp, rover_step
-from mjlos.sim.vehicles import LEGACY_QUADROTOR
+from mjlos.sim.responses import measure_all
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos vehicles", description=__doc__)
     p.add_argument("--json", action="store_true")
     return p.parse_args(argv)
-
-
-def measure() -> dict:
-    res = {}
-    for f in FIDELITIES:
-        res[f] = {"quadrotor": {"step": quadrotor_step(f), "ramp": quadrotor_ramp(f)},
-                  "rover": {**rover_step(f), "ramp": rover_ramp(f)}}  # fmt: skip
-    res["dynamic"]["quadrotor_legacy"] = {
-        "step": quadrotor_step("dynamic", gains=LEGACY_QUADROTOR),
-        "ramp": quadrotor_ramp("dynamic", gains=LEGACY_QUADROTOR),
-    }
-    return res
 
 
 def _quad_line(label: str, q: dict) -> str:
@@ -48,7 +35,7 @@ def _quad_line(label: str, q: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
-    res = measure()
+    res = measure_all()
     if args.json:
         print(json.dumps(res, indent=1))
         return 0

@@ -10,9 +10,9 @@ from __future__ import annotations
 import argparse
 import time
 
+from mjlos.experiments.runfolder import load_run, run_files
 from mjlos.io import check_output
 from mjlos.tools.common import ascii_int
-from mjlos.viz.rundir import load_run, run_files
 from mjlos.viz.video import CAMERAS, VideoConfig, frame_at, frame_steps, render_run, write_png
 
 

@@ -82,8 +82,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     if args.port is not None and not 1024 <= args.port < 65536:
         raise InputError(f"--port: expected an integer in [1024, 65536), got {args.port}")
     if args.screenshot is not None:
+        from mjlos.experiments.runfolder import run_files
         from mjlos.io import check_output
-        from mjlos.viz.rundir import run_files
 
         web = Path(args.web)
         protected = {web: "the --web recording"} if web.suffix == ".rrd" else run_files(web, "RUN")

@@ -34,6 +34,7 @@ __all__ = [
     "modulate_obstacles",
     "rover_avoidance",
     "shape_command",
+    "sort_descending",
 ]
 
 # Share of ‖f‖ added along ẑ × n before normalising the bias direction: it decides the side only
@@ -57,6 +58,19 @@ def _sdf(x, tab, i: int, inflate: float, planar: bool, top: float) -> float:
 @njit
 def _normal(x, tab, i: int, planar: bool):
     return horizontal_normal(x, tab, i) if planar else cylinder_normal(x, tab, i, 0.0)
+
+
+@njit
+def sort_descending(order, m: int, key) -> None:
+    """Sort the indices ``order[:m]`` by ``key`` descending, in place: an insertion sort (the
+    few acting cylinders, the search's candidates), stable, so ties keep their order."""
+    for k in range(1, m):
+        i = order[k]
+        j = k
+        while j > 0 and key[order[j - 1]] < key[i]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
 
 
 @njit
@@ -150,12 +164,9 @@ def obstacle_modulation(
                 vz += k * bz
         h[i] = hi
         nrm[i, 0], nrm[i, 1], nrm[i, 2] = ni
-        j = m
-        while j > 0 and g[act[j - 1]] < g[i]:
-            act[j] = act[j - 1]
-            j -= 1
-        act[j] = i
+        act[m] = i
         m += 1
+    sort_descending(act, m, g)
     for k in range(m):
         i = act[k]
         hi = h[i]

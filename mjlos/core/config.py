@@ -1,15 +1,19 @@
-"""Controller configuration: one frozen dataclass whose defaults cite their source.
+"""Controller configuration: one frozen dataclass, each field declared once (:mod:`mjlos.core.declare`).
 
-"Table 3" values are the paper's; "spec §n" values are mjlos's choices where the paper is silent
-or wrong (``docs/spec.md``, ``docs/method.md``). Vary with ``dataclasses.replace``.
+Each field's declaration holds its default, unit, range, source and group; its validation, its
+place in the compiled record (:data:`mjlos.core.params.PARAMS`) and its row in
+``docs/parameters.md`` (``mjlos params``) are generated from it. "Table 3" values are the paper's;
+"spec §n" values are mjlos's choices where the paper is silent or wrong (``docs/spec.md``,
+``docs/method.md``). Vary with ``dataclasses.replace``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-import typing
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
+from mjlos.core.declare import MAX_NUMBER, Items, check_fields, require, setting, validate
 from mjlos.errors import InputError
 
 __all__ = [
@@ -18,264 +22,206 @@ __all__ = [
     "TABLE2_ANCHORS",
     "ControllerConfig",
     "check_fields",
+    "distance_setpoint",
     "require",
 ]
 
 TABLE2_ANCHORS = (0.0, 0.2, 0.5, 0.8, 0.99)
 
-_CHOICES = {
-    "clearance": ("sdf", "printed"),
-    "reference": ("adaptive", "centroid"),
-    "blockage": ("exact", "softmin"),
-    "uav_goal": ("search", "ahead", "independent"),
-    "eigen_design": ("table2", "eq35"),
-    "los_feedback": ("current", "predicted"),
-}
+# the groups, in the order of the method's parts (docs/parameters.md keeps this order)
+_FIELDS = functools.partial(setting, group="fields")
+_LOS = functools.partial(setting, group="LOS")
+_MOD = functools.partial(setting, group="modulation")
+_MISSION = functools.partial(setting, group="mission")
+_SEARCH = functools.partial(setting, group="search")
+_PACE = functools.partial(setting, group="pace and recovery")
+_ROUTE = functools.partial(setting, group="route and detour")
+_AVOID = functools.partial(setting, group="avoidance")
+_SHAPE = functools.partial(setting, group="shaping")
+_DIAG = functools.partial(setting, group="diagnostics")
+
+_ANCHOR_TABLE = "Python: the anchor table, mjlos.core.modulation.anchor_designs"
+_ROUTE_PLAN = "Python: the route planner, mjlos.core.controller"
 
 
-MAX_NUMBER = 1e9  # every real field lies within ±MAX_NUMBER (1e9 also stands for "never")
-
-
-def _finite(x) -> bool:
-    """A real number (not a bool) within ±:data:`MAX_NUMBER` (so NaN, ±inf, huge ints fail):
-    beyond it products of gains and distances overflow and the step has no finite answer."""
-    if isinstance(x, bool) or not isinstance(x, (int, float)):
-        return False
-    return abs(x) <= MAX_NUMBER  # exact for ints; False for NaN
-
-
-def check_fields(obj, choices: dict[str, tuple] | None = None) -> None:
-    """Check every field of a config dataclass against its annotation; :class:`InputError` names
-    the field, the value and what was expected. ``float`` fields take real numbers (not bools)
-    within ±:data:`MAX_NUMBER`, ``int`` fields integers, ``bool`` fields ``True``/``False``, tuples
-    such numbers."""
-    cls = type(obj).__name__
-    hints = typing.get_type_hints(type(obj))
-    for f in fields(obj):
-        v = getattr(obj, f.name)
-        hint = str(hints[f.name])
-        where = f"{cls}.{f.name}"
-        if choices and f.name in choices:
-            if v not in choices[f.name]:
-                raise InputError(f"{where}: expected one of {choices[f.name]}, got {v!r}")
-        elif hints[f.name] is bool:
-            if not isinstance(v, bool):
-                raise InputError(f"{where}: expected True or False, got {v!r}")
-        elif hints[f.name] is int:
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise InputError(f"{where}: expected an integer, got {v!r}")
-        elif "tuple" in hint:
-            if not isinstance(v, tuple) or not all(_finite(x) for x in v):
-                raise InputError(
-                    f"{where}: expected a tuple of finite numbers within ±{MAX_NUMBER:g}, got {v!r}"
-                )
-        elif "float" in hint:
-            if v is None and "None" in hint:
-                continue
-            if not _finite(v):
-                raise InputError(
-                    f"{where}: expected a finite number within ±{MAX_NUMBER:g}, got {v!r}"
-                )
-
-
-def require(obj, names: str, test, expected: str) -> None:
-    """:class:`InputError` naming the first of ``names`` (fields of ``obj``, None skipped) whose
-    value fails ``test``."""
-    for name in names.split():
-        v = getattr(obj, name)
-        if v is not None and not test(v):
-            raise InputError(f"{type(obj).__name__}.{name}: expected {expected}, got {v!r}")
+def distance_setpoint(lead: float, altitude: float) -> float:
+    """``d_d = hypot(ℓ, z)`` [m], the inter-agent distance of a UAV ``lead`` m ahead of the rover
+    at ``altitude`` m (spec §7.4; Table 3's 20 m is lead 0 at 20 m: the UAV overhead)."""
+    return math.hypot(lead, altitude)
 
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Every parameter of the proposed controller (Algorithm 1 plus the spec §7 additions)."""
+    """Every parameter of the proposed controller (Algorithm 1 plus the spec §7 additions); the
+    fields' declarations are rendered in ``docs/parameters.md``."""
 
+    # fmt: off
     # --- time and nominal fields ---------------------------------------------------------
-    dt: float = 0.1  # control period [s], Table 3
-    mu_u: float = 1.2  # UAV nominal field gain [1/s], eq. 1, Table 3
-    mu_v: float = 1.2  # UGV nominal field gain [1/s], eq. 1, Table 3
-    cruise_u: float | None = 2.5  # UAV nominal-field saturation [m/s], spec §7.3 (None: off)
-    cruise_v: float | None = 2.0  # UGV nominal-field saturation [m/s], spec §7.3 (None: off)
-    v_max_u: float = 4.0  # UAV output speed limit [m/s], Section 3.4
-    v_max_v: float = 3.0  # UGV output speed limit [m/s], Section 3.4
+    dt: float = _FIELDS(0.1, "s", "> 0", "Table 3", "control period")
+    mu_u: float = _FIELDS(1.2, "1/s", "> 0", "eq. 1, Table 3", "UAV nominal field gain")
+    mu_v: float = _FIELDS(1.2, "1/s", "> 0", "eq. 1, Table 3", "UGV nominal field gain")
+    cruise_u: float | None = _FIELDS(2.5, "m/s", "> 0", "spec §7.3", "UAV nominal-field saturation (None: off)")
+    cruise_v: float | None = _FIELDS(2.0, "m/s", "> 0", "spec §7.3", "UGV nominal-field saturation (None: off)")
+    v_max_u: float = _FIELDS(4.0, "m/s", "> 0", "Section 3.4", "UAV output speed limit")
+    v_max_v: float = _FIELDS(3.0, "m/s", "> 0", "Section 3.4", "UGV output speed limit")
 
     # --- LOS assessment (eqs. 8-24) -----------------------------------------------------
-    buffer: float = 0.5  # safety buffer b [m], eq. 9 (paper gives no value)
-    n_samples: int = 50  # segment samples S, eq. 10, Table 3
-    kappa: float = 10.0  # soft-min sharpness κ [1/m], eq. 14, Table 3
-    kappa_c: float = 10.0  # agent-clearance soft-min sharpness κ_c [1/m], eq. 19, spec §3
-    eps_c: float = 1e-3  # agent-clearance regulariser ε_c [m], eq. 20, spec §3
-    eps_los: float = 1e-3  # LOS regulariser ε_LOS [m], eq. 22, Table 3
-    sigma_c: float = 10.0  # spatial weight scale σ_c [m], eq. 21, Table 3
-    eps_n: float = 1e-6  # recovery-normal regulariser ε_n [m], eq. 27, spec §4
-    clearance: str = "sdf"  # "sdf" (exact signed distance) or "printed" (eqs. 11-12), spec §3
-    reference: str = "adaptive"  # x_c: "adaptive" (eq. 15) or "centroid" (c_u = c_v = 1)
-    blockage: str = "exact"  # σ_blk from the exact segment test, or eq. 24 "softmin", spec §7.9
-    blockage_buffer: float = 0.0  # cylinders grow by this for the exact σ_blk [m], spec §7.9
+    buffer: float = _LOS(0.5, "m", ">= 0", "eq. 9", "safety buffer b (the paper gives no value)")
+    n_samples: int = _LOS(50, "", "[2, 10000]", "eq. 10, Table 3", "segment samples S")
+    kappa: float = _LOS(10.0, "1/m", "> 0", "eq. 14, Table 3", "soft-min sharpness κ")
+    kappa_c: float = _LOS(10.0, "1/m", "> 0", "eq. 19, spec §3", "agent-clearance soft-min sharpness κ_c")
+    eps_c: float = _LOS(1e-3, "m", "> 0", "eq. 20, spec §3", "agent-clearance regulariser ε_c")
+    eps_los: float = _LOS(1e-3, "m", "> 0", "eq. 22, Table 3", "LOS regulariser ε_LOS")
+    sigma_c: float = _LOS(10.0, "m", "> 0", "eq. 21, Table 3", "spatial weight scale σ_c")
+    eps_n: float = _LOS(1e-6, "m", "> 0", "eq. 27, spec §4", "recovery-normal regulariser ε_n")
+    clearance: str = _LOS(
+        "sdf", "", ("sdf", "printed"), "eqs. 11-12, spec §3",
+        "exact signed distance, or the printed clearance",
+        compiled={"printed_clearance": "printed"},
+    )
+    reference: str = _LOS(
+        "adaptive", "", ("adaptive", "centroid"), "eq. 15",
+        "the reference point x_c: adaptive, or the centroid (c_u = c_v = 1)",
+        compiled={"centroid_reference": "centroid"},
+    )
+    blockage: str = _LOS(
+        "exact", "", ("exact", "softmin"), "eq. 24, spec §7.9",
+        "σ_blk from the exact segment test, or eq. 24's soft-min",
+        compiled={"softmin_blockage": "softmin"},
+    )
+    blockage_buffer: float = _LOS(0.0, "m", ">= 0", "spec §7.9", "cylinders grow by this for the exact σ_blk")
 
     # --- modulation (eqs. 30-38) ---------------------------------------------------------
-    anchors: tuple[float, ...] = TABLE2_ANCHORS  # Φ̄*_m, eq. 37, Table 3
-    eta: float = 30.0  # kernel bandwidth η, eq. 37, Table 3
-    delta_lambda: float = 1e-3  # eigenvalue floor δ_λ, eq. 38, Table 3
-    eigen_design: str = "table2"  # anchor designs: "table2" (spec §6) or "eq35"
-    # eq. 35 parameters, used by eigen_design="eq35" (the paper gives none; spec §5).
-    # Order: (u1, u2, u3, v1, v2).
-    lambda0: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
-    alpha: tuple[float, ...] = (0.5, 0.3, 0.6, 0.4, 0.3)
-    beta: float = 3.0
-    gamma: float = 3.0
-    delta_in: float = 1e-3  # basis fallback when ‖p‖ < δ_in, eq. 33, spec §5
-    delta_out: float = 1e-2  # ... and back only when ‖p‖ > δ_out (hysteresis), spec §5
+    anchors: tuple[float, ...] = _MOD(
+        TABLE2_ANCHORS, "", Items((1, 64), "[0, 1)", increasing=True), "eq. 37, Table 3",
+        "anchor values Φ̄*_m", compiled=_ANCHOR_TABLE,
+    )
+    eta: float = _MOD(30.0, "", "> 0", "eq. 37, Table 3", "kernel bandwidth η")
+    delta_lambda: float = _MOD(1e-3, "", "> 0", "eq. 38, Table 3", "eigenvalue floor δ_λ")
+    eigen_design: str = _MOD(
+        "table2", "", ("table2", "eq35"), "spec §6, eq. 35",
+        "anchor eigenvalues: Table 2's designs, or eq. 35's", compiled=_ANCHOR_TABLE,
+    )
+    lambda0: tuple[float, ...] = _MOD(
+        (1.0, 1.0, 1.0, 1.0, 1.0), "", Items((5, 5), "> 0"), "eq. 35, spec §5",
+        "eq. 35's λ0 (u1, u2, u3, v1, v2; the paper gives none)", compiled=_ANCHOR_TABLE,
+    )
+    alpha: tuple[float, ...] = _MOD(
+        (0.5, 0.3, 0.6, 0.4, 0.3), "", Items((5, 5)), "eq. 35, spec §5",
+        "eq. 35's α (u1, u2, u3, v1, v2)", compiled=_ANCHOR_TABLE,
+    )
+    beta: float = _MOD(3.0, "", "> 0", "eq. 35, spec §5", "eq. 35's β", compiled=_ANCHOR_TABLE)
+    gamma: float = _MOD(3.0, "", "> 0", "eq. 35, spec §5", "eq. 35's γ", compiled=_ANCHOR_TABLE)
+    delta_in: float = _MOD(1e-3, "", "> 0", "eq. 33, spec §5", "basis fallback when ‖p‖ < δ_in")
+    delta_out: float = _MOD(1e-2, "", "> 0", "eq. 33, spec §5", "... and back only when ‖p‖ > δ_out (hysteresis)")
 
     # --- spec §7.4 additions: the mission ------------------------------------------------
-    # The UAV's goal: "search" (the viewpoint search of forward reconnaissance), "ahead" (the
-    # spot straight ahead at the target lead) or "independent" (the fixed final goal, Algorithm 1).
-    uav_goal: str = "search"
-    lead: float = 10.0  # target horizontal lead of the UAV ahead of the rover [m], spec §7.4
-    altitude: float = 20.0  # UAV cruise altitude [m]; d_d = hypot(lead, altitude), spec §7.4
-    handover_radius: float = 10.0  # the goal blends into the final UAV goal within it [m]
-    k_d: float = 0.5  # distance-setpoint gain [1/s], eq. 46 (0: Algorithm 1 as printed)
-    feedforward: bool = True  # the UAV goal moves with the rover: add its velocity, spec §7.4
-    # --- the viewpoint search (uav_goal="search"), spec §7.5 ---------------------------------
-    search_leads: int = 5  # lead levels from the target down to 0
-    search_lateral: int = 6  # lateral offsets on each side ...
-    lateral_step: float = 2.0  # ... this far apart [m]
-    search_climb: float = 0.0  # one more altitude this much higher [m] (0: cruise only)
-    los_margin: float = 0.7  # horizontal clearance a candidate link must keep [m] ...
-    track_margin: float = 0.0  # ... plus this times the UAV's measured tracking error [s]
-    track_time: float = 1.0  # the tracking error is averaged over about this long [s]
-    predict_steps: int = 6  # the rover's path is predicted this many steps ...
-    predict_dt: float = 0.5  # ... of this many seconds ahead; candidates should see it there
-    w_lead: float = 1.0  # score per m of lead
-    w_lateral: float = 0.25  # ... minus this per m of lateral offset
-    w_climb: float = 0.1  # ... per m of climb
-    w_move: float = 0.15  # ... per m from the UAV to the spot
-    w_predict: float = 6.0  # ... spread over the predicted path where the spot stops working
-    w_transit: float = 20.0  # ... when a link from the way there fails (transit_*)
-    w_reach: float = 8.0  # ... when the straight way there is obstructed
-    w_pace: float = 0.0  # ... if the rover would wait for it there (off: docs/reconnaissance.md)
-    w_keep: float = 5.0  # ... plus this for the current choice (hysteresis)
-    transit_points: int = 4  # links checked on the way to a candidate (w_transit) ...
-    transit_near: float = 2.0  # ... and one this far along it [m]
-    # --- recovery and the rover's pace, spec §7.6, 7.7 ------------------------------------------
-    recovery: bool = True  # react to a blocked link: brake (eq. 29), hurry, search for recovery
-    recovery_push: bool = False  # eq. 28's push along the blocking cylinder's normal
-    brake_timeout: float = 5.0  # eq. 29 brakes the rover at most this long in a row [s]
-    recover_time: float = 1.0  # after LOS is back the search stays in recovery this long [s]
-    goal_slew: float = (
-        0.0  # the goal's offset from the rover moves at most this fast [m/s] (0: jumps)
+    uav_goal: str = _MISSION(
+        "search", "", ("search", "ahead", "independent"), "spec §7.4, Algorithm 1",
+        "the UAV's goal: the viewpoint search, the spot straight ahead at the lead, or the "
+        "fixed final goal (Algorithm 1)",
+        compiled={"fixed_uav_goal": "independent", "search": "search"},
     )
-    leash_free: float = 1.5  # the rover slows when the UAV is farther than this from its goal [m]
-    leash_span: float = 5.0  # ... down to leash_min this much farther on [m]
-    leash_min: float = 0.05  # the least share of its field the leash leaves the rover
-    pace_steps: int = 2  # the rover slows while the UAV would not see it this many path steps on
-    # the rover's route (spec §7.7): its field aims along a shortest path among the grown
-    # cylinders instead of straight at the goal, so concave clusters are no trap
-    route: bool = True
-    route_lookahead: float = 5.0  # the aim is this far along the route past the rover [m]
-    route_resolution: float = 0.5  # the planning grid [m]
-    route_margin: float = 2.0  # cells this close to a grown cylinder cost more ... [m]
-    route_weight: float = 4.0  # ... up to 1 + this times a free one
-    route_shade: float = 8.0  # ... and a cell under an elevated occluder this much more
-    # the UAV's escape from a local minimum (spec §7.7): no headway for a while -> a planned detour
-    detour: bool = True
-    detour_after: float = 0.5  # no headway this long [s] ...
-    detour_speed: float = 0.3  # ... meaning less than this towards the goal [m/s] ...
-    detour_far: float = 2.0  # ... while farther than this from it [m]
-    detour_lookahead: float = 3.0  # the UAV aims this far along the detour [m]
-    detour_border: float = 15.0  # the detour is planned on a window this much larger [m]
-    detour_replan: float = 3.0  # ... and kept until its goal has moved this far [m]
-    los_modulation: bool = True  # shape the fields by the LOS eigenvalues (False: M = I)
-    # the Φ̄ the eigenvalues follow: the current state's (eq. 36), or "predicted": Φ̄_pred of the
-    # command the current one gives, over H = 3 steps (Section 3.4's unified protocol)
-    los_feedback: str = "current"
-    avoidance: bool = True  # compose the obstacle modulation M^obs, spec §7.1
-    gamma_scale: float = 1.0  # Γ = 1 + sdf/gamma_scale [m]; >= v_max·dt keeps steps outside
-    # the barrier: a step may close at most this share of the clearance to any grown cylinder
-    # (0: off), spec §7.8; it binds where several modulations meet (touching cylinders)
-    barrier_rate: float = 0.5
-    tangent_bias: float = 1.0  # head-on escape gain (tangent bias), spec §7.1
-    away_taper: float = 0.1  # modulation fades out over this range of f̂·n > 0 (moving away)
-    # a UAV that answers late: its approach speed is capped so it can stop in time (0: off)
-    approach_accel_u: float = 2.0  # the deceleration it can count on [m/s²]
-    response_time_u: float = 0.0  # how late it answers a command [s] (0: it follows exactly)
-    accel_limit_u: float = 4.0  # ... and its commands change at most this fast [m/s²] (0: off)
-    jerk_limit_u: float = 40.0  # ... their change itself at most this fast [m/s³] (0: off)
-    recovery_accel_u: float = 6.0  # the acceleration limit while the link is blocked [m/s²]
+    lead: float = _MISSION(10.0, "m", "[0, 1000]", "spec §7.4", "target horizontal lead of the UAV ahead of the rover")
+    altitude: float = _MISSION(20.0, "m", "(0, 1000]", "spec §7.4", "UAV cruise altitude; d_d = hypot(lead, altitude)")
+    handover_radius: float = _MISSION(10.0, "m", ">= 0", "spec §7.4", "blend into the final UAV goal within it")
+    k_d: float = _MISSION(0.5, "1/s", ">= 0", "eq. 46, spec §7.2", "distance-setpoint gain (0: Algorithm 1)")
+    feedforward: bool = _MISSION(True, "", None, "spec §7.4", "the UAV goal moves with the rover: add its velocity")
+    # --- the viewpoint search (uav_goal="search"), spec §7.5 ---------------------------------
+    search_leads: int = _SEARCH(5, "", "[1, 16]", "spec §7.5", "lead levels from the target to 0")
+    search_lateral: int = _SEARCH(6, "", "[0, 16]", "spec §7.5", "lateral offsets on each side ...")
+    lateral_step: float = _SEARCH(2.0, "m", ">= 0", "spec §7.5", "... this far apart")
+    search_climb: float = _SEARCH(0.0, "m", ">= 0", "spec §7.5", "one more altitude this much higher (0: cruise only)")
+    los_margin: float = _SEARCH(0.7, "m", ">= 0", "spec §7.5", "horizontal clearance a candidate link must keep ...")
+    track_margin: float = _SEARCH(0.0, "s", ">= 0", "spec §7.8", "... plus this times the UAV's tracking error")
+    track_time: float = _SEARCH(1.0, "s", "> 0", "spec §7.8", "the tracking error is averaged over about this long")
+    predict_steps: int = _SEARCH(6, "", "[1, 64]", "spec §7.5", "the rover's path is predicted this many steps ...")
+    predict_dt: float = _SEARCH(0.5, "s", "(0, 5]", "spec §7.5", "... this long each; candidates should see it there")
+    w_lead: float = _SEARCH(1.0, "1/m", ">= 0", "spec §7.5", "score per m of lead")
+    w_lateral: float = _SEARCH(0.25, "1/m", ">= 0", "spec §7.5", "... minus this per m of lateral offset")
+    w_climb: float = _SEARCH(0.1, "1/m", ">= 0", "spec §7.5", "... per m of climb")
+    w_move: float = _SEARCH(0.15, "1/m", ">= 0", "spec §7.5", "... per m from the UAV to the spot")
+    w_predict: float = _SEARCH(6.0, "", ">= 0", "spec §7.5", "... spread over the predicted path where the spot fails")
+    w_transit: float = _SEARCH(20.0, "", ">= 0", "spec §7.5", "... when a link from the way there fails (transit_*)")
+    w_reach: float = _SEARCH(8.0, "", ">= 0", "spec §7.5", "... when the straight way there is obstructed")
+    w_pace: float = _SEARCH(0.0, "", ">= 0", "spec §7.5", "... if the rover would wait for it there (off)")
+    w_keep: float = _SEARCH(5.0, "", ">= 0", "spec §7.5", "... plus this for the current choice (hysteresis)")
+    transit_points: int = _SEARCH(4, "", "[0, 16]", "spec §7.5", "links checked on the way to a candidate ...")
+    transit_near: float = _SEARCH(2.0, "m", ">= 0", "spec §7.5", "... and one this far along it")
+    # --- recovery and the rover's pace, spec §7.6, 7.7 ------------------------------------------
+    recovery: bool = _PACE(True, "", None, "spec §7.6", "react to a blocked link: brake, hurry, search for recovery")
+    recovery_push: bool = _PACE(False, "", None, "eq. 28", "eq. 28's push along the blocking cylinder's normal")
+    brake_timeout: float = _PACE(5.0, "s", ">= 0", "eq. 29, spec §7.6", "the brake holds the rover at most this long")
+    recover_time: float = _PACE(1.0, "s", ">= 0", "spec §7.6", "after LOS is back, recovery lasts this long")
+    goal_slew: float = _PACE(0.0, "m/s", ">= 0", "spec §7.8", "the goal's offset moves at most this fast (0: jumps)")
+    leash_free: float = _PACE(1.5, "m", ">= 0", "spec §7.7", "the rover slows when the UAV is farther from its goal")
+    leash_span: float = _PACE(5.0, "m", ">= 0", "spec §7.7", "... down to leash_min this far on")
+    leash_min: float = _PACE(0.05, "", "(0, 1]", "spec §7.7", "the least share of its field the leash leaves the rover")
+    pace_steps: int = _PACE(2, "", "[0, 64]", "spec §7.7", "slow while the UAV would lose the rover this many steps on")
+    # --- the rover's route and the UAV's detour, spec §7.7 -----------------------------------
+    route: bool = _ROUTE(True, "", None, "spec §7.7", "the rover aims along a shortest path among grown cylinders")
+    route_lookahead: float = _ROUTE(5.0, "m", "(0, 100]", "spec §7.7", "the rover aims this far along its route")
+    route_resolution: float = _ROUTE(0.5, "m", "[0.05, 5]", "spec §7.7", "the planning grid")
+    route_margin: float = _ROUTE(
+        2.0, "m", "(0, 50]", "spec §7.7", "cells this close to a grown cylinder cost more ...",
+        compiled=_ROUTE_PLAN,
+    )
+    route_weight: float = _ROUTE(
+        4.0, "", "[0, 1000]", "spec §7.7", "... up to 1 + this times a free one",
+        compiled=_ROUTE_PLAN,
+    )
+    route_shade: float = _ROUTE(
+        8.0, "", "[0, 1000]", "spec §7.7", "... and a cell under an elevated occluder this more",
+        compiled=_ROUTE_PLAN,
+    )
+    detour: bool = _ROUTE(True, "", None, "spec §7.7", "the UAV's escape from a local minimum: a planned detour")
+    detour_after: float = _ROUTE(0.5, "s", "[0, 60]", "spec §7.7", "no headway this long ...")
+    detour_speed: float = _ROUTE(0.3, "m/s", "[0, 10]", "spec §7.7", "... meaning less than this towards the goal ...")
+    detour_far: float = _ROUTE(2.0, "m", "[0, 100]", "spec §7.7", "... while farther than this from it")
+    detour_lookahead: float = _ROUTE(3.0, "m", "(0, 50]", "spec §7.7", "the UAV aims this far along the detour")
+    detour_border: float = _ROUTE(15.0, "m", "(0, 100]", "spec §7.7", "the detour is planned in a window this larger")
+    detour_replan: float = _ROUTE(3.0, "m", "[0, 100]", "spec §7.7", "... and kept until its goal has moved this far")
+    los_modulation: bool = _MOD(True, "", None, "eqs. 30-38", "shape the fields by the LOS eigenvalues (False: M = I)")
+    los_feedback: str = _MOD(
+        "current", "", ("current", "predicted"), "eq. 36, Section 3.4",
+        "the Φ̄ the eigenvalues follow: the current state's, or Φ̄_pred of the command the "
+        "current one gives over H = 3 steps",
+        compiled={"predicted_phi": "predicted"},
+    )
+    # --- the obstacle modulation and the barrier, spec §7.1, 7.8 ----------------------------
+    avoidance: bool = _AVOID(True, "", None, "spec §7.1", "compose the obstacle modulation M^obs")
+    gamma_scale: float = _AVOID(1.0, "m", "> 0", "spec §7.1", "Γ = 1 + sdf/gamma_scale; >= v_max·dt keeps steps out")
+    barrier_rate: float = _AVOID(0.5, "", "[0, 1]", "spec §7.8", "a step closes at most this share of a gap (0: off)")
+    tangent_bias: float = _AVOID(1.0, "", ">= 0", "spec §7.1", "head-on escape gain (tangent bias)")
+    away_taper: float = _AVOID(0.1, "", "> 0", "spec §7.1", "modulation fades out over this range of f̂·n > 0")
+    # --- a UAV that answers late: its commands shaped, spec §7.8 -----------------------------
+    approach_accel_u: float = _SHAPE(2.0, "m/s²", ">= 0", "spec §7.8", "the braking it counts on to stop (0: off)")
+    response_time_u: float = _SHAPE(0.0, "s", ">= 0", "spec §7.8", "how late it answers a command (0: at once)")
+    accel_limit_u: float = _SHAPE(4.0, "m/s²", ">= 0", "spec §7.8", "its commands change at most this fast (0: off)")
+    jerk_limit_u: float = _SHAPE(40.0, "m/s³", ">= 0", "spec §7.8", "... their change at most this fast (0: off)")
+    recovery_accel_u: float = _SHAPE(6.0, "m/s²", ">= 0", "spec §7.8", "accel_limit_u while the link is blocked")
 
     # --- Lyapunov diagnostic (eq. 43) ----------------------------------------------------
-    k_l: float = 1.0  # eq. 43
-    k_o: float = 0.5  # eq. 43
+    k_l: float = _DIAG(1.0, "", ">= 0", "eq. 43", "Lyapunov weight of the distance error e_d²")
+    k_o: float = _DIAG(0.5, "", ">= 0", "eq. 43", "Lyapunov weight of the blockage σ_blk²")
+    # fmt: on
 
     def __post_init__(self) -> None:
-        check_fields(self, _CHOICES)
-        require(
-            self,
-            "dt mu_u mu_v cruise_u cruise_v v_max_u v_max_v kappa kappa_c eps_c eps_los sigma_c "
-            "eps_n eta delta_lambda delta_in delta_out gamma_scale away_taper beta gamma track_time",
-            lambda v: v > 0,
-            "a number > 0",
-        )
-        require(
-            self,
-            "buffer blockage_buffer lead handover_radius k_d tangent_bias k_l k_o lateral_step "
-            "search_climb los_margin track_margin w_lead w_lateral w_climb w_move w_predict w_transit "
-            "w_reach w_pace w_keep "
-            "brake_timeout leash_free leash_span transit_near recover_time goal_slew approach_accel_u "
-            "response_time_u accel_limit_u jerk_limit_u recovery_accel_u",
-            lambda v: v >= 0,
-            "a number >= 0",
-        )
-        require(self, "altitude", lambda v: 0 < v <= 1000, "a number in (0, 1000] m")
-        require(self, "lead", lambda v: v <= 1000, "a number in [0, 1000] m")
-        require(self, "leash_min", lambda v: 0 < v <= 1, "a number in (0, 1]")
-        require(self, "barrier_rate", lambda v: 0 <= v <= 1, "a number in [0, 1]")
-        require(self, "route_lookahead", lambda v: 0 < v <= 100, "a number in (0, 100] m")
-        require(self, "route_resolution", lambda v: 0.05 <= v <= 5, "a number in [0.05, 5] m")
-        require(self, "route_margin", lambda v: 0 < v <= 50, "a number in (0, 50] m")
-        require(self, "route_weight", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
-        require(self, "route_shade", lambda v: 0 <= v <= 1e3, "a number in [0, 1000]")
-        require(self, "detour_after", lambda v: 0 <= v <= 60, "a number in [0, 60] s")
-        require(self, "detour_speed", lambda v: 0 <= v <= 10, "a number in [0, 10] m/s")
-        require(self, "detour_far", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
-        require(self, "detour_lookahead", lambda v: 0 < v <= 50, "a number in (0, 50] m")
-        require(self, "detour_border", lambda v: 0 < v <= 100, "a number in (0, 100] m")
-        require(self, "detour_replan", lambda v: 0 <= v <= 100, "a number in [0, 100] m")
-        require(self, "n_samples", lambda v: 2 <= v <= 10_000, "an integer in [2, 10000]")
-        require(self, "search_leads", lambda v: 1 <= v <= 16, "an integer in [1, 16]")
-        require(self, "search_lateral", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
-        require(self, "predict_steps", lambda v: 1 <= v <= 64, "an integer in [1, 64]")
-        require(self, "pace_steps", lambda v: 0 <= v <= 64, "an integer in [0, 64]")
-        require(self, "transit_points", lambda v: 0 <= v <= 16, "an integer in [0, 16]")
-        require(self, "predict_dt", lambda v: 0 < v <= 5, "a number in (0, 5] s")
+        validate(self)  # each field against its declaration
         if self.delta_in >= self.delta_out:
             raise InputError(
                 f"ControllerConfig.delta_in: expected < delta_out={self.delta_out}, got {self.delta_in}"
             )
-        a = self.anchors
-        if not 1 <= len(a) <= 64 or any(x < 0 or x >= 1 for x in a) or list(a) != sorted(set(a)):
-            raise InputError(
-                f"ControllerConfig.anchors: expected 1 to 64 increasing values in [0, 1), got {a!r}"
-            )
-        if self.eigen_design == "table2" and tuple(a) != TABLE2_ANCHORS:
+        if self.eigen_design == "table2" and tuple(self.anchors) != TABLE2_ANCHORS:
             raise InputError(
                 f"ControllerConfig.anchors: eigen_design='table2' needs the Table 2 anchors "
-                f"{TABLE2_ANCHORS}, got {a!r}; use eigen_design='eq35' for other anchor sets"
+                f"{TABLE2_ANCHORS}, got {self.anchors!r}; use eigen_design='eq35' for other anchor sets"
             )
-        for name in ("lambda0", "alpha"):
-            if len(getattr(self, name)) != 5:
-                raise InputError(
-                    f"ControllerConfig.{name}: expected 5 values (u1,u2,u3,v1,v2), got {getattr(self, name)!r}"
-                )
-        if any(x <= 0 for x in self.lambda0):
-            raise InputError(f"ControllerConfig.lambda0: expected > 0, got {self.lambda0!r}")
 
     @property
     def d_d(self) -> float:
-        """The inter-agent distance setpoint ``d_d = hypot(lead, altitude)`` [m] (Table 3's 20 m
-        is lead 0 at 20 m altitude: the UAV overhead)."""
-        return math.hypot(self.lead, self.altitude)
+        """The inter-agent distance setpoint :func:`distance_setpoint` ``(lead, altitude)`` [m]."""
+        return distance_setpoint(self.lead, self.altitude)
 
     @classmethod
     def paper(cls, **overrides) -> ControllerConfig:

@@ -3,6 +3,7 @@
 ``Controller.step(x_u, x_v)`` returns the UAV and UGV velocity commands and a
 :class:`~mjlos.core.diagnostics.Diagnostics` view. The work is one compiled function,
 :func:`mjlos.core.step.controller_step`; ``NUMBA_DISABLE_JIT=1`` runs the same code as plain Python.
+:class:`CompiledPolicy` is the shell it shares with the baselines (:mod:`mjlos.baselines.common`).
 """
 
 from __future__ import annotations
@@ -29,7 +30,14 @@ from mjlos.core.route import plan_route, route_clear
 from mjlos.core.step import STATE, controller_step
 from mjlos.errors import InputError
 
-__all__ = ["ControlOutput", "Controller", "RecordBlock", "policy_inputs", "run_kernel"]
+__all__ = [
+    "CompiledPolicy",
+    "ControlOutput",
+    "Controller",
+    "RecordBlock",
+    "policy_inputs",
+    "run_kernel",
+]
 
 _BLOCK = 512  # diagnostics records allocated at a time
 _NO_ROUTE = np.zeros((0, 3))  # (the compiled step then aims straight at the goal)
@@ -116,8 +124,14 @@ def policy_inputs(obstacles, goal_u, goal_v, config, radius_u=0.0, radius_v=0.0,
     return cfg, g_u, g_v
 
 
-class Controller:
-    """The proposed controller as one policy: ``reset()``, then ``step(x_u, x_v)`` each period.
+class CompiledPolicy:
+    """A policy whose step is one compiled kernel (the proposed controller, the baselines):
+    ``reset()``, then ``step(x_u, x_v)`` each period.
+
+    The constructor checks its inputs (:func:`policy_inputs`) and builds the controller's
+    cylinder table; a subclass sets ``kernel``, builds what else its kernel takes in ``_build()``
+    (called last) and returns the kernel's arguments between the positions and the record from
+    ``compiled_args()``.
 
     Args:
       obstacles: the cylinders (true radii; the config's buffer inflates them).
@@ -128,6 +142,8 @@ class Controller:
       height_v: the rover's height [m]: it avoids cylinders based lower than this plus the
         buffer and drives under the others.
     """
+
+    kernel = None
 
     def __init__(
         self,
@@ -144,25 +160,67 @@ class Controller:
         )
         self.config = cfg
         self.obstacles = obstacles
-        self.radius_u, self.radius_v, self.height_v = (
-            float(radius_u),
-            float(radius_v),
-            float(height_v),
-        )
+        self.radius_u, self.radius_v = float(radius_u), float(radius_v)
+        self.height_v = float(height_v)
         self._table, self._order = controller_table(obstacles)
-        self._anchors = anchor_table(cfg)
-        self._params = pack_params(cfg, self.goal_u, self.goal_v, radius_u, radius_v, height_v)
-        self._state = records(1, STATE)
-        self.reset()
         self._records = RecordBlock()
-        x = np.zeros(3)
-        out = records(1, DIAGNOSTICS)
-        self._route = _NO_ROUTE
-        pin(controller_step, x, x, *self.compiled_args(), out)
+        self._build()
 
     @classmethod
-    def from_world(cls, world, config: ControllerConfig | None = None, **kwargs) -> Controller:
-        return cls(world.obstacles, world.goal_u, world.goal_v, config, **kwargs)
+    def from_world(cls, world, config: ControllerConfig | None = None, *args, **kwargs):
+        """The policy for ``world``'s obstacles and goals; the other arguments the constructor's."""
+        return cls(world.obstacles, world.goal_u, world.goal_v, config, *args, **kwargs)
+
+    def _build(self) -> None:
+        """What the kernel takes besides the table, built once the inputs are checked."""
+
+    def compiled_args(self) -> tuple:
+        """The arguments of ``kernel`` after the two positions and before the output record (to
+        time or call the compiled step directly)."""
+        raise NotImplementedError
+
+    def _pin(self) -> None:
+        """Compile ``kernel`` for this policy's argument types (or load it from the cache)."""
+        x = np.zeros(3)
+        pin(self.kernel, x, x, *self.compiled_args(), records(1, DIAGNOSTICS))
+
+    @property
+    def state(self) -> np.void:
+        """A copy of the state carried to the next step (the kernel's state record; the
+        controller's is a :data:`mjlos.core.step.STATE`)."""
+        return self._state[0].copy()
+
+    def _before_step(self, x_u, x_v) -> None:
+        """What a step needs before the kernel runs (the controller: a route to follow)."""
+
+    def step(self, x_u, x_v) -> ControlOutput:
+        """Velocity commands for the UAV at ``x_u`` and the UGV at ``x_v`` ((3,) m each).
+
+        The UGV position is projected to z = 0. Raises :class:`InputError` for non-finite or
+        coincident positions.
+        """
+        t0 = time.perf_counter()
+        out = self._records.next()
+        check_sized(x_u, x_v)
+        self._before_step(x_u, x_v)
+        return run_kernel(self.kernel, x_u, x_v, self.compiled_args(), out, t0)
+
+
+class Controller(CompiledPolicy):
+    """The proposed controller (Algorithm 1 with the spec §7 additions) as one policy; its
+    arguments are :class:`CompiledPolicy`'s."""
+
+    kernel = staticmethod(controller_step)
+
+    def _build(self) -> None:
+        cfg = self.config
+        self._anchors = anchor_table(cfg)
+        self._params = pack_params(
+            cfg, self.goal_u, self.goal_v, self.radius_u, self.radius_v, self.height_v
+        )
+        self._state = records(1, STATE)
+        self.reset()
+        self._pin()
 
     def reset(self) -> None:
         """Forget the carried state (both bases back in their primary branch, no viewpoint yet,
@@ -200,27 +258,13 @@ class Controller:
         start = np.asarray(x_v, dtype=float)
         if not np.all(np.isfinite(start)):
             return  # the step reports it
-        route = plan_route(
+        planned = plan_route(
             self._table, start, self.goal_v, p["inflate_v"], p["top_v"],
             cfg.route_resolution, cfg.route_margin, cfg.route_weight, cfg.route_shade,
         )  # fmt: skip
-        self._route = np.ascontiguousarray(route)
+        self._route = np.ascontiguousarray(planned)
         self._state["route_seg"] = 0  # progress along the new route
 
-    @property
-    def state(self) -> np.void:
-        """A copy of the state carried to the next step (a :data:`mjlos.core.step.STATE` record)."""
-        return self._state[0].copy()
-
-    def step(self, x_u, x_v) -> ControlOutput:
-        """Velocity commands for the UAV at ``x_u`` and the UGV at ``x_v`` ((3,) m each).
-
-        The UGV position is projected to z = 0. Raises :class:`InputError` for non-finite or
-        coincident positions.
-        """
-        t0 = time.perf_counter()
-        out = self._records.next()
-        check_sized(x_u, x_v)
+    def _before_step(self, x_u, x_v) -> None:
         if self.config.route and not len(self._route):
             self._plan(check_positions(x_u, x_v)[1])
-        return run_kernel(controller_step, x_u, x_v, self.compiled_args(), out, t0)

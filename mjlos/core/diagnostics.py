@@ -24,7 +24,8 @@ __all__ = [
 
 _F, _B, _I = np.float64, np.bool_, np.int64
 
-# (name, dtype, shape, meaning): the one place the layout is written down.
+# (name, dtype, shape, meaning): the one place the layout is written down, one row a field.
+# fmt: off
 _FIELDS = (
     ("v_u", _F, (3,), "UAV velocity command [m/s], eq. 30 then M^obs and saturation"),
     ("v_v", _F, (3,), "UGV velocity command [m/s]; z is 0"),
@@ -38,19 +39,9 @@ _FIELDS = (
     ("d_min_u", _F, (), "UAV agent clearance d_u^min [m], eq. 19"),
     ("d_min_v", _F, (), "UGV agent clearance d_v^min [m], eq. 19"),
     ("rho", _F, (), "UGV brake ρ = tanh(κ σ_blk), eq. 29 (0 once it timed out, spec §7.6)"),
-    (
-        "leash",
-        _F,
-        (),
-        "share of its field the leash leaves the rover while the UAV lags, spec §7.7",
-    ),
+    ("leash", _F, (), "share of its field the leash leaves the rover while the UAV lags, spec §7.7"),
     ("sigma_f", _F, (), "ahead hinge σ_f [m], eq. 5"),
-    (
-        "lead",
-        _F,
-        (),
-        "UAV lead along the rover's direction of travel ĥ·P(x_u − x_v) [m], spec §7.4",
-    ),
+    ("lead", _F, (), "UAV lead along the rover's direction of travel ĥ·P(x_u − x_v) [m], spec §7.4"),
     ("e_d", _F, (), "distance error ‖x_u − x_v‖ − d_d [m], eq. 42"),
     ("lyapunov", _F, (), "Lyapunov V, eq. 43"),
     ("eig_u", _F, (3,), "(λ_u1, λ_u2, λ_u3), eq. 38"),
@@ -66,28 +57,17 @@ _FIELDS = (
     ("vp_clearance", _F, (), "horizontal clearance of the chosen spot's link [m]"),
     ("vp_candidates", _I, (), "how many candidate spots the search examined"),
     ("blocked_time", _F, (), "how long the link has been blocked in a row [s]"),
-    (
-        "tracking_error",
-        _F,
-        (),
-        "the UAV's measured tracking error beyond the response model, filtered [m/s], spec §7.8",
-    ),
-    (
-        "link_margin",
-        _F,
-        (),
-        "the clearance the search asks of a link: los_margin + track_margin × tracking_error [m]",
-    ),
-    (
-        "command_relaxed",
-        _I,
-        (),
-        "0: the UAV command kept its jerk and acceleration bounds; 1: "
-        "the jerk bound, 2: the acceleration bound too, gave way to the barrier, spec §7.8",
-    ),
+    ("tracking_error", _F, (),
+     "the UAV's measured tracking error beyond the response model, filtered [m/s], spec §7.8"),
+    ("link_margin", _F, (),
+     "the clearance the search asks of a link: los_margin + track_margin × tracking_error [m]"),
+    ("command_relaxed", _I, (),
+     "0: the UAV command kept its jerk and acceleration bounds; 1: "
+     "the jerk bound, 2: the acceleration bound too, gave way to the barrier, spec §7.8"),
     ("compute_time", _F, (), "controller compute time [s]"),
     ("status", _I, (), "0, or why the step refused its input (see STATUS)"),
 )
+# fmt: on
 DIAGNOSTICS = np.dtype([(name, t, shape) for name, t, shape, _ in _FIELDS], align=True)
 FIELD_DOCS = {name: doc for name, _, _, doc in _FIELDS}
 

@@ -2,7 +2,9 @@
 
 The compiled pieces take the controller's cylinder table (see :mod:`mjlos.core.geometry`) sorted by
 top height, which lets :func:`sample_clearances` skip a square root exactly where a sample lies
-inside a cylinder's slab. :func:`assess_los` is the Python entry point for analysis and tests.
+inside a cylinder's slab. One record type, :class:`LOS`, carries an assessment everywhere: out of
+:func:`assess` in compiled code, into the diagnostics (:func:`put_los`) and out of
+:func:`assess_los`, the Python entry point for analysis and tests.
 """
 
 from __future__ import annotations
@@ -30,19 +32,22 @@ from mjlos.core.geometry import (
     softmin_of,
     xy_gap,
 )
-from mjlos.core.jit import exp_fast, njit, pin, records
+from mjlos.core.jit import exp_fast, njit, pin
 from mjlos.core.params import pack_params
+from mjlos.core.vec3 import finite
 
 __all__ = [
     "H_PRED",
-    "LOS_RECORD",
+    "LOS",
     "Assessor",
-    "LOSAssessment",
+    "assess",
+    "assess_checked",
     "assess_los",
     "controller_table",
     "cv_path",
     "phi_pred",
     "phi_pred_cv",
+    "put_los",
 ]
 
 H_PRED = 3  # prediction horizon H of the unified LOS protocol [steps], Section 3.4
@@ -151,27 +156,32 @@ def blockage_exact(a, b, tab, inflate: float, eps_los: float) -> float:
     return worst
 
 
-class LOSValues(NamedTuple):
-    """The scalars of one assessment (compiled code passes them as this tuple)."""
+class LOS(NamedTuple):
+    """One LOS assessment (eqs. 10–24, 36): what :func:`assess` returns to compiled code and
+    :func:`assess_los` to Python. Compiled, ``delta_min`` and ``weights`` are the caller's scratch
+    arrays in the table's order (sorted by top); from :func:`assess_los` and :class:`Assessor`
+    they are new arrays in the obstacles' own order."""
 
     phi_los: float  # Φ_LOS, eq. 22
     phi_bar: float  # Φ̄ = Φ/(1 + Φ), eq. 36
-    delta_los_min: float  # Δ_LOS^min, eq. 23 (+inf with no obstacles)
-    sigma_blk: float  # blockage indicator (eq. 24 or spec §7.9's exact one)
-    d_min_u: float  # d_u^min, eq. 19
-    d_min_v: float  # d_v^min, eq. 19
+    delta_los_min: float  # Δ_LOS^min [m], eq. 23 (+inf with no obstacles)
+    sigma_blk: float  # blockage indicator [m] (eq. 24 or spec §7.9's exact one)
+    d_min_u: float  # d_u^min [m], eq. 19
+    d_min_v: float  # d_v^min [m], eq. 19
     c_u: float  # eq. 20
     c_v: float  # eq. 20
-    x_c: tuple  # reference point, eq. 15
+    x_c: tuple  # reference point (x, y, z) [m], eq. 15
+    delta_min: np.ndarray  # (N,) Δ_i^min [m], eq. 14
+    weights: np.ndarray  # (N,) w_i, eq. 21
 
 
 @njit
-def assess(x_u, x_v, tab, p, clr, delta_min, weights) -> LOSValues:
+def assess(x_u, x_v, tab, p, clr, delta_min, weights) -> LOS:
     """Eqs. 10–24 and 36 for the UAV at ``x_u`` and the UGV at ``x_v`` (3-tuples, m).
 
     ``p`` is the controller's parameter record; ``clr (S, N)``, ``delta_min (N,)`` and
-    ``weights (N,)`` are filled with the sample clearances, Δ_i^min and w_i. With no obstacles
-    Φ = 0, Δ = +inf and σ_blk = 0.
+    ``weights (N,)`` are filled with the sample clearances, Δ_i^min and w_i (the last two are
+    the :class:`LOS`'s arrays). With no obstacles Φ = 0, Δ = +inf and σ_blk = 0.
     """
     n = tab.shape[1]
     n_s = clr.shape[0]
@@ -201,7 +211,18 @@ def assess(x_u, x_v, tab, p, clr, delta_min, weights) -> LOSValues:
         sigma = max(0.0, p.eps_los - dlos)  # eq. 24
     else:
         sigma = blockage_exact(x_u, x_v, tab, p.blockage_buffer, p.eps_los)
-    return LOSValues(phi, phi / (1.0 + phi), dlos, sigma, d_u, d_v, c_u, c_v, x_c)
+    return LOS(phi, phi / (1.0 + phi), dlos, sigma, d_u, d_v, c_u, c_v, x_c, delta_min, weights)
+
+
+@njit
+def put_los(d, los: LOS) -> None:
+    """The LOS fields of a :data:`~mjlos.core.diagnostics.DIAGNOSTICS` record ``d`` from ``los``."""
+    d.phi_los = los.phi_los
+    d.phi_bar = los.phi_bar
+    d.delta_los_min = los.delta_los_min
+    d.sigma_blk = los.sigma_blk
+    d.d_min_u = los.d_min_u
+    d.d_min_v = los.d_min_v
 
 
 @njit
@@ -237,51 +258,19 @@ def phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, delta_min, weights) -> float:
     return phi_pred(path_u, path_v, tab, p, clr, delta_min, weights)
 
 
-# The LOS fields of one assessment, as the task's observation reads them.
-LOS_RECORD = np.dtype(
-    [(name, np.float64) for name in LOSValues._fields if name != "x_c"]
-    + [("x_c", np.float64, (3,))]
-)
-
-
 @njit
-def assess_into(x_u_in, x_v_in, tab, params, out, delta_min, weights) -> int:
-    """:func:`assess` into the :data:`LOS_RECORD` ``out[0]`` (and ``delta_min``, ``weights``); 1 if
-    a position is not finite, else 0. Any segment: ``x_v`` is not projected to the ground."""
+def assess_checked(x_u_in, x_v_in, tab, params, delta_min, weights):
+    """``(status, LOS)``: :func:`assess` of the positions ``(3,)`` with the parameter record
+    ``params[0]``, filling ``delta_min`` and ``weights``; status 1 (and an LOS of NaN) if a
+    position is not finite, else 0. Any segment: ``x_v`` is not projected to the ground."""
     x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
     x_v = (x_v_in[0], x_v_in[1], x_v_in[2])
-    for c in range(3):
-        if not (math.isfinite(x_u[c]) and math.isfinite(x_v[c])):
-            return 1
+    if not (finite(x_u) and finite(x_v)):
+        nan = math.nan
+        return 1, LOS(nan, nan, nan, nan, nan, nan, nan, nan, (nan, nan, nan), delta_min, weights)
     p = params[0]
-    v = assess(x_u, x_v, tab, p, np.empty((p.n_samples, tab.shape[1])), delta_min, weights)
-    r = out[0]
-    r.phi_los, r.phi_bar, r.delta_los_min = v.phi_los, v.phi_bar, v.delta_los_min
-    r.sigma_blk, r.d_min_u, r.d_min_v, r.c_u, r.c_v = (
-        v.sigma_blk,
-        v.d_min_u,
-        v.d_min_v,
-        v.c_u,
-        v.c_v,
-    )
-    r.x_c[0], r.x_c[1], r.x_c[2] = v.x_c
-    return 0
-
-
-class LOSAssessment(NamedTuple):
-    """One configuration's assessment (eqs. 8–24, 36), as :func:`assess_los` returns it."""
-
-    phi_los: float
-    phi_bar: float
-    delta_los_min: float
-    sigma_blk: float
-    d_min_u: float
-    d_min_v: float
-    c_u: float
-    c_v: float
-    x_c: np.ndarray  # (3,)
-    delta_min: np.ndarray  # (N,) Δ_i^min, in the obstacles' own order
-    weights: np.ndarray  # (N,) w_i, eq. 21, in the obstacles' own order
+    clr = np.empty((p.n_samples, tab.shape[1]))
+    return 0, assess(x_u, x_v, tab, p, clr, delta_min, weights)
 
 
 class Assessor:
@@ -289,59 +278,50 @@ class Assessor:
     compiled functions of the controller's step, without a controller."""
 
     def __init__(self, obstacles: Cylinders, config):
-        self.obstacles = obstacles
-        self._table, self._order = controller_table(obstacles)
         self._params = pack_params(config)
-        self._dmin = np.empty(len(obstacles))
-        self._w = np.empty(len(obstacles))
-        self._out = records(1, LOS_RECORD)
-        pin(assess_into, np.zeros(3), np.zeros(3), self._table, self._params, self._out,
-            self._dmin, self._w)  # fmt: skip
+        self.set_obstacles(obstacles)
+        pin(assess_checked, np.zeros(3), np.zeros(3), *self.compiled_args)
 
     def set_obstacles(self, obstacles: Cylinders) -> None:
         """Assess against ``obstacles`` from now on (the set changed; the configuration stays)."""
         self.obstacles = obstacles
         self._table, self._order = controller_table(obstacles)
-        if len(self._dmin) != len(obstacles):
-            self._dmin = np.empty(len(obstacles))
-            self._w = np.empty(len(obstacles))
+        self._dmin = np.empty(len(obstacles))
+        self._w = np.empty(len(obstacles))
 
     @property
     def compiled_args(self) -> tuple:
-        """``(table, params, record, delta_min, weights)``: what :func:`assess_into` takes after
-        the positions, for compiled callers (the record is this assessor's own)."""
-        return self._table, self._params, self._out, self._dmin, self._w
+        """``(table, params, delta_min, weights)``: what :func:`assess_checked` takes after the
+        positions, for compiled callers (the arrays are this assessor's own)."""
+        return self._table, self._params, self._dmin, self._w
 
-    def update(self, x_u, x_v) -> np.void:
-        """Assess the UAV at ``x_u`` and the UGV at ``x_v``: this assessor's own
-        :data:`LOS_RECORD`, overwritten by the next call (:meth:`record` returns a copy)."""
+    def update(self, x_u, x_v) -> LOS:
+        """Assess the UAV at ``x_u`` and the UGV at ``x_v``: the :class:`LOS` with its arrays
+        in the table's order, this assessor's own, overwritten by the next call."""
         args = self.compiled_args
         if len(x_u) != 3 or len(x_v) != 3:
             _vec(x_u, "x_u"), _vec(x_v, "x_v")  # raises, naming the bad one
         try:
-            status = assess_into(x_u, x_v, *args)
+            status, los = assess_checked(x_u, x_v, *args)
         except TypeError:  # not writable float64 vectors
-            status = assess_into(np.array(_vec(x_u, "x_u")), np.array(_vec(x_v, "x_v")), *args)
+            status, los = assess_checked(np.array(_vec(x_u, "x_u")), np.array(_vec(x_v, "x_v")),
+                                         *args)  # fmt: skip
         if status:
             _vec(x_u, "x_u"), _vec(x_v, "x_v")  # raises, naming the non-finite one
-        return self._out[0]
+        return los
 
-    def record(self, x_u, x_v) -> np.void:
-        """The :data:`LOS_RECORD` of the UAV at ``x_u`` and the UGV at ``x_v`` (a new record)."""
-        return self.update(x_u, x_v).copy()
-
-    def __call__(self, x_u, x_v) -> LOSAssessment:
-        r = self.record(x_u, x_v)
+    def __call__(self, x_u, x_v) -> LOS:
+        """The :class:`LOS` of the UAV at ``x_u`` and the UGV at ``x_v``, its arrays new and in
+        the obstacles' own order."""
+        los = self.update(x_u, x_v)
         dmin = np.empty(len(self.obstacles))
-        dmin[self._order] = self._dmin
+        dmin[self._order] = los.delta_min
         w = np.empty(len(self.obstacles))
-        w[self._order] = self._w
-        return LOSAssessment(
-            *(r[k].item() for k in LOSValues._fields[:-1]), r["x_c"].copy(), dmin, w
-        )
+        w[self._order] = los.weights
+        return los._replace(delta_min=dmin, weights=w)
 
 
-def assess_los(x_u, x_v, obstacles: Cylinders, config) -> LOSAssessment:
+def assess_los(x_u, x_v, obstacles: Cylinders, config) -> LOS:
     """Evaluate eqs. 10–24 and 36 for one configuration (``config`` a ControllerConfig)."""
     return Assessor(obstacles, config)(x_u, x_v)
 

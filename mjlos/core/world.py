@@ -108,6 +108,7 @@ class WorldConfig:
     keep_out: float = 8.0  # minimum edge distance from any start or goal
     start_v: tuple[float, float] = (0.0, 0.0)  # UGV start (x, y), z = 0
     goal_v: tuple[float, float] = (100.0, 100.0)  # UGV goal (x, y): a ~141 m mission
+    # the mission's geometry (experiments.missions.Mission.world sets both from its mission)
     altitude: float = 20.0  # UAV start and goal altitude
     uav_ahead: float = 5.0  # UAV start ahead of the UGV along the mission heading
     n_elevated: int = 0  # extra elevated occluders (base z > 0) the rover drives under

@@ -38,10 +38,14 @@ from mjlos.errors import InputError
 from mjlos.experiments import stats
 from mjlos.experiments.backends import check_backend, imap_unordered
 from mjlos.experiments.journal import (
+    NOW,
     Journal,
-    differences,
-    read_record,
+    check_record,
+    describe,
+    folder_record,
     row_problem,
+    up_to_date,
+    vouches,
     warn_dropped,
     write_record,
 )
@@ -75,7 +79,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-FORMAT = "mjlos.compare/1"
+FORMAT = "mjlos.compare/1"  # summary.json
+SWEEP_FORMAT = "mjlos.sweep/2"  # sweep.json (mjlos.compare/1 before: a LEGACY record layout)
 REFERENCE = "proposed"
 # Wall-clock measures: they differ between two runs of the same episode.
 TIMING_KEYS = ("exec_time_s", "step_time_ms_mean", "step_time_ms_p95", "cost_per_meter_ms_per_m",
@@ -179,12 +184,13 @@ class Sweep:
                 "fidelity": self.fidelity}  # fmt: skip
 
     def manifest(self) -> dict:
-        """What every row of an output folder must share: all but the seeds and methods."""
+        """What every row of an output folder must share: all but the seeds and methods (a
+        :func:`~mjlos.experiments.journal.folder_record`)."""
         shared = self.options(REFERENCE).key()
         shared.pop("method")
-        return json.loads(to_json({"format": FORMAT, "preset": self.preset, "kind": self.kind,
-                                   "mission": dataclasses.asdict(self.mission),
-                                   "options": shared}, indent=None))  # fmt: skip
+        scenario = {"preset": self.preset, "kind": self.kind,
+                    "mission": dataclasses.asdict(self.mission)}  # fmt: skip
+        return json.loads(to_json(folder_record(SWEEP_FORMAT, shared, scenario), indent=None))
 
 
 @dataclass(frozen=True)
@@ -206,20 +212,17 @@ class SweepResult:
         return self.ran / self.wall_s if self.ran and self.wall_s > 0 else None
 
 
-def _check_manifest(path: Path, want: dict) -> bool:
-    """Refuse a ``sweep.json`` that records other options, naming them; whether there is one."""
-    have = read_record(path, "sweep manifest")
-    if have is None:
-        return False
-    diff = differences(have, want)
-    if diff:
-        shown = ", ".join(f"{k}={a!r} (now {b!r})" for k, a, b in diff[:3])
-        more = f" and {len(diff) - 3} more" if len(diff) > 3 else ""
-        raise InputError(
-            f"--out {path.parent}: its rows were made with other options: {shown}{more}; "
-            "use another --out folder or the same options"
+def _check_manifest(path: Path, want: dict) -> dict | None:
+    """The folder's ``sweep.json`` (:func:`mjlos.experiments.journal.check_record`), refused,
+    naming the first differences, where it records other options."""
+
+    def refusal(diff: list) -> InputError:
+        return InputError(
+            f"--out {path.parent}: its rows were made with other options: "
+            f"{describe(diff, NOW, shown=3)}; use another --out folder or the same options"
         )
-    return True
+
+    return check_record(path, want, "sweep manifest", refusal)
 
 
 def _journal_row(value) -> tuple[dict | None, str | None]:
@@ -297,9 +300,9 @@ def run_sweep(
     manifest, want = folder / "sweep.json", sweep.manifest()
     _check_manifest(manifest, want)  # before the journal is opened: a refusal touches nothing
     with Journal(folder / "results.jsonl", "sweep") as journal:
-        recorded = _check_manifest(manifest, want)  # again, now that no other sweep writes here
-        held, dropped = _held_rows(journal, sweep, keys, trusted=recorded)
-        if not recorded:
+        have = _check_manifest(manifest, want)  # again, now that no other sweep writes here
+        held, dropped = _held_rows(journal, sweep, keys, trusted=vouches(have, want))
+        if not up_to_date(have, want):
             write_record(manifest, want)
         rows: list = [held.get((j.options.method, j.seed)) for j in jobs]
         rows = [r if r is not None and r["run_key"] == k else None for r, k in zip(rows, job_keys)]

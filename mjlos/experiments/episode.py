@@ -35,9 +35,14 @@ __all__ = [
 
 
 class Policy(Protocol):
+    """What :func:`run_episode` drives: ``reset()`` before the episode, then ``step(x_u, x_v)``
+    at every row, the commands and the diagnostics (a :class:`ControlOutput`). One that follows
+    a changing obstacle set (a scenario's :class:`~mjlos.experiments.scenarios.Scene`) has
+    ``set_obstacles(obstacles)`` too."""
+
     def reset(self) -> None: ...
 
-    def step(self, x_u: np.ndarray, x_v: np.ndarray): ...
+    def step(self, x_u: np.ndarray, x_v: np.ndarray) -> ControlOutput: ...
 
 
 class Plant(Protocol):
@@ -66,12 +71,12 @@ class KinematicPlant:
         self.world = world
         self.dt = float(dt)
 
-    def reset(self):
+    def reset(self) -> tuple[np.ndarray, np.ndarray]:
         self._x_u = np.array(self.world.start_u, dtype=float)
         self._x_v = np.array(self.world.start_v, dtype=float)
         return self._x_u, self._x_v
 
-    def apply(self, v_u, v_v):
+    def apply(self, v_u, v_v) -> tuple[np.ndarray, np.ndarray]:
         self._x_u = self._x_u + self.dt * np.asarray(v_u)
         self._x_v = self._x_v + self.dt * np.asarray(v_v)
         self._x_v[2] = 0.0
@@ -146,8 +151,8 @@ class Trajectory:
 
 
 def run_episode(
-    policy,
-    plant,
+    policy: Policy,
+    plant: Plant,
     goal_u,
     goal_v,
     max_steps: int = 4000,
@@ -212,7 +217,14 @@ def run_episode(
     )
 
 
-def rollout(world, config=None, *, policy=None, max_steps: int = 4000, goal_tol: float = 1.0):
+def rollout(
+    world,
+    config: ControllerConfig | None = None,
+    *,
+    policy: Policy | None = None,
+    max_steps: int = 4000,
+    goal_tol: float = 1.0,
+) -> Trajectory:
     """A kinematic rollout (:class:`KinematicPlant`) of ``policy`` (default: the proposed
     :class:`~mjlos.core.controller.Controller` with ``config``) from the world's starts."""
     cfg = config if config is not None else getattr(policy, "config", None) or ControllerConfig()

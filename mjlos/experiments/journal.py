@@ -6,10 +6,12 @@ in one line naming the folder; each row is appended, flushed and synced at once,
 interruption keeps every finished row; a line cut short by an interruption is closed before the
 next row, and a reader skips it. Nothing is written to the file until a row is.
 
-A folder's *record* (``study.json``, ``sweep.json``) says what its rows were made with:
-:func:`read_record` reads it, :func:`differences` names what differs from a rerun's, and
-:func:`row_problem` checks each row against it and against the keys recomputed from the row's
-own seed and method; :func:`warn_dropped` reports the rows left out, in one warning line.
+A folder's *record* (``study.json``, ``sweep.json``; :func:`folder_record`: its format, the
+options its rows share, the scenario) says what its rows were made with: :func:`check_record`
+reads it and refuses a rerun with others, naming the :func:`differences` (:func:`describe`);
+:func:`vouches` says whether it is the whole of a rerun's record; :func:`row_problem` checks
+each row against it and against the keys recomputed from the row's own seed and method;
+:func:`warn_dropped` reports the rows left out, in one warning line.
 """
 
 from __future__ import annotations
@@ -25,12 +27,20 @@ from mjlos.io import atomic_write_json, to_json, write_error
 
 __all__ = [
     "ABSENT",
+    "NOW",
+    "THERE_NOW",
     "Journal",
+    "check_record",
+    "describe",
     "differences",
     "flat_keys",
+    "folder_record",
+    "parse_lines",
     "read_lines",
     "read_record",
     "row_problem",
+    "up_to_date",
+    "vouches",
     "warn_dropped",
     "write_record",
 ]
@@ -38,18 +48,24 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 ABSENT = "(absent)"  # a record's value where it has none
+# How a difference reads: a study's refusal, a sweep's (tests and users' scripts read both).
+THERE_NOW = "{key} {there!r} there, {now!r} now"
+NOW = "{key}={there!r} (now {now!r})"
+# Older record formats: format -> (today's format, the scenario fields it kept at the top level)
+LEGACY = {"mjlos.compare/1": ("mjlos.sweep/2", ("preset", "kind", "mission"))}
 SHOWN = 3  # dropped rows whose reason one warning line names
 
 
 class Journal:
     """``path`` opened for appending rows, locked against every other writer (``who`` names the
-    kind of writer in the refusal: "study", "sweep", "soak"). Use it as a context manager."""
+    kind of writer in the refusal: "study", "sweep", "soak"). Use it as a context manager. The
+    file is opened once; :meth:`lines` reads it once, through that handle."""
 
     def __init__(self, path: str | os.PathLike, who: str):
         self.path = Path(path)
         self.who = who
         self._fh = None
-        self._closed_last_line = False
+        self._open_line: bool | None = None  # the file ends in a line cut short (None: unknown)
 
     def __enter__(self) -> Journal:
         return self.open()
@@ -61,12 +77,12 @@ class Journal:
         """Open (creating an empty file if there is none) and lock; refused while another
         writer holds the lock."""
         try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+            fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o666)
         except IsADirectoryError:
             raise InputError(f"{self.path}: expected a results file, found a directory") from None
         except OSError as e:
             raise write_error(self.path, e) from None
-        self._fh = os.fdopen(fd, "ab")
+        self._fh = os.fdopen(fd, "r+b")
         try:
             self._lock()
         except BaseException:
@@ -88,30 +104,40 @@ class Journal:
             ) from None
 
     def lines(self) -> Iterator[tuple[int, object]]:
-        """The journal's lines, as :func:`read_lines` gives them."""
-        return read_lines(self.path)
+        """The journal's lines, as :func:`parse_lines` gives them, read through the open file."""
+        if self._fh is None:
+            raise RuntimeError(f"{self.path}: the journal is not open")
+        try:
+            self._fh.seek(0)
+            data = self._fh.read()
+        except OSError as e:
+            raise InputError(f"{self.path}: cannot read ({e.strerror})") from None
+        self._open_line = bool(data) and not data.endswith(b"\n")
+        return parse_lines(data)
 
     def append(self, row: dict) -> None:
         """Write ``row`` as one line, flushed and synced to disk before this returns."""
         if self._fh is None:
             raise RuntimeError(f"{self.path}: the journal is not open")
         try:
-            if not self._closed_last_line:
-                self._close_last_line()
+            if self._open_line is None:
+                self._open_line = self._ends_open()
+            if self._open_line:
+                self._fh.write(b"\n")  # a line cut short by an interruption
             self._fh.write((to_json(row, indent=None) + "\n").encode())
             self._fh.flush()
             os.fsync(self._fh.fileno())
+            self._open_line = False
         except OSError as e:
             raise write_error(self.path, e) from None
 
-    def _close_last_line(self) -> None:
+    def _ends_open(self) -> bool:
+        """Whether the file's last byte (read through the open handle) ends no line."""
         size = os.fstat(self._fh.fileno()).st_size
-        if size:
-            with self.path.open("rb") as fh:
-                fh.seek(size - 1)
-                if fh.read(1) != b"\n":
-                    self._fh.write(b"\n")  # a line cut short by an interruption
-        self._closed_last_line = True
+        if not size:
+            return False
+        self._fh.seek(size - 1)
+        return self._fh.read(1) != b"\n"
 
     def close(self) -> None:
         if self._fh is not None:
@@ -123,8 +149,7 @@ class Journal:
 
 
 def read_lines(path: str | os.PathLike) -> Iterator[tuple[int, object]]:
-    """``(line number, value)`` for each non-blank line of a journal; the value is ``None``
-    where the line is not JSON (cut short by an interruption, or damaged)."""
+    """``(line number, value)`` for each non-blank line of a journal (:func:`parse_lines`)."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -132,6 +157,12 @@ def read_lines(path: str | os.PathLike) -> Iterator[tuple[int, object]]:
         raise InputError(f"{path}: expected a results file, found a directory") from None
     except OSError as e:
         raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    return parse_lines(data)
+
+
+def parse_lines(data: bytes) -> Iterator[tuple[int, object]]:
+    """``(line number, value)`` for each non-blank line of a journal's bytes; the value is
+    ``None`` where the line is not JSON (cut short by an interruption, or damaged)."""
     for number, raw in enumerate(data.split(b"\n"), 1):
         if not raw.strip():
             continue
@@ -186,6 +217,77 @@ def read_record(path: Path, what: str) -> dict | None:
 
 def write_record(path: Path, record: dict) -> Path:
     return atomic_write_json(path, record)
+
+
+def folder_record(fmt: str, options: dict, scenario: dict | None = None) -> dict:
+    """A folder's record: its format, the options every row shares and, where the caller knows
+    it, the ``scenario`` its worlds are built from (besides each row's seed)."""
+    rec = {"format": fmt, "options": options}
+    if scenario is not None:
+        rec["scenario"] = scenario
+    return rec
+
+
+def _as_current(have: dict) -> dict:
+    """A record in today's layout: one of :data:`LEGACY` with its scenario's fields gathered."""
+    fields = LEGACY.get(have.get("format"), (None, ()))[1]
+    if not fields or "scenario" in have:
+        return have
+    rest = {k: v for k, v in have.items() if k not in fields}
+    return {**rest, "scenario": {k: have[k] for k in fields if k in have}}
+
+
+def check_record(
+    path: Path, want: dict, what: str, refusal: Callable[[list], Exception]
+) -> dict | None:
+    """The folder record in ``path`` (:func:`folder_record`; an older layout brought up to
+    date), ``None`` if there is none. Where it differs from ``want`` in its options, or in the
+    scenario when both hold one, ``refusal(differences)`` is raised (:func:`differences` of
+    the options and scenario merged, so the keys read ``max_steps``, ``config.lead``,
+    ``mission.lead``)."""
+    have = read_record(path, what)
+    if have is None:
+        return None
+    have = _as_current(have)
+    if not isinstance(have.get("options"), dict):
+        raise InputError(
+            f"{path}: not a {what} (no options); remove it or use another --out folder"
+        )
+    a, b = dict(have["options"]), dict(want["options"])
+    if isinstance(have.get("scenario"), dict) and isinstance(want.get("scenario"), dict):
+        a.update(have["scenario"])
+        b.update(want["scenario"])
+    diff = differences(a, b)
+    if diff:
+        raise refusal(diff)
+    return have
+
+
+def vouches(have: dict | None, want: dict) -> bool:
+    """Whether a checked record ``have`` is the whole of ``want`` (its format, or a
+    :data:`LEGACY` one of it, and the scenario where ``want`` has one): the folder's rows are
+    then known to be ``want``'s."""
+    if have is None:
+        return False
+    fmt = have.get("format")
+    return LEGACY.get(fmt, (fmt,))[0] == want["format"] and (
+        "scenario" not in want or isinstance(have.get("scenario"), dict)
+    )
+
+
+def up_to_date(have: dict | None, want: dict) -> bool:
+    """Whether a checked record ``have`` need not be rewritten as ``want``: it
+    :func:`vouches` for it in today's format."""
+    return vouches(have, want) and have.get("format") == want["format"]
+
+
+def describe(diff: list[tuple[str, object, object]], form: str = THERE_NOW,
+             shown: int | None = None) -> str:  # fmt: skip
+    """:func:`differences` as text, each in ``form`` (:data:`THERE_NOW` or :data:`NOW`), the
+    first ``shown`` of them (default all) and how many more."""
+    items = [form.format(key=k, there=a, now=b) for k, a, b in diff[:shown]]
+    more = len(diff) - len(items)
+    return ", ".join(items) + (f" and {more} more" if more > 0 else "")
 
 
 def row_problem(

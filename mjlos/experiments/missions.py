@@ -1,10 +1,11 @@
 """Named missions: how far ahead the UAV scouts, how high, and where it starts (spec §7.4).
 
 A mission fixes the target horizontal lead ``ℓ``, the cruise altitude ``z`` (so the distance
-setpoint is ``d_d = hypot(ℓ, z)``) and the UAV's initial forward offset, for both the world
-(:func:`Mission.world`: the UAV's start and final goal) and the controller
-(:meth:`Mission.config`). The paper's two set-ups are given by their offset and ``d_d``; their
-altitude follows (it is not printed).
+setpoint is ``d_d = hypot(ℓ, z)``, :func:`~mjlos.core.config.distance_setpoint`) and the UAV's
+initial forward offset. When a mission is used it is their one source: :meth:`Mission.world`
+hands them to the world sampler (the UAV's start and final goal) and :meth:`Mission.config` to
+the controller. The paper's two set-ups are given by their offset and ``d_d``; their altitude
+follows (it is not printed).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from mjlos.core.config import ControllerConfig
+from mjlos.core.config import ControllerConfig, distance_setpoint
 from mjlos.core.world import World, sample_world
 from mjlos.errors import InputError
 
@@ -36,18 +37,23 @@ class Mission:
 
     @property
     def d_d(self) -> float:
-        return math.hypot(self.lead, self.altitude)
+        """The distance setpoint [m] (:func:`~mjlos.core.config.distance_setpoint`)."""
+        return distance_setpoint(self.lead, self.altitude)
 
     def config(self, base: ControllerConfig | None = None) -> ControllerConfig:
         """``base`` (default: the proposed controller's) with this mission's lead and altitude."""
         base = base if base is not None else ControllerConfig()
         return dataclasses.replace(base, lead=self.lead, altitude=self.altitude)
 
-    def world(self, preset: str, seed: int) -> World:
-        """The preset's world for ``seed`` with this mission's UAV start and goal altitude; the
-        start area is kept clear of cylinders, so the worlds of missions with other offsets
-        differ."""
-        return sample_world(preset, seed, altitude=self.altitude, uav_ahead=self.start_ahead)
+    def world(self, preset: str, seed: int, **overrides) -> World:
+        """The preset's world for ``seed`` with this mission's UAV start and goal altitude (and
+        any other :class:`~mjlos.core.world.WorldConfig` ``overrides``); the start area is kept
+        clear of cylinders, so the worlds of missions with other offsets differ."""
+        if overrides.keys() & {"altitude", "uav_ahead"}:
+            raise InputError("Mission.world: the altitude and the UAV start are the mission's")
+        return sample_world(
+            preset, seed, altitude=self.altitude, uav_ahead=self.start_ahead, **overrides
+        )
 
 
 MISSIONS: dict[str, Mission] = {

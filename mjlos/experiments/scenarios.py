@@ -78,13 +78,7 @@ def scenario(kind: str, preset: str, seed: int, mission: Mission) -> tuple[World
     noise (std per axis, m). The same arguments always give the same world."""
     _check(kind)
     if kind == "elevated_occluders":
-        from mjlos.core.world import sample_world
-
-        w = sample_world(
-            preset, seed, altitude=mission.altitude, uav_ahead=mission.start_ahead,
-            n_elevated=N_ELEVATED,
-        )  # fmt: skip
-        return _tag(w, kind), 0.0
+        return _tag(mission.world(preset, seed, n_elevated=N_ELEVATED), kind), 0.0
     world = mission.world(preset, seed)
     if kind == "plain":
         return world, 0.0

@@ -31,34 +31,30 @@ from mjlos.core.config import ControllerConfig
 from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.experiments.backends import imap_unordered
-from mjlos.experiments.episode import KinematicPlant, Trajectory, run_episode
+from mjlos.experiments.episode import KinematicPlant, Plant, Trajectory, run_episode
 from mjlos.experiments.journal import (
     Journal,
-    differences,
+    check_record,
+    describe,
     flat_keys,
+    folder_record,
     read_lines,
-    read_record,
     row_problem,
+    up_to_date,
+    vouches,
     warn_dropped,
     write_record,
 )
 from mjlos.experiments.methods import METHODS, make_policy, method_config
 from mjlos.experiments.metrics import derived_columns, episode_metrics, failure_cause
 from mjlos.experiments.missions import Mission
+from mjlos.experiments.runfolder import OUTPUT_FILES, write_run
 from mjlos.experiments.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
-from mjlos.io import (
-    atomic_savez,
-    atomic_write_json,
-    atomic_write_text,
-    ensure_writable_dir,
-    to_json,
-    write_error,
-)
+from mjlos.io import ensure_writable_dir, to_json, write_error
 
 __all__ = [
     "FIDELITIES",
     "MAX_SEED",
-    "OUTPUT_FILES",
     "Episode",
     "Job",
     "RowKeys",
@@ -80,7 +76,6 @@ __all__ = [
 
 FIDELITIES = ("rollout", "kinematic", "dynamic")
 MAX_SEED = checks.MAX_SEED  # seeds are integers in [0, MAX_SEED] (the rule: mjlos.checks)
-OUTPUT_FILES = ("scenario.json", "world.xml", "trajectory.npz", "metrics.json")  # by save()
 # The fields of a results.jsonl row that a resume and a study's summary read, and their types.
 ROW_FIELDS = {"seed": int, "run_key": str, "steps": int, "reached": bool, "collisions": int,
               "los_fraction_exact": float}  # fmt: skip
@@ -171,7 +166,7 @@ class RowKeys:
         return world, _run_key(world, self._options[method])
 
 
-def _plant(world: World, options: RunOptions, cfg: ControllerConfig):
+def _plant(world: World, options: RunOptions, cfg: ControllerConfig) -> Plant:
     if options.fidelity == "rollout":
         return KinematicPlant(world, cfg.dt)
     from mjlos.tasks import make_environment  # MuJoCo only when a MuJoCo fidelity is asked for
@@ -254,24 +249,19 @@ def _target_lead(cfg: ControllerConfig) -> float:
 
 
 def save(episode: Episode, folder: str | os.PathLike) -> Path:
-    """``scenario.json``, ``world.xml`` (MuJoCo runs), ``trajectory.npz`` and ``metrics.json``
-    (with the controller configuration the run actually used), each atomically; the metrics
-    last, so their presence means the folder is complete."""
-    out = ensure_writable_dir(folder, "folder")
+    """The episode's run folder (:func:`mjlos.experiments.runfolder.write_run`): the scenario,
+    ``world.xml`` (MuJoCo runs), the trajectory with its derived columns and the metrics (with
+    the controller configuration the run actually used)."""
     world, opts, traj = episode.world, episode.options, episode.trajectory
     used = method_config(opts.method, fidelity_config(opts.config, opts.fidelity))
-    world.save(out / "scenario.json")
+    xml = None
     if opts.fidelity != "rollout":
         from mjlos.sim import mjcf
 
-        atomic_write_text(out / "world.xml", mjcf.to_xml(world, opts.fidelity))
+        xml = mjcf.to_xml(world, opts.fidelity)
     derived = derived_columns(traj, world, vehicle_sizes(opts.fidelity).height_v)
-    atomic_savez(out / "trajectory.npz", **{**traj.columns(), **derived})
-    atomic_write_json(
-        out / "metrics.json",
-        {**episode.metrics, "options": opts.key(), "config": dataclasses.asdict(used)},
-    )
-    return out
+    metrics = {**episode.metrics, "options": opts.key(), "config": dataclasses.asdict(used)}
+    return write_run(folder, world, {**traj.columns(), **derived}, metrics, xml)
 
 
 def _row_problem(r) -> str | None:
@@ -314,12 +304,6 @@ def load_rows(path: Path) -> tuple[list[dict], list[str]]:
     return rows, notes
 
 
-def options_difference(old: dict, new: dict) -> str:
-    """The options that differ between two :meth:`RunOptions.key` dicts (or two study records'
-    ``options`` and ``scenario``, merged), as text."""
-    return ", ".join(f"{k} {a!r} there, {b!r} now" for k, a, b in differences(old, new))
-
-
 def scenario_record(preset: str, kind: str, mission: Mission) -> dict:
     """What decides a study's worlds besides the seed: the preset, the scenario kind and the
     mission's geometry (its lead, altitude and UAV start; not its name)."""
@@ -329,42 +313,28 @@ def scenario_record(preset: str, kind: str, mission: Mission) -> dict:
 
 
 def _study_record(options: RunOptions, setup: dict | None) -> dict:
-    rec = {"format": STUDY_FORMAT, "options": options.key()}
+    scenario = None
     if setup is not None:
         mission = setup["mission"]
-        rec["scenario"] = (
+        scenario = (
             scenario_record(setup["preset"], setup["kind"], mission)
             if isinstance(mission, Mission)
             else json.loads(to_json(setup, indent=None))
         )
-    return rec
+    return folder_record(STUDY_FORMAT, options.key(), scenario)
 
 
-def _check_study_record(path: Path, want: dict) -> bool:
-    """Refuse a ``study.json`` that records another scenario or other options, naming every
-    difference. True when it is the whole of ``want`` (the folder's rows are then known to be
-    this study's); False when there is none, or one from before the scenario was recorded."""
-    have = read_record(path, "study record")
-    if have is None:
-        return False
-    if not isinstance(have.get("options"), dict):
-        raise InputError(
-            f"{path}: not a study record (no options); remove it or use another --out folder"
-        )
-    old_scenario = have.get("scenario") if have.get("format") == STUDY_FORMAT else None
-    a, b = dict(have["options"]), dict(want["options"])
-    if "scenario" in want and isinstance(old_scenario, dict):
-        a.update(old_scenario)
-        b.update(want["scenario"])
-    diff = options_difference(a, b)
-    if diff:
-        raise InputError(
-            f"{path.parent}: the study there was run with other options ({diff}); "
+def _check_study_record(path: Path, want: dict) -> dict | None:
+    """The folder's ``study.json`` (:func:`mjlos.experiments.journal.check_record`), refused,
+    naming every difference, where it records another scenario or other options."""
+
+    def refusal(diff: list) -> InputError:
+        return InputError(
+            f"{path.parent}: the study there was run with other options ({describe(diff)}); "
             "rerun with the same options to resume, or use another --out folder"
         )
-    return have.get("format") == STUDY_FORMAT and (
-        "scenario" not in want or old_scenario is not None
-    )
+
+    return check_record(path, want, "study record", refusal)
 
 
 def run_study(
@@ -395,9 +365,9 @@ def run_study(
     record, path = _study_record(options, setup), out / "study.json"
     _check_study_record(path, record)  # before the journal is opened: a refusal touches nothing
     with Journal(out / "results.jsonl", "study") as journal:
-        whole = _check_study_record(path, record)  # again, now that no other study writes here
-        done = _study_rows(journal, world_for_seed, options, record, trusted=whole)
-        if not whole:
+        have = _check_study_record(path, record)  # again, now that no other study writes here
+        done = _study_rows(journal, world_for_seed, options, record, vouches(have, record))
+        if not up_to_date(have, record):
             write_record(path, record)
         return _run_seeds(seeds, world_for_seed, options, done, journal, on_row)
 

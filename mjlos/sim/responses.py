@@ -15,10 +15,11 @@ import math
 import numpy as np
 
 from mjlos.core.world import WorldConfig, sample_world
+from mjlos.sim.mjcf import FIDELITIES
 from mjlos.sim.physics import LOSPhysics
-from mjlos.sim.vehicles import QuadrotorGains, RoverGains
+from mjlos.sim.vehicles import LEGACY_QUADROTOR, QuadrotorGains, RoverGains
 
-__all__ = ["quadrotor_ramp", "quadrotor_step", "rover_ramp", "rover_step"]
+__all__ = ["measure_all", "quadrotor_ramp", "quadrotor_step", "rover_ramp", "rover_step"]
 
 CONTROL_DT = 0.1  # s, the control period of every response
 
@@ -151,3 +152,18 @@ def rover_ramp(fidelity: str = "dynamic", speed: float = 2.0, accel: float = 2.0
         ph.step(n)
         errs.append(float(np.linalg.norm(ph.rover_velocity()[:2] - c)))
     return _errors(errs, changing)
+
+
+def measure_all() -> dict:
+    """Every response above for both fidelities, ``{fidelity: {"quadrotor": {"step", "ramp"},
+    "rover": {...}}}``, and at the dynamic fidelity the legacy quadrotor's too
+    (``"quadrotor_legacy"``)."""
+    res = {}
+    for f in FIDELITIES:
+        res[f] = {"quadrotor": {"step": quadrotor_step(f), "ramp": quadrotor_ramp(f)},
+                  "rover": {**rover_step(f), "ramp": rover_ramp(f)}}  # fmt: skip
+    res["dynamic"]["quadrotor_legacy"] = {
+        "step": quadrotor_step("dynamic", gains=LEGACY_QUADROTOR),
+        "ramp": quadrotor_ramp("dynamic", gains=LEGACY_QUADROTOR),
+    }
+    return res

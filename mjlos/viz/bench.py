@@ -28,7 +28,7 @@ def bench_video(
     run_dir: Path, sizes=((640, 480), (1280, 720)), frames: int = 40, camera: str = "follow"
 ) -> list[dict]:
     """Frames per second rendering ``frames`` frames of ``run_dir`` to mp4, per size and shadows."""
-    from mjlos.viz.rundir import load_run
+    from mjlos.experiments.runfolder import load_run
     from mjlos.viz.video import VideoConfig, frame_steps, render_run
 
     run = load_run(run_dir)
@@ -102,9 +102,9 @@ def bench_run_save(world, fidelity: str = "kinematic", repeats: int = 3) -> dict
     recording written after it (load, pose, send, write)."""
     import rerun as rr
 
+    from mjlos.experiments.runfolder import load_run
     from mjlos.experiments.study import RunOptions, run, save
     from mjlos.viz.rerun_log import blueprint, replay_run
-    from mjlos.viz.rundir import load_run
 
     opts = RunOptions(fidelity=fidelity)
     run(world, RunOptions(fidelity=fidelity, max_steps=2))  # compile outside the timing
@@ -132,8 +132,8 @@ def bench_replay(world, steps: int = 600, repeats: int = 3) -> dict:
     """Best-of-``repeats`` time to replay a ``steps``-step run directory into an .rrd."""
     import rerun as rr
 
+    from mjlos.experiments.runfolder import load_run
     from mjlos.viz.rerun_log import blueprint, replay_run
-    from mjlos.viz.rundir import load_run
 
     out = {"steps": steps}
     with tempfile.TemporaryDirectory() as tmp:

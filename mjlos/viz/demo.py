@@ -1,13 +1,12 @@
 """Run directories made here, for the viz tests, the benchmark and the docs' pictures.
 
-``simulate`` steps :class:`mjlos.sim.physics.LOSPhysics` under a policy and records every column the viz
-tools read, ``qpos`` included (the data contract of :mod:`mjlos.viz.rundir`); ``straight_run``
-makes one without MuJoCo. ``write_run`` writes the four files of a run directory.
+``simulate`` steps :class:`mjlos.sim.physics.LOSPhysics` under a policy and records every column
+the viz tools read, ``qpos`` included (the data contract of :mod:`mjlos.experiments.runfolder`);
+``straight_run`` makes one without MuJoCo. ``write_run`` writes them as a run folder.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable
@@ -18,7 +17,8 @@ import numpy as np
 from mjlos.core.diagnostics import DIAGNOSTICS
 from mjlos.core.geometry import planar_signed_distance, signed_distance
 from mjlos.core.world import World
-from mjlos.experiments.episode import ScriptedPolicy, run_episode
+from mjlos.experiments import runfolder
+from mjlos.experiments.episode import Policy, ScriptedPolicy, run_episode
 from mjlos.experiments.metrics import derived_columns
 
 __all__ = [
@@ -91,7 +91,7 @@ def simulate(
     fidelity: str = "kinematic",
     steps: int = 100,
     policy: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
-    controller=None,
+    controller: Policy | None = None,
     goal_tol: float | None = 1.0,
 ) -> tuple[dict[str, np.ndarray], str]:
     """Up to ``steps`` control steps of the bare MuJoCo scene through the one episode loop (fewer
@@ -171,14 +171,8 @@ def write_run(
     metrics: dict | None = None,
     xml: str | None = None,
 ) -> Path:
-    """Write a run directory: ``scenario.json``, ``trajectory.npz``, ``metrics.json`` (+ ``world.xml``)."""
-    p = Path(path)
-    p.mkdir(parents=True, exist_ok=True)
-    world.save(p / "scenario.json")
-    np.savez(p / "trajectory.npz", **arrays)
+    """A run folder of ``arrays`` (:func:`mjlos.experiments.runfolder.write_run`), its metrics the
+    world's seed and preset, the steps and ``metrics``."""
     m = {"seed": world.seed, "preset": world.preset, "steps": len(arrays["t"]) - 1}
     m.update(metrics or {})
-    (p / "metrics.json").write_text(json.dumps(m, indent=1, default=str))
-    if xml is not None:
-        (p / "world.xml").write_text(xml)
-    return p
+    return runfolder.write_run(path, world, arrays, m, xml)

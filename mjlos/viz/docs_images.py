@@ -27,10 +27,10 @@ import numpy as np
 
 from mjlos.core.config import ControllerConfig
 from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.runfolder import load_run
 from mjlos.experiments.scenarios import scenario
 from mjlos.experiments.study import RunOptions, run, save
 from mjlos.viz import figures
-from mjlos.viz.rundir import load_run
 from mjlos.viz.video import VideoConfig, frame_at
 
 # issue 8's starting point: the spot straight ahead, eq. 28's push, eq. 29's brake unbounded

@@ -22,7 +22,7 @@ from matplotlib.patches import Circle
 
 from mjlos.errors import InputError
 from mjlos.experiments.metrics import angular_deviation, turning_points
-from mjlos.viz.rundir import check_arrays, los_verdict
+from mjlos.experiments.runfolder import check_arrays, los_verdict
 
 __all__ = [
     "KINDS",
@@ -289,6 +289,68 @@ def eigen_figure(arrays: Mapping[str, np.ndarray] | None = None, config=None) ->
     return fig
 
 
+def _panel_los(ax, t: np.ndarray, a: Mapping[str, np.ndarray]) -> None:
+    if "phi_bar" in a:
+        ax.plot(t, a["phi_bar"], color="k", linewidth=1.4, label=PHI_BAR)
+    if "sigma_blk" in a:
+        ax.plot(t, a["sigma_blk"], color=LOST_C, linewidth=1.0, label=SIGMA_BLK)
+    ax.set_ylabel("LOS metric")
+    ax.set_ylim(-0.03, 1.03)
+
+
+def _panel_speed(ax, t: np.ndarray, a: Mapping[str, np.ndarray]) -> None:
+    for col, c, name in (("v_u", UAV_C, "UAV"), ("v_v", UGV_C, "UGV")):
+        if col in a:
+            ax.plot(t, np.linalg.norm(a[col], axis=1), color=c, linewidth=1.4, label=f"|v| {name}")
+        f = "f_" + col[-1]
+        if f in a:
+            ax.plot(t, np.linalg.norm(a[f], axis=1), color=c, linewidth=0.9, linestyle="--",
+                    label=f"|f| {name} (nominal)")  # fmt: skip
+    ax.set_ylabel("speed [m/s]")
+
+
+def _panel_clearance(ax, t: np.ndarray, a: Mapping[str, np.ndarray]) -> None:
+    lines = (
+        ("clearance_u", UAV_C, "UAV"),
+        ("clearance_v", UGV_C, "UGV"),
+        ("delta_los_min", CLEAR_C, r"LOS segment $\Delta_\mathrm{LOS}^\mathrm{min}$"),
+    )
+    for col, c, name in lines:
+        if col in a:
+            ax.plot(t, a[col], color=c, linewidth=1.3, label=name)
+    ax.axhline(0.0, color="k", linewidth=0.7)
+    ax.set_ylabel("clearance [m]")
+
+
+def _panel_eig(ax, t: np.ndarray, a: Mapping[str, np.ndarray]) -> None:
+    for col, off in (("eig_u", 0), ("eig_v", 3)):
+        if col in a:
+            for j in range(3):
+                ax.plot(t, a[col][:, j], color=EIG_COLORS[off + j], linewidth=1.2,
+                        label=EIG_NAMES[off + j])  # fmt: skip
+    ax.set_ylabel("eigenvalue λ")
+
+
+def _panel_lead(ax, t: np.ndarray, a: Mapping[str, np.ndarray]) -> None:
+    if "lead" in a:
+        ax.plot(t, a["lead"], color="#7a3cc8", linewidth=1.4, label="UAV lead")
+    ax.plot(t, np.linalg.norm(a["x_u"] - a["x_v"], axis=1), color="0.4", linewidth=1.0,
+            label="separation")  # fmt: skip
+    if "e_d" in a:
+        ax.plot(t, a["e_d"], color="#c83c8c", linewidth=1.0, linestyle="--", label="e_d")
+    ax.set_ylabel("distance [m]")
+
+
+# The time-series panels, top to bottom: the columns any one of which shows it (none: always).
+_PANELS = (
+    (("phi_bar", "sigma_blk", "phi_los"), _panel_los),
+    (("v_u", "v_v"), _panel_speed),
+    (("clearance_u", "clearance_v", "delta_los_min"), _panel_clearance),
+    (("eig_u", "eig_v"), _panel_eig),
+    ((), _panel_lead),
+)
+
+
 def timeseries(arrays: Mapping[str, np.ndarray], title: str | None = None) -> Figure:
     """One run against time: Φ̄/σ_blk, speeds, clearance, eigenvalues, lead (panels that have data).
 
@@ -296,94 +358,16 @@ def timeseries(arrays: Mapping[str, np.ndarray], title: str | None = None) -> Fi
     """
     a = check_arrays(dict(arrays))
     t = a["t"]
-    panels = []
-    if any(k in a for k in ("phi_bar", "sigma_blk", "phi_los")):
-        panels.append("los")
-    if "v_u" in a or "v_v" in a:
-        panels.append("speed")
-    if any(k in a for k in ("clearance_u", "clearance_v", "delta_los_min")):
-        panels.append("clearance")
-    if "eig_u" in a or "eig_v" in a:
-        panels.append("eig")
-    panels.append("lead")
+    panels = [draw for cols, draw in _PANELS if not cols or any(k in a for k in cols)]
     fig = Figure(figsize=(8.5, 1.9 * len(panels) + 0.6), layout="constrained")
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     clear = los_verdict(a)
     spans = los_lost_spans(clear) if clear is not None else []
-    for ax, kind in zip(axes, panels):
+    for ax, draw in zip(axes, panels):
         for n, (s, e) in enumerate(spans):
-            ax.axvspan(
-                t[s],
-                t[min(e, len(t) - 1)],
-                color=LOST_C,
-                alpha=0.15,
-                linewidth=0,
-                label="LOS lost" if n == 0 else None,
-            )
-        if kind == "los":
-            if "phi_bar" in a:
-                ax.plot(t, a["phi_bar"], color="k", linewidth=1.4, label=PHI_BAR)
-            if "sigma_blk" in a:
-                ax.plot(t, a["sigma_blk"], color=LOST_C, linewidth=1.0, label=SIGMA_BLK)
-            ax.set_ylabel("LOS metric")
-            ax.set_ylim(-0.03, 1.03)
-        elif kind == "speed":
-            for col, c, name in (("v_u", UAV_C, "UAV"), ("v_v", UGV_C, "UGV")):
-                if col in a:
-                    ax.plot(
-                        t,
-                        np.linalg.norm(a[col], axis=1),
-                        color=c,
-                        linewidth=1.4,
-                        label=f"|v| {name}",
-                    )
-                f = "f_" + col[-1]
-                if f in a:
-                    ax.plot(
-                        t,
-                        np.linalg.norm(a[f], axis=1),
-                        color=c,
-                        linewidth=0.9,
-                        linestyle="--",
-                        label=f"|f| {name} (nominal)",
-                    )
-            ax.set_ylabel("speed [m/s]")
-        elif kind == "clearance":
-            lines = (
-                ("clearance_u", UAV_C, "UAV"),
-                ("clearance_v", UGV_C, "UGV"),
-                ("delta_los_min", CLEAR_C, r"LOS segment $\Delta_\mathrm{LOS}^\mathrm{min}$"),
-            )
-            for col, c, name in lines:
-                if col in a:
-                    ax.plot(t, a[col], color=c, linewidth=1.3, label=name)
-            ax.axhline(0.0, color="k", linewidth=0.7)
-            ax.set_ylabel("clearance [m]")
-        elif kind == "eig":
-            for col, off in (("eig_u", 0), ("eig_v", 3)):
-                if col in a:
-                    for j in range(3):
-                        ax.plot(
-                            t,
-                            a[col][:, j],
-                            color=EIG_COLORS[off + j],
-                            linewidth=1.2,
-                            label=EIG_NAMES[off + j],
-                        )
-            ax.set_ylabel("eigenvalue λ")
-        else:
-            if "lead" in a:
-                ax.plot(t, a["lead"], color="#7a3cc8", linewidth=1.4, label="UAV lead")
-            ax.plot(
-                t,
-                np.linalg.norm(a["x_u"] - a["x_v"], axis=1),
-                color="0.4",
-                linewidth=1.0,
-                label="separation",
-            )
-            if "e_d" in a:
-                ax.plot(t, a["e_d"], color="#c83c8c", linewidth=1.0, linestyle="--", label="e_d")
-            ax.set_ylabel("distance [m]")
+            ax.axvspan(t[s], t[min(e, len(t) - 1)], color=LOST_C, alpha=0.15, linewidth=0,
+                       label="LOS lost" if n == 0 else None)  # fmt: skip
+        draw(ax, t, a)
         ax.grid(True, linewidth=0.3, alpha=0.5)
         ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     axes[-1].set_xlabel("time [s]")

@@ -41,8 +41,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjlos.errors import InputError
+from mjlos.experiments.runfolder import COLUMNS, RunDir, check_arrays, load_run, los_verdict
 from mjlos.io import atomic_write_bytes
-from mjlos.viz.rundir import COLUMNS, RunDir, check_arrays, load_run, los_verdict
 
 __all__ = [
     "APPLICATION_ID",
@@ -262,11 +262,21 @@ class RunLogger:
     # --- static scene ----------------------------------------------------------------------
     def log_world(self, world, properties: Mapping | None = None) -> None:
         """Static scene (cylinders, ground, starts, goals, vehicle shapes, plot styles), once."""
-        rec, s = self.recording, self.style.vehicle_scale
-        rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=rec)
-        obs = world.obstacles
+        self._static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
         moving = {m.index for m in world.motions}
         self._world = world if moving else None
+        self._log_obstacles(world.obstacles, moving)
+        self._log_ground_and_marks(world)
+        self._log_vehicle_shapes(self.style.vehicle_scale)
+        self._log_styles()
+        if properties is not None:
+            self.log_properties(properties)
+
+    def _static(self, path: str, archetype) -> None:
+        rr.log(path, archetype, static=True, recording=self.recording)
+
+    def _log_obstacles(self, obs, moving: set) -> None:
+        """The fixed cylinders (elevated occluders in a warmer colour); the moving ones' style."""
         fixed = np.array([i for i in range(len(obs)) if i not in moving], dtype=int)
         if len(fixed):
             n = len(fixed)
@@ -275,7 +285,7 @@ class RunLogger:
             )
             elevated = obs.centers[fixed, 2] > 0
             colors = np.where(elevated[:, None], (190, 115, 90, 255), (160, 155, 145, 255))
-            rr.log(
+            self._static(
                 OBSTACLES,
                 rr.Cylinders3D(
                     centers=centers,
@@ -286,14 +296,16 @@ class RunLogger:
                     labels=[f"obstacle_{i:03d}" for i in fixed],
                     show_labels=False,
                 ),
-                static=True,
-                recording=rec,
             )
         if moving:
-            rr.log(OCCLUDERS, rr.Cylinders3D.from_fields(colors=OCCLUDER_COLOR, fill_mode="solid"),
-                   static=True, recording=rec)  # fmt: skip
+            self._static(
+                OCCLUDERS, rr.Cylinders3D.from_fields(colors=OCCLUDER_COLOR, fill_mode="solid")
+            )
+
+    def _log_ground_and_marks(self, world) -> None:
+        """The ground plate over the world's bounds, both vehicles' starts and goals."""
         x0, x1, y0, y1 = world.bounds[:4]
-        rr.log(
+        self._static(
             GROUND,
             rr.Boxes3D(
                 centers=[(0.5 * (x0 + x1), 0.5 * (y0 + y1), -0.06)],
@@ -301,15 +313,13 @@ class RunLogger:
                 colors=[(95, 110, 90, 255)],
                 fill_mode="solid",
             ),
-            static=True,
-            recording=rec,
         )
         for kind, pts in (
             ("starts", (world.start_u, world.start_v)),
             ("goals", (world.goal_u, world.goal_v)),
         ):
             for who, p, c in (("uav", pts[0], UAV_COLOR), ("ugv", pts[1], UGV_COLOR)):
-                rr.log(
+                self._static(
                     f"world/{kind}/{who}",
                     rr.Points3D(
                         [p],
@@ -318,70 +328,53 @@ class RunLogger:
                         labels=[f"{who.upper()} {kind[:-1]}"],
                         show_labels=kind == "goals",
                     ),
-                    static=True,
-                    recording=rec,
                 )
-        self._log_vehicle_shapes(s)
+
+    def _log_styles(self) -> None:
+        """The styles of what is logged per step: trails, the link, the velocity arrows, the
+        modulation ellipsoid, the plot series."""
         for path in TRAILS:
             c = UAV_COLOR if path.endswith("uav") else UGV_COLOR
-            rr.log(
-                path,
-                rr.LineStrips3D.from_fields(radii=self.style.trail_radius, colors=c),
-                static=True,
-                recording=rec,
-            )
-        rr.log(
-            LOS,
-            rr.LineStrips3D.from_fields(radii=self.style.los_radius),
-            static=True,
-            recording=rec,
-        )
+            self._static(path, rr.LineStrips3D.from_fields(radii=self.style.trail_radius, colors=c))
+        self._static(LOS, rr.LineStrips3D.from_fields(radii=self.style.los_radius))
         for who, c in (("uav", UAV_COLOR), ("ugv", UGV_COLOR)):
             faint = (*c[:3], NOMINAL_ALPHA)
             for kind, col in (("nominal", faint), ("modulated", c)):
-                rr.log(
+                self._static(
                     f"world/velocity/{who}/{kind}",
                     rr.Arrows3D.from_fields(
-                        colors=col,
-                        radii=0.12 if kind == "modulated" else 0.08,
+                        colors=col, radii=0.12 if kind == "modulated" else 0.08
                     ),
-                    static=True,
-                    recording=rec,
                 )
-        rr.log(
+        self._static(
             ELLIPSOID,
             rr.Ellipsoids3D.from_fields(colors=(80, 140, 255, 255), fill_mode="majorwireframe"),
-            static=True,
-            recording=rec,
         )
         for path, (_, names, colors) in SERIES.items():
-            rr.log(
-                path,
-                rr.SeriesLines(names=list(names), colors=list(colors)),
-                static=True,
-                recording=rec,
-            )
-        if properties is not None:
-            self.log_properties(properties)
+            self._static(path, rr.SeriesLines(names=list(names), colors=list(colors)))
+
+    def _log_body(self, path: str, center, half, color, label: str) -> None:
+        """A vehicle's body: a solid box at ``center`` (``None``: the body's origin), labelled
+        (the label shown on hover)."""
+        self._static(
+            path,
+            rr.Boxes3D(
+                centers=None if center is None else [center],
+                half_sizes=[half],
+                colors=[color],
+                fill_mode="solid",
+                labels=[label],
+                show_labels=False,
+            ),
+        )
 
     def _log_vehicle_shapes(self, s: float) -> None:
-        rec = self.recording
+        """The UAV's hull and rotors, the rover's chassis and wheels, scaled by ``s``."""
+        self._log_body(f"{UAV}/hull", None, s * np.array([0.12, 0.12, 0.05]), UAV_COLOR, "UAV")
         rotors = s * np.array(
             [[0.16, 0.16, 0.03], [-0.16, 0.16, 0.03], [-0.16, -0.16, 0.03], [0.16, -0.16, 0.03]]
         )
-        rr.log(
-            f"{UAV}/hull",
-            rr.Boxes3D(
-                half_sizes=[s * np.array([0.12, 0.12, 0.05])],
-                colors=[UAV_COLOR],
-                fill_mode="solid",
-                labels=["UAV"],
-                show_labels=False,
-            ),
-            static=True,
-            recording=rec,
-        )
-        rr.log(
+        self._static(
             f"{UAV}/rotors",
             rr.Cylinders3D(
                 centers=rotors,
@@ -390,23 +383,10 @@ class RunLogger:
                 colors=[(200, 200, 210, 255)],
                 fill_mode="solid",
             ),
-            static=True,
-            recording=rec,
         )
-        rr.log(
-            f"{UGV}/chassis",
-            rr.Boxes3D(
-                centers=[s * np.array([0.0, 0.0, 0.25])],
-                half_sizes=[s * np.array([0.3, 0.2, 0.1])],
-                colors=[UGV_COLOR],
-                fill_mode="solid",
-                labels=["UGV"],
-                show_labels=False,
-            ),
-            static=True,
-            recording=rec,
-        )
-        rr.log(
+        self._log_body(f"{UGV}/chassis", s * np.array([0.0, 0.0, 0.25]),
+                       s * np.array([0.3, 0.2, 0.1]), UGV_COLOR, "UGV")  # fmt: skip
+        self._static(
             f"{UGV}/wheels",
             rr.Cylinders3D(
                 centers=s * np.array([[0.05, 0.24, 0.12], [0.05, -0.24, 0.12]]),
@@ -416,8 +396,6 @@ class RunLogger:
                 colors=[(30, 30, 30, 255)],
                 fill_mode="solid",
             ),
-            static=True,
-            recording=rec,
         )
 
     def log_properties(self, properties: Mapping) -> None:

@@ -29,10 +29,10 @@ import numpy as np
 
 from mjlos.core.world import PARK
 from mjlos.errors import InputError
+from mjlos.experiments.runfolder import RunDir, load_run, los_verdict
 from mjlos.io import atomic_output, atomic_write_bytes
 from mjlos.sim import gl, mjcf
 from mjlos.viz.poses import VehicleIds, qpos_sequence
-from mjlos.viz.rundir import RunDir, load_run, los_verdict
 
 __all__ = [
     "BLOCKED_RGBA",
@@ -206,32 +206,25 @@ def _metres_per_pixel(scene: mujoco.MjvScene, point: np.ndarray, height_px: int)
     return depth * 2.0 * tan_half / height_px
 
 
+def _connector(scene, kind, a, b, rgba, width: float, emission: float) -> None:
+    """A geom of ``kind`` from ``a`` to ``b``, ``width`` wide (a line: pixels; a capsule: its
+    radius in m), glowing by ``emission``."""
+    g = _add_geom(scene)
+    if g is None:
+        return
+    mujoco.mjv_initGeom(g, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+    mujoco.mjv_connector(g, kind, width, np.asarray(a, float), np.asarray(b, float))
+    g.emission, g.specular = emission, 0.0
+
+
 def _line(scene, a, b, rgba, width_px: float) -> None:
     """A line geom, ``width_px`` pixels wide. Lines carry no normals, so their lit colour is
     arbitrary: emission 1 shows ``rgba`` unlit and at most twice as bright lit."""
-    g = _add_geom(scene)
-    if g is None:
-        return
-    mujoco.mjv_initGeom(
-        g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba
-    )
-    mujoco.mjv_connector(
-        g, mujoco.mjtGeom.mjGEOM_LINE, width_px, np.asarray(a, float), np.asarray(b, float)
-    )
-    g.emission, g.specular = 1.0, 0.0
+    _connector(scene, mujoco.mjtGeom.mjGEOM_LINE, a, b, rgba, width_px, 1.0)
 
 
 def _tube(scene, a, b, rgba, radius: float) -> None:
-    g = _add_geom(scene)
-    if g is None:
-        return
-    mujoco.mjv_initGeom(
-        g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba
-    )
-    mujoco.mjv_connector(
-        g, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, np.asarray(a, float), np.asarray(b, float)
-    )
-    g.emission, g.specular = 0.5, 0.0
+    _connector(scene, mujoco.mjtGeom.mjGEOM_CAPSULE, a, b, rgba, radius, 0.5)
 
 
 def draw_los(

@@ -1,11 +1,13 @@
-"""A finished run directory, read once and checked: the data contract of the viz tools.
+"""The run folder: the one writer and the one reader of a finished run's files.
 
-A run directory holds ``scenario.json`` (a :class:`~mjlos.core.world.World`), ``trajectory.npz`` (one
-row per control step, the initial state included), ``metrics.json`` and, for MuJoCo runs,
-``world.xml``. Only ``t``, ``x_u`` and ``x_v`` are required; every other column is optional and
-the viewers skip what is missing, so older run directories still work.
+A run folder holds ``scenario.json`` (a :class:`~mjlos.core.world.World`), ``trajectory.npz``
+(one row per control step, the initial state included), ``metrics.json`` and, for MuJoCo runs,
+``world.xml``. :func:`write_run` writes them, each atomically (:mod:`mjlos.io`), the metrics
+last, so their presence means the folder is complete; :func:`load_run` reads them back, once,
+checked. Only ``t``, ``x_u`` and ``x_v`` are required; every other column is optional and the
+viewers skip what is missing, so older run folders still work.
 
-A run directory is data, never code: a damaged file is an :class:`InputError` naming it, and a
+A run folder is data, never code: a damaged file is an :class:`InputError` naming it, and a
 ``world.xml`` that would make MuJoCo read other files (``<include>``, a ``file=`` asset, an
 asset folder) is refused; mjlos writes none of those.
 """
@@ -25,12 +27,13 @@ from numpy.lib.npyio import NpzFile
 
 from mjlos.core.world import World
 from mjlos.errors import InputError
-from mjlos.experiments.study import OUTPUT_FILES
+from mjlos.io import atomic_savez, atomic_write_json, atomic_write_text, ensure_writable_dir
 
 __all__ = [
     "COLUMNS",
     "MAX_TEXT_BYTES",
     "MAX_TRAJECTORY_BYTES",
+    "OUTPUT_FILES",
     "REQUIRED",
     "RUN_FILES",
     "RunDir",
@@ -39,7 +42,10 @@ __all__ = [
     "load_run",
     "los_verdict",
     "run_files",
+    "write_run",
 ]
+
+OUTPUT_FILES = ("scenario.json", "world.xml", "trajectory.npz", "metrics.json")  # by write_run()
 
 # What mjlos reads or writes in a run, study, sweep or soak folder: no output option may name one.
 RUN_FILES = (*OUTPUT_FILES, "results.jsonl", "study.json", "sweep.json", "rows.csv",
@@ -261,3 +267,22 @@ def load_run(path: str | os.PathLike) -> RunDir:
     if (p / "world.xml").is_file():
         xml = check_world_xml(_read_text(p / "world.xml"), str(p / "world.xml"))
     return RunDir(p, world, arrays, metrics, xml)
+
+
+def write_run(
+    folder: str | os.PathLike,
+    world: World,
+    columns: dict[str, np.ndarray],
+    metrics: dict,
+    xml: str | None = None,
+) -> Path:
+    """Write a run folder (created if needed): ``scenario.json``, ``world.xml`` (when ``xml`` is
+    given), ``trajectory.npz`` (``columns``, T rows each) and ``metrics.json``, each atomically;
+    the metrics last, so their presence means the folder is complete."""
+    out = ensure_writable_dir(folder, "folder")
+    world.save(out / "scenario.json")
+    if xml is not None:
+        atomic_write_text(out / "world.xml", xml)
+    atomic_savez(out / "trajectory.npz", **columns)
+    atomic_write_json(out / "metrics.json", metrics)
+    return out

@@ -1,0 +1,268 @@
+"""What the controller and an episode cost, measured side by side: the library behind
+``mjlos bench``.
+
+- The controller step (dense world, N = 45, S = 50) on states replayed from real rollouts:
+  through ``Controller.step`` and as the bare compiled call, and without the viewpoint search
+  (``uav_goal="ahead"``, spec §7.5) for comparison.
+- The same code interpreted (``NUMBA_DISABLE_JIT=1``, in a subprocess) on a few states.
+- The step's cost as the obstacle count N, the segment samples S and the anchors M vary.
+- Every registered method's step on its own closed-loop rollouts beside the paper's per-step
+  times (Table 4); one Φ̄_pred (Section 3.4), the least a sampled candidate costs.
+- A MuJoCo episode through the one episode loop, on the bare physics and through the
+  dm_control task; the runs alternate and the fastest is kept.
+- The sweep throughput of ``mjlos compare`` on local processes and through Ray.
+
+Timings are wall-clock on a shared machine: compare the ratios, measured side by side.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from mjlos.baselines.common import LOSPredictor
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
+from mjlos.core.diagnostics import DIAGNOSTICS
+from mjlos.core.step import controller_step
+from mjlos.core.world import WorldConfig, sample_world
+from mjlos.experiments.compare import Sweep, throughput
+from mjlos.experiments.episode import rollout, run_episode
+from mjlos.experiments.methods import make_policy
+
+__all__ = [
+    "PAPER_STEP_MS",
+    "episode_pair",
+    "interpreted",
+    "measure",
+    "method_steps",
+    "phi_pred_cost",
+    "replay_states",
+    "scaling_steps",
+    "stats",
+    "sweep_throughput",
+    "time_compiled",
+    "time_steps",
+]
+
+
+def replay_states(n: int, config: ControllerConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` (x_u, x_v) states of the proposed controller's own rollout of dense world 0, the
+    world it is timed in (repeated end to end when the rollout is shorter than ``n``)."""
+    tr = rollout(sample_world("dense", 0), config)
+    reps = -(-n // len(tr.x_u))
+    x_u, x_v = np.tile(tr.x_u, (reps, 1))[:n], np.tile(tr.x_v, (reps, 1))[:n]
+    return np.ascontiguousarray(x_u), np.ascontiguousarray(x_v)
+
+
+def _per_call_us(call: Callable, x_u: np.ndarray, x_v: np.ndarray, repeat: int) -> np.ndarray:
+    """Wall time [µs] of ``call(a, b)`` for each state ``(a, b)``, ``repeat`` passes."""
+    clock = time.perf_counter_ns
+    out = np.empty(len(x_u) * repeat)
+    k = 0
+    for _ in range(repeat):
+        for a, b in zip(x_u, x_v):
+            t0 = clock()
+            call(a, b)
+            out[k] = clock() - t0
+            k += 1
+    return out * 1e-3
+
+
+def time_steps(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
+    """Per-step wall time of ``ctl.step`` [µs] over the states (after one warm-up call)."""
+    ctl.step(x_u[0], x_v[0])
+    ctl.reset()
+    return _per_call_us(ctl.step, x_u, x_v, repeat)
+
+
+def time_compiled(ctl: Controller, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
+    """Per-step wall time of the bare compiled call (one preallocated record) [µs]."""
+    out = np.zeros(1, DIAGNOSTICS)
+    args = (*ctl.compiled_args(), out)
+    clock = time.perf_counter_ns
+    res = np.empty(len(x_u))
+    for k, (a, b) in enumerate(zip(x_u, x_v)):
+        t0 = clock()
+        controller_step(a, b, *args)
+        res[k] = clock() - t0
+    return res * 1e-3
+
+
+def stats(us: np.ndarray) -> dict:
+    return {"median_us": float(np.median(us)), "p95_us": float(np.percentile(us, 95)),
+            "min_us": float(us.min()), "max_us": float(us.max()), "steps": len(us)}  # fmt: skip
+
+
+_INTERPRETED = """
+import json, sys, time, numpy as np
+from mjlos import Controller, sample_world
+x = np.array(json.loads(sys.stdin.read()))
+ctl = Controller.from_world(sample_world("dense", 0))
+t = []
+for row in x:
+    t0 = time.perf_counter(); ctl.step(row[:3], row[3:]); t.append(time.perf_counter() - t0)
+print(json.dumps({"median_us": 1e6 * float(np.median(t)), "steps": len(t)}))
+"""
+
+
+def interpreted(x_u: np.ndarray, x_v: np.ndarray) -> dict:
+    """The same step under ``NUMBA_DISABLE_JIT=1`` (plain Python), in a fresh process."""
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    states = json.dumps(np.hstack([x_u, x_v]).tolist())
+    r = subprocess.run([sys.executable, "-c", _INTERPRETED], input=states, env=env,
+                       capture_output=True, text=True, check=True)  # fmt: skip
+    return json.loads(r.stdout)
+
+
+# Table 4's per-step times [ms] (i7-12700H).
+PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}  # Table 4
+
+
+def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) -> dict:
+    """Per-step compute time [µs] of each method on its own kinematic rollouts of dense worlds
+    ``seeds`` (at most ``steps`` each): the methods alternate, ``repeat`` rounds, and each keeps
+    the round with the lowest median. The ratios are of medians, which a shared machine's
+    interruptions move far less than the means."""
+    worlds = [sample_world("dense", s) for s in seeds]
+    policies = {m: [make_policy(m, w) for w in worlds] for m in methods}
+    best: dict = {}
+    for _ in range(repeat + 1):  # the first round warms up
+        for m in methods:
+            ct = np.concatenate([
+                rollout(w, policy=p, max_steps=steps).diagnostics["compute_time"][:-1]
+                for w, p in zip(worlds, policies[m])
+            ]) * 1e6  # fmt: skip
+            r = {**stats(ct), "mean_us": float(np.mean(ct))}
+            if m not in best or r["median_us"] < best[m]["median_us"]:
+                best[m] = r
+    for m, r in best.items():
+        r["over_proposed"] = (
+            r["median_us"] / best["proposed"]["median_us"] if "proposed" in best else None
+        )
+        paper = PAPER_STEP_MS.get(m)
+        r["paper_ms"] = paper
+        r["faster_than_paper"] = 1e3 * paper / r["median_us"] if paper else None
+    return best
+
+
+def phi_pred_cost(x_u: np.ndarray, x_v: np.ndarray, repeat: int = 1) -> np.ndarray:
+    """Per-call wall time [µs] of one Φ̄_pred (H = 3 assessments, Section 3.4) from Python on the
+    replayed states, each holding a 1 m/s command: what every sampled candidate of DWA-LOS and
+    VO-LOS costs at least."""
+    pred = LOSPredictor(sample_world("dense", 0).obstacles)
+    v = np.array([1.0, 0.0, 0.0])
+    pred(x_u[0], v, x_v[0], v)
+    return _per_call_us(lambda a, b: pred(a, v, b, v), x_u, x_v, repeat)
+
+
+def episode_pair(world, fidelity: str, steps: int, repeat: int) -> dict:
+    """The same episode on the bare physics and through the task, alternated; fastest kept."""
+    from mjlos.sim.physics import LOSPhysics
+    from mjlos.tasks import make_environment
+    from mjlos.tasks.plants import PhysicsPlant, TaskPlant
+
+    cfg = ControllerConfig()
+    plants = {
+        "bare": PhysicsPlant(LOSPhysics.from_world(world, fidelity), cfg.dt),
+        "task": TaskPlant(make_environment(world, fidelity, cfg, max_steps=steps)),
+    }
+    policy = Controller.from_world(world, cfg)
+    best: dict = {}
+    for _ in range(repeat + 1):  # the first round warms up
+        for name, plant in plants.items():
+            t0 = time.perf_counter()
+            tr = run_episode(policy, plant, world.goal_u, world.goal_v, max_steps=steps)
+            wall = time.perf_counter() - t0
+            ctrl = float(np.sum(tr.diagnostics["compute_time"]))
+            r = {"steps": tr.steps, "wall_ms": 1e3 * wall, "controller_ms": 1e3 * ctrl,
+                 "plant_ms": 1e3 * plant.summary()["plant_time_s"]}  # fmt: skip
+            if name not in best or r["wall_ms"] < best[name]["wall_ms"]:
+                best[name] = r
+    best["task_over_bare"] = best["task"]["wall_ms"] / best["bare"]["wall_ms"]
+    return best
+
+
+def scaling_steps(world, cfg: ControllerConfig, x_u: np.ndarray, x_v: np.ndarray) -> dict:
+    """The step's cost [µs] on the states as the obstacle count N (``by_N``; the field grown to
+    keep the density), the segment samples S (``by_S``) and the eq. 35 anchors M
+    (``by_anchors``) vary."""
+    out: dict = {"by_N": {}, "by_S": {}, "by_anchors": {}}
+    for n in (15, 30, 45, 90):
+        w = sample_world(WorldConfig(n_obstacles=n, field_size=100.0 * np.sqrt(max(n, 45) / 45)), 0)
+        out["by_N"][n] = stats(time_steps(Controller.from_world(w, cfg), x_u, x_v))
+    for s in (25, 50, 100, 200):
+        c = ControllerConfig(n_samples=s)
+        out["by_S"][s] = stats(time_steps(Controller.from_world(world, c), x_u, x_v))
+    for m in (3, 5, 10, 20):
+        c = ControllerConfig(
+            eigen_design="eq35", anchors=tuple(np.round(np.linspace(0, 0.99, m), 4))
+        )
+        out["by_anchors"][m] = stats(time_steps(Controller.from_world(world, c), x_u, x_v))
+    return out
+
+
+def measure(
+    steps: int = 2000,
+    repeat: int = 3,
+    interpreted_states: int = 20,
+    scaling: bool = True,
+    methods: Sequence[str] = ("proposed", "proposed_pred", "apf", "dwa", "vo"),
+    episode: int = 462,
+) -> dict:
+    """Everything ``mjlos bench`` reports, measured side by side: the controller step on
+    ``steps`` replayed states (``repeat`` passes), the bare compiled call, the step without
+    the viewpoint search; ``interpreted_states`` states without the JIT (0: skip); with
+    ``scaling`` the step as N, S and the anchors vary; each of ``methods`` on its own rollouts
+    and one Φ̄_pred; and an ``episode``-step MuJoCo episode per fidelity (0: skip)."""
+    x_u, x_v = replay_states(steps)
+    world = sample_world("dense", 0)
+    cfg = ControllerConfig()
+    t0 = time.perf_counter()
+    ctl = Controller.from_world(world, cfg)
+    ctl.step(x_u[0], x_v[0])
+    res: dict = {
+        "machine": f"{platform.processor() or platform.machine()}, python {platform.python_version()}",
+        "N": len(world.obstacles),
+        "S": cfg.n_samples,
+        "first_call_s": time.perf_counter() - t0,
+        "step": stats(time_steps(ctl, x_u, x_v, repeat)),
+        "compiled_call": stats(
+            np.concatenate([time_compiled(ctl, x_u, x_v) for _ in range(repeat)])
+        ),
+    }
+    ahead = Controller.from_world(world, ControllerConfig(uav_goal="ahead"))
+    res["step_no_search"] = stats(time_steps(ahead, x_u, x_v, repeat))
+    if interpreted_states:
+        res["interpreted"] = interpreted(x_u[:interpreted_states], x_v[:interpreted_states])
+    if scaling:
+        res.update(scaling_steps(world, cfg, x_u[:1000], x_v[:1000]))
+    if methods:
+        res["methods"] = method_steps(methods, repeat=repeat)
+        res["phi_pred"] = stats(phi_pred_cost(x_u, x_v, repeat))
+    if episode:
+        res["episode"] = {
+            f: episode_pair(world, f, episode, repeat) for f in ("kinematic", "dynamic")
+        }
+    return res
+
+
+def sweep_throughput(seeds: int, fidelity: str = "rollout", repeat: int = 1) -> list[dict]:
+    """:func:`mjlos.experiments.compare.throughput` of dense seeds ``0..seeds-1`` x (proposed,
+    no_los_mod) at ``--jobs 1``, ``--jobs 2`` and, where Ray is installed, a local Ray runtime
+    of 2 CPUs, each sweep into a temporary folder."""
+    sweep = Sweep(seeds=tuple(range(seeds)), methods=("proposed", "no_los_mod"), fidelity=fidelity)
+    settings = [("process", 1), ("process", 2)]
+    if importlib.util.find_spec("ray") is not None:
+        settings.append(("ray", 2))
+    with tempfile.TemporaryDirectory() as tmp:
+        return throughput(sweep, settings, tmp, repeat)
