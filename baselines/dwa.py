@@ -185,31 +185,38 @@ class RoverPick(NamedTuple):
     v: float  # forward speed [m/s]
     w: float  # turn rate [rad/s]
     fell_back: bool  # no sample was admissible: braked
-    rows: int  # candidate rows it used
+
+
+class Scratch(NamedTuple):
+    """The work arrays both windows share, allocated once a step: Φ̄_pred's clearances, minima
+    and weights, and a candidate's path."""
+
+    clr: np.ndarray  # (n_samples, N)
+    dmin: np.ndarray  # (N,)
+    wts: np.ndarray  # (N,)
+    path: np.ndarray  # (horizon, 3)
 
 
 @njit
-def _rover_choice(x_v, theta, g_v, other, tab, near, p, q, c, s, cand) -> RoverPick:
+def _rover_choice(x_v, theta, g_v, other, tab, near, p, q, c, s, cand, w: Scratch) -> RoverPick:
     """The rover's window (:func:`rover_window`) sampled on the ``n_v × n_w`` grid into the
     first rows of ``cand``, each arc costed (:func:`_score`, with ``w_los`` Φ̄_pred against the
     UAV's ``other (H, 3)`` positions); the cheapest admissible, else the fallback: brake at the
     bound, keep turning."""
     dt = p.dt
-    n = tab.shape[1]
-    clr, dmin, wts = np.empty((q.n_samples, n)), np.empty(n), np.empty(n)
-    path = np.empty((c.horizon, 3))
+    clr, dmin, wts, path = w.clr, w.dmin, w.wts, w.path
     v_lo, v_hi, w_lo, w_hi = rover_window(s.speed_v, s.turn_v, dt, p.v_max_v, c)
     best = math.inf
-    pick = RoverPick(v_lo, min(max(s.turn_v, w_lo), w_hi), True, c.n_v * c.n_w)
+    pick = RoverPick(v_lo, min(max(s.turn_v, w_lo), w_hi), True)
     for i in range(c.n_v):
         v = _grid(v_lo, v_hi, i, c.n_v)
         for j in range(c.n_w):
-            w = _grid(w_lo, w_hi, j, c.n_w)
-            _arc_path(x_v, theta, v, w, dt, path)
+            turn = _grid(w_lo, w_hi, j, c.n_w)
+            _arc_path(x_v, theta, v, turn, dt, path)
             row = cand[i * c.n_w + j]
             row.vehicle = 0
-            row.command[0], row.command[1], row.command[2] = v, w, 0.0
-            nx, _ = arc_step(x_v, theta, v, w, dt)
+            row.command[0], row.command[1], row.command[2] = v, turn, 0.0
+            nx, _ = arc_step(x_v, theta, v, turn, dt)
             row.velocity[0], row.velocity[1], row.velocity[2] = (
                 (nx[0] - x_v[0]) / dt,
                 (nx[1] - x_v[1]) / dt,
@@ -224,7 +231,7 @@ def _rover_choice(x_v, theta, g_v, other, tab, near, p, q, c, s, cand) -> RoverP
             row.objective = cost
             if cost < best:
                 best = cost
-                pick = RoverPick(v, w, False, pick.rows)
+                pick = RoverPick(v, turn, False)
     return pick
 
 
@@ -236,16 +243,14 @@ class UAVPick(NamedTuple):
 
 
 @njit
-def _uav_choice(x_u, g_u, other, tab, near, p, q, c, s, cand, k: int) -> UAVPick:
+def _uav_choice(x_u, g_u, other, tab, near, p, q, c, s, cand, k: int, w: Scratch) -> UAVPick:
     """The UAV's window (:func:`uav_window`) sampled on the
     ``n_xy × n_xy × n_z`` grid into ``cand[k:]`` (samples faster than ``v_max_u`` left out),
     each line costed (:func:`_score`, the forward speed along its goal direction, with ``w_los``
     Φ̄_pred against the rover's chosen arc ``other (H, 3)``); the cheapest admissible, else the
     fallback: each component towards 0 at the bound."""
     dt = p.dt
-    n = tab.shape[1]
-    clr, dmin, wts = np.empty((q.n_samples, n)), np.empty(n), np.empty(n)
-    path = np.empty((c.horizon, 3))
+    clr, dmin, wts, path = w.clr, w.dmin, w.wts, w.path
     e_u = unit(sub(g_u, x_u), (0.0, 0.0, 0.0))  # its "forward": towards its goal
     lo, hi = uav_window((s.vel_u[0], s.vel_u[1], s.vel_u[2]), dt, c)
     best = math.inf
@@ -301,11 +306,13 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     near_u = near_table(f.x_u, tab, p.v_max_u * span + p.inflate_u + c.obstacle_range)
     other = np.empty((H, 3))
     cv_path(f.x_u, (s.vel_u[0], s.vel_u[1], s.vel_u[2]), dt, other)  # the UAV holding its velocity
-    rover = _rover_choice(f.x_v, theta, f.g_v, other, tab, near_v, p, q, c, s, cand)
+    n = tab.shape[1]
+    work = Scratch(np.empty((q.n_samples, n)), np.empty(n), np.empty(n), np.empty((c.horizon, 3)))
+    rover = _rover_choice(f.x_v, theta, f.g_v, other, tab, near_v, p, q, c, s, cand, work)
     nx, heading = arc_step(f.x_v, theta, rover.v, rover.w, dt)
     v_v = ((nx[0] - f.x_v[0]) / dt, (nx[1] - f.x_v[1]) / dt, 0.0)
     _arc_path(f.x_v, theta, rover.v, rover.w, dt, other)  # the rover's chosen arc
-    uav = _uav_choice(f.x_u, f.g_u, other, tab, near_u, p, q, c, s, cand, rover.rows)
+    uav = _uav_choice(f.x_u, f.g_u, other, tab, near_u, p, q, c, s, cand, c.n_v * c.n_w, work)
     v_u = uav.v
     if not (finite(v_u) and finite(v_v)):
         return 3

@@ -29,6 +29,7 @@ __all__ = [
     "atomic_write_text",
     "check_output",
     "ensure_writable_dir",
+    "same_file",
     "to_json",
     "write_error",
 ]
@@ -125,7 +126,8 @@ def atomic_output(path: str | os.PathLike, option: str | None = None) -> Iterato
         raise
 
 
-def _same_file(a: Path, b: Path) -> bool:
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file (resolved, or a hard link; ``False`` when unreadable)."""
     try:
         if a.resolve() == b.resolve():
             return True
@@ -161,12 +163,12 @@ def check_output(
     if is_dir:
         raise InputError(f"{option}: {str(p)!r} is a folder; expected a {kind} file")
     for other, what in (protected or {}).items():
-        if _same_file(p, Path(other)):
+        if same_file(p, Path(other)):
             raise InputError(f"{option}: {str(p)!r} would write over {what}; choose another file")
     if p.suffix.lower() not in wanted:
         raise InputError(f"{option}: expected a {kind} file, got {str(p)!r}")
     folder = p.parent
-    if any(_same_file(folder, Path(x)) for x in pending):
+    if any(same_file(folder, Path(x)) for x in pending):
         return p  # the command makes that folder (and checks it) before it writes there
     if not folder.exists():
         raise InputError(f"{option}: folder {str(folder)!r} does not exist")

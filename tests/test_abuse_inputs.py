@@ -24,18 +24,9 @@ from mjlos.core.world import MAX_OBSTACLES, PRESETS, World, sample_world
 from mjlos.errors import InputError
 from mjlos.experiments.study import RunOptions, parse_seeds, run
 from mjlos.tools.cli import main
+from tests.helpers import one_line_error
 
 GiB = 2**30
-
-
-def one_line_error(capsys, *needles: str) -> str:
-    """The captured stderr, asserted to be one line with every needle and no traceback."""
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert "Traceback" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 @pytest.fixture(autouse=True)

@@ -21,21 +21,12 @@ from mjlos.experiments.missions import MISSIONS
 from mjlos.experiments.scenarios import scenario
 from mjlos.experiments.study import RunOptions, default_folder
 from mjlos.tools.cli import main
+from tests.helpers import one_line_error
 
 fcntl = pytest.importorskip("fcntl")  # the journal's lock is POSIX's
 
 MJLOS = [sys.executable, "-m", "mjlos.tools.cli"]
 STUDY = ["rollout", "--max-steps", "3"]
-
-
-def one_line_error(capsys, *needles: str) -> str:
-    """The captured stderr, asserted to be one line with every needle and no traceback."""
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert "Traceback" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 def snapshot(folder: Path) -> dict:

@@ -22,16 +22,7 @@ from mjlos.experiments.runfolder import RUN_FILES, check_world_xml
 from mjlos.experiments.scenarios import KINDS, scenario
 from mjlos.sim import mjcf
 from mjlos.tools.cli import main
-
-
-def one_line_error(capsys, *needles: str) -> str:
-    """The captured stderr, asserted to be one line with every needle and no traceback."""
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert "Traceback" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
+from tests.helpers import one_line_error
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:

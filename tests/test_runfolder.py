@@ -121,4 +121,19 @@ def test_one_renderer_of_differences():
         describe(diff, NOW, shown=3)
         == "a=1 (now 2), b='(absent)' (now 3), c.d=2 (now 4) and 2 more"
     )
-    assert describe(diff, THERE_NOW) == describe(diff)
+    assert describe(diff[:1], THERE_NOW) == "a 1 there, 2 now"
+
+
+def test_a_noisy_run_records_the_buffer_it_ran_with(tmp_path):
+    """The saved config is the one the method ran with: noise widens the buffer by 3σ."""
+    import json
+
+    from mjlos.experiments.missions import get_mission
+    from mjlos.experiments.scenarios import noise_buffer
+    from mjlos.experiments.study import RunOptions, run, save
+
+    m = get_mission("forward")
+    opts = RunOptions(fidelity="rollout", max_steps=3, config=m.config(), noise=0.1)
+    save(run(m.world("dense", 0), opts), tmp_path / "r")
+    saved = json.loads((tmp_path / "r" / "metrics.json").read_text())["config"]
+    assert saved["buffer"] == m.config().buffer + noise_buffer(0.1)

@@ -29,13 +29,7 @@ from mjlos.io import ensure_writable_dir
 
 
 def _positive(text: str, option: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise InputError(f"{option}: expected an integer >= 0, got {text!r}") from None
-    if not 0 <= v <= 1_000_000:
-        raise InputError(f"{option}: expected an integer in [0, 1000000], got {v}")
-    return v
+    return checks.integer(checks.ascii_int(text, option), option, 0, 1_000_000)
 
 
 def world_sweep(n: int, presets) -> list[str]:

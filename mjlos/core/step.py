@@ -464,16 +464,17 @@ def _commands(x_u, x_v, f_u, f_v, lam, frames: Frames, tab, p, s, accel_limit):
 
 @njit(inline="always")
 def _modulated(x_u, x_v, f_u, f_v, phi_bar: float, frames: Frames, blocked: bool, tab, anchors,
-               p, s) -> Commands:  # fmt: skip
+               p, s, clr) -> Commands:  # fmt: skip
     """The :class:`Commands` of the fields: the eigenvalues of Φ̄ (eqs. 37–38), or (Section 3.4,
-    ``los_feedback="predicted"``) of Φ̄_pred of the command they first gave; the UAV's command
-    changes by at most ``accel_limit_u``, ``recovery_accel_u`` while the link is blocked."""
+    ``los_feedback="predicted"``) of Φ̄_pred of the command they first gave (its samples'
+    clearances in the step's scratch ``clr``); the UAV's command changes by at most
+    ``accel_limit_u``, ``recovery_accel_u`` while the link is blocked."""
     accel_limit = max(p.accel_limit_u, p.recovery_accel_u) if blocked else p.accel_limit_u
     lam = _eigenvalues(phi_bar, anchors, p)
     v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, frames, tab, p, s, accel_limit)
     if p.predicted_phi and p.los_modulation:
         n = tab.shape[1]
-        clr, dmin, weights = np.empty((p.n_samples, n)), np.empty(n), np.empty(n)
+        dmin, weights = np.empty(n), np.empty(n)  # the LOS record keeps the step's own
         phi_p = phi_pred_cv(x_u, v_u, x_v, v_v, tab, p, clr, dmin, weights)
         lam = eigenvalues(phi_p, anchors, p.eta, p.delta_lambda)
         v_u, relaxed, v_v = _commands(x_u, x_v, f_u, f_v, lam, frames, tab, p, s, accel_limit)
@@ -616,7 +617,8 @@ def controller_step(x_u_in, x_v_in, tab, anchors, rover_route, params, state, ou
     goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
     heading = _heading(x_v, goal_v, rover_route, p, s)
     n = tab.shape[1]
-    los = assess(x_u, x_v, tab, p, np.empty((p.n_samples, n)), np.empty(n), np.empty(n))
+    clr = np.empty((p.n_samples, n))  # the LOS samples' clearances, scratch for the step
+    los = assess(x_u, x_v, tab, p, clr, np.empty(n), np.empty(n))
     link = _link(los, p, s)
     track = tracking_error(x_u, s, p)
     margin = p.los_margin + p.track_margin * track  # a UAV that lags keeps a wider berth
@@ -629,7 +631,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, rover_route, params, state, ou
     f_v = scale(nominal_field(x_v, heading.aim, p.mu_v, p.cruise_v), pace.keep * pace.leash)
     frames = _frames(x_u, x_v, goal.g_u, heading.t_hat, p, s)
     cmd = _modulated(x_u, x_v, field.f_u, f_v, los.phi_bar, frames, link.blocked, tab, anchors,
-                     p, s)  # fmt: skip
+                     p, s, clr)  # fmt: skip
     if not (finite(cmd.v_u) and finite(cmd.v_v)):
         return 3
     carry(s, x_u, heading, link, scouting.vp, goal, stuck_time, escape, frames, cmd, track, p)

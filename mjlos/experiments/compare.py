@@ -47,7 +47,6 @@ from mjlos.experiments.journal import (
     up_to_date,
     vouches,
     warn_dropped,
-    write_record,
 )
 from mjlos.experiments.methods import METHODS
 from mjlos.experiments.missions import MISSIONS, Mission
@@ -303,7 +302,7 @@ def run_sweep(
         have = _check_manifest(manifest, want)  # again, now that no other sweep writes here
         held, dropped = _held_rows(journal, sweep, keys, trusted=vouches(have, want))
         if not up_to_date(have, want):
-            write_record(manifest, want)
+            atomic_write_json(manifest, want)
         rows: list = [held.get((j.options.method, j.seed)) for j in jobs]
         rows = [r if r is not None and r["run_key"] == k else None for r, k in zip(rows, job_keys)]
         if retry_errors:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 
 from mjlos.errors import InputError
-from mjlos.io import atomic_write_json, to_json, write_error
+from mjlos.io import to_json, write_error
 
 __all__ = [
     "ABSENT",
@@ -42,7 +42,6 @@ __all__ = [
     "up_to_date",
     "vouches",
     "warn_dropped",
-    "write_record",
 ]
 
 log = logging.getLogger(__name__)
@@ -213,10 +212,6 @@ def read_record(path: Path, what: str) -> dict | None:
             f"{path}: not a {what} (not a JSON object); remove it or use another --out folder"
         )
     return have
-
-
-def write_record(path: Path, record: dict) -> Path:
-    return atomic_write_json(path, record)
 
 
 def folder_record(fmt: str, options: dict, scenario: dict | None = None) -> dict:

@@ -43,14 +43,13 @@ from mjlos.experiments.journal import (
     up_to_date,
     vouches,
     warn_dropped,
-    write_record,
 )
 from mjlos.experiments.methods import METHODS, make_policy, method_config
 from mjlos.experiments.metrics import derived_columns, episode_metrics, failure_cause
 from mjlos.experiments.missions import Mission
 from mjlos.experiments.runfolder import OUTPUT_FILES, write_run
 from mjlos.experiments.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
-from mjlos.io import ensure_writable_dir, to_json, write_error
+from mjlos.io import atomic_write_json, ensure_writable_dir, same_file, to_json, write_error
 
 __all__ = [
     "FIDELITIES",
@@ -123,6 +122,7 @@ class Episode:
     options: RunOptions
     trajectory: Trajectory
     metrics: dict
+    config: ControllerConfig | None = None  # what the method ran with (noise widens the buffer)
 
 
 def world_key(world: World) -> str:
@@ -157,8 +157,7 @@ class RowKeys:
 
     def __call__(self, seed: int, method: str) -> tuple[str, str]:
         if seed not in self._worlds:
-            if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
-                raise InputError(f"seed: expected an integer in [0, {MAX_SEED}], got {seed!r}")
+            checks.world_seed(seed)
             self._worlds[seed] = world_key(self._world_for_seed(seed))
         if method not in self._options:
             self._options[method] = self._options_for_method(method).key()
@@ -193,7 +192,8 @@ def run(
     world.validate(0.0, r_u, r_v, h_v)  # no vehicle starts or ends inside an obstacle
     # the keys of the scenario as given (a study's resume compares them before running it),
     # not of the world it is realised as when occluders appear
-    keys = {"world_key": world_key(world), "run_key": run_key(world, opts)}
+    wk = world_key(world)
+    keys = {"world_key": wk, "run_key": _run_key(wk, opts.key())}
     shared = fidelity_config(opts.config, opts.fidelity)
     if opts.noise:  # the buffer covers the noise bound (scenario "noisy")
         shared = dataclasses.replace(shared, buffer=shared.buffer + noise_buffer(opts.noise))
@@ -222,7 +222,7 @@ def run(
         **keys,
     )
     m["failure"] = failure_cause(traj, world, m, r_u, r_v, h_v, opts.goal_tol)
-    return Episode(world, opts, traj, m)
+    return Episode(world, opts, traj, m, cfg)
 
 
 def fidelity_config(config: ControllerConfig, fidelity: str) -> ControllerConfig:
@@ -253,7 +253,7 @@ def save(episode: Episode, folder: str | os.PathLike) -> Path:
     ``world.xml`` (MuJoCo runs), the trajectory with its derived columns and the metrics (with
     the controller configuration the run actually used)."""
     world, opts, traj = episode.world, episode.options, episode.trajectory
-    used = method_config(opts.method, fidelity_config(opts.config, opts.fidelity))
+    used = episode.config or method_config(opts.method, fidelity_config(opts.config, opts.fidelity))
     xml = None
     if opts.fidelity != "rollout":
         from mjlos.sim import mjcf
@@ -368,7 +368,7 @@ def run_study(
         have = _check_study_record(path, record)  # again, now that no other study writes here
         done = _study_rows(journal, world_for_seed, options, record, vouches(have, record))
         if not up_to_date(have, record):
-            write_record(path, record)
+            atomic_write_json(path, record)
         return _run_seeds(seeds, world_for_seed, options, done, journal, on_row)
 
 
@@ -582,13 +582,7 @@ def output_clash(folder: str | os.PathLike, input_path: str | os.PathLike) -> st
     src = Path(input_path)
     for name in OUTPUT_FILES:
         target = Path(folder) / name
-        try:
-            same = target.resolve() == src.resolve() or (
-                target.exists() and src.exists() and os.path.samefile(target, src)
-            )
-        except (OSError, RuntimeError):
-            same = False
-        if same:
+        if same_file(target, src):
             return str(target)
     return None
 
