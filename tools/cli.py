@@ -62,6 +62,10 @@ COMMANDS = {
         "mjlos.tools.soak",
         "many random seeds across presets and scenario kinds: crashes, failures, LOS",
     ),
+    "costs": (
+        "mjlos.tools.costs",
+        "what the abuse guards cost here: a resume's row check, a journal append, 10 000 obstacles",
+    ),
     "dips": (
         "mjlos.tools.dips",
         "why the UAV's lead dips under half its target, stretch by stretch",
