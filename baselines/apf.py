@@ -22,6 +22,7 @@ Nothing is carried between steps.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -35,7 +36,7 @@ from mjlos.baselines.common import (
     fill_record,
     phi_pred,
 )
-from mjlos.core.config import check_fields, require
+from mjlos.core.declare import require, setting, validate
 from mjlos.core.geometry import (
     cylinder_normal,
     cylinder_planar_sdf,
@@ -48,24 +49,34 @@ from mjlos.core.vec3 import add, finite, norm, scale, sub
 __all__ = ["APF", "APFConfig", "attraction", "build", "los_term", "repulsion", "synthesise"]
 
 
+_APF = functools.partial(setting, group="APF-LOS")
+
+
 @dataclass(frozen=True)
 class APFConfig:
     """APF-LOS parameters: the paper's gains (Section 3.4) and what it leaves open."""
 
-    k_att: float = 1.0  # attractive gain, Section 3.4
-    k_rep: float = 2.0  # repulsive gain [m³], Section 3.4
-    k_los: float = 0.5  # LOS-term gain, Section 3.4
-    rho0: float = 8.0  # repulsion range ρ0 [m], Section 3.4
-    band: float = 5.0  # LOS deadband half-width around d_d [m], Section 3.4
-    d_att: float = 1.0  # attraction is conic beyond, quadratic within this distance [m]
-    rho_min: float = 0.05  # clearance floor of the repulsion (no division by 0 on a boundary) [m]
-    risk_gain: float = 1.0  # LOS-term gain k_LOS (1 + risk_gain Φ̄_pred)
+    k_att: float = _APF(1.0, "", ">= 0", "Section 3.4", "attractive gain")
+    k_rep: float = _APF(2.0, "m³", ">= 0", "Section 3.4", "repulsive gain")
+    k_los: float = _APF(0.5, "", ">= 0", "Section 3.4", "LOS-term gain")
+    rho0: float = _APF(8.0, "m", "> 0", "Section 3.4", "repulsion range ρ0")
+    band: float = _APF(5.0, "m", ">= 0", "Section 3.4", "LOS deadband half-width around d_d")
+    d_att: float = _APF(
+        1.0, "m", "> 0", "", "attraction is conic beyond, quadratic within this distance"
+    )
+    rho_min: float = _APF(
+        0.05,
+        "m",
+        "> 0",
+        "",
+        "clearance floor of the repulsion (no division by 0 on a boundary); < rho0",
+    )
+    risk_gain: float = _APF(
+        1.0, "", ">= 0", "", "the LOS term's gain is k_los (1 + risk_gain Φ̄_pred)"
+    )
 
     def __post_init__(self) -> None:
-        check_fields(self)
-        require(self, "k_att k_los risk_gain", lambda v: v >= 0, "a number >= 0")
-        require(self, "k_rep band", lambda v: v >= 0, "a number >= 0")
-        require(self, "rho0 d_att rho_min", lambda v: v > 0, "a number > 0")
+        validate(self)
         require(self, "rho_min", lambda v: v < self.rho0, f"a number < rho0 = {self.rho0}")
 
 

@@ -73,16 +73,11 @@ CANDIDATE = np.dtype(
 )
 
 
-def config_dtype(cls) -> np.dtype:
-    """The record layout of a baseline config: its compiled fields, one float64, int64 or bool
-    per scalar field (:func:`mjlos.core.declare.record_dtype`, the generator of
-    :data:`~mjlos.core.params.PARAMS` too)."""
-    return record_dtype(cls)
-
-
 def pack_config(cfg) -> np.ndarray:
-    """A one-element record of ``cfg``'s compiled fields (:func:`config_dtype`)."""
-    rec = records(1, config_dtype(type(cfg)))
+    """A one-element record of ``cfg``'s compiled fields
+    (:func:`mjlos.core.declare.record_dtype`, the generator of :data:`~mjlos.core.params.PARAMS`
+    too)."""
+    rec = records(1, record_dtype(type(cfg)))
     write_record(rec[0], cfg)
     return rec
 

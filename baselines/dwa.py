@@ -30,6 +30,7 @@ uniform samples, rollouts, and a weighted cost with an LOS term from Φ̄_pred.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -46,7 +47,7 @@ from mjlos.baselines.common import (
     path_clearance,
     phi_pred,
 )
-from mjlos.core.config import check_fields, require
+from mjlos.core.declare import require, setting, validate
 from mjlos.core.jit import njit
 from mjlos.core.vec3 import dot, finite, sub, unit
 from mjlos.core.viewpoint import near_table
@@ -54,39 +55,37 @@ from mjlos.core.viewpoint import near_table
 __all__ = ["DWA", "DWAConfig", "arc_step", "build", "rover_window", "uav_window"]
 
 
+_DWA = functools.partial(setting, group="DWA-LOS")
+
+
 @dataclass(frozen=True)
 class DWAConfig:
     """DWA-LOS parameters: the paper's weights (Section 3.4) and what it leaves open."""
 
-    w_goal: float = 1.0  # goal-reaching cost weight, Section 3.4
-    w_obs: float = 1.0  # obstacle cost weight, Section 3.4
-    w_vel: float = 0.5  # velocity cost weight, Section 3.4
-    w_los: float = 0.3  # LOS cost weight, Section 3.4
-    accel_v: float = 2.0  # rover linear acceleration bound a_v [m/s²]
-    yaw_accel_v: float = 3.0  # rover angular acceleration bound α_v [rad/s²]
-    yaw_rate_v: float = 1.5  # rover turn-rate limit ω_max [rad/s]
-    n_v: int = 5  # rover window samples in v
-    n_w: int = 7  # ... and in ω
-    accel_u: float = 3.0  # UAV horizontal acceleration bound per axis a_u [m/s²]
-    accel_z: float = 2.0  # UAV vertical acceleration bound a_z [m/s²]
-    vz_max: float = 1.0  # UAV vertical speed limit [m/s]
-    n_xy: int = 3  # UAV window samples per horizontal axis (odd)
-    n_z: int = 3  # ... and vertically (odd)
-    horizon: int = 15  # rollout length for the goal and obstacle terms [steps] (1.5 s)
-    obstacle_range: float = 5.0  # clearance beyond which the obstacle cost is 0 [m]
+    w_goal: float = _DWA(1.0, "", ">= 0", "Section 3.4", "goal-reaching cost weight")
+    w_obs: float = _DWA(1.0, "", ">= 0", "Section 3.4", "obstacle cost weight")
+    w_vel: float = _DWA(0.5, "", ">= 0", "Section 3.4", "velocity cost weight")
+    w_los: float = _DWA(0.3, "", ">= 0", "Section 3.4", "LOS cost weight")
+    accel_v: float = _DWA(2.0, "m/s²", "> 0", "", "rover linear acceleration bound a_v")
+    yaw_accel_v: float = _DWA(3.0, "rad/s²", "> 0", "", "rover angular acceleration bound α_v")
+    yaw_rate_v: float = _DWA(1.5, "rad/s", "> 0", "", "rover turn-rate limit ω_max")
+    n_v: int = _DWA(5, "", "[1, 64]", "", "rover window samples in v")
+    n_w: int = _DWA(7, "", "[1, 64]", "", "... and in ω")
+    accel_u: float = _DWA(3.0, "m/s²", "> 0", "", "UAV horizontal acceleration bound per axis a_u")
+    accel_z: float = _DWA(2.0, "m/s²", "> 0", "", "UAV vertical acceleration bound a_z")
+    vz_max: float = _DWA(1.0, "m/s", "> 0", "", "UAV vertical speed limit")
+    n_xy: int = _DWA(3, "", "[1, 15]", "", "UAV window samples per horizontal axis (odd)")
+    n_z: int = _DWA(3, "", "[1, 15]", "", "... and vertically (odd)")
+    horizon: int = _DWA(
+        15, "steps", f"[{H}, 200]", "", "rollout length of the goal and obstacle terms"
+    )
+    obstacle_range: float = _DWA(
+        5.0, "m", "> 0", "", "clearance beyond which the obstacle cost is 0"
+    )
 
     def __post_init__(self) -> None:
-        check_fields(self)
-        require(self, "w_goal w_obs w_vel w_los", lambda v: v >= 0, "a number >= 0")
-        require(
-            self,
-            "accel_v yaw_accel_v yaw_rate_v accel_u accel_z vz_max obstacle_range",
-            lambda v: v > 0,
-            "a number > 0",
-        )
-        require(self, "n_v n_w", lambda v: 1 <= v <= 64, "an integer in [1, 64]")
-        require(self, "n_xy n_z", lambda v: 1 <= v <= 15 and v % 2, "an odd integer in [1, 15]")
-        require(self, "horizon", lambda v: H <= v <= 200, f"an integer in [{H}, 200]")
+        validate(self)
+        require(self, "n_xy n_z", lambda v: v % 2, "an odd integer in [1, 15]")
 
     @staticmethod
     def size(c) -> int:

@@ -25,6 +25,7 @@ and desired speed ``v_des = min(v_max, approach_gain ‖g − x‖)``:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -41,13 +42,15 @@ from mjlos.baselines.common import (
     path_clearance,
     phi_pred,
 )
-from mjlos.core.config import check_fields, require
+from mjlos.core.declare import Items, setting, validate
 from mjlos.core.jit import njit
 from mjlos.core.vec3 import dot, finite, norm, scale, sub
 from mjlos.core.viewpoint import near_table
-from mjlos.errors import InputError
 
 __all__ = ["VO", "VOConfig", "build", "candidate_direction"]
+
+
+_VO = functools.partial(setting, group="VO-LOS")
 
 
 @dataclass(frozen=True)
@@ -55,27 +58,33 @@ class VOConfig:
     """VO-LOS parameters: the candidate set of Section 3.4 (64 velocities) and what the paper
     leaves open."""
 
-    directions: int = 16  # headings around the goal direction
-    speed_levels: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)  # fractions of v_des (16 × 4 = 64)
-    fan: float = math.pi  # the headings span ±fan about the goal direction [rad]
-    approach_gain: float = 1.2  # v_des = min(v_max, gain · distance to the goal) [1/s] (μ, eq. 1)
-    safety_range: float = 3.0  # clearance beyond which the safety term is full [m]
-    w_align: float = 1.0  # direction alignment weight (DWA-LOS's goal weight)
-    w_safety: float = 1.0  # safety margin weight (DWA-LOS's obstacle weight)
-    w_speed: float = 0.5  # speed preference weight (DWA-LOS's velocity weight)
-    w_los: float = 0.3  # LOS score weight (DWA-LOS's LOS weight)
+    directions: int = _VO(16, "", "[2, 256]", "Section 3.4", "headings around the goal direction")
+    speed_levels: tuple[float, ...] = _VO(
+        (0.25, 0.5, 0.75, 1.0),
+        "",
+        Items((1, 16), "(0, 1]"),
+        "Section 3.4",
+        "fractions of v_des (16 × 4 = 64 candidates)",
+        compiled="read in VO.__init__",
+    )
+    fan: float = _VO(
+        math.pi,
+        "rad",
+        "(0, 3.141592653589793]",
+        "",
+        "the headings span ±fan about the goal direction",
+    )
+    approach_gain: float = _VO(
+        1.2, "1/s", "> 0", "eq. 1", "v_des = min(v_max, gain · distance to the goal)"
+    )
+    safety_range: float = _VO(3.0, "m", "> 0", "", "clearance beyond which the safety term is full")
+    w_align: float = _VO(1.0, "", ">= 0", "", "direction alignment weight (DWA-LOS's goal weight)")
+    w_safety: float = _VO(1.0, "", ">= 0", "", "safety margin weight (DWA-LOS's obstacle weight)")
+    w_speed: float = _VO(0.5, "", ">= 0", "", "speed preference weight (DWA-LOS's velocity weight)")
+    w_los: float = _VO(0.3, "", ">= 0", "", "LOS score weight (DWA-LOS's LOS weight)")
 
     def __post_init__(self) -> None:
-        check_fields(self)
-        require(self, "directions", lambda v: 2 <= v <= 256, "an integer in [2, 256]")
-        lv = self.speed_levels
-        if not 1 <= len(lv) <= 16 or any(not 0 < x <= 1 for x in lv):
-            raise InputError(
-                f"VOConfig.speed_levels: expected 1 to 16 fractions in (0, 1], got {lv!r}"
-            )
-        require(self, "fan", lambda v: 0 < v <= math.pi, "a number in (0, π] rad")
-        require(self, "approach_gain safety_range", lambda v: v > 0, "a number > 0")
-        require(self, "w_align w_safety w_speed w_los", lambda v: v >= 0, "a number >= 0")
+        validate(self)
 
     @property
     def size(self) -> int:

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mjlos.baselines import CONFIGS as BASELINE_CONFIGS
 from mjlos.baselines import apf, dwa, vo
-from mjlos.baselines.common import config_dtype, pack_config
+from mjlos.baselines.common import pack_config
 from mjlos.core.config import ControllerConfig, distance_setpoint
 from mjlos.core.declare import Interval, Items, record_dtype, setting, validate
 from mjlos.core.params import DERIVED, PARAMS, pack_params, parameters_page
@@ -126,17 +127,18 @@ def test_a_setting_that_cannot_travel_must_say_so():
 @pytest.mark.parametrize("cls", [apf.APFConfig, dwa.DWAConfig, vo.VOConfig])
 def test_baselines_share_the_generator(cls):
     scalars = [f.name for f in dataclasses.fields(cls) if f.type in ("float", "int", "bool")]
-    assert list(config_dtype(cls).names) == scalars
+    assert all(f.metadata["group"] for f in dataclasses.fields(cls))  # declared with setting()
+    assert list(record_dtype(cls).names) == scalars
     rec = pack_config(cls())[0]
     assert all(rec[n] == getattr(cls(), n) for n in scalars)
 
 
 def test_parameters_doc_is_up_to_date():
     doc = ROOT / "docs" / "parameters.md"
-    assert doc.read_text(encoding="utf-8") == parameters_page(), (
+    assert doc.read_text(encoding="utf-8") == parameters_page(BASELINE_CONFIGS), (
         "docs/parameters.md is stale: run `mjlos params --write docs/parameters.md`"
     )
-    assert all(f"| `{f.name}` |" in parameters_page() for f in FIELDS)
+    assert all(f"| `{f.name}` |" in parameters_page(BASELINE_CONFIGS) for f in FIELDS)
 
 
 def test_params_and_spread_commands(capsys, tmp_path):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mjlos.baselines import CONFIGS as BASELINE_CONFIGS
 from mjlos.core.params import parameters_page
 from mjlos.errors import InputError
 from mjlos.io import atomic_write_text
@@ -29,7 +30,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
-    page = parameters_page()
+    page = parameters_page(BASELINE_CONFIGS)
     if args.write is not None:
         atomic_write_text(Path(args.write), page)
         print(f"wrote {args.write}")

@@ -77,10 +77,14 @@ def pack_params(
     return rec
 
 
-def parameters_page() -> str:
-    """``docs/parameters.md``: every :class:`ControllerConfig` field as declared, then the
-    record's derived fields (``mjlos params --write docs/parameters.md`` regenerates it)."""
+def parameters_page(others: tuple = ()) -> str:
+    """``docs/parameters.md``: every :class:`ControllerConfig` field as declared, the record's
+    derived fields, then a table per config class of ``others`` (the baselines': the layer above
+    passes them; ``mjlos params --write docs/parameters.md`` regenerates the page)."""
     derived = "\n".join(f"| `{d.name}` | {d.doc} |" for d in DERIVED)
+    tables = "".join(
+        f"\n## `{c.__name__}` (`{c.__module__}`)\n\n{parameter_table(c)}" for c in others
+    )
     return f"""# Parameters
 
 Generated from the declarations in `mjlos/core/config.py` by
@@ -96,4 +100,4 @@ The record also holds fields that are no setting, computed in `mjlos.core.params
 | field | meaning |
 |---|---|
 {derived}
-"""
+{tables}"""

@@ -43,10 +43,8 @@ from mjlos.experiments.journal import (
     check_record,
     describe,
     folder_record,
-    row_problem,
-    up_to_date,
-    vouches,
-    warn_dropped,
+    resume,
+    rows_checked,
 )
 from mjlos.experiments.methods import METHODS
 from mjlos.experiments.missions import MISSIONS, Mission
@@ -240,27 +238,23 @@ def _held_rows(journal: Journal, sweep: Sweep, keys: RowKeys, trusted: bool) -> 
     recorded failure of it; else the last one wins. Where the folder has no manifest, a row that
     does not match is refused instead."""
     held: dict[tuple[str, int], dict] = {}
-    dropped = []
-    labels = sweep.labels()
-    for number, value in journal.lines():
-        row, problem = _journal_row(value)
-        if row is not None:
-            problem = row_problem(row, labels, METHODS, keys)
-            if problem and not trusted:
-                raise InputError(
-                    f"--out {journal.path.parent}: seed {row['seed']} of {row.get('method')} was "
-                    f"run on another scenario or with other options ({problem}); use another "
-                    "--out folder"
-                )
-        if problem:
-            dropped.append(f"line {number}: {problem}")
-            continue
+
+    def refuse(row: dict, problem: str) -> InputError:
+        return InputError(
+            f"--out {journal.path.parent}: seed {row['seed']} of {row.get('method')} was "
+            f"run on another scenario or with other options ({problem}); use another "
+            "--out folder"
+        )
+
+    again = ("a sweep that asks for its run runs it again",
+             "a sweep that asks for their runs runs them again")  # fmt: skip
+    rows, dropped = rows_checked(journal, _journal_row, sweep.labels(), METHODS, keys,
+                                 None if trusted else refuse, again)  # fmt: skip
+    for row in rows:
         pair = (row["method"], row["seed"])
         if not (row.get("error") and pair in held and not held[pair].get("error")):
             held[pair] = row
-    warn_dropped(journal.path, dropped, ("a sweep that asks for its run runs it again",
-                                         "a sweep that asks for their runs runs them again"))  # fmt: skip
-    return held, len(dropped)
+    return held, dropped
 
 
 def _folder_sweep(sweep: Sweep, held: dict) -> tuple[Sweep, list[dict]]:
@@ -296,13 +290,12 @@ def run_sweep(
     jobs = sweep.jobs()
     keys = sweep.row_keys()
     job_keys = [keys(j.seed, j.options.method)[1] for j in jobs]
-    manifest, want = folder / "sweep.json", sweep.manifest()
-    _check_manifest(manifest, want)  # before the journal is opened: a refusal touches nothing
-    with Journal(folder / "results.jsonl", "sweep") as journal:
-        have = _check_manifest(manifest, want)  # again, now that no other sweep writes here
-        held, dropped = _held_rows(journal, sweep, keys, trusted=vouches(have, want))
-        if not up_to_date(have, want):
-            atomic_write_json(manifest, want)
+
+    def read(journal: Journal, trusted: bool) -> tuple[dict, int]:
+        return _held_rows(journal, sweep, keys, trusted)
+
+    with resume(folder / "results.jsonl", "sweep", folder / "sweep.json", sweep.manifest(),
+                _check_manifest, read) as (journal, (held, dropped)):  # fmt: skip
         rows: list = [held.get((j.options.method, j.seed)) for j in jobs]
         rows = [r if r is not None and r["run_key"] == k else None for r, k in zip(rows, job_keys)]
         if retry_errors:

@@ -11,11 +11,13 @@ options its rows share, the scenario) says what its rows were made with: :func:`
 reads it and refuses a rerun with others, naming the :func:`differences` (:func:`describe`);
 :func:`vouches` says whether it is the whole of a rerun's record; :func:`row_problem` checks
 each row against it and against the keys recomputed from the row's own seed and method;
-:func:`warn_dropped` reports the rows left out, in one warning line.
+:func:`warn_dropped` reports the rows left out, in one warning line. :func:`resume` and
+:func:`rows_checked` put these together in the one order a study and a sweep both follow.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -23,7 +25,7 @@ from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 
 from mjlos.errors import InputError
-from mjlos.io import to_json, write_error
+from mjlos.io import atomic_write_json, to_json, write_error
 
 __all__ = [
     "ABSENT",
@@ -38,7 +40,9 @@ __all__ = [
     "parse_lines",
     "read_lines",
     "read_record",
+    "resume",
     "row_problem",
+    "rows_checked",
     "up_to_date",
     "vouches",
     "warn_dropped",
@@ -321,3 +325,54 @@ def warn_dropped(path: Path, reasons: list[str], again: tuple[str, str]) -> None
     shown = "; ".join(reasons[:SHOWN]) + (f"; and {n - SHOWN} more" if n > SHOWN else "")
     log.warning("%s: %d row%s dropped (%s); %s", path, n, "" if n == 1 else "s", shown,
                 again[0] if n == 1 else again[1])  # fmt: skip
+
+
+@contextlib.contextmanager
+def resume(
+    journal: Path,
+    who: str,
+    record: Path,
+    want: dict,
+    check: Callable[[Path, dict], dict | None],
+    read: Callable[[Journal, bool], object],
+) -> Iterator[tuple[Journal, object]]:
+    """The :class:`Journal` at ``journal`` opened to resume, with what ``read(journal,
+    trusted)`` makes of its rows. ``check(record, want)`` (:func:`check_record`) runs before the
+    journal is opened, so that a refusal touches nothing, and again once no other writer can
+    change the folder; ``trusted`` is whether the record :func:`vouches` for the rows; then
+    ``record`` is brought :func:`up_to_date` as ``want``."""
+    check(record, want)
+    with Journal(journal, who) as opened:
+        have = check(record, want)
+        held = read(opened, vouches(have, want))
+        if not up_to_date(have, want):
+            atomic_write_json(record, want)
+        yield opened, held
+
+
+def rows_checked(
+    journal: Journal,
+    parse: Callable[[object], tuple[dict | None, str | None]],
+    labels: dict,
+    methods: Collection[str],
+    keys: Callable[[int, str], tuple[str, str]],
+    refuse: Callable[[dict, str], Exception] | None,
+    again: tuple[str, str],
+) -> tuple[list[dict], int]:
+    """``(rows, dropped)``: the rows of ``journal`` that are its folder's (``parse(value) ->
+    (row, problem)``, then :func:`row_problem`), in order, and how many lines were not. Such a
+    line is raised as ``refuse(row, problem)`` or, where ``refuse`` is None (the record vouches
+    for the rows), dropped and reported in one :func:`warn_dropped` line (``again``)."""
+    rows, dropped = [], []
+    for number, value in journal.lines():
+        row, problem = parse(value)
+        if row is not None:
+            problem = row_problem(row, labels, methods, keys)
+            if problem and refuse is not None:
+                raise refuse(row, problem)
+        if problem:
+            dropped.append(f"line {number}: {problem}")
+        else:
+            rows.append(row)
+    warn_dropped(journal.path, dropped, again)
+    return rows, len(dropped)

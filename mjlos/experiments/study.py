@@ -39,17 +39,15 @@ from mjlos.experiments.journal import (
     flat_keys,
     folder_record,
     read_lines,
-    row_problem,
-    up_to_date,
-    vouches,
-    warn_dropped,
+    resume,
+    rows_checked,
 )
 from mjlos.experiments.methods import METHODS, make_policy, method_config
 from mjlos.experiments.metrics import derived_columns, episode_metrics, failure_cause
 from mjlos.experiments.missions import Mission
 from mjlos.experiments.runfolder import OUTPUT_FILES, write_run
 from mjlos.experiments.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
-from mjlos.io import atomic_write_json, ensure_writable_dir, same_file, to_json, write_error
+from mjlos.io import ensure_writable_dir, same_file, to_json, write_error
 
 __all__ = [
     "FIDELITIES",
@@ -362,13 +360,13 @@ def run_study(
     if out is None:
         return _run_seeds(seeds, world_for_seed, options, {}, None, on_row)
     out = Path(out)
-    record, path = _study_record(options, setup), out / "study.json"
-    _check_study_record(path, record)  # before the journal is opened: a refusal touches nothing
-    with Journal(out / "results.jsonl", "study") as journal:
-        have = _check_study_record(path, record)  # again, now that no other study writes here
-        done = _study_rows(journal, world_for_seed, options, record, vouches(have, record))
-        if not up_to_date(have, record):
-            atomic_write_json(path, record)
+    record = _study_record(options, setup)
+
+    def read(journal: Journal, trusted: bool) -> dict[int, dict]:
+        return _study_rows(journal, world_for_seed, options, record, trusted)
+
+    with resume(out / "results.jsonl", "study", out / "study.json", record,
+                _check_study_record, read) as (journal, done):  # fmt: skip
         return _run_seeds(seeds, world_for_seed, options, done, journal, on_row)
 
 
@@ -381,19 +379,13 @@ def _study_rows(
     labels = {"method": options.method, "fidelity": options.fidelity}
     if "scenario" in record:
         labels["preset"] = record["scenario"]["preset"]
-    done, dropped = {}, []
-    for number, value in journal.lines():
-        row, problem = result_row(value)
-        if row is not None:
-            problem = row_problem(row, labels, METHODS, keys)
-            if problem and not trusted:
-                raise _refusal(journal.path, row, keys, options.method, problem)
-        if problem:
-            dropped.append(f"line {number}: {problem}")
-        else:
-            done[row["seed"]] = row
-    warn_dropped(journal.path, dropped, ("its seed runs again", "their seeds run again"))
-    return done
+
+    def refuse(row: dict, problem: str) -> InputError:
+        return _refusal(journal.path, row, keys, options.method, problem)
+
+    rows, _ = rows_checked(journal, result_row, labels, METHODS, keys, None if trusted else refuse,
+                        ("its seed runs again", "their seeds run again"))  # fmt: skip
+    return {row["seed"]: row for row in rows}
 
 
 def _refusal(path: Path, row: dict, keys: RowKeys, method: str, problem: str) -> InputError:
