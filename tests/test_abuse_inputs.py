@@ -22,6 +22,7 @@ from mjlos.core.geometry import CX, CY, Cylinders, R
 from mjlos.core.route import MAX_CELLS, MAX_WORK, _cells, _work, grid_step, plan_route
 from mjlos.core.world import MAX_OBSTACLES, PRESETS, World, sample_world
 from mjlos.errors import InputError
+from mjlos.experiments.missions import LARGE_PRESETS
 from mjlos.experiments.study import RunOptions, parse_seeds, run
 from mjlos.tools.cli import main
 from tests.helpers import one_line_error
@@ -76,9 +77,9 @@ def _route_window(world: World, border: float = 20.0) -> np.ndarray:
     return np.array([xs.min() - border, xs.max() + border, ys.min() - border, ys.max() + border])
 
 
-@pytest.mark.parametrize("preset", sorted(PRESETS))
+@pytest.mark.parametrize("preset", sorted(set(PRESETS) - set(LARGE_PRESETS)))
 def test_the_presets_plan_on_the_grid_they_ask_for(preset):
-    """The budgets never bite in the presets' worlds, so their routes are bitwise today's: the
+    """The budgets never bite in the 100 m presets' worlds, so their routes are bitwise today's: the
     rover's route window, and the largest UAV detour window (the whole workspace grown by the
     third try's border, 15 m x 9) at every height band, keep the 0.5 m grid."""
     res = 0.5
@@ -92,6 +93,15 @@ def test_the_presets_plan_on_the_grid_they_ask_for(preset):
         assert _cells(window[1] - window[0], window[3] - window[2], res) < MAX_CELLS / 3
         for lo, hi in ((0.0, 0.85), (5.0, 12.0), (18.0, 22.0)):
             assert grid_step(tab, window, res, 1.2, lo, hi, 1.0, 0.0) == res
+
+
+def test_the_city_route_is_planned_on_a_coarser_grid_within_the_budget():
+    """The 1 km city's route window exceeds MAX_CELLS at 0.5 m: planned at 0.75 m, finer than
+    its narrowest street (5 m) by far."""
+    w = sample_world("city", 0)
+    tab = np.ascontiguousarray(w.obstacles.table())
+    step = grid_step(tab, _route_window(w), 0.5, 1.0, 0.0, 0.85, 2.0, 8.0)
+    assert 0.5 < step <= 0.8
 
 
 def test_a_huge_window_is_planned_on_a_grid_within_the_budget():
@@ -127,7 +137,7 @@ def test_the_scenario_loader_bounds_the_number_of_obstacles(tmp_path, capsys):
     def edit(d):
         d["obstacles"] = d["obstacles"][:1] * (MAX_OBSTACLES + 1)
 
-    _refused(tmp_path, capsys, _scenario(tmp_path, edit), "field 'obstacles'", "at most 10000")
+    _refused(tmp_path, capsys, _scenario(tmp_path, edit), "field 'obstacles'", f"at most {MAX_OBSTACLES}")
 
 
 _LIMITED = """

@@ -4,7 +4,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjlos.core.avoidance import avoidance_weights, modulate_obstacles
+from mjlos.core.avoidance import (
+    _CLOSER,
+    _H_NEGLIGIBLE,
+    acting_weights_into,
+    avoidance_weights,
+    avoidance_weights_into,
+    modulate_obstacles,
+)
 from mjlos.core.geometry import Cylinders, signed_distance, signed_distance_gradient
 
 ARGS = dict(buffer=0.0, gamma_scale=1.0, tangent_bias=1.0, away_taper=0.1)
@@ -19,6 +26,31 @@ def test_weights_two_obstacles_match_formula():
 
 def test_weights_on_boundary_take_all():
     assert np.array_equal(avoidance_weights(np.array([1.0, 3.0, 5.0])), [1.0, 0.0, 0.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(1, 400),
+    seed=st.integers(0, 2**32 - 1),
+    ties=st.booleans(),
+    elevated=st.integers(0, 30),
+)
+def test_acting_weights_are_the_full_product_where_they_can_act(n, seed, ties, elevated):
+    """The O(K N) weights equal the O(N²) product bit for bit wherever a cylinder can act, and
+    where one is written 0 the full product's gain w_i/Γ_i is below the negligible gain."""
+    rng = np.random.default_rng(seed)
+    g = rng.uniform(0.0, 300.0, n) ** 2 / 300.0  # many near, a long tail
+    if ties:
+        g = np.round(g)  # equal distances, and some on the boundary (g = 0)
+    g[: min(elevated, n)] = np.inf  # the rover's elevated cylinders: Γ = inf
+    full, fast = np.empty(n), np.empty(n)
+    avoidance_weights_into(g, full)
+    acting_weights_into(g, fast)
+    kept = fast != 0.0
+    assert np.array_equal(fast[kept], full[kept], equal_nan=True)
+    assert np.all(~(full[~kept] / (1.0 + g[~kept]) > _H_NEGLIGIBLE))
+    if n > _CLOSER + 1 and np.all(g > 0):
+        assert kept.sum() >= min(_CLOSER + 1, np.isfinite(g).sum())  # the nearest always kept
 
 
 @settings(max_examples=200, deadline=None)

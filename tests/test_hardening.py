@@ -443,7 +443,7 @@ def test_seed_and_seeds_together_are_refused(capsys):
         (lambda: WorldConfig(n_obstacles=True), "WorldConfig.n_obstacles: expected an integer"),
         (lambda: WorldConfig(r_min=True), "WorldConfig.r_min"),
         (lambda: WorldConfig(start_v=(0.0,)), "WorldConfig.start_v: expected 2 numbers"),
-        (lambda: WorldConfig(n_obstacles=10**7), "WorldConfig.n_obstacles: expected an integer in [0, 10000]"),
+        (lambda: WorldConfig(n_obstacles=10**7), "WorldConfig.n_obstacles: expected an integer in [0, 20000]"),
     ],
 )  # fmt: skip
 def test_configuration_nonsense_is_refused(make, needle):

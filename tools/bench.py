@@ -74,6 +74,10 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--sweep-fidelity", choices=("rollout", "kinematic", "dynamic"), default="rollout"
     )
+    p.add_argument("--scale", action="store_true",
+                   help="instead: what the world's size costs (45 to 11 520 cylinders at the dense "
+                   "preset's density): sample_world, the step through every cylinder and through "
+                   "the footprint grid (spec §7.11), peak memory; about 2 minutes")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--viz", action="store_true",
                    help="instead: what the viz costs (video frames/s, mjlos run --save, live "
@@ -98,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     if args.sweep:
         return _sweep_bench(args)
+    if args.scale:
+        return _scale_bench(args)
     if args.viz:
         from mjlos.viz import bench as viz_bench
 
@@ -151,4 +157,26 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{b['steps']}-step {fidelity} episode, dense seed 0 (fastest of {args.repeat}): bare physics "
               f"{b['wall_ms']:.1f} ms (controller {b['controller_ms']:.1f}, physics {b['plant_ms']:.1f}); "
               f"through the task {t['wall_ms']:.1f} ms = {r['task_over_bare']:.2f}x the bare loop")  # fmt: skip
+    return 0
+
+
+def _scale_bench(args: argparse.Namespace) -> int:
+    from mjlos.experiments.bench import machine
+    from mjlos.experiments.scale import LOCAL_RANGE, scale_table
+
+    rows = scale_table(repeat=args.repeat)
+    if args.json:
+        print(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+        return 0
+    print(f"world size vs cost, dense density, seed 0 ({machine()})")
+    print(f"step: Controller.step median [µs] on the proposed controller's own 300-step rollout; "
+          f"local: local_range = {LOCAL_RANGE:g} m; x: over the 45-cylinder brute-force step")  # fmt: skip
+    print(f"{'N':>6} {'field m':>8} {'sample ms':>10} {'step µs':>9} {'x':>6} {'local µs':>9} "
+          f"{'x':>6} {'visited':>8} {'peak MB':>8}")  # fmt: skip
+    for r in rows:
+        brute = "-" if r.get("step_us") is None else f"{r['step_us']:.1f}"
+        ratio = "-" if r.get("step_ratio") is None else f"{r['step_ratio']:.2f}"
+        print(f"{r['n']:>6} {r['side_m']:>8.0f} {r['sample_ms']:>10.1f} {brute:>9} {ratio:>6} "
+              f"{r['local_step_us']:>9.1f} {r['local_step_ratio']:>6.2f} "
+              f"{r['cylinders_visited']:>8} {r['peak_mb']:>8.0f}")  # fmt: skip
     return 0

@@ -10,7 +10,7 @@ from mjlos import checks
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, Mission, get_mission
+from mjlos.experiments.missions import MISSIONS, Mission, get_mission, max_steps_of
 from mjlos.experiments.study import parse_seeds
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -68,8 +68,7 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--max-steps",
-        default="4000",
-        help=f"episode limit (default 4000, Section 3.3; at most {checks.MAX_STEPS})",
+        help=f"episode limit (default 4000, Section 3.3; city: 10000; at most {checks.MAX_STEPS})",
     )
     p.add_argument("--json", action="store_true", help="print metrics as JSON")
 
@@ -100,6 +99,8 @@ def check_episode_args(args) -> None:
         raise InputError("--seed: cannot be combined with --seeds (use one of them)")
     if args.seed is not None:
         args.seed = checks.world_seed(int_option(args.seed, "--seed"), "--seed")
+    if args.max_steps is None:
+        args.max_steps = max_steps_of(args.preset or "dense")
     args.max_steps = checks.max_steps(int_option(args.max_steps, "--max-steps"), "--max-steps")
     args.preset = args.preset or "dense"
     args.seed = 0 if args.seed is None else args.seed

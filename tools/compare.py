@@ -32,7 +32,7 @@ from mjlos.errors import InputError
 from mjlos.experiments.backends import BACKENDS, check_backend
 from mjlos.experiments.compare import Sweep, run_sweep, seed_span, summary_markdown
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, get_mission
+from mjlos.experiments.missions import MISSIONS, get_mission, max_steps_of
 from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.study import FIDELITIES
 from mjlos.tools.common import ascii_int, parse_seeds
@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--kind", choices=KINDS, default="plain", help="scenario kind (default plain)")
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout", help="(default rollout)")
-    p.add_argument("--max-steps", type=ascii_int, default=4000, help="episode limit (default 4000)")
+    p.add_argument("--max-steps", type=ascii_int, help="episode limit (default 4000; city: 10000)")
     p.add_argument(
         "--jobs", type=ascii_int, default=1, help="processes, or local Ray CPUs (default 1)"
     )
@@ -84,7 +84,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     check_backend(args.backend, args.jobs, args.address)
     args.sweep = Sweep(preset=args.preset, seeds=tuple(seeds), methods=methods,
                        mission=get_mission(args.mission), fidelity=args.fidelity,
-                       max_steps=args.max_steps, kind=args.kind)  # fmt: skip
+                       max_steps=args.max_steps if args.max_steps is not None else
+                       max_steps_of(args.preset), kind=args.kind)  # fmt: skip
     kind = "" if args.kind == "plain" else f"_{args.kind}"
     args.out = args.out or f"runs/compare_{args.preset}{kind}_{args.mission}_{args.fidelity}"
     return args

@@ -119,7 +119,7 @@ def parse(
         fidelity=args.fidelity,
         max_steps=args.max_steps,
         stop_on_collision=args.stop_on_collision,
-        config=args.mission.config(),
+        config=args.mission.config(preset=None if args.scenario else args.preset),
         noise=noise,
     )
     args.seed_list = parse_seeds(args.seeds) if args.seeds is not None else None

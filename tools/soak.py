@@ -21,7 +21,7 @@ from mjlos import checks
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.journal import Journal
-from mjlos.experiments.missions import MISSIONS
+from mjlos.experiments.missions import LARGE_PRESETS, MISSIONS
 from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.soak import drawn_jobs, grid_jobs, summary, world_sampling
 from mjlos.experiments.study import RunOptions, parse_seeds, run_jobs
@@ -39,6 +39,9 @@ def world_sweep(n: int, presets) -> list[str]:
             for w in world_sampling(n, presets)]  # fmt: skip
 
 
+_SMALL = tuple(p for p in sorted(PRESETS) if p not in LARGE_PRESETS)
+
+
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
     """The options, checked (integers in place of their text), without running anything."""
     p = argparse.ArgumentParser(prog="mjlos soak", description=__doc__,
@@ -50,7 +53,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--seeds", help="every preset and kind on these seeds (N, A-B or a list) "
                    "instead of random draws")  # fmt: skip
-    p.add_argument("--presets", default=",".join(sorted(PRESETS)), help="with --seeds: which")
+    p.add_argument("--presets", default=",".join(_SMALL), help="with --seeds: which (default: "
+                   "all but the city)")  # fmt: skip
     p.add_argument("--kinds", default=",".join(KINDS), help="with --seeds: which kinds")
     p.add_argument("--noise", type=float, default=0.0,
                    help="localisation noise std per axis for every kind [m] (default 0)")  # fmt: skip
@@ -92,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _soak(args: argparse.Namespace, log: Journal | None) -> int:
-    presets = sorted(PRESETS)
+    presets = list(_SMALL)
     if args.worlds:
         print("worlds:")
         print("\n".join(world_sweep(args.worlds, presets)))

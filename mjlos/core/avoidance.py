@@ -42,6 +42,7 @@ __all__ = [
 _CCW_PREFERENCE = 0.1
 # A factor whose gain h is below this changes v by less than h‖v‖ and is not applied.
 _H_NEGLIGIBLE = 1e-15
+_CLOSER = 64  # 2^-64 ≈ 5e-20: a weight with this many closer cylinders is negligible
 
 
 @njit
@@ -99,6 +100,31 @@ def avoidance_weights_into(g, out) -> None:
         out[i] = 2.0 / out[i]  # 2 cancels the j = i factor, 1 + g_i/g_i; overflow gives 0
 
 
+@njit
+def acting_weights_into(g, out) -> None:
+    """:func:`avoidance_weights_into` for the cylinders whose gain can act, in O(K N), not
+    O(N²): a cylinder with at least :data:`_CLOSER` others no farther (``g_j <= g_i``) has
+    ``w_i <= 2^-_CLOSER``, so ``w_i/Γ_i`` lies below :data:`_H_NEGLIGIBLE` and its weight is
+    written as 0; every other weight is the same product, in the same order, bit for bit."""
+    n = g.shape[0]
+    if n <= _CLOSER + 1:
+        avoidance_weights_into(g, out)
+        return
+    for i in range(n):
+        if g[i] <= 0.0:
+            avoidance_weights_into(g, out)
+            return
+    t = np.partition(g, _CLOSER)[_CLOSER]  # the (_CLOSER + 1)-th nearest
+    inv = 1.0 / g
+    for i in range(n):
+        out[i] = 0.0
+        if g[i] <= t:
+            w = 1.0
+            for j in range(n):
+                w *= 1.0 + g[i] * inv[j]
+            out[i] = 2.0 / w
+
+
 def avoidance_weights(gamma: np.ndarray) -> np.ndarray:
     """The weights for ``Γ_i >= 1``, ``(N,) -> (N,)``."""
     g = np.ascontiguousarray(np.asarray(gamma, dtype=float) - 1.0)
@@ -134,7 +160,7 @@ def obstacle_modulation(
         d = _sdf(x, tab, i, inflate, planar, top)
         g[i] = max(d, 0.0) / gamma_scale  # Γ − 1 (inf for an elevated one in planar mode)
     w = np.empty(n)
-    avoidance_weights_into(g, w)
+    acting_weights_into(g, w)
     act = np.empty(n, dtype=np.int64)  # the acting cylinders, farthest first (insertion sort)
     h = np.empty(n)
     nrm = np.empty((n, 3))

@@ -39,6 +39,7 @@ _ROUTE = functools.partial(setting, group="route and detour")
 _AVOID = functools.partial(setting, group="avoidance")
 _SHAPE = functools.partial(setting, group="shaping")
 _DIAG = functools.partial(setting, group="diagnostics")
+_SCALE = functools.partial(setting, group="scale")
 
 _ANCHOR_TABLE = "Python: the anchor table, mjlos.core.modulation.anchor_designs"
 _ROUTE_PLAN = "Python: the route planner, mjlos.core.controller"
@@ -204,6 +205,17 @@ class ControllerConfig:
     # --- Lyapunov diagnostic (eq. 43) ----------------------------------------------------
     k_l: float = _DIAG(1.0, "", ">= 0", "eq. 43", "Lyapunov weight of the distance error e_d²")
     k_o: float = _DIAG(0.5, "", ">= 0", "eq. 43", "Lyapunov weight of the blockage σ_blk²")
+
+    # --- scale: the cylinders a step visits, spec §7.11 -----------------------------------
+    local_range: float | None = _SCALE(
+        None, "m", "[30, 1e6]", "spec §7.11",
+        "a step visits the cylinders within this of the vehicles' box (None: every one)",
+        compiled="read in Controller",
+    )
+    local_slack: float = _SCALE(
+        5.0, "m", "(0, 100]", "spec §7.11", "... chosen again once a vehicle has moved this far",
+        compiled="read in Controller",
+    )
     # fmt: on
 
     def __post_init__(self) -> None:

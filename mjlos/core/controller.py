@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import NamedTuple
 
@@ -22,6 +23,7 @@ from mjlos.core.diagnostics import (
     vector3,
 )
 from mjlos.core.geometry import Cylinders, check_outside
+from mjlos.core.index import FootprintGrid, box_of
 from mjlos.core.jit import pin, records
 from mjlos.core.los import controller_table
 from mjlos.core.modulation import anchor_table
@@ -214,6 +216,7 @@ class Controller(CompiledPolicy):
 
     def _build(self) -> None:
         cfg = self.config
+        self._index_table()
         self._anchors = anchor_table(cfg)
         self._params = pack_params(
             cfg, self.goal_u, self.goal_v, self.radius_u, self.radius_v, self.height_v
@@ -229,6 +232,7 @@ class Controller(CompiledPolicy):
         self._state["clear_time"] = np.inf
         self._state["v_set"] = True  # at rest: the first command is shaped from zero too
         self._route = _NO_ROUTE  # planned again from where the rover is at the next step
+        self._local_at = None  # the local table is chosen again at the next step
 
     def set_obstacles(self, obstacles: Cylinders) -> None:
         """The obstacles as they are now (some appeared or moved): the next step sees these, and
@@ -236,6 +240,7 @@ class Controller(CompiledPolicy):
         _check_cylinders(obstacles)
         self.obstacles = obstacles
         self._table, self._order = controller_table(obstacles)
+        self._index_table()
         p = self._params[0]
         if len(self._route) and not route_clear(
             self._route, self._table, p["inflate_v"], 0.0, p["top_v"]
@@ -251,7 +256,30 @@ class Controller(CompiledPolicy):
     def compiled_args(self) -> tuple:
         """The arguments of :func:`~mjlos.core.step.controller_step` after the two positions and
         before the output record (to time or call the compiled step directly)."""
-        return self._table, self._anchors, self._route, self._params, self._state
+        return self._local, self._anchors, self._route, self._params, self._state
+
+    def _index_table(self) -> None:
+        """With ``local_range``, the footprint grid of the table (spec §7.11); the step then
+        sees the table cut to the cylinders near the vehicles (:meth:`_choose_local`)."""
+        self._grid = None if self.config.local_range is None else FootprintGrid(self._table)
+        self._local, self._local_at = self._table, None
+
+    def _choose_local(self, x_u, x_v) -> None:
+        """The table cut to the columns within ``local_range + local_slack`` of the vehicles'
+        box, kept while each vehicle stays within ``local_slack`` (horizontally, per axis) of
+        where it was chosen: it then holds every cylinder within ``local_range`` of their box."""
+        ux, uy = float(x_u[0]), float(x_u[1])
+        vx, vy = float(x_v[0]), float(x_v[1])
+        at = self._local_at
+        if at is not None and at[0] <= ux <= at[1] and at[2] <= uy <= at[3] and \
+                at[4] <= vx <= at[5] and at[6] <= vy <= at[7]:  # fmt: skip
+            return
+        if not all(map(math.isfinite, (ux, uy, vx, vy))):
+            return  # the step reports it
+        s = self.config.local_slack
+        cols = self._grid.within(box_of(x_u, x_v), self.config.local_range + s)
+        self._local = np.ascontiguousarray(self._table[:, cols])
+        self._local_at = (ux - s, ux + s, uy - s, uy + s, vx - s, vx + s, vy - s, vy + s)
 
     def _plan(self, x_v) -> None:
         cfg, p = self.config, self._params[0]
@@ -268,3 +296,5 @@ class Controller(CompiledPolicy):
     def _before_step(self, x_u, x_v) -> None:
         if self.config.route and not len(self._route):
             self._plan(check_positions(x_u, x_v)[1])
+        if self._grid is not None:
+            self._choose_local(*check_positions(x_u, x_v))

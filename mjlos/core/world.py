@@ -30,6 +30,7 @@ import numpy as np
 
 from mjlos import checks
 from mjlos.core.geometry import Cylinders, check_outside
+from mjlos.core.jit import njit
 from mjlos.errors import InputError
 from mjlos.io import atomic_write_text
 
@@ -37,10 +38,10 @@ __all__ = ["PRESETS", "Motion", "World", "WorldConfig", "sample_world"]
 
 FORMAT = "mjlos.world/1"
 MAX_SCENARIO_BYTES = 16 * 2**20  # World.load reads at most this much (16 MiB)
-MAX_OBSTACLES = 10_000  # per world, sampled or loaded
+MAX_OBSTACLES = 20_000  # per world, sampled or loaded
 MAX_COORD = 1e6  # m: every coordinate, radius, height and bound lies in [-MAX_COORD, MAX_COORD]
 _MAX_LENGTH = 1e5  # m: every WorldConfig number (its worlds then stay within MAX_COORD)
-MAX_FIELD = 1000.0  # m: the largest WorldConfig.field_size
+MAX_FIELD = 2000.0  # m: the largest WorldConfig.field_size (its fallback grid: 64 MB)
 _ATTEMPTS = 8  # whole-world redraws (from the seed's next streams) before giving up
 _GRID = 0.25  # m, spacing of the fallback grid of candidate centres
 PARK = 1.0e4  # m: where an obstacle waits before it appears (x = y = PARK, far outside any world)
@@ -89,7 +90,7 @@ def _box(cfg: WorldConfig) -> tuple[float, float, float, float, float, float]:
         min(0.0, sy, gy) - m,
         max(L, sy, gy) + m,
         0.0,
-        2.0 * max(cfg.h_max, cfg.altitude),
+        2.0 * max(cfg.h_max, cfg.altitude, cfg.tall_height[1] if cfg.tall_share > 0 else 0.0),
     )
 
 
@@ -116,6 +117,8 @@ class WorldConfig:
     elevated_height: tuple[float, float] = (4.0, 8.0)  # their height range
     margin: float = 20.0  # workspace box = field grown by this much, z in [0, 2 h_max]
     max_tries: int = 640  # uniform draws per cylinder before the grid fallback
+    tall_share: float = 0.0  # share of the ground cylinders drawn from tall_height instead
+    tall_height: tuple[float, float] = (50.0, 80.0)  # their height range (a tall-building tail)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -165,14 +168,15 @@ class WorldConfig:
                 f"WorldConfig.min_gap: expected >= -r_min={-self.r_min} (overlaps shallower "
                 f"than the smallest radius), got {self.min_gap!r}"
             )
-        if not 0.0 <= self.cluster <= 1.0:
-            raise InputError(
-                f"WorldConfig.cluster: expected a share in [0, 1], got {self.cluster!r}"
-            )
+        for name in ("cluster", "tall_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise InputError(
+                    f"WorldConfig.{name}: expected a share in [0, 1], got {getattr(self, name)!r}"
+                )
         for name in ("keep_out", "uav_ahead", "margin"):
             if getattr(self, name) < 0:
                 raise InputError(f"WorldConfig.{name}: expected >= 0, got {getattr(self, name)!r}")
-        for name in ("elevated_base", "elevated_height"):
+        for name in ("elevated_base", "elevated_height", "tall_height"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise InputError(f"WorldConfig.{name}: expected 0 < low <= high, got {(lo, hi)!r}")
@@ -193,6 +197,19 @@ PRESETS: dict[str, WorldConfig] = {
     "dense": WorldConfig(n_obstacles=45),
     # touching and overlapping cylinders: half of them set against another, up to 2 m deep
     "clutter": WorldConfig(n_obstacles=45, min_gap=-2.0, cluster=0.5),
+    # a 1 km city (spec §7.11): 3 000 towers 10-50 m tall, one in ten 50-80 m, streets >= 5 m
+    "city": WorldConfig(
+        n_obstacles=3000,
+        r_min=2.5,
+        r_max=7.0,
+        h_min=10.0,
+        h_max=50.0,
+        field_size=1000.0,
+        min_gap=5.0,
+        goal_v=(1000.0, 1000.0),
+        tall_share=0.1,
+        tall_height=(50.0, 80.0),
+    ),
 }
 
 
@@ -614,25 +631,83 @@ def _mission(cfg: WorldConfig):
     return su, sv, gu, gv
 
 
-def _free(c: np.ndarray, r: float, keep: np.ndarray, cfg: WorldConfig, xy, rad) -> np.ndarray:
-    """Which candidate centres ``c (K, 2)`` keep ``keep_out`` from the starts and goals and
-    ``min_gap`` from the placed cylinders ``xy (P, 2)``, ``rad (P,)``."""
-    d2 = (c[:, 0, None] - keep[None, :, 0]) ** 2 + (c[:, 1, None] - keep[None, :, 1]) ** 2
-    ok = np.min(d2, axis=1) >= (r + cfg.keep_out) ** 2
-    if len(rad):
-        need = np.maximum(rad + (r + cfg.min_gap), 0.0) ** 2  # centre distance needed, squared
-        d2 = (c[:, 0, None] - xy[None, :, 0]) ** 2 + (c[:, 1, None] - xy[None, :, 1]) ** 2
-        ok &= np.all(d2 >= need[None], axis=1)
-    return ok
+class _Placed:
+    """The cylinders placed so far, in placement order, bucketed by a uniform grid over the field
+    whose cell is wider than any centre distance a placement can need (two radii and the gap), so
+    a candidate is checked against the cylinders of its own and its eight neighbouring cells
+    only: sampling a world costs O(N), not O(N²), and decides exactly as the check against every
+    placed cylinder (:func:`_first_free`)."""
+
+    def __init__(self, n: int, cfg: WorldConfig):
+        self.xy, self.rad = np.zeros((n, 2)), np.zeros(n)
+        self.count = 0
+        self.cell = 2.0 * cfg.r_max + max(cfg.min_gap, 0.0) + 1.0
+        self.nx = int(cfg.field_size // self.cell) + 1
+        self.head = np.full(self.nx * self.nx, -1, dtype=np.int64)
+        self.next = np.full(n, -1, dtype=np.int64)
+
+    def add(self, c: np.ndarray, r: float) -> None:
+        k = self.count
+        self.xy[k], self.rad[k] = c, r
+        b = _bucket(c[0], c[1], self.cell, self.nx)
+        self.next[k], self.head[b] = self.head[b], k
+        self.count = k + 1
+
+    def first_free(
+        self, c: np.ndarray, r: float, keep: np.ndarray, cfg: WorldConfig, side: float
+    ) -> int:
+        """The index of the first of the candidate centres ``c (K, 2)`` that keeps ``keep_out``
+        from the starts and goals and ``min_gap`` from every placed cylinder, and lies in
+        ``[0, side]²`` (``side`` < 0: anywhere); −1 if none does."""
+        return _first_free(c, r, keep, (r + cfg.keep_out) ** 2, r + cfg.min_gap, self.xy,
+                           self.rad, self.head, self.next, self.cell, self.nx, side)  # fmt: skip
 
 
-def _place(rng, r: float, keep, cfg: WorldConfig, xy, rad):
+@njit
+def _bucket(x: float, y: float, cell: float, nx: int) -> int:
+    ix = min(max(int(x // cell), 0), nx - 1)
+    iy = min(max(int(y // cell), 0), nx - 1)
+    return iy * nx + ix
+
+
+@njit
+def _first_free(c, r, keep, keep_need2, reach, xy, rad, head, nxt, cell, nx, side) -> int:
+    """:meth:`_Placed.first_free`: a cylinder ``j`` needs the centre distance
+    ``max(rad_j + reach, 0)`` (``reach = r + min_gap``); one outside the 3 × 3 cells around the
+    candidate is farther than a cell, so more than any it needs."""
+    for k in range(c.shape[0]):
+        x, y = c[k, 0], c[k, 1]
+        if side >= 0.0 and not (0.0 <= x <= side and 0.0 <= y <= side):
+            continue
+        ok = True
+        for q in range(keep.shape[0]):
+            dx, dy = x - keep[q, 0], y - keep[q, 1]
+            if not dx * dx + dy * dy >= keep_need2:
+                ok = False
+        b = _bucket(x, y, cell, nx)
+        bx, by = b % nx, b // nx
+        for iy in range(max(by - 1, 0), min(by + 2, nx)):
+            for ix in range(max(bx - 1, 0), min(bx + 2, nx)):
+                j = head[iy * nx + ix]
+                while ok and j >= 0:
+                    need = max(rad[j] + reach, 0.0)
+                    dx, dy = x - xy[j, 0], y - xy[j, 1]
+                    if not dx * dx + dy * dy >= need * need:
+                        ok = False
+                    j = nxt[j]
+        if ok:
+            return k
+    return -1
+
+
+def _place(rng, r: float, keep, cfg: WorldConfig, placed: _Placed):
     """A centre for a cylinder of radius ``r``: with probability ``cfg.cluster`` the first free
     one of 64 spots against placed cylinders; else the first free one of up to ``cfg.max_tries``
     uniform draws (drawn 64 at a time), else a uniform pick among the free nodes of a
     :data:`_GRID` grid over the field (the same stream); None if there is no room at that
     resolution."""
     L = cfg.field_size
+    xy, rad = placed.xy[: placed.count], placed.rad[: placed.count]
     if cfg.cluster > 0.0 and len(rad) and rng.random() < cfg.cluster:
         # against a placed cylinder: edge gap uniform in [min_gap, 0] (touching or overlapping)
         j = rng.integers(len(rad), size=64)
@@ -640,30 +715,123 @@ def _place(rng, r: float, keep, cfg: WorldConfig, xy, rad):
         gap = cfg.min_gap * rng.random(64) if cfg.min_gap < 0 else np.full(64, cfg.min_gap)
         dist = rad[j] + r + gap + 1e-9  # (no rounding below the minimum gap)
         c = xy[j] + dist[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
-        inside = np.all((c >= 0.0) & (c <= L), axis=1)
-        ok = np.flatnonzero(inside & _free(c, r, keep, cfg, xy, rad))
-        if len(ok):
-            return c[ok[0]]
+        k = placed.first_free(c, r, keep, cfg, L)
+        if k >= 0:
+            return c[k]
     for _ in range(max(1, cfg.max_tries // 64)):
         c = rng.random((64, 2)) * L
-        ok = np.flatnonzero(_free(c, r, keep, cfg, xy, rad))
-        if len(ok):
-            return c[ok[0]]
+        k = placed.first_free(c, r, keep, cfg, -1.0)
+        if k >= 0:
+            return c[k]
     g = np.arange(0.0, L + 1e-9, _GRID)
-    free = np.ones((len(g), len(g)), dtype=bool)  # [iy, ix]
-    discs = [(k, r + cfg.keep_out) for k in keep]
-    discs += [(c, max(rj + r + cfg.min_gap, 0.0)) for c, rj in zip(xy, rad)]
-    for c, need in discs:  # clear every node too close to a start, a goal or a cylinder
-        x0, x1 = np.searchsorted(g, [c[0] - need, c[0] + need])
-        y0, y1 = np.searchsorted(g, [c[1] - need, c[1] + need])
-        dx2 = (g[x0:x1] - c[0]) ** 2
-        dy2 = (g[y0:y1] - c[1]) ** 2
-        free[y0:y1, x0:x1] &= dy2[:, None] + dx2[None, :] >= need * need
-    iy, ix = np.nonzero(free)
-    if not len(ix):
+    centre = np.concatenate([keep, xy])
+    need = np.concatenate(
+        [np.full(len(keep), r + cfg.keep_out), np.maximum(rad + r + cfg.min_gap, 0.0)]
+    )  # as (r_j + r) + gap
+    start, stop, per_row = _blocked_runs(g, centre, need)
+    n_free = len(g) * len(g) - _covered(start, stop, per_row).sum()
+    if not n_free:
         return None
-    k = rng.integers(len(ix))
-    return np.array([g[ix[k]], g[iy[k]]])
+    ix, iy = _free_node(start, stop, per_row, len(g), rng.integers(n_free))
+    return np.array([g[ix], g[iy]])
+
+
+@njit
+def _run(g, lo: int, hi: int, c: float, dy2: float, need2: float) -> tuple[int, int]:
+    """The nodes ``[i0, i1)`` of ``g[lo:hi]`` a disc of centre ``c`` (in x) blocks on a row
+    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²``. They are one run: the
+    rounded distance grows monotonically away from ``c``, so each side is found by bisection."""
+    m = lo + np.searchsorted(g[lo:hi], c)
+    a, b = lo, m  # left of c: blocked is a suffix of [lo, m)
+    while a < b:
+        h = (a + b) // 2
+        d = g[h] - c
+        if dy2 + d * d < need2:
+            b = h
+        else:
+            a = h + 1
+    i0 = a
+    a, b = m, hi  # right of c: blocked is a prefix of [m, hi)
+    while a < b:
+        h = (a + b) // 2
+        d = g[h] - c
+        if dy2 + d * d < need2:
+            a = h + 1
+        else:
+            b = h
+    return (i0, a) if i0 < a else (0, 0)
+
+
+@njit
+def _blocked_runs(g, centre, need):
+    """Each grid row's blocked runs of nodes, the discs ``(centre, need)`` clear free nodes in
+    (a node is free where ``(x − c_x)² + (y − c_y)² >= need²`` for every disc, each disc
+    touching the nodes within ``need`` of its centre in x and y): ``start``, ``stop`` sorted by
+    row then start, and ``per_row`` the number of runs of each row."""
+    n = g.shape[0]
+    rows = np.empty((centre.shape[0], 2), dtype=np.int64)
+    per_row = np.zeros(n, dtype=np.int64)
+    for d in range(centre.shape[0]):
+        rows[d, 0] = np.searchsorted(g, centre[d, 1] - need[d])
+        rows[d, 1] = np.searchsorted(g, centre[d, 1] + need[d])
+        for iy in range(rows[d, 0], rows[d, 1]):
+            per_row[iy] += 1
+    first = np.zeros(n + 1, dtype=np.int64)
+    first[1:] = np.cumsum(per_row)
+    start = np.zeros(first[n], dtype=np.int64)
+    stop = np.zeros(first[n], dtype=np.int64)
+    fill = first[:n].copy()
+    for d in range(centre.shape[0]):
+        cx, cy, need2 = centre[d, 0], centre[d, 1], need[d] * need[d]
+        lo = np.searchsorted(g, cx - need[d])
+        hi = np.searchsorted(g, cx + need[d])
+        for iy in range(rows[d, 0], rows[d, 1]):
+            dy = g[iy] - cy
+            start[fill[iy]], stop[fill[iy]] = _run(g, lo, hi, cx, dy * dy, need2)
+            fill[iy] += 1
+    for iy in range(n):
+        k = np.argsort(start[first[iy] : first[iy + 1]], kind="mergesort")
+        start[first[iy] : first[iy + 1]] = start[first[iy] : first[iy + 1]][k]
+        stop[first[iy] : first[iy + 1]] = stop[first[iy] : first[iy + 1]][k]
+    return start, stop, per_row
+
+
+@njit
+def _covered(start, stop, per_row):
+    """The number of blocked nodes of each row: the length of the union of its runs."""
+    out = np.zeros(per_row.shape[0], dtype=np.int64)
+    k = 0
+    for iy in range(per_row.shape[0]):
+        reach = 0
+        for _ in range(per_row[iy]):
+            a, b = max(start[k], reach), stop[k]
+            if b > a:
+                out[iy] += b - a
+                reach = b
+            k += 1
+    return out
+
+
+@njit
+def _free_node(start, stop, per_row, n: int, pick: int) -> tuple[int, int]:
+    """``(ix, iy)`` of the free node number ``pick`` in row-major order (as ``np.nonzero`` of
+    the free grid would list it)."""
+    k = 0
+    for iy in range(per_row.shape[0]):
+        x, reach = 0, 0  # x: the next node to look at; free nodes of this row before it counted
+        for _ in range(per_row[iy]):
+            a, b = max(start[k], reach), stop[k]
+            k += 1
+            if b <= a:
+                continue
+            if pick < a - x:
+                return x + pick, iy
+            pick -= a - x
+            x = reach = b
+        if pick < n - x:
+            return x + pick, iy
+        pick -= n - x
+    return -1, -1
 
 
 def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides) -> World:
@@ -703,14 +871,17 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
         bases = np.concatenate([np.zeros(n), e_base])
         heights = np.concatenate([heights, e_height])
         xy = np.zeros((n + ne, 2))
-        placed: list[int] = []
+        placed = _Placed(n + ne, cfg)
         for i in np.argsort(-radii, kind="stable"):
-            c = _place(rng, radii[i], keep, cfg, xy[placed], radii[placed])
+            c = _place(rng, radii[i], keep, cfg, placed)
             if c is None:
                 break
             xy[i] = c
-            placed.append(i)
+            placed.add(c, radii[i])
         else:
+            if cfg.tall_share > 0.0:  # drawn last: worlds without a tail keep their stream
+                tall = np.flatnonzero(rng.random(n) < cfg.tall_share)
+                heights[tall] = rng.uniform(*cfg.tall_height, len(tall))
             break
     else:
         raise InputError(

@@ -43,6 +43,7 @@ __all__ = [
     "PAPER_STEP_MS",
     "episode_pair",
     "interpreted",
+    "machine",
     "measure",
     "method_steps",
     "phi_pred_cost",
@@ -53,6 +54,16 @@ __all__ = [
     "time_compiled",
     "time_steps",
 ]
+
+
+def machine() -> str:
+    """The machine and the versions every figure is quoted with."""
+    import mujoco
+    import numba
+
+    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, python "
+            f"{platform.python_version()}, mujoco {mujoco.__version__}, numba {numba.__version__}, "
+            f"numpy {np.__version__}")  # fmt: skip
 
 
 def replay_states(n: int, config: ControllerConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -231,7 +242,7 @@ def measure(
     ctl = Controller.from_world(world, cfg)
     ctl.step(x_u[0], x_v[0])
     res: dict = {
-        "machine": f"{platform.processor() or platform.machine()}, python {platform.python_version()}",
+        "machine": machine(),
         "N": len(world.obstacles),
         "S": cfg.n_samples,
         "first_call_s": time.perf_counter() - t0,

@@ -161,7 +161,7 @@ class Sweep:
     def options(self, method: str) -> RunOptions:
         """The run options of ``method`` in this sweep (the mission sets the shared config)."""
         return RunOptions(method=method, fidelity=self.fidelity, max_steps=self.max_steps,
-                          config=self.mission.config())  # fmt: skip
+                          config=self.mission.config(preset=self.preset))  # fmt: skip
 
     def jobs(self) -> list[Job]:
         """One job per (method, seed), methods outermost."""

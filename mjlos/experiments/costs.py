@@ -1,6 +1,6 @@
 """What the guards of issue 16 cost (docs/robustness.md, "Limits and costs"): a resume's check
 of each journal row against its seed's world, a journal append (with its fsync), and the
-controller step in a world of the loader's most obstacles (10 000)."""
+controller step in a world of the loader's most obstacles (:data:`~mjlos.core.world.MAX_OBSTACLES`)."""
 
 from __future__ import annotations
 

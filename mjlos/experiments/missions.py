@@ -18,7 +18,14 @@ from mjlos.core.config import ControllerConfig, distance_setpoint
 from mjlos.core.world import World, sample_world
 from mjlos.errors import InputError
 
-__all__ = ["MISSIONS", "Mission", "get_mission"]
+__all__ = [
+    "MISSIONS",
+    "PRESET_MAX_STEPS",
+    "PRESET_SETTINGS",
+    "Mission",
+    "get_mission",
+    "max_steps_of",
+]
 
 
 @dataclass(frozen=True)
@@ -40,9 +47,13 @@ class Mission:
         """The distance setpoint [m] (:func:`~mjlos.core.config.distance_setpoint`)."""
         return distance_setpoint(self.lead, self.altitude)
 
-    def config(self, base: ControllerConfig | None = None) -> ControllerConfig:
-        """``base`` (default: the proposed controller's) with this mission's lead and altitude."""
-        base = base if base is not None else ControllerConfig()
+    def config(
+        self, base: ControllerConfig | None = None, preset: str | None = None
+    ) -> ControllerConfig:
+        """``base`` (default: the proposed controller's, with the :data:`PRESET_SETTINGS` of
+        ``preset``) with this mission's lead and altitude."""
+        if base is None:
+            base = ControllerConfig(**PRESET_SETTINGS.get(preset, {}))
         return dataclasses.replace(base, lead=self.lead, altitude=self.altitude)
 
     def world(self, preset: str, seed: int, **overrides) -> World:
@@ -54,6 +65,19 @@ class Mission:
         return sample_world(
             preset, seed, altitude=self.altitude, uav_ahead=self.start_ahead, **overrides
         )
+
+
+# What a preset needs of the controller and the episode beyond the defaults: the city's step
+# visits the cylinders within 60 m of the vehicles (spec §7.11), and its 1.4 km mission takes
+# about 5 200 steps, more than Section 3.3's 4 000.
+PRESET_SETTINGS: dict[str, dict] = {"city": {"local_range": 60.0}}
+PRESET_MAX_STEPS: dict[str, int] = {"city": 10_000}
+LARGE_PRESETS = ("city",)  # left out where many cheap episodes are wanted (the soak's default)
+
+
+def max_steps_of(preset: str | None) -> int:
+    """The episode limit of ``preset``: Section 3.3's 4 000, or its :data:`PRESET_MAX_STEPS`."""
+    return PRESET_MAX_STEPS.get(preset, 4000)
 
 
 MISSIONS: dict[str, Mission] = {

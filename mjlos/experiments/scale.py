@@ -1,0 +1,89 @@
+"""What a world's size costs, measured side by side: the library behind ``mjlos bench --scale``.
+
+Worlds of the ``dense`` preset's density (45 cylinders per 100 m × 100 m, the rover from corner
+to corner) from 100 m to 1 600 m: per size, the time :func:`~mjlos.core.world.sample_world` takes,
+and ``Controller.step``'s median on the states of the proposed controller's own rollout, through
+every cylinder (the brute force) and through the footprint grid (``local_range``, spec §7.11),
+the two alternating. Every ratio is to the 45-cylinder world's step of the same kind, in the
+same run. Peak memory is the process's (``ru_maxrss``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import resource
+import time
+
+import numpy as np
+
+from mjlos.core.config import ControllerConfig
+from mjlos.core.controller import Controller
+from mjlos.core.world import WorldConfig, sample_world
+from mjlos.experiments.episode import rollout
+
+__all__ = ["SIZES", "city_world_config", "scale_table"]
+
+# (cylinders, field side [m]): the dense preset's density, the field doubled each time
+SIZES = ((45, 100.0), (180, 200.0), (720, 400.0), (2880, 800.0), (11520, 1600.0))
+LOCAL_RANGE = 60.0  # m, the range the city preset's step uses
+
+
+def city_world_config(n: int, side: float) -> WorldConfig:
+    """The ``dense`` preset scaled to ``n`` cylinders in a ``side`` m field, corner to corner."""
+    return WorldConfig(n_obstacles=n, field_size=side, goal_v=(side, side))
+
+
+def _sample_ms(cfg: WorldConfig, repeat: int) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        sample_world(cfg, 0)
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
+
+
+def _median_step_us(ctl: Controller, x_u, x_v) -> float:
+    ctl.reset()
+    ctl.step(x_u[0], x_v[0])  # the route is planned at the first step: not a step's cost
+    clock = time.perf_counter_ns
+    t = np.empty(len(x_u) - 1)
+    for k in range(1, len(x_u)):
+        t0 = clock()
+        ctl.step(x_u[k], x_v[k])
+        t[k - 1] = clock() - t0
+    return float(np.median(t)) * 1e-3
+
+
+def scale_table(
+    sizes=SIZES, steps: int = 300, repeat: int = 3, brute_up_to: int = 3000
+) -> list[dict]:
+    """One row per ``(n, side)`` of ``sizes``: ``sample_ms`` (fastest of ``repeat``),
+    ``step_us`` (brute force; only up to ``brute_up_to`` cylinders) and ``local_step_us``
+    (``local_range`` = :data:`LOCAL_RANGE`), each the best median of ``repeat`` alternating
+    rounds over the states of a ``steps``-step rollout, their ratios to the first row's brute
+    force step (``step_ratio``, ``local_step_ratio``), and
+    the process's peak memory after the row [MB]."""
+    rows = []
+    for n, side in sizes:
+        cfg = city_world_config(n, side)
+        world = sample_world(cfg, 0)
+        local = ControllerConfig(local_range=LOCAL_RANGE)
+        tr = rollout(world, local, max_steps=steps)
+        policies = {"local_step_us": Controller.from_world(world, local)}
+        if n <= brute_up_to:
+            brute = dataclasses.replace(local, local_range=None)
+            policies["step_us"] = Controller.from_world(world, brute)
+        best = {k: np.inf for k in policies}
+        for _ in range(repeat):
+            for k, ctl in policies.items():
+                best[k] = min(best[k], _median_step_us(ctl, tr.x_u, tr.x_v))
+        rows.append({
+            "n": n, "side_m": side, "sample_ms": _sample_ms(cfg, repeat), **best,
+            "cylinders_visited": int(policies["local_step_us"]._local.shape[1]),
+            "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        })  # fmt: skip
+    base = rows[0].get("step_us")  # the 45-cylinder world's brute-force step: today's default
+    for r in rows:
+        for key in ("step_us", "local_step_us"):
+            r[key.replace("_us", "_ratio")] = r[key] / base if key in r and base else None
+    return rows
