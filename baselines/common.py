@@ -284,13 +284,14 @@ class BaselinePolicy(CompiledPolicy):
         return ()
 
     def compiled_args(self) -> tuple:
-        return (self._table, self._p, self._pp, self._c, *self._args, self._state, self._cand)
+        return (self._local, self._p, self._pp, self._c, *self._args, self._state, self._cand)
 
     def reset(self) -> None:
         """Forget the carried state: the next step is an episode's first."""
         self._state[:] = records(1, self.STATE)
         self._cand[:] = records(len(self._cand), CANDIDATE)
         self._cand["vehicle"] = -1
+        self._local_at = None  # the local table is chosen again at the next step (spec §7.11)
 
     def candidates(self) -> np.ndarray:
         """A copy of the last step's evaluated candidates (:data:`CANDIDATE` rows; unused rows

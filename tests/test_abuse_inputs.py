@@ -137,7 +137,9 @@ def test_the_scenario_loader_bounds_the_number_of_obstacles(tmp_path, capsys):
     def edit(d):
         d["obstacles"] = d["obstacles"][:1] * (MAX_OBSTACLES + 1)
 
-    _refused(tmp_path, capsys, _scenario(tmp_path, edit), "field 'obstacles'", f"at most {MAX_OBSTACLES}")
+    _refused(
+        tmp_path, capsys, _scenario(tmp_path, edit), "field 'obstacles'", f"at most {MAX_OBSTACLES}"
+    )
 
 
 _LIMITED = """

@@ -2,6 +2,12 @@
 
 import csv
 import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -236,3 +242,37 @@ def test_scenario_kind_is_part_of_the_sweep(tmp_path, capsys):
     capsys.readouterr()
     assert main(base) == 2  # the same folder, another scenario kind: refused
     assert "kind='nlos_start' (now 'plain')" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_two_node_ray_cluster_gives_the_process_pools_rows(tmp_path):
+    """A real cluster: a head node and a second node joined to it (``ray start --address``),
+    both on this machine with one CPU each; the sweep's rows are the process pool's."""
+    ray = pytest.importorskip("ray")
+    exe = shutil.which("ray") or str(Path(sys.executable).parent / "ray")
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    port = 6391
+    short = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # its sockets' paths must stay short
+    common = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats"]
+    head = [exe, "start", "--head", f"--port={port}", "--include-dashboard=false",
+            f"--temp-dir={short}", *common]  # fmt: skip
+    node = [exe, "start", f"--address=127.0.0.1:{port}", "--node-manager-port=6392",
+            "--object-manager-port=6393", *common]  # fmt: skip
+    sweep = Sweep(preset="sparse", seeds=(0, 1, 2), methods=("proposed", "paper"), max_steps=200,
+                  mission=MISSIONS["fig8"])  # fmt: skip
+    pool = run_sweep(sweep, tmp_path / "pool", n_jobs=2)
+    try:
+        subprocess.run(head, env=env, check=True, capture_output=True, timeout=120)
+        subprocess.run(node, env=env, check=True, capture_output=True, timeout=120)
+        ray.init(address=f"127.0.0.1:{port}")
+        try:
+            alive = [n for n in ray.nodes() if n["Alive"]]
+            assert len(alive) == 2 and ray.cluster_resources()["CPU"] == 2
+            by_ray = run_sweep(sweep, tmp_path / "ray", n_jobs=2, backend="ray",
+                               address=f"127.0.0.1:{port}")  # fmt: skip
+        finally:
+            ray.shutdown()
+    finally:
+        subprocess.run([exe, "stop", "--force"], env=env, capture_output=True, timeout=120)
+        shutil.rmtree(short, ignore_errors=True)
+    assert by_ray.ran == 6 and _untimed(by_ray.rows) == _untimed(pool.rows)

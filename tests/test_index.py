@@ -16,6 +16,7 @@ from mjlos.core.params import pack_params
 from mjlos.core.world import WorldConfig, sample_world
 from mjlos.errors import InputError
 from mjlos.experiments.episode import rollout
+from mjlos.experiments.methods import make_policy
 
 
 def _brute(tab, box, reach):
@@ -49,6 +50,20 @@ def test_a_range_that_covers_the_field_changes_no_bit():
     a = rollout(world, ControllerConfig(), max_steps=400)
     b = rollout(world, ControllerConfig(local_range=300.0), max_steps=400)
     assert np.array_equal(a.x_u, b.x_u) and np.array_equal(a.x_v, b.x_v)
+
+
+@pytest.mark.parametrize("method", ["apf", "dwa", "vo"])
+def test_the_baselines_share_the_local_table(method):
+    """The baselines cut the same table: a covering range changes no bit, and in a big world
+    they visit the nearby cylinders only."""
+    world = sample_world("dense", 1)
+    runs = [rollout(world, policy=make_policy(method, world, ControllerConfig(local_range=r)),
+                    max_steps=120) for r in (None, 300.0)]  # fmt: skip
+    assert np.array_equal(runs[0].x_u, runs[1].x_u) and np.array_equal(runs[0].x_v, runs[1].x_v)
+    big = sample_world(WorldConfig(n_obstacles=720, field_size=400.0, goal_v=(400.0, 400.0)), 0)
+    policy = make_policy(method, big, ControllerConfig(local_range=60.0))
+    policy.step(big.start_u, big.start_v)
+    assert 0 < policy.compiled_args()[0].shape[1] < 720 // 4
 
 
 @pytest.fixture(scope="module")

@@ -86,8 +86,23 @@ def build_parser(prog: str = "mjlos run", fidelity: str = "kinematic") -> argpar
     v = p.add_argument_group("video (one episode): an H.264 mp4 rendered offscreen after the run")
     v.add_argument("--video", metavar="FILE.mp4", help="write the episode's video here")
     v.add_argument("--video-camera", choices=CAMERAS, default=VideoConfig.camera)
-    v.add_argument("--video-size", default="640x480", help="WxH pixels (default 640x480)")
-    v.add_argument("--video-stride", type=ascii_int, default=1, help="control steps per frame")
+    v.add_argument(
+        "--video-size",
+        default="640x480",
+        help="WxH pixels (default 640x480; 320x240 saves only 12 %%: 37 vs 42 ms a frame)",
+    )
+    v.add_argument(
+        "--video-stride",
+        type=ascii_int,
+        default=1,
+        help="control steps per frame (default 1: the default run's 579 frames in 24 s "
+        "here); the cost follows the frames",
+    )
+    v.add_argument(
+        "--video-shadows",
+        action="store_true",
+        help="2.6x slower a frame on Mesa's CPU renderer: 108 vs 42 ms at 640x480",
+    )
     r = p.add_argument_group(
         "Rerun (one episode): --save writes the recording after the run, the live sinks stream "
         "every step"
@@ -134,8 +149,9 @@ def parse(
         except ValueError:
             raise InputError(f"--video-size: expected WxH, got {args.video_size!r}") from None
         args.video_config = VideoConfig(
-            camera=args.video_camera, width=w, height=h, stride=args.video_stride
-        )
+            camera=args.video_camera, width=w, height=h, stride=args.video_stride,
+            shadows=args.video_shadows,
+        )  # fmt: skip
     if rerun_wanted(args) and args.seed_list is not None:
         raise InputError("Rerun: one episode only (drop --seeds), or replay a saved run")
     check_rerun_args(args)

@@ -35,9 +35,18 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         "--fps", type=ascii_int, default=d.fps, help=f"frames per second (default {d.fps})"
     )
     p.add_argument(
-        "--stride", type=ascii_int, default=d.stride, help="control steps per frame (default 1)"
+        "--stride",
+        type=ascii_int,
+        default=d.stride,
+        help="control steps per frame (default 1); the cost follows the frames: 2 halves it",
     )
-    p.add_argument("--no-shadows", action="store_true", help="about 3x faster on a CPU renderer")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--shadows",
+        action="store_true",
+        help="2.6x slower a frame on Mesa's CPU renderer: 108 vs 42 ms at 640x480",
+    )
+    g.add_argument("--no-shadows", action="store_true", help="(the default)")
     p.add_argument("--no-overlay", action="store_true", help="no text line")
     p.add_argument("--no-trails", action="store_true")
     p.add_argument("--no-legend", action="store_true", help="no rings round the vehicles, no key")
@@ -54,7 +63,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         height=args.height,
         fps=args.fps,
         stride=args.stride,
-        shadows=not args.no_shadows,
+        shadows=args.shadows,
         overlay=not args.no_overlay,
         trails=not args.no_trails,
         legend=not args.no_legend,

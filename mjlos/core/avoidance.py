@@ -107,7 +107,7 @@ def acting_weights_into(g, out) -> None:
     ``w_i <= 2^-_CLOSER``, so ``w_i/Γ_i`` lies below :data:`_H_NEGLIGIBLE` and its weight is
     written as 0; every other weight is the same product, in the same order, bit for bit."""
     n = g.shape[0]
-    if n <= _CLOSER + 1:
+    if n <= 2 * _CLOSER:  # below about 130 the vectorised full product is as fast
         avoidance_weights_into(g, out)
         return
     for i in range(n):
@@ -115,14 +115,23 @@ def acting_weights_into(g, out) -> None:
             avoidance_weights_into(g, out)
             return
     t = np.partition(g, _CLOSER)[_CLOSER]  # the (_CLOSER + 1)-th nearest
-    inv = 1.0 / g
+    idx = np.empty(n, dtype=np.int64)
+    m = 0
     for i in range(n):
         out[i] = 0.0
         if g[i] <= t:
-            w = 1.0
-            for j in range(n):
-                w *= 1.0 + g[i] * inv[j]
-            out[i] = 2.0 / w
+            idx[m] = i
+            m += 1
+    gc = np.empty(m)
+    w = np.ones(m)
+    for k in range(m):
+        gc[k] = g[idx[k]]
+    for j in range(n):  # k innermost, as i is there: the same products, vectorised
+        inv = 1.0 / g[j]
+        for k in range(m):
+            w[k] *= 1.0 + gc[k] * inv
+    for k in range(m):
+        out[idx[k]] = 2.0 / w[k]
 
 
 def avoidance_weights(gamma: np.ndarray) -> np.ndarray:

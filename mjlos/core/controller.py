@@ -165,6 +165,7 @@ class CompiledPolicy:
         self.radius_u, self.radius_v = float(radius_u), float(radius_v)
         self.height_v = float(height_v)
         self._table, self._order = controller_table(obstacles)
+        self._index_table()
         self._records = RecordBlock()
         self._build()
 
@@ -172,6 +173,31 @@ class CompiledPolicy:
     def from_world(cls, world, config: ControllerConfig | None = None, *args, **kwargs):
         """The policy for ``world``'s obstacles and goals; the other arguments the constructor's."""
         return cls(world.obstacles, world.goal_u, world.goal_v, config, *args, **kwargs)
+
+    def _index_table(self) -> None:
+        """With ``local_range``, the footprint grid of the table (spec §7.11); the step then
+        sees the table cut to the cylinders near the vehicles (:meth:`_choose_local`)."""
+        self._grid = None if self.config.local_range is None else FootprintGrid(self._table)
+        self._local, self._local_at = self._table, None
+
+    def _choose_local(self, x_u, x_v) -> None:
+        """The table cut to the columns within ``local_range + local_slack`` of the vehicles'
+        box, kept while each vehicle stays within ``local_slack`` (horizontally, per axis) of
+        where it was chosen: it then holds every cylinder within ``local_range`` of their box."""
+        try:
+            ux, uy, vx, vy = float(x_u[0]), float(x_u[1]), float(x_v[0]), float(x_v[1])
+        except (TypeError, ValueError, OverflowError):
+            return  # not numbers: the step reports it
+        at = self._local_at
+        if at is not None and at[0] <= ux <= at[1] and at[2] <= uy <= at[3] and \
+                at[4] <= vx <= at[5] and at[6] <= vy <= at[7]:  # fmt: skip
+            return
+        if not all(map(math.isfinite, (ux, uy, vx, vy))):
+            return  # the step reports it
+        s = self.config.local_slack
+        cols = self._grid.within(box_of(x_u, x_v), self.config.local_range + s)
+        self._local = np.ascontiguousarray(self._table[:, cols])
+        self._local_at = (ux - s, ux + s, uy - s, uy + s, vx - s, vx + s, vy - s, vy + s)
 
     def _build(self) -> None:
         """What the kernel takes besides the table, built once the inputs are checked."""
@@ -205,6 +231,8 @@ class CompiledPolicy:
         out = self._records.next()
         check_sized(x_u, x_v)
         self._before_step(x_u, x_v)
+        if self._grid is not None:
+            self._choose_local(x_u, x_v)
         return run_kernel(self.kernel, x_u, x_v, self.compiled_args(), out, t0)
 
 
@@ -216,7 +244,6 @@ class Controller(CompiledPolicy):
 
     def _build(self) -> None:
         cfg = self.config
-        self._index_table()
         self._anchors = anchor_table(cfg)
         self._params = pack_params(
             cfg, self.goal_u, self.goal_v, self.radius_u, self.radius_v, self.height_v
@@ -232,7 +259,7 @@ class Controller(CompiledPolicy):
         self._state["clear_time"] = np.inf
         self._state["v_set"] = True  # at rest: the first command is shaped from zero too
         self._route = _NO_ROUTE  # planned again from where the rover is at the next step
-        self._local_at = None  # the local table is chosen again at the next step
+        self._local_at = None  # the local table is chosen again at the next step (spec §7.11)
 
     def set_obstacles(self, obstacles: Cylinders) -> None:
         """The obstacles as they are now (some appeared or moved): the next step sees these, and
@@ -258,29 +285,6 @@ class Controller(CompiledPolicy):
         before the output record (to time or call the compiled step directly)."""
         return self._local, self._anchors, self._route, self._params, self._state
 
-    def _index_table(self) -> None:
-        """With ``local_range``, the footprint grid of the table (spec §7.11); the step then
-        sees the table cut to the cylinders near the vehicles (:meth:`_choose_local`)."""
-        self._grid = None if self.config.local_range is None else FootprintGrid(self._table)
-        self._local, self._local_at = self._table, None
-
-    def _choose_local(self, x_u, x_v) -> None:
-        """The table cut to the columns within ``local_range + local_slack`` of the vehicles'
-        box, kept while each vehicle stays within ``local_slack`` (horizontally, per axis) of
-        where it was chosen: it then holds every cylinder within ``local_range`` of their box."""
-        ux, uy = float(x_u[0]), float(x_u[1])
-        vx, vy = float(x_v[0]), float(x_v[1])
-        at = self._local_at
-        if at is not None and at[0] <= ux <= at[1] and at[2] <= uy <= at[3] and \
-                at[4] <= vx <= at[5] and at[6] <= vy <= at[7]:  # fmt: skip
-            return
-        if not all(map(math.isfinite, (ux, uy, vx, vy))):
-            return  # the step reports it
-        s = self.config.local_slack
-        cols = self._grid.within(box_of(x_u, x_v), self.config.local_range + s)
-        self._local = np.ascontiguousarray(self._table[:, cols])
-        self._local_at = (ux - s, ux + s, uy - s, uy + s, vx - s, vx + s, vy - s, vy + s)
-
     def _plan(self, x_v) -> None:
         cfg, p = self.config, self._params[0]
         start = np.asarray(x_v, dtype=float)
@@ -296,5 +300,3 @@ class Controller(CompiledPolicy):
     def _before_step(self, x_u, x_v) -> None:
         if self.config.route and not len(self._route):
             self._plan(check_positions(x_u, x_v)[1])
-        if self._grid is not None:
-            self._choose_local(*check_positions(x_u, x_v))

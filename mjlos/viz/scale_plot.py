@@ -17,10 +17,13 @@ from matplotlib.figure import Figure
 __all__ = ["render"]
 
 _STYLE = {
-    "before": ("before (29905e4): every cylinder, O(N²) weights, O(N²) sampler", "#c0392b", "o"),
-    "after": ("after: every cylinder, acting weights only (exact)", "#2471a3", "s"),
-    "local": ("after: local_range 60 m (the city's)", "#229954", "^"),
+    "before": ("before (29905e4): every cylinder", "#c0392b", "o"),
+    "after": ("after: every cylinder (exact)", "#2471a3", "s"),
+    "local": ("after: local_range 60 m", "#229954", "^"),
 }
+
+
+_SAMPLE_NOTE = {"local": " (mjlos bench --scale)"}
 
 
 def render(data: dict, path: str | Path) -> Path:
@@ -33,16 +36,16 @@ def render(data: dict, path: str | Path) -> Path:
         steps = [(r["n"], r[field]) for r in rows if r.get(field) is not None]
         if steps:
             ax_step.plot(*zip(*steps), marker=marker, color=colour, label=label)
-        if key != "local" and rows:
+        if rows:
             ax_sample.plot([r["n"] for r in rows], [r["sample_ms"] for r in rows], marker=marker,
-                           color=colour, label=label.split(":")[0])  # fmt: skip
+                           color=colour, label=label.split(":")[0] + _SAMPLE_NOTE.get(key, ""))  # fmt: skip
     ax_step.set(xscale="log", yscale="log", xlabel="cylinders N (the dense density)",
                 ylabel="Controller.step median [µs]", title="a control step")  # fmt: skip
     ax_sample.set(xscale="log", yscale="log", xlabel="cylinders N",
                   ylabel="sample_world [ms]", title="drawing the world")  # fmt: skip
-    for ax in (ax_step, ax_sample):
+    for ax, where in ((ax_step, "upper left"), (ax_sample, "upper left")):
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=7, loc=where)
     fig.suptitle(data.get("machine", ""), fontsize=7)
     fig.tight_layout()
     path = Path(path)

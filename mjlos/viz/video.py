@@ -83,8 +83,7 @@ class VideoConfig:
     height: int = 480
     fps: int = 20  # with stride 1 and Δt = 0.1 s: twice real time
     stride: int = 1
-    shadows: bool = False  # about 3× slower on a software rasteriser (Mesa llvmpipe)
-    workers: int = 0  # processes rendering frames (0: one per core, at most 4; 1: this one)
+    shadows: bool = False  # 2.6× slower a frame on Mesa's llvmpipe (docs/viz.md)
     overlay: bool = True  # one line of text: t, Φ̄, LOS state
     trails: bool = True
     line_px: float = 6.0  # LOS segment width
@@ -106,9 +105,6 @@ class VideoConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or not 1 <= v <= 10**6:
                 raise InputError(f"{name}: expected an integer in [1, 10^6], got {v!r}")
-        if not isinstance(self.workers, int) or isinstance(self.workers, bool) or \
-                not 0 <= self.workers <= 64:  # fmt: skip
-            raise InputError(f"workers: expected an integer in [0, 64], got {self.workers!r}")
         for name in ("line_px", "trail_px", "marker_px"):
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name}: expected >= 0, got {getattr(self, name)!r}")
@@ -631,12 +627,8 @@ def render_run(
     config = config if config is not None else VideoConfig()
     out = Path(out)
     _check_target(out, option)
-    steps = frame_steps(len(run.arrays["t"]), config.stride)
-    n = len(steps)
-    workers = _workers(config, n)
-    frames = (
-        run_frames(run, config) if workers == 1 else _frames_in_workers(run, config, steps, workers)
-    )
+    n = len(frame_steps(len(run.arrays["t"]), config.stride))
+    frames = run_frames(run, config)
     with ExitStack() as stack:  # closed in reverse: bar, writer, rename (or removal), frames
         stack.callback(frames.close)
         tmp = stack.enter_context(atomic_output(out, option))
@@ -649,51 +641,6 @@ def render_run(
             bar.update(1)
         _finish(writer, tmp, out, option)
     return out
-
-
-_CHUNK = 8  # frames a worker renders per task
-
-
-def _workers(config: VideoConfig, n_frames: int) -> int:
-    """How many processes render: ``config.workers``, or one per core (at most 4) when 0; one
-    for a video of fewer than four chunks (starting a worker costs more than it saves)."""
-    if n_frames < 4 * _CHUNK:
-        return 1
-    return config.workers or max(1, min(4, os.cpu_count() or 1))
-
-
-_WORKER_RUN: dict = {}  # the run and its renderer, one per worker process
-
-
-def _worker_start(path: str, config: VideoConfig, backend: str | None) -> None:
-    if backend is not None:
-        os.environ["MUJOCO_GL"] = backend  # the parent's backend, before mujoco chooses one
-    _WORKER_RUN["run"] = load_run(path)
-    _WORKER_RUN["config"] = config
-
-
-def _worker_frames(steps: list[int]) -> list[np.ndarray]:
-    frames = run_frames(_WORKER_RUN["run"], _WORKER_RUN["config"], steps=steps)
-    try:
-        return list(frames)
-    finally:
-        frames.close()
-
-
-def _frames_in_workers(
-    run: RunDir, config: VideoConfig, steps: np.ndarray, workers: int
-) -> Iterator[np.ndarray]:
-    """The frames of ``steps`` rendered by ``workers`` processes (each its own GL context), in
-    order. A process starts fresh (``spawn``): no GL state crosses a fork."""
-    import multiprocessing
-
-    chunks = [steps[i : i + _CHUNK].tolist() for i in range(0, len(steps), _CHUNK)]
-    ctx = multiprocessing.get_context("spawn")
-    backend = _backend_in_use()
-    backend = backend if backend in BACKENDS else os.environ.get("MUJOCO_GL")
-    with ctx.Pool(workers, _worker_start, (str(run.path), config, backend)) as pool:
-        for chunk in pool.imap(_worker_frames, chunks):
-            yield from chunk
 
 
 def render_qpos(
