@@ -1,6 +1,6 @@
 """``mjlos costs``: what the guards of issue 16 cost here (:mod:`mjlos.experiments.costs`): a
 resume's check of a journal row against its seed's world, a journal append with its fsync, and
-the controller step among 10 000 obstacles."""
+the controller step among the most obstacles a world may hold (20 000)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     parse(argv)
+    from mjlos.core.world import MAX_OBSTACLES
     from mjlos.experiments.costs import measure  # numba and MuJoCo only once the options parse
 
     c = measure()
@@ -23,6 +24,7 @@ def main(argv: list[str] | None = None) -> int:
         f"journal append, with its fsync:                         {c['append_ms_per_row']:.2f} ms a row"
     )
     print(
-        f"controller step among 10 000 obstacles:                 {c['step_ms_max_obstacles']:.1f} ms"
+        f"controller step among {MAX_OBSTACLES} obstacles:{' ' * (18 - len(str(MAX_OBSTACLES)))}"
+        f"{c['step_ms_max_obstacles']:.1f} ms"
     )
     return 0
