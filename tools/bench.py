@@ -162,11 +162,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _scale_bench(args: argparse.Namespace) -> int:
     from mjlos.experiments.bench import machine
-    from mjlos.experiments.scale import LOCAL_RANGE, scale_table
+    from mjlos.experiments.scale import LOCAL_RANGE, scale_table, task_floor
 
     rows = scale_table(repeat=args.repeat)
+    floor = task_floor(repeat=args.repeat)
     if args.json:
-        print(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+        print(json.dumps({"machine": machine(), "rows": rows, "task_floor": floor}, indent=1))
         return 0
     print(f"world size vs cost, dense density, seed 0 ({machine()})")
     print(f"step: Controller.step median [µs] on the proposed controller's own 300-step rollout; "
@@ -179,4 +180,8 @@ def _scale_bench(args: argparse.Namespace) -> int:
         print(f"{r['n']:>6} {r['side_m']:>8.0f} {r['sample_ms']:>10.1f} {brute:>9} {ratio:>6} "
               f"{r['local_step_us']:>9.1f} {r['local_step_ratio']:>6.2f} "
               f"{r['cylinders_visited']:>8} {r['peak_mb']:>8.0f}")  # fmt: skip
+    print(f"dm_control task step (controller + env.step, kinematic, dense seed 0): "
+          f"{floor['task_us']:.1f} µs median; its C-level floor (the same controller calls + "
+          f"{floor['substeps']} mj_step + one mj_ray): {floor['floor_us']:.1f} µs; "
+          f"{floor['ratio']:.2f}x")  # fmt: skip
     return 0

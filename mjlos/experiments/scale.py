@@ -21,7 +21,7 @@ from mjlos.core.controller import Controller
 from mjlos.core.world import WorldConfig, sample_world
 from mjlos.experiments.episode import rollout
 
-__all__ = ["SIZES", "city_world_config", "scale_table"]
+__all__ = ["SIZES", "city_world_config", "scale_table", "task_floor"]
 
 # (cylinders, field side [m]): the dense preset's density, the field doubled each time
 SIZES = ((45, 100.0), (180, 200.0), (720, 400.0), (2880, 800.0), (11520, 1600.0))
@@ -87,3 +87,51 @@ def scale_table(
         for key in ("step_us", "local_step_us"):
             r[key.replace("_us", "_ratio")] = r[key] / base if key in r and base else None
     return rows
+
+
+def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
+    """The dm_control task's step against its C-level floor, on the same states: the proposed
+    controller driving the kinematic task (``controller + env.step``, per step), and the same
+    controller calls on the states that loop recorded, each followed by the task's substeps of
+    ``mj_step`` and one ``mj_ray`` on a bare ``MjData`` of the same model (the floor). Medians
+    [µs], best of ``repeat``, and their ratio. Default world: dense seed 0."""
+    import mujoco
+
+    from mjlos.sim.mjcf import OBSTACLE_GROUP
+    from mjlos.tasks import make_environment
+
+    world = world if world is not None else sample_world("dense", 0)
+    cfg = ControllerConfig()
+    env = make_environment(world, "kinematic", cfg, max_steps=steps)
+    ctl = Controller.from_world(world, cfg)
+    model = env.physics.model.ptr
+    data = mujoco.MjData(model)
+    substeps = round(env.control_timestep() / model.opt.timestep)
+    groups = np.zeros(6, dtype=np.uint8)
+    groups[OBSTACLE_GROUP] = 1
+    hit = np.zeros(1, dtype=np.int32)
+    clock = time.perf_counter_ns
+    best = {"task_us": np.inf, "floor_us": np.inf}
+    for _ in range(repeat):
+        ts, states, t_task = env.reset(), [], []
+        ctl.reset()
+        while not ts.last():
+            o = ts.observation
+            t0 = clock()
+            out = ctl.step(o["uav_position"], o["rover_position"])
+            ts = env.step(np.concatenate([out.v_u, out.v_v[:2]]))
+            t_task.append(clock() - t0)
+            states.append((o["uav_position"], o["rover_position"]))
+        ctl.reset()
+        t_floor = []
+        for x_u, x_v in states:
+            t0 = clock()
+            ctl.step(x_u, x_v)
+            for _ in range(substeps):
+                mujoco.mj_step(model, data)
+            mujoco.mj_ray(model, data, x_u, x_v - x_u, groups, 1, -1, hit)
+            t_floor.append(clock() - t0)
+        best["task_us"] = min(best["task_us"], float(np.median(t_task)) * 1e-3)
+        best["floor_us"] = min(best["floor_us"], float(np.median(t_floor)) * 1e-3)
+    return {**best, "ratio": best["task_us"] / best["floor_us"], "substeps": substeps,
+            "steps": len(states)}  # fmt: skip
