@@ -115,3 +115,17 @@ def test_the_range_is_declared():
         ControllerConfig(local_range=5.0)
     with pytest.raises(ValueError, match="cell"):
         FootprintGrid(np.zeros((5, 1)), 0.0)
+
+
+def test_the_scale_benchmark_measures_both_steps_side_by_side():
+    """``mjlos bench --scale``'s library on two small sizes: every figure there, the local step
+    visiting fewer cylinders as the world grows, the ratios to the first row's brute step."""
+    from mjlos.experiments.scale import scale_table, task_floor
+
+    rows = scale_table(sizes=((45, 100.0), (720, 400.0)), steps=40, repeat=1)
+    assert [r["n"] for r in rows] == [45, 720] and rows[0]["step_ratio"] == 1.0
+    assert all(r["sample_ms"] > 0 and r["step_us"] > 0 and r["local_step_us"] > 0 for r in rows)
+    assert rows[0]["cylinders_visited"] <= 45 and rows[1]["cylinders_visited"] < 720
+    floor = task_floor(steps=30, repeat=1)
+    assert floor["steps"] == 30 and floor["substeps"] == 5 and floor["floor_us"] > 0
+    assert floor["ratio"] == floor["task_us"] / floor["floor_us"]

@@ -62,6 +62,10 @@ COMMANDS = {
         "mjlos.tools.soak",
         "many random seeds across presets and scenario kinds: crashes, failures, LOS",
     ),
+    "bound": (
+        "mjlos.tools.bound",
+        "what a canyon world allows: the single-link and two-hop LOS bounds along its route",
+    ),
     "costs": (
         "mjlos.tools.costs",
         "what the abuse guards cost here: a resume's row check, a journal append, 10 000 obstacles",

@@ -54,7 +54,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seeds", help="every preset and kind on these seeds (N, A-B or a list) "
                    "instead of random draws")  # fmt: skip
     p.add_argument("--presets", default=",".join(_SMALL), help="with --seeds: which (default: "
-                   "all but the city)")  # fmt: skip
+                   "all but the city and the canyon)")  # fmt: skip
     p.add_argument("--kinds", default=",".join(KINDS), help="with --seeds: which kinds")
     p.add_argument("--noise", type=float, default=0.0,
                    help="localisation noise std per axis for every kind [m] (default 0)")  # fmt: skip

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from mjlos import checks
+from mjlos.core.canyon import CanyonConfig, sample_canyon
 from mjlos.core.geometry import Cylinders, check_outside
 from mjlos.core.jit import njit
 from mjlos.errors import InputError
@@ -192,7 +193,7 @@ class WorldConfig:
             )
 
 
-PRESETS: dict[str, WorldConfig] = {
+PRESETS: dict[str, WorldConfig | CanyonConfig] = {
     "sparse": WorldConfig(n_obstacles=30),
     "dense": WorldConfig(n_obstacles=45),
     # touching and overlapping cylinders: half of them set against another, up to 2 m deep
@@ -210,6 +211,8 @@ PRESETS: dict[str, WorldConfig] = {
         tall_share=0.1,
         tall_height=(50.0, 80.0),
     ),
+    # a serpentine street between walls of 40-90 m towers under a 30 m ceiling (issue 19)
+    "canyon": CanyonConfig(),
 }
 
 
@@ -849,15 +852,17 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
         if preset not in PRESETS:
             raise InputError(f"preset: expected one of {sorted(PRESETS)}, got {preset!r}")
         name, cfg = preset, PRESETS[preset]
-    elif isinstance(preset, WorldConfig):
+    elif isinstance(preset, (WorldConfig, CanyonConfig)):
         name, cfg = "custom", preset
     else:
         raise InputError(f"preset: expected a preset name or a WorldConfig, got {preset!r}")
     if overrides:
-        unknown = sorted(set(overrides) - {f.name for f in fields(WorldConfig)})
+        unknown = sorted(set(overrides) - {f.name for f in fields(cfg)})
         if unknown:
-            raise InputError(f"sample_world: no WorldConfig field {unknown[0]!r}")
+            raise InputError(f"sample_world: no {type(cfg).__name__} field {unknown[0]!r}")
         cfg = replace(cfg, **overrides)
+    if isinstance(cfg, CanyonConfig):
+        return sample_canyon(cfg, seed, name)
     seed = checks.world_seed(seed)
     su, sv, gu, gv = _mission(cfg)
     keep = np.array([su[:2], sv[:2], gu[:2], gv[:2]])

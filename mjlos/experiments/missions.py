@@ -71,8 +71,11 @@ class Mission:
 # visits the cylinders within 60 m of the vehicles (spec §7.11), and its 1.4 km mission takes
 # about 5 200 steps, more than Section 3.3's 4 000.
 PRESET_SETTINGS: dict[str, dict] = {"city": {"local_range": 60.0}}
+PRESET_MISSION = {"canyon": "lead30"}  # a preset's own mission, where it has one (mjlos bound)
 PRESET_MAX_STEPS: dict[str, int] = {"city": 10_000}
-LARGE_PRESETS = ("city",)  # left out where many cheap episodes are wanted (the soak's default)
+# left out where many cheap episodes of every kind are wanted (the soak's default): the city is
+# large, the canyon has its own mission and takes no elevated occluders
+LARGE_PRESETS = ("city", "canyon")
 
 
 def max_steps_of(preset: str | None) -> int:
@@ -88,6 +91,7 @@ MISSIONS: dict[str, Mission] = {
         Mission.from_d_d("fig7", 5.0, 20.0, 5.0, "the paper's Fig. 7: 5 m offset, d_d = 20 m"),
         Mission.from_d_d("fig8", 15.0, 30.0, 15.0, "the paper's Fig. 8: 15 m offset, d_d = 30 m"),
         Mission("overhead", 0.0, 20.0, 5.0, "lead 0: the UAV over the rover, the degenerate case"),
+        Mission("lead30", 30.0, 20.0, 5.0, "30 m ahead at 20 m: a U-turn ahead in the canyon"),
     )
 }
 
