@@ -12,7 +12,8 @@ from mjlos.core.geometry import signed_distance
 from mjlos.core.visibility import link_clear, spots_along
 from mjlos.core.world import sample_world
 from mjlos.errors import InputError
-from mjlos.experiments.bounds import BoundSpec, route_lead, world_bounds
+from mjlos.experiments.bounds import BoundSpec, world_bounds
+from mjlos.experiments.metrics import route_lead
 from mjlos.sim.physics import LOSPhysics
 from mjlos.tools.cli import main
 

@@ -23,6 +23,7 @@ COLUMNS = (
     ("los_fraction_exact", 7, ".4f", "LOS"),
     ("los_fraction_ray", 7, ".4f", "LOSray"),
     ("lead_m_median", 6, ".1f", "lead"),
+    ("route_lead_m_median", 6, ".1f", "lead→"),  # along the route (a canyon's)
     ("stalled", 7, "", "stalled"),
     ("min_clearance_m_uav", 7, ".2f", "clr_u"),
     ("min_clearance_m_ugv", 7, ".2f", "clr_v"),

@@ -17,7 +17,8 @@ import argparse
 from pathlib import Path
 
 from mjlos import checks
-from mjlos.core.world import World
+from mjlos.core.canyon import CanyonConfig
+from mjlos.core.world import PRESETS, World
 from mjlos.errors import InputError
 from mjlos.experiments.runfolder import load_run, run_files
 from mjlos.experiments.scenarios import KINDS, scenario, scenario_noise
@@ -239,6 +240,8 @@ def main(
         if args.fidelity != "rollout"
         else tuple(k for k in ROW if "contact" not in k and "ray" not in k)
     )
+    if isinstance(PRESETS.get(args.preset), CanyonConfig):  # eq. 4's lead crosses its streets
+        keys = tuple("route_lead_m_median" if k == "lead_m_median" else k for k in keys)
     kept = []
 
     def title() -> None:  # printed with the first row: a refused study prints its error alone

@@ -22,7 +22,7 @@ from mjlos.core.visibility import _arc, single_link, spots_along, two_hop
 from mjlos.core.world import World
 from mjlos.errors import InputError
 
-__all__ = ["BoundSpec", "route_lead", "world_bounds"]
+__all__ = ["BoundSpec", "world_bounds"]
 
 
 @dataclass(frozen=True)
@@ -86,23 +86,3 @@ def world_bounds(world: World, spec: BoundSpec | None = None) -> dict:
         both[todo] = found
     return {"single_link": float(single.mean()), "two_hop": float(both.mean()),
             "positions": len(s)}  # fmt: skip
-
-
-def route_lead(world: World, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
-    """The UAV's lead along the route ``(T,)`` [m]: the arc length of its nearest point on the
-    world's centreline less the rover's. In a canyon the lead metric of eq. 4 (the projection on
-    the heading to the goal) says little: the route doubles back."""
-    line = np.asarray(world.meta["centerline"], dtype=float)
-    arc = _arc(line)
-    seg = np.diff(line, axis=0)
-    length2 = np.einsum("ij,ij->i", seg, seg)
-
-    def along(p: np.ndarray) -> np.ndarray:
-        w = p[:, None, :2] - line[None, :-1]
-        t = np.clip(np.einsum("tkj,kj->tk", w, seg) / length2, 0.0, 1.0)
-        q = line[None, :-1] + t[..., None] * seg[None]
-        k = np.argmin(np.hypot(*(p[:, None, :2] - q).transpose(2, 0, 1)), axis=1)
-        rows = np.arange(len(p))
-        return arc[k] + t[rows, k] * np.sqrt(length2[k])
-
-    return along(np.asarray(x_u, dtype=float)) - along(np.asarray(x_v, dtype=float))

@@ -31,6 +31,7 @@ __all__ = [
     "los_recovery",
     "obstacle_sets",
     "path_length",
+    "route_lead",
     "rover_step_collisions",
     "smoothness_deg",
     "stall_windows",
@@ -263,10 +264,42 @@ def episode_metrics(
         "lead_m_median": float(np.median(lead)),
         "lead_m_p10": float(np.percentile(lead, 10)),
         "lead_fraction_half": float(np.mean(lead >= 0.5 * target_lead)),
+        **_route_lead(traj, world, cruise, target_lead),
         "los_recovery_s": los_recovery(traj.t, los, world),
         "stalled": bool(stalls),
         "stall_longest_s": float(max((b - a for a, b in stalls), default=0) * traj.dt),
     }
+
+
+def route_lead(world, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
+    """The UAV's lead along the route ``(T,)`` [m]: the arc length of its nearest point on the
+    world's centreline less the rover's. In a canyon the lead metric of eq. 4 (the projection on
+    the heading to the goal) says little: the route doubles back."""
+    line = np.asarray(world.meta["centerline"], dtype=float)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
+    seg = np.diff(line, axis=0)
+    length2 = np.einsum("ij,ij->i", seg, seg)
+
+    def along(p: np.ndarray) -> np.ndarray:
+        w = p[:, None, :2] - line[None, :-1]
+        t = np.clip(np.einsum("tkj,kj->tk", w, seg) / length2, 0.0, 1.0)
+        q = line[None, :-1] + t[..., None] * seg[None]
+        k = np.argmin(np.hypot(*(p[:, None, :2] - q).transpose(2, 0, 1)), axis=1)
+        rows = np.arange(len(p))
+        return arc[k] + t[rows, k] * np.sqrt(length2[k])
+
+    return along(np.asarray(x_u, dtype=float)) - along(np.asarray(x_v, dtype=float))
+
+
+def _route_lead(traj, world, cruise: np.ndarray, target_lead: float) -> dict:
+    """Where the world has a route centreline (a canyon): the lead along it over the cruise,
+    median, and the share of steps within 10 % of the target (:func:`route_lead`); else None."""
+    if "centerline" not in world.meta:
+        return {"route_lead_m_median": None, "route_lead_fraction": None}
+    lead = route_lead(world, traj.x_u, traj.x_v)
+    lead = lead[cruise] if cruise.any() else lead
+    return {"route_lead_m_median": float(np.median(lead)),
+            "route_lead_fraction": float(np.mean(lead >= 0.9 * target_lead))}  # fmt: skip
 
 
 def command_profile(v: np.ndarray, dt: float) -> dict:
