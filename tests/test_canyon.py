@@ -75,7 +75,8 @@ def test_the_exact_segment_test_agrees_with_mj_ray(canyon):
 
 def test_bounds_of_a_straight_street_and_of_the_serpentine():
     straight = sample_world(CanyonConfig(legs=1), 0)
-    assert world_bounds(straight) == {"single_link": 1.0, "two_hop": 1.0, "positions": 41}
+    assert world_bounds(straight) == {"single_link": 1.0, "two_hop": 1.0,
+                                      "relays": [1.0, 0.0, 0.0, 0.0, 0.0], "positions": 41}  # fmt: skip
     b = world_bounds(sample_world("canyon", 0))
     assert b["single_link"] < 0.85 and b["two_hop"] == 1.0
     assert world_bounds(sample_world("canyon", 0), BoundSpec(lead=15.0))["single_link"] == 1.0
@@ -99,3 +100,14 @@ def test_the_lead_along_the_route_follows_the_serpentine():
     x_v = spots_along(line, s, [0.0], [0.0])[:, 0]
     x_u = spots_along(line, s + 30.0, [2.0], [20.0])[:, 0]  # round the U-turn for the 2nd, 3rd
     assert np.allclose(route_lead(world, x_u, x_v), 30.0, atol=1e-9)
+
+
+def test_the_fewest_relays_by_the_visibility_graph():
+    """Short streets and a long lead: the scout two U-turns ahead needs two relays at some
+    positions; the counts agree with the single-link and two-hop bounds."""
+    world = sample_world(CanyonConfig(leg_length=30.0), 0)
+    b = world_bounds(world, BoundSpec(lead=60.0, relay_range=25.0, step=3.0, relay_step=3.0))
+    relays = np.array(b["relays"])
+    assert relays.sum() == pytest.approx(1.0) and relays[2] > 0.1
+    assert relays[0] == pytest.approx(b["single_link"])
+    assert relays[0] + relays[1] == pytest.approx(b["two_hop"])

@@ -3,8 +3,8 @@
 For rover positions every metre along the route: the share where one scout spot at the target
 lead (across the street, up to the altitude ceiling) sees the rover (the single-link bound), and
 where the rover is seen by such a spot or by one relay within range that sees one (the two-hop
-bound); :mod:`mjlos.experiments.bounds`. Prints a row per seed with ``--verbose``, then the means
-and the worst seeds.
+bound), and the fewest relays a chain needs there; :mod:`mjlos.experiments.bounds`. Prints a
+row per seed with ``--verbose``, then the means and the worst seeds.
 """
 
 from __future__ import annotations
@@ -66,6 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"single-link bound: mean {single.mean():.3f} (seeds from {single.min():.3f} to "
           f"{single.max():.3f})")  # fmt: skip
     print(f"two-hop bound:     mean {both.mean():.4f} (lowest: {worst})")
+    share = np.mean([r["relays"] for r in rows], axis=0)
+    counts = [f"{n} at {v:.1%}" for n, v in enumerate(share[:-1]) if v > 0]
+    more = f", more than {args.spec.max_relays} at {share[-1]:.1%}" if share[-1] > 0 else ""
+    print(f"fewest relays (positions, all seeds): {', '.join(counts)}{more}")
     return 0
 
 

@@ -3,8 +3,7 @@
 Segments are tested exactly (:func:`mjlos.core.geometry.segment_meets`, the closed-form clip of
 the segment to a cylinder's slab): a link is clear when it meets no cylinder. Along a route's
 centreline, :func:`single_link` says for each rover position whether some scout spot a lead
-ahead sees the rover, and :func:`two_hop` whether some relay spot within range sees the rover
-and some scout spot.
+ahead sees the rover, and :func:`relay_hops` how few relays chain the rover to one.
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ import numpy as np
 from mjlos.core.geometry import segment_meets
 from mjlos.core.jit import njit
 
-__all__ = ["link_clear", "single_link", "spots_along", "two_hop"]
+__all__ = ["link_clear", "relay_hops", "single_link", "spots_along"]
 
 
 @njit
@@ -63,20 +62,47 @@ def single_link(rover, scout, tab, out) -> None:
 
 
 @njit
-def two_hop(rover, relay, scout, tab, reach: float, out) -> None:
-    """``out[k]``: whether some relay spot ``relay[k, i]`` within ``reach`` (horizontally) of the
-    rover point ``rover[k]`` sees it and sees some spot ``scout[k, j]``."""
-    for k in range(rover.shape[0]):
-        out[k] = False
-        for i in range(relay.shape[1]):
-            q = relay[k, i]
-            if (q[0] - rover[k, 0]) ** 2 + (q[1] - rover[k, 1]) ** 2 > reach * reach:
-                continue
-            if not link_clear(rover[k], q, tab):
-                continue
-            for j in range(scout.shape[1]):
-                if link_clear(q, scout[k, j], tab):
-                    out[k] = True
-                    break
-            if out[k]:
-                break
+def relay_hops(rover, relay, scout, tab, reach: float, max_relays: int) -> int:
+    """The fewest relays that chain the rover point ``rover`` to one of the ``scout`` spots
+    through the ``relay`` spots (N, 3): a breadth-first search of the visibility graph whose edges
+    are clear links no longer than ``reach`` horizontally (the last hop, to the scout, too);
+    ``max_relays + 1`` when none up to ``max_relays`` does."""
+    for j in range(scout.shape[0]):
+        if link_clear(rover, scout[j], tab):
+            return 0
+    n = relay.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    frontier = np.empty(n, dtype=np.int64)
+    nxt = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):  # the relays the rover sees
+        if _near(rover, relay[i], reach) and link_clear(rover, relay[i], tab):
+            seen[i] = True
+            frontier[m] = i
+            m += 1
+    for hops in range(1, max_relays + 1):
+        for f in range(m):
+            q = relay[frontier[f]]
+            for j in range(scout.shape[0]):
+                if _near(q, scout[j], reach) and link_clear(q, scout[j], tab):
+                    return hops
+        if hops == max_relays:
+            break
+        k = 0
+        for f in range(m):
+            q = relay[frontier[f]]
+            for i in range(n):
+                if not seen[i] and _near(q, relay[i], reach) and link_clear(q, relay[i], tab):
+                    seen[i] = True
+                    nxt[k] = i
+                    k += 1
+        frontier[:k] = nxt[:k]
+        m = k
+        if m == 0:
+            break
+    return max_relays + 1
+
+
+@njit
+def _near(a, b, reach: float) -> bool:
+    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 <= reach * reach

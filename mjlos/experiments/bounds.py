@@ -5,8 +5,12 @@ For rover positions every ``step`` m along the world's route (a canyon's centrel
 
 - the **single-link bound**: the share of positions where some scout spot at the target lead
   along the route (across the street, at any height up to the ceiling) sees the rover;
-- the **two-hop bound**: the share where the rover is seen by such a spot, or by a relay spot
-  within ``relay_range`` of it (in the streets, up to the ceiling) that sees such a spot.
+- the **fewest relays** at each position: a breadth-first search of the visibility graph over
+  relay spots (in the streets, 3 across, at 3 heights up to the ceiling, every ``relay_step``
+  along the route as far as ``max_relays`` hops can reach), whose edges are clear links no
+  longer than ``relay_range`` horizontally, the radio's range per hop
+  (:func:`mjlos.core.visibility.relay_hops`);
+- the **two-hop bound**: the share of positions needing at most one relay.
 
 The rover's point is on the ground (z = 0), as the LOS link is everywhere in mjlos. The spots'
 lateral offsets stay ``clearance`` inside the street's walls.
@@ -18,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjlos.core.visibility import _arc, single_link, spots_along, two_hop
+from mjlos.core.visibility import _arc, relay_hops, single_link, spots_along
 from mjlos.core.world import World
 from mjlos.errors import InputError
 
@@ -36,21 +40,24 @@ class BoundSpec:
     height_spots: int = 4  # from 5 m to the ceiling
     relay_range: float = 40.0  # a relay within this of the rover (horizontally)
     relay_step: float = 2.0  # relay spots this far apart along the route
+    max_relays: int = 3  # the search for the fewest relays gives up beyond this
 
     def __post_init__(self) -> None:
         for name in ("lead", "step", "clearance", "relay_range", "relay_step"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1e4:
                 raise InputError(f"BoundSpec.{name}: expected a number in (0, 10000], got {v!r}")
-        for name in ("lateral_spots", "height_spots"):
+        for name in ("lateral_spots", "height_spots", "max_relays"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 64:
                 raise InputError(f"BoundSpec.{name}: expected an integer in [1, 64], got {v!r}")
 
 
 def world_bounds(world: World, spec: BoundSpec | None = None) -> dict:
-    """``{"single_link", "two_hop", "positions"}`` of ``world`` (a canyon: its ``meta`` holds
-    the centreline, the street's half width and the ceiling); the shares in [0, 1]."""
+    """``{"single_link", "two_hop", "relays", "positions"}`` of ``world`` (a canyon: its
+    ``meta`` holds the centreline, the street's half width and the ceiling): the shares in
+    [0, 1], and ``relays[n]`` the share of positions whose fewest relays is ``n`` (the last
+    entry: more than ``max_relays``)."""
     spec = spec if spec is not None else BoundSpec()
     meta = world.meta
     if "centerline" not in meta or "ceiling" not in meta:
@@ -73,16 +80,15 @@ def world_bounds(world: World, spec: BoundSpec | None = None) -> dict:
     scout = spots_along(line, s + spec.lead, lateral, heights)
     single = np.empty(len(s), dtype=np.bool_)
     single_link(rover, scout, tab, single)
-    both = single.copy()
-    todo = np.flatnonzero(~single)
-    if len(todo):
-        offsets = np.arange(-spec.relay_range, spec.lead + spec.relay_range + 1e-9, spec.relay_step)
-        relay = np.concatenate(
-            [spots_along(line, s[todo] + o, lateral[:: max(1, len(lateral) // 3)], heights[1:])
-             for o in offsets], axis=1)  # fmt: skip
-        found = np.empty(len(todo), dtype=np.bool_)
-        two_hop(np.ascontiguousarray(rover[todo]), np.ascontiguousarray(relay),
-                np.ascontiguousarray(scout[todo]), tab, spec.relay_range, found)  # fmt: skip
-        both[todo] = found
-    return {"single_link": float(single.mean()), "two_hop": float(both.mean()),
-            "positions": len(s)}  # fmt: skip
+    reach = spec.max_relays * spec.relay_range  # no chain of max_relays hops leaves this window
+    offsets = np.arange(np.ceil(-reach / spec.relay_step),
+                        np.floor((spec.lead + reach) / spec.relay_step) + 1) * spec.relay_step  # fmt: skip
+    across = lateral[:: max(1, len(lateral) // 3)]
+    hops = np.zeros(len(s), dtype=np.int64)
+    for k in np.flatnonzero(~single):
+        relay = spots_along(line, s[k] + offsets, across, heights[1:]).reshape(-1, 3)
+        hops[k] = relay_hops(rover[k], np.ascontiguousarray(relay), np.ascontiguousarray(scout[k]),
+                             tab, spec.relay_range, spec.max_relays)  # fmt: skip
+    relays = np.bincount(hops, minlength=spec.max_relays + 2)[: spec.max_relays + 2] / len(s)
+    return {"single_link": float(single.mean()), "two_hop": float(np.mean(hops <= 1)),
+            "relays": relays.tolist(), "positions": len(s)}  # fmt: skip
