@@ -111,3 +111,17 @@ def test_the_fewest_relays_by_the_visibility_graph():
     assert relays.sum() == pytest.approx(1.0) and relays[2] > 0.1
     assert relays[0] == pytest.approx(b["single_link"])
     assert relays[0] + relays[1] == pytest.approx(b["two_hop"])
+
+
+def test_the_canyon_picture_shows_where_a_relay_is_needed(tmp_path):
+    import imageio.v2 as iio
+
+    from mjlos.viz.relay_plot import render
+
+    img = iio.imread(render(0, tmp_path / "canyon.png"))[..., :3].astype(int)
+
+    def share(rgb):
+        return np.mean(np.all(np.abs(img - rgb) <= 12, axis=-1))
+
+    assert share((0x27, 0xAE, 0x60)) > 1e-3  # green: the link holds
+    assert share((0xE6, 0x7E, 0x22)) > 1e-4  # orange: one relay needed

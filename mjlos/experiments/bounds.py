@@ -26,7 +26,7 @@ from mjlos.core.visibility import _arc, relay_hops, single_link, spots_along
 from mjlos.core.world import World
 from mjlos.errors import InputError
 
-__all__ = ["BoundSpec", "world_bounds"]
+__all__ = ["BoundSpec", "position_relays", "world_bounds"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,15 @@ def world_bounds(world: World, spec: BoundSpec | None = None) -> dict:
     [0, 1], and ``relays[n]`` the share of positions whose fewest relays is ``n`` (the last
     entry: more than ``max_relays``)."""
     spec = spec if spec is not None else BoundSpec()
+    _, hops = position_relays(world, spec)
+    relays = np.bincount(hops, minlength=spec.max_relays + 2)[: spec.max_relays + 2] / len(hops)
+    return {"single_link": float(np.mean(hops == 0)), "two_hop": float(np.mean(hops <= 1)),
+            "relays": relays.tolist(), "positions": len(hops)}  # fmt: skip
+
+
+def position_relays(world: World, spec: BoundSpec) -> tuple[np.ndarray, np.ndarray]:
+    """``(rover (P, 3), hops (P,))``: the rover positions along the route and the fewest relays
+    at each (0: the single link holds; ``max_relays + 1``: more than that)."""
     meta = world.meta
     if "centerline" not in meta or "ceiling" not in meta:
         raise InputError(
@@ -89,6 +98,4 @@ def world_bounds(world: World, spec: BoundSpec | None = None) -> dict:
         relay = spots_along(line, s[k] + offsets, across, heights[1:]).reshape(-1, 3)
         hops[k] = relay_hops(rover[k], np.ascontiguousarray(relay), np.ascontiguousarray(scout[k]),
                              tab, spec.relay_range, spec.max_relays)  # fmt: skip
-    relays = np.bincount(hops, minlength=spec.max_relays + 2)[: spec.max_relays + 2] / len(s)
-    return {"single_link": float(single.mean()), "two_hop": float(np.mean(hops <= 1)),
-            "relays": relays.tolist(), "positions": len(s)}  # fmt: skip
+    return rover, hops
