@@ -10,7 +10,7 @@ from mjlos import checks
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, Mission, get_mission, max_steps_of
+from mjlos.experiments.missions import MISSIONS, PRESET_MISSION, Mission, get_mission, max_steps_of
 from mjlos.experiments.study import parse_seeds
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -58,8 +58,9 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--method", choices=tuple(METHODS), default="proposed")
     p.add_argument(
-        "--mission", choices=tuple(MISSIONS), default="forward",
-        help="lead, altitude and UAV start (default forward: 10 m ahead at 20 m)",
+        "--mission", choices=tuple(MISSIONS),
+        help="lead, altitude and UAV start (default forward: 10 m ahead at 20 m; the canyon's "
+        "lead30)",
     )  # fmt: skip
     p.add_argument(
         "--lead", type=float, help="target horizontal lead [m] (overrides the mission's)"
@@ -75,8 +76,9 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
 
 
 def mission_of(args) -> Mission:
-    """The ``--mission``, with ``--lead`` and ``--altitude`` applied."""
-    m = get_mission(args.mission)
+    """The ``--mission`` (default: the preset's own, else ``forward``), with ``--lead`` and
+    ``--altitude`` applied."""
+    m = get_mission(args.mission or PRESET_MISSION.get(args.preset, "forward"))
     changes = {k: getattr(args, k) for k in ("lead", "altitude") if getattr(args, k) is not None}
     if changes:
         m = dataclasses.replace(m, name=f"{m.name}*", **changes)

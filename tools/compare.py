@@ -32,7 +32,7 @@ from mjlos.errors import InputError
 from mjlos.experiments.backends import BACKENDS, check_backend
 from mjlos.experiments.compare import Sweep, run_sweep, seed_span, summary_markdown
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, get_mission, max_steps_of
+from mjlos.experiments.missions import MISSIONS, PRESET_MISSION, get_mission, max_steps_of
 from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.study import FIDELITIES
 from mjlos.tools.common import ascii_int, parse_seeds
@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default="proposed,paper",
                    help=f"comma list of {', '.join(METHODS)} (default proposed,paper)")  # fmt: skip
     p.add_argument(
-        "--mission", choices=tuple(MISSIONS), default="forward", help="(default forward)"
+        "--mission", choices=tuple(MISSIONS), help="(default forward; the canyon's lead30)"
     )
     p.add_argument("--kind", choices=KINDS, default="plain", help="scenario kind (default plain)")
     p.add_argument("--fidelity", choices=FIDELITIES, default="rollout", help="(default rollout)")
@@ -82,6 +82,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
             f"{len(methods)} methods; split the sweep (the journal keeps adding to one --out)"
         )
     check_backend(args.backend, args.jobs, args.address)
+    args.mission = args.mission or PRESET_MISSION.get(args.preset, "forward")
     args.sweep = Sweep(preset=args.preset, seeds=tuple(seeds), methods=methods,
                        mission=get_mission(args.mission), fidelity=args.fidelity,
                        max_steps=args.max_steps if args.max_steps is not None else
