@@ -11,12 +11,16 @@ drawn uniformly from one seeded stream.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjlos import checks
 from mjlos.core.geometry import Cylinders
 from mjlos.errors import InputError
+
+if TYPE_CHECKING:
+    from mjlos.core.world import World
 
 __all__ = ["CanyonConfig", "centerline", "sample_canyon"]
 
@@ -166,7 +170,7 @@ def _wall(a: np.ndarray, b: np.ndarray, cfg: CanyonConfig, rng, placed: _Towers)
     placed.add(a + s_end * u, r_end)
 
 
-def sample_canyon(cfg: CanyonConfig, seed: int = 0, preset: str = "canyon"):
+def sample_canyon(cfg: CanyonConfig, seed: int = 0, preset: str = "canyon") -> World:
     """The canyon world of ``seed``: the towers of every wall, placed along its axis one after
     another, ``wall_gap`` apart, closed at both ends (:func:`_wall`). ``world.meta`` holds the
     config, the ceiling and the centreline."""
