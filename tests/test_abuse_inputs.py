@@ -22,7 +22,7 @@ from mjlos.core.geometry import CX, CY, Cylinders, R
 from mjlos.core.route import MAX_CELLS, MAX_WORK, _cells, _work, grid_step, plan_route
 from mjlos.core.world import MAX_OBSTACLES, PRESETS, World, sample_world
 from mjlos.errors import InputError
-from mjlos.experiments.missions import LARGE_PRESETS
+from mjlos.experiments.missions import needs
 from mjlos.experiments.study import RunOptions, parse_seeds, run
 from mjlos.tools.cli import main
 from tests.helpers import one_line_error
@@ -77,7 +77,7 @@ def _route_window(world: World, border: float = 20.0) -> np.ndarray:
     return np.array([xs.min() - border, xs.max() + border, ys.min() - border, ys.max() + border])
 
 
-@pytest.mark.parametrize("preset", sorted(set(PRESETS) - set(LARGE_PRESETS)))
+@pytest.mark.parametrize("preset", sorted(p for p in PRESETS if not needs(p).own))
 def test_the_presets_plan_on_the_grid_they_ask_for(preset):
     """The budgets never bite in the 100 m presets' worlds, so their routes are bitwise today's: the
     rover's route window, and the largest UAV detour window (the whole workspace grown by the

@@ -116,9 +116,9 @@ def test_the_fewest_relays_by_the_visibility_graph():
 def test_the_canyon_picture_shows_where_a_relay_is_needed(tmp_path):
     import imageio.v2 as iio
 
-    from mjlos.viz.relay_plot import render
+    from mjlos.viz.docs_images import canyon_picture
 
-    img = iio.imread(render(0, tmp_path / "canyon.png"))[..., :3].astype(int)
+    img = iio.imread(canyon_picture(0, tmp_path / "canyon.png"))[..., :3].astype(int)
 
     def share(rgb):
         return np.mean(np.all(np.abs(img - rgb) <= 12, axis=-1))

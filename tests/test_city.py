@@ -7,7 +7,7 @@ The 20-seed versions are ``mjlos run --preset city --seeds 0-19`` (MuJoCo kinema
 import numpy as np
 import pytest
 
-from mjlos.experiments.missions import get_mission, max_steps_of
+from mjlos.experiments.missions import get_mission, needs
 from mjlos.experiments.study import Job, RunOptions, run_jobs
 
 pytestmark = pytest.mark.slow
@@ -16,7 +16,7 @@ pytestmark = pytest.mark.slow
 def _rows(fidelity: str, seeds) -> list[dict]:
     m = get_mission("forward")
     opts = RunOptions(fidelity=fidelity, config=m.config(preset="city"),
-                      max_steps=max_steps_of("city"))  # fmt: skip
+                      max_steps=needs("city").max_steps)  # fmt: skip
     assert opts.config.local_range == 60.0  # the preset's step visits the towers nearby
     return run_jobs([Job("city", s, m, opts) for s in seeds], n_jobs=2)
 

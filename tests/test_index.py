@@ -127,5 +127,5 @@ def test_the_scale_benchmark_measures_both_steps_side_by_side():
     assert all(r["sample_ms"] > 0 and r["step_us"] > 0 and r["local_step_us"] > 0 for r in rows)
     assert rows[0]["cylinders_visited"] <= 45 and rows[1]["cylinders_visited"] < 720
     floor = task_floor(steps=30, repeat=1)
-    assert floor["steps"] == 30 and floor["substeps"] == 5 and floor["floor_us"] > 0
-    assert floor["ratio"] == floor["task_us"] / floor["floor_us"]
+    assert floor["steps"] == 30 and floor["substeps"] == 5  # the task's own control period
+    assert floor["task_us"] > 0 and floor["floor_us"] > 0

@@ -18,7 +18,7 @@ from mjlos.core.canyon import CanyonConfig
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.bounds import BoundSpec, world_bounds
-from mjlos.experiments.missions import PRESET_MISSION, get_mission
+from mjlos.experiments.missions import get_mission, needs
 from mjlos.experiments.study import parse_seeds
 
 _CANYONS = sorted(p for p, c in PRESETS.items() if isinstance(c, CanyonConfig))
@@ -38,14 +38,14 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     args.seed_list = list(parse_seeds(args.seeds))
     if not args.seed_list:
         raise InputError("--seeds: expected at least one seed")
-    lead = args.lead if args.lead is not None else get_mission(PRESET_MISSION[args.preset]).lead
+    lead = args.lead if args.lead is not None else get_mission(needs(args.preset).mission).lead
     args.spec = BoundSpec(lead=lead, relay_range=args.relay_range)
     return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
-    mission = get_mission(PRESET_MISSION[args.preset])
+    mission = get_mission(needs(args.preset).mission)
     rows = []
     for s in args.seed_list:
         world = mission.world(args.preset, s)

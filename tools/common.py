@@ -10,7 +10,7 @@ from mjlos import checks
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, PRESET_MISSION, Mission, get_mission, max_steps_of
+from mjlos.experiments.missions import MISSIONS, Mission, get_mission, needs
 from mjlos.experiments.study import parse_seeds
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.
@@ -78,7 +78,7 @@ def add_episode_args(p: argparse.ArgumentParser) -> None:
 def mission_of(args) -> Mission:
     """The ``--mission`` (default: the preset's own, else ``forward``), with ``--lead`` and
     ``--altitude`` applied."""
-    m = get_mission(args.mission or PRESET_MISSION.get(args.preset, "forward"))
+    m = get_mission(args.mission or needs(args.preset).mission)
     changes = {k: getattr(args, k) for k in ("lead", "altitude") if getattr(args, k) is not None}
     if changes:
         m = dataclasses.replace(m, name=f"{m.name}*", **changes)
@@ -103,7 +103,7 @@ def check_episode_args(args) -> None:
     if args.seed is not None:
         args.seed = checks.world_seed(int_option(args.seed, "--seed"), "--seed")
     if args.max_steps is None:
-        args.max_steps = max_steps_of(args.preset or "dense")
+        args.max_steps = needs(args.preset).max_steps
     args.max_steps = checks.max_steps(int_option(args.max_steps, "--max-steps"), "--max-steps")
     args.preset = args.preset or "dense"
     args.seed = 0 if args.seed is None else args.seed

@@ -32,7 +32,7 @@ from mjlos.errors import InputError
 from mjlos.experiments.backends import BACKENDS, check_backend
 from mjlos.experiments.compare import Sweep, run_sweep, seed_span, summary_markdown
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, PRESET_MISSION, get_mission, max_steps_of
+from mjlos.experiments.missions import MISSIONS, get_mission, needs
 from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.study import FIDELITIES
 from mjlos.tools.common import ascii_int, parse_seeds
@@ -82,11 +82,11 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
             f"{len(methods)} methods; split the sweep (the journal keeps adding to one --out)"
         )
     check_backend(args.backend, args.jobs, args.address)
-    args.mission = args.mission or PRESET_MISSION.get(args.preset, "forward")
+    args.mission = args.mission or needs(args.preset).mission
     args.sweep = Sweep(preset=args.preset, seeds=tuple(seeds), methods=methods,
                        mission=get_mission(args.mission), fidelity=args.fidelity,
                        max_steps=args.max_steps if args.max_steps is not None else
-                       max_steps_of(args.preset), kind=args.kind)  # fmt: skip
+                       needs(args.preset).max_steps, kind=args.kind)  # fmt: skip
     kind = "" if args.kind == "plain" else f"_{args.kind}"
     args.out = args.out or f"runs/compare_{args.preset}{kind}_{args.mission}_{args.fidelity}"
     return args

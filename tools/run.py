@@ -17,8 +17,7 @@ import argparse
 from pathlib import Path
 
 from mjlos import checks
-from mjlos.core.canyon import CanyonConfig
-from mjlos.core.world import PRESETS, World
+from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.experiments.runfolder import load_run, run_files
 from mjlos.experiments.scenarios import KINDS, scenario, scenario_noise
@@ -240,11 +239,12 @@ def main(
         if args.fidelity != "rollout"
         else tuple(k for k in ROW if "contact" not in k and "ray" not in k)
     )
-    if isinstance(PRESETS.get(args.preset), CanyonConfig):  # eq. 4's lead crosses its streets
-        keys = tuple("route_lead_m_median" if k == "lead_m_median" else k for k in keys)
     kept = []
 
-    def title() -> None:  # printed with the first row: a refused study prints its error alone
+    def title(first: dict) -> None:  # printed with the first row: a refused study prints alone
+        nonlocal keys
+        if first.get("route_lead_m_median") is not None:  # a route that doubles back (a canyon)
+            keys = tuple("route_lead_m_median" if k == "lead_m_median" else k for k in keys)
         print(
             f"{args.method} on {args.preset}, seeds {args.seeds}, {args.fidelity}, {_mission_line(mission)}"
         )
@@ -253,7 +253,7 @@ def main(
     def on_row(r: dict, reused: bool) -> None:
         if not args.json:
             if not kept:
-                title()
+                title(r)
             print(row(r, keys) + ("  (kept)" if reused else ""), flush=True)
         kept.append(reused)
 

@@ -21,7 +21,7 @@ from mjlos import checks
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.journal import Journal
-from mjlos.experiments.missions import LARGE_PRESETS, MISSIONS
+from mjlos.experiments.missions import MISSIONS, needs
 from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.soak import drawn_jobs, grid_jobs, summary, world_sampling
 from mjlos.experiments.study import RunOptions, parse_seeds, run_jobs
@@ -39,7 +39,7 @@ def world_sweep(n: int, presets) -> list[str]:
             for w in world_sampling(n, presets)]  # fmt: skip
 
 
-_SMALL = tuple(p for p in sorted(PRESETS) if p not in LARGE_PRESETS)
+_SMALL = tuple(p for p in sorted(PRESETS) if not needs(p).own)
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:

@@ -173,7 +173,7 @@ def _wall(a: np.ndarray, b: np.ndarray, cfg: CanyonConfig, rng, placed: _Towers)
 def sample_canyon(cfg: CanyonConfig, seed: int = 0, preset: str = "canyon") -> World:
     """The canyon world of ``seed``: the towers of every wall, placed along its axis one after
     another, ``wall_gap`` apart, closed at both ends (:func:`_wall`). ``world.meta`` holds the
-    config, the ceiling and the centreline."""
+    config (the ceiling, the street's half width) and the centreline."""
     from mjlos.core.world import World  # world.py dispatches here: import it late
 
     seed = checks.world_seed(seed)
@@ -193,6 +193,6 @@ def sample_canyon(cfg: CanyonConfig, seed: int = 0, preset: str = "canyon") -> W
     p = cfg.pitch
     bounds = (-p - 5.0, cfg.leg_length + p + 5.0, -p - 5.0, cfg.legs * p + 5.0, 0.0,
               2.0 * max(cfg.h_max, cfg.altitude))  # fmt: skip
-    meta = {"config": asdict(cfg), "ceiling": cfg.ceiling, "centerline": line.tolist()}
+    meta = {"config": asdict(cfg), "centerline": line.tolist()}
     return World(obstacles, start_u, start_v, goal_u, goal_v, bounds, preset=preset,
                  seed=int(seed), meta=meta)  # fmt: skip

@@ -13,7 +13,7 @@ import numpy as np
 from mjlos.core.geometry import segment_meets
 from mjlos.core.jit import njit
 
-__all__ = ["link_clear", "relay_hops", "single_link", "spots_along"]
+__all__ = ["arc_lengths", "link_clear", "relay_hops", "single_link", "spots_along"]
 
 
 @njit
@@ -25,15 +25,16 @@ def link_clear(a, b, tab) -> bool:
     return True
 
 
-def _arc(line: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
+def arc_lengths(line: np.ndarray) -> np.ndarray:
+    """The arc length at each vertex of the polyline ``line`` (K, ≥ 2) [m], 0 at the first."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line[:, :2], axis=0).T))])
 
 
 def spots_along(line: np.ndarray, s: np.ndarray, lateral, heights) -> np.ndarray:
     """``(len(s), len(lateral) · len(heights), 3)``: for each arc length ``s`` along the
     polyline ``line`` (K, 2) (clamped to its ends), the points offset ``lateral`` m to the left
     of its direction there, at each of ``heights``."""
-    arc = _arc(line)
+    arc = arc_lengths(line)
     s = np.clip(np.asarray(s, dtype=float), 0.0, arc[-1])
     k = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(line) - 2)
     d = line[k + 1] - line[k]

@@ -859,7 +859,10 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
     if overrides:
         unknown = sorted(set(overrides) - {f.name for f in fields(cfg)})
         if unknown:
-            raise InputError(f"sample_world: no {type(cfg).__name__} field {unknown[0]!r}")
+            raise InputError(
+                f"sample_world: the {name} preset's {type(cfg).__name__} has no field "
+                f"{unknown[0]!r} (a scenario kind or option it does not take)"
+            )
         cfg = replace(cfg, **overrides)
     if isinstance(cfg, CanyonConfig):
         return sample_canyon(cfg, seed, name)

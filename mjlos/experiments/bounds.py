@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjlos.core.visibility import _arc, relay_hops, single_link, spots_along
+from mjlos.core.visibility import arc_lengths, relay_hops, single_link, spots_along
 from mjlos.core.world import World
 from mjlos.errors import InputError
 
@@ -69,13 +69,13 @@ def position_relays(world: World, spec: BoundSpec) -> tuple[np.ndarray, np.ndarr
     """``(rover (P, 3), hops (P,))``: the rover positions along the route and the fewest relays
     at each (0: the single link holds; ``max_relays + 1``: more than that)."""
     meta = world.meta
-    if "centerline" not in meta or "ceiling" not in meta:
+    if "centerline" not in meta or "ceiling" not in meta.get("config", {}):
         raise InputError(
             f"world {world.preset!r}: no route centreline and ceiling in its meta (a canyon "
             "world has them: --preset canyon)"
         )
     line = np.asarray(meta["centerline"], dtype=float)
-    ceiling = float(meta["ceiling"])
+    ceiling = float(meta["config"]["ceiling"])
     half = float(meta["config"]["half_width"]) - spec.clearance
     if half < 0:
         raise InputError(
@@ -84,7 +84,7 @@ def position_relays(world: World, spec: BoundSpec) -> tuple[np.ndarray, np.ndarr
     lateral = np.linspace(-half, half, spec.lateral_spots) if spec.lateral_spots > 1 else [0.0]
     heights = np.linspace(5.0, ceiling, spec.height_spots) if spec.height_spots > 1 else [ceiling]
     tab = np.ascontiguousarray(world.obstacles.table())
-    s = np.arange(0.0, _arc(line)[-1] + 1e-9, spec.step)
+    s = np.arange(0.0, arc_lengths(line)[-1] + 1e-9, spec.step)
     rover = spots_along(line, s, [0.0], [0.0])[:, 0, :]
     scout = spots_along(line, s + spec.lead, lateral, heights)
     single = np.empty(len(s), dtype=np.bool_)

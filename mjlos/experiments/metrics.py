@@ -17,6 +17,7 @@ from mjlos.core.geometry import (
     segment_intersects,
     signed_distance,
 )
+from mjlos.core.visibility import arc_lengths
 
 __all__ = [
     "STALL_SECONDS",
@@ -276,7 +277,7 @@ def route_lead(world, x_u: np.ndarray, x_v: np.ndarray) -> np.ndarray:
     world's centreline less the rover's. In a canyon the lead metric of eq. 4 (the projection on
     the heading to the goal) says little: the route doubles back."""
     line = np.asarray(world.meta["centerline"], dtype=float)
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
+    arc = arc_lengths(line)
     seg = np.diff(line, axis=0)
     length2 = np.einsum("ij,ij->i", seg, seg)
 

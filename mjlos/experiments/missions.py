@@ -20,11 +20,11 @@ from mjlos.errors import InputError
 
 __all__ = [
     "MISSIONS",
-    "PRESET_MAX_STEPS",
-    "PRESET_SETTINGS",
+    "PRESET_NEEDS",
     "Mission",
+    "PresetNeeds",
     "get_mission",
-    "max_steps_of",
+    "needs",
 ]
 
 
@@ -50,10 +50,10 @@ class Mission:
     def config(
         self, base: ControllerConfig | None = None, preset: str | None = None
     ) -> ControllerConfig:
-        """``base`` (default: the proposed controller's, with the :data:`PRESET_SETTINGS` of
-        ``preset``) with this mission's lead and altitude."""
+        """``base`` (default: the proposed controller's, with the settings ``preset``
+        :func:`needs`) with this mission's lead and altitude."""
         if base is None:
-            base = ControllerConfig(**PRESET_SETTINGS.get(preset, {}))
+            base = ControllerConfig(**needs(preset).settings)
         return dataclasses.replace(base, lead=self.lead, altitude=self.altitude)
 
     def world(self, preset: str, seed: int, **overrides) -> World:
@@ -67,20 +67,32 @@ class Mission:
         )
 
 
-# What a preset needs of the controller and the episode beyond the defaults: the city's step
-# visits the cylinders within 60 m of the vehicles (spec §7.11), and its 1.4 km mission takes
-# about 5 200 steps, more than Section 3.3's 4 000.
-PRESET_SETTINGS: dict[str, dict] = {"city": {"local_range": 60.0}}
-PRESET_MISSION = {"canyon": "lead30"}  # a preset's own mission, where it has one (mjlos bound)
-PRESET_MAX_STEPS: dict[str, int] = {"city": 10_000}
-# left out where many cheap episodes of every kind are wanted (the soak's default): the city is
-# large, the canyon has its own mission and takes no elevated occluders
-LARGE_PRESETS = ("city", "canyon")
+@dataclass(frozen=True)
+class PresetNeeds:
+    """What a preset needs beyond the defaults: controller ``settings``, an episode limit, its
+    own default mission, and whether the soak leaves it out of its default presets (``own``)."""
+
+    settings: dict = dataclasses.field(default_factory=dict)
+    max_steps: int = 4000  # Section 3.3
+    mission: str = "forward"
+    own: bool = False
 
 
-def max_steps_of(preset: str | None) -> int:
-    """The episode limit of ``preset``: Section 3.3's 4 000, or its :data:`PRESET_MAX_STEPS`."""
-    return PRESET_MAX_STEPS.get(preset, 4000)
+# The city's step visits the cylinders within 60 m of the vehicles (spec §7.11) and its 1.4 km
+# mission takes about 5 200 steps; the canyon's problem is posed for a 30 m lead and takes no
+# elevated occluders.
+PRESET_NEEDS: dict[str, PresetNeeds] = {
+    "city": PresetNeeds(settings={"local_range": 60.0}, max_steps=10_000, own=True),
+    "canyon": PresetNeeds(mission="lead30", own=True),
+}
+
+
+def needs(preset: str | None) -> PresetNeeds:
+    """The :class:`PresetNeeds` of ``preset`` (the defaults for any other, or None)."""
+    return PRESET_NEEDS.get(preset, _DEFAULT_NEEDS)
+
+
+_DEFAULT_NEEDS = PresetNeeds()
 
 
 MISSIONS: dict[str, Mission] = {

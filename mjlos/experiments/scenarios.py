@@ -22,9 +22,8 @@ import math
 import numpy as np
 
 from mjlos import checks
-from mjlos.core.canyon import CanyonConfig
 from mjlos.core.geometry import Cylinders, signed_distance
-from mjlos.core.world import PARK, PRESETS, Motion, World
+from mjlos.core.world import PARK, Motion, World
 from mjlos.errors import InputError
 from mjlos.experiments.missions import Mission
 
@@ -79,11 +78,6 @@ def scenario(kind: str, preset: str, seed: int, mission: Mission) -> tuple[World
     noise (std per axis, m). The same arguments always give the same world."""
     _check(kind)
     if kind == "elevated_occluders":
-        if isinstance(PRESETS.get(preset), CanyonConfig):
-            raise InputError(
-                f"--kind elevated_occluders: the {preset} preset's walls leave no room for them; "
-                "use another --kind or another --preset"
-            )
         return _tag(mission.world(preset, seed, n_elevated=N_ELEVATED), kind), 0.0
     world = mission.world(preset, seed)
     if kind == "plain":

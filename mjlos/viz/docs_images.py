@@ -13,19 +13,26 @@ writes:
 - ``viz_web.png``: Rerun's web viewer (``mjlos view --web``, headless Chromium) on the paper's
   Fig. 8 set-up with a sudden occluder (dense seed 0), at the moment the link is back;
   ``viz_frame_occluder.png``: the same moment in the follow camera. Skipped, with a line, where
-  Chromium or playwright is missing.
+  Chromium or playwright is missing;
+- ``scale.png``: the cost against the world's size, from ``docs/data/scale.json``
+  (:func:`scale_picture`);
+- ``canyon.png``: canyon seed 0 and where a relay is needed (:func:`canyon_picture`).
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import tempfile
 from pathlib import Path
 
 import imageio.v2 as iio
 import numpy as np
+from matplotlib.figure import Figure
 
 from mjlos.core.config import ControllerConfig
+from mjlos.experiments.bounds import BoundSpec, position_relays
+from mjlos.experiments.episode import rollout
 from mjlos.experiments.missions import MISSIONS
 from mjlos.experiments.runfolder import load_run
 from mjlos.experiments.scenarios import scenario
@@ -83,8 +90,73 @@ def main(argv: list[str] | None = None) -> int:
             figures.topview(w_clutter, c.arrays, title=title), out / "viz_clutter.png"
         )
         _web_pictures(tmp, out)
+    data = Path(__file__).resolve().parents[2] / "docs" / "data" / "scale.json"
+    scale_picture(json.loads(data.read_text(encoding="utf-8")), out / "scale.png")
+    canyon_picture(0, out / "canyon.png")
     print(f"wrote the docs' pictures to {out}")
     return 0
+
+
+_STYLE = {
+    "before": ("before (29905e4): every cylinder", "#c0392b", "o"),
+    "after": ("after: every cylinder (exact)", "#2471a3", "s"),
+    "local": ("after: local_range 60 m", "#229954", "^"),
+}
+
+
+_SAMPLE_NOTE = {"local": " (mjlos bench --scale)"}
+
+
+def scale_picture(data: dict, path: str | Path) -> Path:
+    """``scale.png`` (docs/scale.md): the step's median and ``sample_world``'s time against N, on
+    log axes, from the curves measured into ``docs/data/scale.json`` (``"before"`` and
+    ``"after"``: ``python tools/scale_curve.py`` on each checkout; ``"local"``: the rows of
+    ``mjlos bench --scale --json``)."""
+    fig = Figure(figsize=(10.0, 4.0), dpi=110)
+    ax_step, ax_sample = fig.subplots(1, 2)
+    for key, (label, colour, marker) in _STYLE.items():
+        rows = data.get(key) or []
+        field = "local_step_us" if key == "local" else "step_us"
+        steps = [(r["n"], r[field]) for r in rows if r.get(field) is not None]
+        if steps:
+            ax_step.plot(*zip(*steps), marker=marker, color=colour, label=label)
+        if rows:
+            ax_sample.plot([r["n"] for r in rows], [r["sample_ms"] for r in rows], marker=marker,
+                           color=colour, label=label.split(":")[0] + _SAMPLE_NOTE.get(key, ""))  # fmt: skip
+    ax_step.set(xscale="log", yscale="log", xlabel="cylinders N (the dense density)",
+                ylabel="Controller.step median [µs]", title="a control step")  # fmt: skip
+    ax_sample.set(xscale="log", yscale="log", xlabel="cylinders N",
+                  ylabel="sample_world [ms]", title="drawing the world")  # fmt: skip
+    for ax, where in ((ax_step, "upper left"), (ax_sample, "upper left")):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc=where)
+    fig.suptitle(data.get("machine", ""), fontsize=7)
+    fig.tight_layout()
+    return figures.save_figure(fig, path, dpi=110)
+
+
+_HOPS = {0: ("#27ae60", "the link holds"), 1: ("#e67e22", "one relay needed"),
+         2: ("#c0392b", "two relays")}  # fmt: skip
+
+
+def canyon_picture(seed: int, path: str | Path) -> Path:
+    """``canyon.png`` (docs/relay.md): canyon ``seed`` from above (:func:`figures.topview` of the
+    single-link controller's rollout, ``lead30``), the rover positions along the route coloured
+    by the fewest relays the 30 m lead needs there (:func:`position_relays`)."""
+    mission = MISSIONS["lead30"]
+    world = mission.world("canyon", seed)
+    rover, hops = position_relays(world, BoundSpec(lead=mission.lead))
+    tr = rollout(world, mission.config())
+    fig = figures.topview(world, {"t": tr.t, "x_u": tr.x_u, "x_v": tr.x_v}, n_turns=0, los_every=0,
+                          title=f"canyon seed {seed}: towers 40–90 m, ceiling 30 m, scout lead 30 m")  # fmt: skip
+    ax = fig.axes[0]
+    for n, (colour, label) in _HOPS.items():
+        at = hops == n
+        if at.any():
+            ax.scatter(rover[at, 0], rover[at, 1], s=6, color=colour, zorder=5,
+                       label=f"rover here: {label}")  # fmt: skip
+    ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
+    return figures.save_figure(fig, path, dpi=110)
 
 
 def _web_pictures(tmp: Path, out: Path) -> None:
