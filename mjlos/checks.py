@@ -91,6 +91,11 @@ def max_steps(value, field: str = "max_steps") -> int:
     return integer(value, field, 1, MAX_STEPS)
 
 
+def distance(value, field: str, limit: float = 1e3) -> float:
+    """A distance [m]: a number in [0, ``limit``]."""
+    return _real(value, field, lambda x: 0.0 <= x <= limit, f"a distance in [0, {limit:g}] m")
+
+
 def goal_tol(value, field: str = "goal_tol") -> float:
     """How near both goals counts as reached [m]: a number in (0, :data:`MAX_GOAL_TOL`)."""
     return _real(

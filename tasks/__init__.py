@@ -1,16 +1,20 @@
 """dm_control tasks of mjlos, in the style of ``dm_control.suite``.
 
-``load(name, seed=None, **overrides) -> dm_env.Environment``; ``ALL_TASKS`` lists the single-link
-reconnaissance tasks, ``RELAY_TASKS`` the relay chain's (``relay_canyon_*``, :mod:`mjlos.tasks.relay`:
-``relays=K`` UAVs between the rover and the scout, 1 by default), and ``SUITE.tagged(tag)`` filters
-them (tags: the preset, the fidelity, ``relay``). ``seed`` selects the world
-(``sample_world(preset, seed)``, default 0) and seeds the task's random state. With
-``new_world_per_episode=True`` every reset draws the preset's world for a seed taken from that
-random state instead (so a seeded reset selects the world).
+``load(name, seed=None, **overrides) -> dm_env.Environment``. The tasks are the entries of
+:data:`mjlos.tasks.registry.REGISTRY` (preset × mission × scenario kind × fidelity, the levels,
+the relay chain): ``ALL_TASKS`` lists the single-link reconnaissance tasks, ``BASE_TASKS`` the
+four original ones (sparse and dense, ``forward``, plain), ``LEVEL_TASKS`` the levels,
+``RELAY_TASKS`` the relay chain's (``relay_canyon_*``, :mod:`mjlos.tasks.relay`: ``relays=K``
+UAVs between the rover and the scout, 1 by default), and ``SUITE.tagged(tag)`` filters them
+(tags: the preset, the mission, the kind, the fidelity, ``level<n>``, ``relay``). ``seed``
+selects the world (the entry's world ``seed``, default 0) and seeds the task's random state.
+With ``new_world_per_episode=True`` every reset draws a world of the entry for a seed taken from
+that random state instead (so a seeded reset selects the world).
 """
 
 from __future__ import annotations
 
+import difflib
 import functools
 import inspect
 from collections.abc import Callable
@@ -23,11 +27,14 @@ from mjlos.core.world import World, sample_world
 from mjlos.errors import InputError
 from mjlos.sim.physics import LOSPhysics
 from mjlos.tasks.environment import Environment
-from mjlos.tasks.reconnaissance import Reconnaissance
+from mjlos.tasks.reconnaissance import MIN_SEPARATION, Reconnaissance
+from mjlos.tasks.registry import LEVELS, REGISTRY
 from mjlos.tasks.relay import Relay
 
 __all__ = [
     "ALL_TASKS",
+    "BASE_TASKS",
+    "LEVEL_TASKS",
     "RELAY_TASKS",
     "SUITE",
     "Environment",
@@ -65,19 +72,30 @@ def make_environment(
     world_sampler: Callable[[int], World] | None = None,
     auto_reset: bool = True,
     normalize_actions: bool = False,
+    drive_scene: bool = False,
+    position_noise: float = 0.0,
+    min_separation: float = MIN_SEPARATION,
+    camera: str | None = None,
+    camera_size: int = 64,
 ) -> Environment:
     """The reconnaissance task on ``world`` as a ``dm_env.Environment`` (Δt = ``config.dt``):
     exactly ``max_steps`` steps per episode; ``world_sampler(seed) -> World`` draws a new world
     per episode; ``auto_reset=False`` refuses a step after the episode's end (see
     :mod:`mjlos.tasks.environment`). Actions are velocity commands limited to the speeds
     ``config.v_max_u`` / ``v_max_v``; ``normalize_actions=True`` takes them in ``[-1, 1]`` per
-    axis instead (see :class:`~mjlos.tasks.reconnaissance.Reconnaissance`)."""
+    axis instead (see :class:`~mjlos.tasks.reconnaissance.Reconnaissance`). ``drive_scene=True``
+    moves the world's appearing and moving obstacles inside the task (the registry's tasks;
+    :func:`mjlos.experiments.episode.run_episode` drives them itself); ``position_noise`` is
+    the std per axis [m] of the noise on the observed positions; ``min_separation`` [m] the
+    UAV–rover distance below which a step costs (``separation``); ``camera`` (one of
+    :data:`~mjlos.tasks.reconnaissance.CAMERAS`) adds the observation ``pixels``, that camera's
+    ``camera_size``² RGB image of the scene (no task overlay)."""
     max_steps = _checked(world, fidelity, config, max_steps)
     cfg = config if config is not None else ControllerConfig()
     world.validate(0.0)
-    task = Reconnaissance(
-        world, cfg, goal_tol, stop_on_collision, k_nearest, random, world_sampler, normalize_actions
-    )
+    task = Reconnaissance(world, cfg, goal_tol, stop_on_collision, k_nearest, random,
+                          world_sampler, normalize_actions, drive_scene, position_noise,
+                          min_separation, camera, camera_size)  # fmt: skip
     physics = LOSPhysics.from_world(world, fidelity)
     return Environment(physics, task, max_steps, cfg.dt, auto_reset)
 
@@ -85,7 +103,9 @@ def make_environment(
 _OPTIONS = tuple(p for p in inspect.signature(make_environment).parameters if p != "fidelity")
 
 
-def _factory(preset: str, fidelity: str, seed: int | None = None, **overrides) -> Environment:
+def _factory(entry, seed: int | None = None, **overrides) -> Environment:
+    """Registry entry ``entry``'s environment: world ``seed`` (default 0) of its preset,
+    mission and scenario kind; ``overrides`` replace its :func:`make_environment` keywords."""
     unknown = sorted(set(overrides) - {*_OPTIONS, "new_world_per_episode"})
     if unknown:
         raise InputError(
@@ -99,22 +119,13 @@ def _factory(preset: str, fidelity: str, seed: int | None = None, **overrides) -
     if fresh:
         if world is not None:
             raise InputError("world: cannot be combined with new_world_per_episode=True")
-        overrides.setdefault("world_sampler", functools.partial(sample_world, preset))
-    world = sample_world(preset, s) if world is None else world
+        overrides.setdefault("world_sampler", entry.world)
+    world = entry.world(s) if world is None else world
     overrides.setdefault("random", s)
-    return make_environment(world, fidelity, **overrides)
+    return make_environment(world, entry.fidelity, **{**entry.options(), **overrides})
 
 
-for _preset in ("sparse", "dense"):
-    for _fidelity in ("kinematic", "dynamic"):
-        _f = functools.partial(_factory, _preset, _fidelity)
-        _f.__name__ = f"recon_{_preset}_{_fidelity}"
-        SUITE.add(_preset, _fidelity)(_f)
-
-ALL_TASKS = tuple(SUITE)
-
-
-# The canyon's own mission (``lead30`` of mjlos.experiments.missions; a test checks they agree).
+# The canyon's own mission (``lead30`` of mjlos.core.missions; a test checks they agree).
 CANYON_LEAD, CANYON_ALTITUDE, CANYON_START_AHEAD = 30.0, 20.0, 5.0
 
 
@@ -180,12 +191,22 @@ def _relay_factory(fidelity: str, seed: int | None = None, **overrides) -> Envir
     return make_relay_environment(world, fidelity=fidelity, **overrides)
 
 
-for _fidelity in ("kinematic", "dynamic"):
-    _f = functools.partial(_relay_factory, _fidelity)
-    _f.__name__ = f"relay_canyon_{_fidelity}"
-    SUITE.add("canyon", _fidelity, "relay")(_f)
+for _e in REGISTRY.values():
+    if _e.relays is None:
+        _f = functools.partial(_factory, _e)
+        _tags = (_e.preset, _e.mission, _e.kind, _e.fidelity)
+        _tags += (f"level{_e.level}",) if _e.level is not None else ()
+    else:
+        _f = functools.partial(_relay_factory, _e.fidelity)
+        _tags = (_e.preset, _e.fidelity, "relay")
+    _f.__name__ = _e.name
+    SUITE.add(*_tags)(_f)
 
-RELAY_TASKS = tuple(t for t in SUITE if t not in ALL_TASKS)
+ALL_TASKS = tuple(e.name for e in REGISTRY.values() if e.relays is None)
+RELAY_TASKS = tuple(e.name for e in REGISTRY.values() if e.relays is not None)
+BASE_TASKS = ("recon_sparse_kinematic", "recon_sparse_dynamic", "recon_dense_kinematic",
+              "recon_dense_dynamic")  # fmt: skip
+LEVEL_TASKS = tuple(e.name for e in LEVELS)
 
 
 def load(name: str, seed: int | None = None, **overrides) -> Environment:
@@ -193,7 +214,10 @@ def load(name: str, seed: int | None = None, **overrides) -> Environment:
     preset's world; ``new_world_per_episode=True`` draws a new one of the preset every episode;
     ``normalize_actions=True`` takes actions in ``[-1, 1]``)."""
     if name not in SUITE:
+        near = difflib.get_close_matches(str(name), list(SUITE), n=4, cutoff=0.5)
+        hint = f"; the nearest: {', '.join(near)}" if near else ""
         raise InputError(
-            f"task: unknown name {name!r}; expected one of {', '.join(ALL_TASKS + RELAY_TASKS)}"
+            f"task: unknown name {name!r}{hint} (all {len(SUITE)}: mjlos.tasks.ALL_TASKS, "
+            "RELAY_TASKS; the README's task table)"
         )
     return SUITE[name](seed=seed, **overrides)

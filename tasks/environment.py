@@ -63,6 +63,11 @@ class Environment(control.Environment):
         self._physics.reload_from_xml_string(mjcf.to_xml(world, self._physics.fidelity))
         self._reset_next_step = True
 
+    def set_step_limit(self, max_steps: int) -> None:
+        """End episodes after exactly ``max_steps`` control steps from the next reset."""
+        self._step_limit = self.max_steps = checks.max_steps(max_steps)
+        self._reset_next_step = True
+
     def step(self, action) -> dm_env.TimeStep:
         self._check_open("step")
         if self._reset_next_step and not self.auto_reset:

@@ -1,39 +1,54 @@
 """A Gymnasium view of the mjlos tasks, through Farama's dm_control converter (``shimmy``).
 
-Importing this module registers one id per task, ``mjlos/<task name>-v0``::
+Importing this module registers one id per single-link task of the registry
+(:mod:`mjlos.tasks.registry`), ``mjlos/<task name>-v0``, the levels included::
 
     import gymnasium, mjlos.tasks.gym
-    env = gymnasium.make("mjlos/recon_dense_kinematic-v0", seed=3)
-    obs, info = env.reset(seed=7)  # world 7 of the preset (fixed_world=True: world 3 always)
+    env = gymnasium.make("mjlos/level1_kinematic-v0", seed=3, normalize_actions=True)
+    obs, info = env.reset(seed=7)  # world 7 of the task (fixed_world=True: world 3 always)
     env = gymnasium.make("mjlos/recon_dense_kinematic-v0", new_world_per_episode=True)
 
-Observations are a ``gymnasium.spaces.Dict`` of the task's named arrays; actions the same
-``[v_u (3), v_v (2)]`` box in m/s (``±v_max_u``, ``±v_max_v`` per axis), each vehicle's speed
-limited to its ``v_max`` on top; ``normalize_actions=True`` makes it the box ``[-1, 1]^5``
-(±1 the same bounds, the speed limit still applied). Keyword arguments reach
-:func:`mjlos.tasks.load`. ``info`` carries ``cost`` (1.0 when the step had a vehicle–obstacle
-contact or the ray finds LOS blocked, else 0.0, as safety-gymnasium users expect),
-``los_ray_clear``, ``contact``, ``world_seed`` and ``action_limited`` (the step's action was
-faster than a speed limit and was scaled back onto it).
+Observations are a ``gymnasium.spaces.Dict`` of the task's named arrays (``flatten=True``: one
+``Box``; ``camera="uav_view"`` adds an image); actions the ``[v_u (3), v_v (2)]`` box in m/s
+(``±v_max_u``, ``±v_max_v`` per axis), each vehicle's speed limited to its ``v_max`` on top;
+``normalize_actions=True`` makes it the box ``[-1, 1]^5`` (±1 the same bounds, the speed limit
+still applied). Keyword arguments reach :func:`mjlos.tasks.load`. ``info`` carries ``cost``
+(1.0 when any cause costs, else 0.0, as safety-gymnasium users expect) and the causes apart,
+``cost_contact`` (a vehicle–obstacle contact during the step), ``cost_los_blocked`` (the ray
+finds LOS blocked) and ``cost_separation`` (the UAV within ``min_separation`` of the rover),
+with ``los_ray_clear``, ``contact``, ``world_seed`` and ``action_limited`` (the step's action
+was faster than a speed limit and was scaled back onto it); ``safety=True`` returns
+``obs, reward, cost, terminated, truncated, info`` from ``step``.
 ``step()`` after ``terminated`` or ``truncated`` raises :class:`ResetNeeded` (no silent
 auto-reset); any call after ``close()`` raises too. The spec's ``max_episode_steps`` is the
-tasks' 4000 (Section 3.3): ``gymnasium.make(id, max_episode_steps=N)`` truncates at N through
-Gymnasium's ``TimeLimit``, ``max_steps=N`` through the task itself; either ends with
-``truncated``.
+task's limit (4000, Section 3.3; the city's 10 000): ``gymnasium.make(id,
+max_episode_steps=N)`` truncates at N through Gymnasium's ``TimeLimit``, ``max_steps=N``
+through the task itself; either ends with ``truncated``. ``render_mode="human"`` shows the
+scene in MuJoCo's passive viewer (a display is needed), the LOS segment drawn in.
 """
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
+from typing import ClassVar
+
 import gymnasium
+import numpy as np
 from shimmy import DmControlCompatibilityV0
+from shimmy.utils.dm_env import dm_env_step2gym_step
 
 from mjlos import checks
-from mjlos.core.world import sample_world
+from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.sim import gl
-from mjlos.tasks import ALL_TASKS, DEFAULT_MAX_STEPS, load
+from mjlos.tasks import ALL_TASKS, load
+from mjlos.tasks.registry import REGISTRY
 
-__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "make"]
+__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment", "make"]
+
+HUMAN_CAMERA = "chase"  # the camera the human window starts in (render_kwargs camera_id: another)
+WINDOW_HEIGHT_PX = 720  # the height the human window's markers and LOS line are sized for
 
 
 class ResetNeeded(gymnasium.error.ResetNeeded, InputError):
@@ -41,27 +56,52 @@ class ResetNeeded(gymnasium.error.ResetNeeded, InputError):
 
 
 class GymEnvironment(DmControlCompatibilityV0):
-    """shimmy's converter with the episode's end enforced and the task's safety signals in ``info``."""
+    """shimmy's converter with the episode's end enforced, the task's safety signals in
+    ``info``, ``reset(seed=k)`` on world ``world_fn(k)`` (when given) and ``render_mode``
+    ``"human"`` in MuJoCo's own passive viewer with the task drawn in."""
+
+    metadata: ClassVar[dict] = {
+        **DmControlCompatibilityV0.metadata,
+        "render_modes": ["human", "rgb_array"],
+    }
 
     def __init__(self, env, render_mode: str | None = None, render_kwargs: dict | None = None,
-                 world_by_seed: bool = False):  # fmt: skip
+                 world_fn: Callable[[int], World] | None = None, flatten: bool = False):  # fmt: skip
         # set first: shimmy forwards unknown attributes to the dm_env environment
         self._running = False
         self._closed = False
-        self._world_by_seed = world_by_seed
-        super().__init__(env, render_mode=render_mode, render_kwargs=render_kwargs)
+        self._world_fn = world_fn
+        self._window = None
+        if render_mode not in (None, "human", "rgb_array"):
+            raise InputError(
+                f"render_mode: expected None, 'human' or 'rgb_array', got {render_mode!r}"
+            )
+        # shimmy's own "human" is Gymnasium's window without the task drawn: ours is below
+        super().__init__(env, render_mode=None if render_mode == "human" else render_mode,
+                         render_kwargs=render_kwargs)  # fmt: skip
+        self.render_mode = render_mode
+        self._dict_space = self.observation_space
+        if flatten:  # one Box: the Dict space's keys (alphabetical), as FlattenObservation
+            self.observation_space = gymnasium.spaces.flatten_space(self._dict_space)
+        self._flatten = flatten
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode; with ``world_by_seed`` (the default of :func:`make`) ``seed=k``
-        plays the preset's world ``k`` (recompiled when it changes, ≈ 50 ms)."""
+        """Start an episode; with a ``world_fn`` (the default of :func:`make`) ``seed=k``
+        plays its world ``k`` (recompiled when it changes, ≈ 50 ms)."""
         self._check_open("reset")
         seed = None if seed is None else checks.task_seed(seed)
         task = self._env.task
-        if self._world_by_seed and seed is not None and seed != task.world_seed:
-            self._env.use_world(sample_world(task.world.preset, seed), seed)
-        obs, info = super().reset(seed=seed, options=options)
+        if self._world_fn is not None and seed is not None and seed != task.world_seed:
+            self._close_window()  # the viewer holds the old model
+            self._env.use_world(self._world_fn(seed), seed)
+        gymnasium.Env.reset(self, seed=seed)  # shimmy's reset, without its "human" window
+        if seed is not None:
+            self.np_random = np.random.RandomState(seed=seed)
+        obs, _, _, _, info = dm_env_step2gym_step(self._env.reset())
         self._running = True
-        return obs, self._info(info)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(obs), self._info(info)
 
     def step(self, action):
         self._check_open("step")
@@ -70,26 +110,64 @@ class GymEnvironment(DmControlCompatibilityV0):
                 "step(): the episode has ended (terminated or truncated) or never began; "
                 "call reset() first"
             )
-        obs, reward, terminated, truncated, info = super().step(action)
+        obs, reward, terminated, truncated, info = dm_env_step2gym_step(self._env.step(action))
         self._running = not (terminated or truncated)
-        return obs, reward, terminated, truncated, self._info(info)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(obs), reward, terminated, truncated, self._info(info)
 
     def render(self):
+        """``rgb_array``: the frame (``render_kwargs``: height, width, camera_id), the task
+        drawn in; ``human``: shows the scene in MuJoCo's viewer window (needs a display) and
+        returns None."""
         self._check_open("render")
-        gl.check_rendering()
-        return super().render()
+        if self.render_mode != "human":
+            gl.check_rendering()
+            return super().render()
+        import mujoco.viewer
+
+        physics = self._env.physics
+        if self._window is None:
+            before = set(threading.enumerate())
+            self._window = mujoco.viewer.launch_passive(
+                physics.model.ptr, physics.data.ptr, show_left_ui=False, show_right_ui=False
+            )
+            self._window_threads = set(threading.enumerate()) - before
+            cam = self.render_kwargs.get("camera_id", HUMAN_CAMERA)
+            with self._window.lock():  # a fixed camera of the scene: the free one starts lost
+                self._window.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+                self._window.cam.fixedcamid = (
+                    physics.model.name2id(cam, "camera") if isinstance(cam, str) else cam
+                )
+        with self._window.lock():
+            self._window.user_scn.ngeom = 0
+            physics.draw_task(self._window.user_scn, WINDOW_HEIGHT_PX)
+        self._window.sync()
+        return None
 
     def close(self) -> None:
         if not self._closed:
             self._closed = True
             self._running = False
+            self._close_window()
             super().close()
+
+    def _close_window(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            for t in self._window_threads:  # its GUI thread ends before GLFW is shut down
+                t.join(timeout=10.0)
+            self._window = None
+
+    def _obs(self, obs):
+        return gymnasium.spaces.flatten(self._dict_space, obs) if self._flatten else obs
 
     def _info(self, info: dict) -> dict:
         task = self._env.task
         return {
             **info,
             "cost": task.cost,
+            **{f"cost_{k}": v for k, v in task.costs.items()},
             "los_ray_clear": bool(task.ray_clear),
             "contact": bool(task.contact),
             "world_seed": task.world_seed,
@@ -101,23 +179,48 @@ class GymEnvironment(DmControlCompatibilityV0):
             raise InputError(f"{what}(): the environment is closed; make a new one")
 
 
+class SafetyGymEnvironment(gymnasium.Wrapper):
+    """safety-gymnasium's step: ``obs, reward, cost, terminated, truncated, info`` (the cost
+    as in ``info["cost"]``)."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, info["cost"], terminated, truncated, info
+
+
 def make(
-    name: str, seed: int | None = None, render_mode: str | None = None, **overrides
+    name: str,
+    seed: int | None = None,
+    render_mode: str | None = None,
+    flatten: bool = False,
+    safety: bool = False,
+    **overrides,
 ) -> gymnasium.Env:
-    """The named task as a Gymnasium environment (``render_mode`` ``"rgb_array"`` renders
-    offscreen). ``reset(seed=k)`` plays the preset's world ``k``, unless ``fixed_world=True``
-    (the world of ``seed`` for every episode), ``world=`` or ``new_world_per_episode=True``."""
+    """The named task (:data:`mjlos.tasks.registry.REGISTRY`) as a Gymnasium environment.
+
+    ``render_mode`` ``"rgb_array"`` renders offscreen, ``"human"`` in a window. ``reset(seed=k)``
+    plays the task's world ``k``, unless ``fixed_world=True`` (the world of ``seed`` for every
+    episode), ``world=`` or ``new_world_per_episode=True``. ``flatten=True`` gives one ``Box``
+    observation (``gymnasium.spaces.flatten`` of the Dict space, its keys in alphabetical order); ``safety=True``
+    returns safety-gymnasium's six-tuple from ``step``. Other keywords reach
+    :func:`mjlos.tasks.load` (``normalize_actions=True``, ``camera="uav_view"``, ...)."""
+    for field, value in (("fixed_world", overrides.get("fixed_world", False)),
+                         ("flatten", flatten), ("safety", safety)):  # fmt: skip
+        if not isinstance(value, bool):
+            raise InputError(f"{field}: expected True or False, got {value!r}")
     fixed = overrides.pop("fixed_world", False)
-    if not isinstance(fixed, bool):
-        raise InputError(f"fixed_world: expected True or False, got {fixed!r}")
+    entry = REGISTRY.get(name)
+    if entry is None or entry.relays is not None:
+        raise InputError(f"task: unknown single-link task {name!r}; see mjlos.tasks.ALL_TASKS")
     by_seed = not fixed and "world" not in overrides and not overrides.get("new_world_per_episode")
-    return GymEnvironment(load(name, seed=seed, **overrides), render_mode=render_mode,
-                          world_by_seed=by_seed)  # fmt: skip
+    env = GymEnvironment(load(name, seed=seed, **overrides), render_mode=render_mode,
+                         world_fn=entry.world if by_seed else None, flatten=flatten)  # fmt: skip
+    return SafetyGymEnvironment(env) if safety else env
 
 
-GYM_IDS = tuple(f"mjlos/{name}-v0" for name in ALL_TASKS)
+GYM_IDS = tuple(REGISTRY[name].gym_id for name in ALL_TASKS)
 
 for _name, _id in zip(ALL_TASKS, GYM_IDS):
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point="mjlos.tasks.gym:make", kwargs={"name": _name},
-                           max_episode_steps=DEFAULT_MAX_STEPS)  # fmt: skip
+                           max_episode_steps=REGISTRY[_name].max_steps)  # fmt: skip

@@ -53,7 +53,7 @@ class _MuJoCoPlant:
                 }
 
     def set_obstacles(self, scene) -> None:
-        """Obstacles appeared or moved (:class:`mjlos.experiments.scenarios.Scene`): place them in the
+        """Obstacles appeared or moved (:class:`mjlos.core.scenarios.Scene`): place them in the
         physics; the ray is then cast against them."""
         self._physics().set_obstacles(scene)
         self.scene = scene

@@ -26,13 +26,16 @@ from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.sim.physics import LOSPhysics
 
-__all__ = ["OBS_BOUNDS", "SPEED_TOLERANCE", "Reconnaissance", "action_array", "bounded_spec",
-           "limit_speed"]  # fmt: skip
+__all__ = ["CAMERAS", "COST_CAUSES", "MIN_SEPARATION", "OBS_BOUNDS", "SPEED_TOLERANCE",
+           "Reconnaissance", "action_array", "bounded_spec", "limit_speed"]  # fmt: skip
 
 # Relative excess over v_max let through untouched: the controllers saturate at v_max, and their
 # rounding (measured: 2e-14 at most, every method) must not change a bit of what they command.
 SPEED_TOLERANCE = 1e-9
 _AXES = ("v_u x", "v_u y", "v_u z", "v_v x", "v_v y")
+CAMERAS = ("overview", "uav_view", "chase")  # the scene's cameras (mjlos.sim.mjcf)
+COST_CAUSES = ("contact", "los_blocked", "separation")
+MIN_SEPARATION = 2.0  # m: the UAV closer than this to the rover's reference point costs
 
 
 def _shown(value, limit: int = 120) -> str:
@@ -164,7 +167,24 @@ class Reconnaissance(base.Task):
         random=None,
         world_sampler: Callable[[int], World] | None = None,
         normalize_actions: bool = False,
+        drive_scene: bool = False,
+        position_noise: float = 0.0,
+        min_separation: float = MIN_SEPARATION,
+        camera: str | None = None,
+        camera_size: int = 64,
     ):
+        if camera is not None and camera not in CAMERAS:
+            raise InputError(
+                f"camera: expected None or one of {', '.join(CAMERAS)}, got {camera!r}"
+            )
+        if (
+            isinstance(camera_size, bool)
+            or not isinstance(camera_size, int)
+            or not 16 <= camera_size <= 1024
+        ):
+            raise InputError(f"camera_size: expected an integer in [16, 1024], got {camera_size!r}")
+        if not isinstance(drive_scene, bool):
+            raise InputError(f"drive_scene: expected True or False, got {drive_scene!r}")
         if not isinstance(normalize_actions, bool):
             raise InputError(
                 f"normalize_actions: expected True or False, got {normalize_actions!r}"
@@ -185,6 +205,11 @@ class Reconnaissance(base.Task):
         self.k_nearest = k_nearest
         self.world_sampler = world_sampler
         self.normalize_actions = normalize_actions
+        self.drive_scene = drive_scene
+        self.position_noise = checks.noise(position_noise, "position_noise")
+        self.scene = None  # the obstacles' state when the task drives them (drive_scene)
+        self.min_separation = checks.distance(min_separation, "min_separation")
+        self.camera, self.camera_size = camera, camera_size
         self.action_limited = False  # the last action was beyond a speed limit, and scaled back
         self.world_seed = world.seed  # the seed of the current world (drawn ones included)
         self._set_world(world)
@@ -259,10 +284,14 @@ class Reconnaissance(base.Task):
             shapes.update(
                 obstacles_near_uav=(self.k_nearest, 5), obstacles_near_rover=(self.k_nearest, 5)
             )
-        return collections.OrderedDict((k, bounded_spec(k, v)) for k, v in shapes.items())
+        out = collections.OrderedDict((k, bounded_spec(k, v)) for k, v in shapes.items())
+        if self.camera is not None:
+            n = self.camera_size
+            out["pixels"] = specs.BoundedArray((n, n, 3), np.uint8, 0, 255, "pixels")
+        return out
 
     def set_obstacles(self, obstacles) -> None:
-        """The obstacles as they are now (some appeared or moved: :class:`mjlos.experiments.scenarios.Scene`,
+        """The obstacles as they are now (some appeared or moved: :class:`mjlos.core.scenarios.Scene`,
         placed in the physics by the plant): the next observation's LOS assessment and nearest
         obstacles are of these. A reset goes back to the world's."""
         self._assessor.set_obstacles(obstacles)
@@ -274,6 +303,12 @@ class Reconnaissance(base.Task):
         physics.reset_to_start()
         self.contact_steps = 0
         self.contact = False
+        self.scene = None
+        if self.drive_scene and self.world.dynamic:
+            from mjlos.core.scenarios import Scene
+
+            self.scene = Scene(self.world)
+            self._move_obstacles(physics)
         self._assess(physics)
         super().initialize_episode(physics)
 
@@ -293,7 +328,17 @@ class Reconnaissance(base.Task):
     def after_step(self, physics: LOSPhysics) -> None:
         self.contact = physics.contact_substeps() > 0
         self.contact_steps += self.contact
+        if self.scene is not None:
+            self._move_obstacles(physics)
         self._assess(physics)
+
+    def _move_obstacles(self, physics: LOSPhysics) -> None:
+        """With ``drive_scene``: the world's appearing and moving obstacles where they are at the
+        physics' time, in the physics (the ray, the contacts) and in the observation."""
+        scene = self.scene
+        if scene.update(physics.data.time, physics.uav_position(), physics.rover_position()):
+            physics.set_obstacles(scene)
+            self.set_obstacles(scene.obstacles)
 
     def _assess(self, physics: LOSPhysics) -> None:
         """Everything the observation, reward and termination need, once per step: one
@@ -307,6 +352,7 @@ class Reconnaissance(base.Task):
             a.update(x_u, x_v)  # raises the InputError naming the non-finite position
         self._vals = vals
         self._ray_clear = physics.los_ray()
+        self._separation = math.dist(x_u.tolist(), x_v.tolist())
 
     def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
         x_u, x_v = self._x
@@ -314,9 +360,13 @@ class Reconnaissance(base.Task):
         v[_YAW] = physics.rover_yaw()
         v[_RAY] = float(self._ray_clear)
         obs = collections.OrderedDict()
+        x_v = x_v.copy()
+        if self.position_noise:  # what a noisy localisation reports (the rover's z stays 0)
+            e = self.random.normal(0.0, self.position_noise, size=(2, 3))
+            x_u, x_v = x_u + e[0], x_v + e[1] * (1.0, 1.0, 0.0)
         obs["uav_position"] = x_u
         obs["uav_velocity"] = physics.uav_velocity()
-        obs["rover_position"] = x_v.copy()
+        obs["rover_position"] = x_v
         obs["rover_velocity"] = physics.rover_velocity()
         obs["rover_heading"] = v[_YAW : _YAW + 1]
         obs["goal_uav"] = self.world.goal_u.copy()
@@ -330,6 +380,9 @@ class Reconnaissance(base.Task):
             k = self.k_nearest
             obs["obstacles_near_uav"] = v[_N_SCALARS : _N_SCALARS + 5 * k].reshape(k, 5)
             obs["obstacles_near_rover"] = v[_N_SCALARS + 5 * k :].reshape(k, 5)
+        if self.camera is not None:  # what the camera sees: the bare scene, no task drawn in
+            n = self.camera_size
+            obs["pixels"] = physics.render(n, n, camera_id=self.camera, draw_task=False)
         return obs
 
     def nearest_obstacles(self, x: np.ndarray, planar: bool) -> np.ndarray:
@@ -341,9 +394,19 @@ class Reconnaissance(base.Task):
 
     @property
     def cost(self) -> float:
-        """The safety cost of the current step: 1.0 if a vehicle touched an obstacle during it
-        or the ray finds LOS blocked now, else 0.0."""
-        return float(self.contact or not self._ray_clear)
+        """The safety cost of the current step: 1.0 if any of :attr:`costs` is, else 0.0."""
+        return float(self.contact or not self._ray_clear or self._separation < self.min_separation)
+
+    @property
+    def costs(self) -> dict[str, float]:
+        """The cost of the current step by cause (:data:`COST_CAUSES`), each 0.0 or 1.0: a
+        vehicle touched an obstacle during the step, the ray finds LOS blocked now, the UAV is
+        closer than ``min_separation`` to the rover's reference point."""
+        return {
+            "contact": float(self.contact),
+            "los_blocked": float(not self._ray_clear),
+            "separation": float(self._separation < self.min_separation),
+        }
 
     @property
     def ray_clear(self) -> bool:

@@ -19,10 +19,10 @@ import pytest
 
 from mjlos import checks
 from mjlos.core.geometry import CX, CY, Cylinders, R
+from mjlos.core.missions import needs
 from mjlos.core.route import MAX_CELLS, MAX_WORK, _cells, _work, grid_step, plan_route
 from mjlos.core.world import MAX_OBSTACLES, PRESETS, World, sample_world
 from mjlos.errors import InputError
-from mjlos.experiments.missions import needs
 from mjlos.experiments.study import RunOptions, parse_seeds, run
 from mjlos.tools.cli import main
 from tests.helpers import one_line_error
@@ -375,8 +375,8 @@ def test_raycheck_seeds_stay_world_seeds(capsys):
 def test_one_rule_per_quantity():
     """max_steps, goal_tol and the noise: the same range at every entry point."""
     from mjlos.core.controller import Controller
+    from mjlos.core.scenarios import NoisyPolicy
     from mjlos.experiments.episode import KinematicPlant, run_episode
-    from mjlos.experiments.scenarios import NoisyPolicy
     from mjlos.tasks import make_environment
     from mjlos.tasks.environment import Environment
 

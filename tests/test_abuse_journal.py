@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
+from mjlos.core.missions import MISSIONS
+from mjlos.core.scenarios import scenario
 from mjlos.experiments.compare import TIMING_KEYS, Sweep, run_sweep
-from mjlos.experiments.missions import MISSIONS
-from mjlos.experiments.scenarios import scenario
 from mjlos.experiments.study import RunOptions, default_folder
 from mjlos.tools.cli import main
 from tests.helpers import one_line_error

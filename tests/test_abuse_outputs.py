@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 import mjlos.io
-from mjlos.experiments.missions import get_mission
+from mjlos.core.missions import get_mission
+from mjlos.core.scenarios import KINDS, scenario
 from mjlos.experiments.runfolder import RUN_FILES, check_world_xml
-from mjlos.experiments.scenarios import KINDS, scenario
 from mjlos.sim import mjcf
 from mjlos.tools.cli import main
 from tests.helpers import one_line_error

@@ -15,12 +15,12 @@ from mjlos.core.controller import Controller
 from mjlos.core.declare import write_record
 from mjlos.core.geometry import Cylinders, planar_signed_distance, signed_distance
 from mjlos.core.jit import records
+from mjlos.core.missions import get_mission
 from mjlos.core.params import pack_params
 from mjlos.core.visibility import link_clear
 from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.experiments.episode import rollout
-from mjlos.experiments.missions import get_mission
 from mjlos.experiments.relays import run_chain
 from mjlos.experiments.study import vehicle_sizes
 from mjlos.sim import mjcf

@@ -7,7 +7,7 @@ The 20-seed versions are ``mjlos run --preset city --seeds 0-19`` (MuJoCo kinema
 import numpy as np
 import pytest
 
-from mjlos.experiments.missions import get_mission, needs
+from mjlos.core.missions import get_mission, needs
 from mjlos.experiments.study import Job, RunOptions, run_jobs
 
 pytestmark = pytest.mark.slow

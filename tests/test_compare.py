@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mjlos.core.missions import MISSIONS
 from mjlos.experiments import compare
 from mjlos.experiments.compare import COLUMNS, TIMING_KEYS, Sweep, run_sweep, summarize
 from mjlos.experiments.episode import ScriptedPolicy
 from mjlos.experiments.methods import ABLATIONS, METHODS, Method
-from mjlos.experiments.missions import MISSIONS
 from mjlos.tools.cli import main
 
 ABLATION_NAMES = [name for name, _, _ in ABLATIONS]

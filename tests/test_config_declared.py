@@ -13,10 +13,10 @@ from mjlos.baselines import apf, dwa, vo
 from mjlos.baselines.common import pack_config
 from mjlos.core.config import ControllerConfig, distance_setpoint
 from mjlos.core.declare import Interval, Items, record_dtype, setting, validate
+from mjlos.core.missions import MISSIONS
 from mjlos.core.params import DERIVED, PARAMS, pack_params, parameters_page
 from mjlos.core.world import WorldConfig
 from mjlos.errors import InputError
-from mjlos.experiments.missions import MISSIONS
 from mjlos.tools import cli, spread
 from mjlos.tools.params import PAGE_CONFIGS
 

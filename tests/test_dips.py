@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mjlos.core.geometry import Cylinders
+from mjlos.core.missions import get_mission
 from mjlos.experiments.dips import CAUSES, classify_dips, dip_spans, open_spots, reachable
-from mjlos.experiments.missions import get_mission
 from mjlos.experiments.study import RunOptions, run
 from mjlos.tools import dips as dips_tool
 

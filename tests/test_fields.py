@@ -272,7 +272,7 @@ def test_d_d_is_the_distance_of_lead_and_altitude_spec7():
     20 m is sqrt(500); the paper's Fig. 8 (15 m, d_d = 30) sits at sqrt(675) m."""
     assert ControllerConfig(lead=0.0, altitude=20.0).d_d == 20.0
     assert ControllerConfig(lead=10.0, altitude=20.0).d_d == pytest.approx(math.sqrt(500.0))
-    from mjlos.experiments.missions import MISSIONS
+    from mjlos.core.missions import MISSIONS
 
     assert MISSIONS["fig8"].altitude == pytest.approx(math.sqrt(30.0**2 - 15.0**2))
     assert MISSIONS["fig8"].d_d == pytest.approx(30.0)

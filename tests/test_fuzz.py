@@ -64,8 +64,8 @@ VALID = sample_world("sparse", 0).to_dict()
 
 def _moving_scenario() -> dict:
     """A valid scenario with motions: moving obstacles and a sudden occluder."""
-    from mjlos.experiments.missions import MISSIONS
-    from mjlos.experiments.scenarios import scenario
+    from mjlos.core.missions import MISSIONS
+    from mjlos.core.scenarios import scenario
 
     forward = MISSIONS["forward"]
     doc = json.loads(scenario("moving_obstacles", "sparse", 0, forward)[0].to_json())

@@ -11,7 +11,7 @@ docs/simulation.md). These are the issue's bars, not values measured on one MuJo
 import numpy as np
 import pytest
 
-from mjlos.experiments.missions import get_mission
+from mjlos.core.missions import get_mission
 from mjlos.experiments.study import Job, RunOptions, run_jobs
 
 pytestmark = [pytest.mark.slow, pytest.mark.bars]

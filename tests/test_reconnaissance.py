@@ -12,9 +12,9 @@ import pytest
 
 from mjlos.core.config import ControllerConfig
 from mjlos.core.geometry import Cylinders, signed_distance
+from mjlos.core.missions import MISSIONS
 from mjlos.core.world import World
 from mjlos.experiments.metrics import derived_columns, los_clear
-from mjlos.experiments.missions import MISSIONS
 from mjlos.experiments.study import RunOptions, run
 
 TOWER = Cylinders([[12.0, 0.0, 0.0]], [2.5], [35.0])  # taller than the UAV ever flies

@@ -8,10 +8,10 @@ from mjlos import tasks
 from mjlos.core.chain import ChainController
 from mjlos.core.config import ControllerConfig
 from mjlos.core.controller import Controller
+from mjlos.core.missions import get_mission
 from mjlos.core.visibility import link_clear
 from mjlos.core.world import sample_world
 from mjlos.errors import InputError
-from mjlos.experiments.missions import get_mission
 from mjlos.experiments.relays import run_chain
 from mjlos.experiments.study import vehicle_sizes
 

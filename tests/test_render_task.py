@@ -7,8 +7,8 @@ import pytest
 from dm_control.mujoco import Camera
 
 from mjlos.core.chain import relay_starts
-from mjlos.experiments.missions import MISSIONS
-from mjlos.experiments.scenarios import scenario
+from mjlos.core.missions import MISSIONS
+from mjlos.core.scenarios import scenario
 from mjlos.sim.physics import ChainPhysics, LOSPhysics
 
 H, W = 240, 320

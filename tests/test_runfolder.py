@@ -7,12 +7,12 @@ import os
 import numpy as np
 import pytest
 
+from mjlos.core.missions import MISSIONS
 from mjlos.core.world import sample_world
 from mjlos.errors import InputError
 from mjlos.experiments import journal, runfolder
 from mjlos.experiments.compare import Sweep, run_sweep
 from mjlos.experiments.journal import NOW, THERE_NOW, Journal, describe, differences
-from mjlos.experiments.missions import MISSIONS
 from mjlos.experiments.study import RunOptions, run, save
 from mjlos.viz import demo
 
@@ -128,8 +128,8 @@ def test_a_noisy_run_records_the_buffer_it_ran_with(tmp_path):
     """The saved config is the one the method ran with: noise widens the buffer by 3σ."""
     import json
 
-    from mjlos.experiments.missions import get_mission
-    from mjlos.experiments.scenarios import noise_buffer
+    from mjlos.core.missions import get_mission
+    from mjlos.core.scenarios import noise_buffer
     from mjlos.experiments.study import RunOptions, run, save
 
     m = get_mission("forward")

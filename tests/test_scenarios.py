@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from mjlos.core.geometry import signed_distance
+from mjlos.core.missions import MISSIONS
+from mjlos.core.scenarios import KINDS, NOISE_STD, NoisyPolicy, Scene, noise_buffer, scenario
 from mjlos.core.world import World
 from mjlos.experiments.metrics import derived_columns, los_clear
-from mjlos.experiments.missions import MISSIONS
-from mjlos.experiments.scenarios import KINDS, NOISE_STD, NoisyPolicy, Scene, noise_buffer, scenario
 from mjlos.experiments.study import Job, RunOptions, run, run_job
 
 FORWARD = MISSIONS["forward"]

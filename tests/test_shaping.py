@@ -10,19 +10,21 @@ import pytest
 from mjlos.core.avoidance import _ball_and_halfspaces, shape_command
 from mjlos.core.config import ControllerConfig
 from mjlos.core.geometry import Cylinders, cylinder_normal, cylinder_sdf
+from mjlos.core.missions import get_mission
 from mjlos.experiments.episode import rollout
-from mjlos.experiments.missions import get_mission
 
 DT = 0.1
 
 
 def _dykstra(z, c, r, nrm, b, iterations=20000):
     """The same projection by plain Dykstra alternating projections (a different algorithm):
-    ball, then each half-space in turn."""
+    ball, then each half-space in turn; until a whole cycle leaves the point and every
+    correction as they were (to 1e-15), or ``iterations`` cycles."""
     sets = 1 + len(b)
     x = z.copy()
     incr = np.zeros((sets, 3))
     for _ in range(iterations):
+        x0, incr0 = x.copy(), incr.copy()
         for k in range(sets):
             y = x + incr[k]
             if k == 0:
@@ -35,6 +37,8 @@ def _dykstra(z, c, r, nrm, b, iterations=20000):
                 p = y - s * a if s < 0 else y
             incr[k] = y - p
             x = p
+        if np.abs(x - x0).max() <= 1e-15 and np.abs(incr - incr0).max() <= 1e-15:
+            break
     return x
 
 

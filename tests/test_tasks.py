@@ -21,19 +21,23 @@ from tests.helpers import conformance_case
 SHORT = 25  # steps per episode in the conformance runs, so that episodes also end
 
 
-for _name in tasks.ALL_TASKS:
+# the four original tasks and the levels (tests/test_registry.py covers the rest of the registry)
+CONFORMANCE = tasks.BASE_TASKS + tasks.LEVEL_TASKS
+
+for _name in CONFORMANCE:
     globals()[f"TestConformance_{_name}"] = conformance_case(
         _name, SHORT, 3 * SHORT
     )  # two episode ends
 
 
 def test_registry_names_and_tags():
-    assert set(tasks.ALL_TASKS) == {
+    assert set(tasks.BASE_TASKS) == {
         f"recon_{p}_{f}" for p in ("sparse", "dense") for f in ("kinematic", "dynamic")
     }
-    assert set(tasks.SUITE.tagged("dense")) == {"recon_dense_kinematic", "recon_dense_dynamic"}
-    assert set(tasks.SUITE.tagged("dynamic")) == {
-        "recon_sparse_dynamic", "recon_dense_dynamic", "relay_canyon_dynamic"
+    assert set(tasks.BASE_TASKS) <= set(tasks.ALL_TASKS)
+    assert set(tasks.SUITE.tagged("level1")) == {"level1_kinematic", "level1_dynamic"}
+    assert set(tasks.SUITE.tagged("dense", "forward", "plain")) == {
+        "recon_dense_kinematic", "recon_dense_dynamic"
     }  # fmt: skip
     assert set(tasks.RELAY_TASKS) == set(tasks.SUITE.tagged("relay")) == {
         "relay_canyon_kinematic", "relay_canyon_dynamic"
@@ -45,7 +49,7 @@ def test_bad_name_lists_the_valid_ones():
         tasks.load("recon_dense_flying")
 
 
-@pytest.mark.parametrize("name", tasks.ALL_TASKS)
+@pytest.mark.parametrize("name", CONFORMANCE)
 def test_observations_match_specs_and_rewards_in_unit_interval(name):
     env = tasks.load(name, seed=2, max_steps=40)
     spec = env.observation_spec()
@@ -67,7 +71,7 @@ def test_observations_match_specs_and_rewards_in_unit_interval(name):
     assert 0.0 <= obs["los_phi_bar"][0] < 1.0
 
 
-@pytest.mark.parametrize("name", tasks.ALL_TASKS)
+@pytest.mark.parametrize("name", CONFORMANCE)
 def test_same_seed_same_episode(name):
     def episode():
         env = tasks.load(name, seed=3, max_steps=30)
@@ -113,7 +117,7 @@ def test_controller_policy_reaches_both_goals_without_collision(name):
     assert m["los_fraction_ray"] >= 0.97  # issue 15: >= 97 % on every seed (measured: 100 %)
 
 
-@pytest.mark.parametrize("gym_id", mjlos_gym.GYM_IDS)
+@pytest.mark.parametrize("gym_id", [f"mjlos/{n}-v0" for n in CONFORMANCE])
 def test_gymnasium_view_passes_the_checker(gym_id):
     env = gymnasium.make(gym_id, seed=0, max_steps=SHORT)
     check_env(env.unwrapped, skip_render_check=True)
@@ -142,7 +146,7 @@ def test_nearest_obstacles_observation_matches_geometry():
             assert np.allclose(env.task.nearest_obstacles(x, planar), expected)
 
 
-@pytest.mark.parametrize("name", tasks.ALL_TASKS)
+@pytest.mark.parametrize("name", CONFORMANCE)
 def test_consecutive_observations_never_share_memory(name):
     """dm_control's suite check: an observation must not be a view a later step overwrites."""
     env = tasks.load(name, seed=0, max_steps=10)

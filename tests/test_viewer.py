@@ -201,3 +201,50 @@ def test_viewer_shows_the_scene_and_it_moves(display, tmp_path):
     px = _view(b).astype(int)
     green = (px[..., 1] > 170) & (px[..., 0] < 110) & (px[..., 2] < 130)
     assert green.sum() > 30, f"no LOS segment in the chase view ({green.sum()} green pixels)"
+
+
+_HUMAN_SCRIPT = """
+import sys, numpy as np
+import mjlos.tasks.gym as mg
+env = mg.make("level0_kinematic", seed=0, render_mode="human")
+env.reset(seed=0)
+for _ in range(30):
+    env.step(np.array([1.0, 0.0, 0.0, 1.0, 0.0]))
+print("stepped", env.unwrapped._window.is_running(), flush=True)
+sys.stdin.readline()  # hold the window open until the test has its screenshot
+env.close()
+print("closed", flush=True)
+"""
+
+
+def test_gymnasium_human_mode_shows_the_scene_with_the_link(display, tmp_path):
+    """``render_mode="human"``: MuJoCo's passive viewer opens, follows the steps, draws the LOS
+    segment in its colour (clear: green), and closes with the environment."""
+    env = {**os.environ, "DISPLAY": display}
+    env.pop("WAYLAND_DISPLAY", None)
+    proc = subprocess.Popen([sys.executable, "-c", _HUMAN_SCRIPT], env=env, text=True,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], WINDOW_TIMEOUT_S)
+        line = proc.stdout.readline() if ready else ""
+        assert line.strip() == "stepped True", (
+            f"{line!r}\n{proc.stderr.read() if proc.poll() else ''}"
+        )
+        path = tmp_path / "human.xwd"
+        image = np.zeros((1, 1, 3), np.uint8)
+        deadline = time.monotonic() + FRAME_TIMEOUT_S
+        while image.std() <= MIN_STD and time.monotonic() < deadline:
+            time.sleep(0.5)
+            r = _x(display, "xwd", "-root", "-silent", "-out", str(path))
+            assert r.returncode == 0, r.stderr.decode()
+            image = read_xwd(path)
+        proc.stdin.write("\n")
+        proc.stdin.flush()
+        assert proc.stdout.readline().strip() == "closed"
+        assert proc.wait(timeout=20) == 0
+    finally:
+        _stop(proc)
+    assert image.std() > MIN_STD, f"blank window (pixel std {image.std():.1f})"
+    px = image.astype(int)
+    green = (px[..., 1] > 170) & (px[..., 0] < 110) & (px[..., 2] < 130)
+    assert green.sum() > 30, f"no LOS segment in the window ({green.sum()} green pixels)"

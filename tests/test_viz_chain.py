@@ -13,8 +13,8 @@ import pytest
 import rerun as rr
 
 from mjlos.core.chain import ChainConfig
+from mjlos.core.missions import get_mission, needs
 from mjlos.core.visibility import link_clear
-from mjlos.experiments.missions import get_mission, needs
 from mjlos.experiments.relays import run_chain
 from mjlos.experiments.runfolder import RunDir
 from mjlos.sim import mjcf, overlay

@@ -12,9 +12,9 @@ import importlib.util
 import numpy as np
 import pytest
 
-from mjlos.experiments.missions import get_mission
+from mjlos.core.missions import get_mission
+from mjlos.core.scenarios import scenario
 from mjlos.experiments.runfolder import load_run
-from mjlos.experiments.scenarios import scenario
 from mjlos.experiments.study import RunOptions, run, save
 from mjlos.viz.rerun_log import (
     BLOCKED,

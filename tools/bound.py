@@ -15,10 +15,10 @@ import json
 import numpy as np
 
 from mjlos.core.canyon import CanyonConfig
+from mjlos.core.missions import get_mission, needs
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.bounds import BoundSpec, world_bounds
-from mjlos.experiments.missions import get_mission, needs
 from mjlos.experiments.study import parse_seeds
 
 _CANYONS = sorted(p for p, c in PRESETS.items() if isinstance(c, CanyonConfig))

@@ -7,10 +7,10 @@ import dataclasses
 import json
 
 from mjlos import checks
+from mjlos.core.missions import MISSIONS, Mission, get_mission, needs
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, Mission, get_mission, needs
 from mjlos.experiments.study import parse_seeds
 
 # (metrics key, column width, format spec, label); "step µs" shows step_time_ms_mean × 1000.

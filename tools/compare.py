@@ -28,13 +28,13 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mjlos.core.missions import MISSIONS, get_mission, needs
+from mjlos.core.scenarios import KINDS
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.backends import BACKENDS, check_backend
 from mjlos.experiments.compare import Sweep, run_sweep, seed_span, summary_markdown
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, get_mission, needs
-from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.study import FIDELITIES
 from mjlos.tools.common import ascii_int, parse_seeds
 

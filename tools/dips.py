@@ -13,11 +13,11 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
+from mjlos.core.missions import MISSIONS, get_mission
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.backends import imap_unordered
 from mjlos.experiments.dips import CAUSES, classify_dips
-from mjlos.experiments.missions import MISSIONS, get_mission
 from mjlos.experiments.study import FIDELITIES, Job, RunOptions, fidelity_config, run, vehicle_sizes
 from mjlos.tools.common import ascii_int, parse_seeds
 

@@ -20,9 +20,9 @@ import numpy as np
 
 from mjlos.core.canyon import CanyonConfig
 from mjlos.core.chain import ChainConfig
+from mjlos.core.missions import get_mission, needs
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
-from mjlos.experiments.missions import get_mission, needs
 from mjlos.experiments.relays import FIDELITIES, chain_table, run_chain
 from mjlos.experiments.stats import mean_ci
 from mjlos.experiments.study import parse_seeds

@@ -17,10 +17,10 @@ import argparse
 from pathlib import Path
 
 from mjlos import checks
+from mjlos.core.scenarios import KINDS, scenario, scenario_noise
 from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.experiments.runfolder import load_run, run_files
-from mjlos.experiments.scenarios import KINDS, scenario, scenario_noise
 from mjlos.experiments.study import (
     FIDELITIES,
     RunOptions,

@@ -18,11 +18,11 @@ import time
 from pathlib import Path
 
 from mjlos import checks
+from mjlos.core.missions import MISSIONS, needs
+from mjlos.core.scenarios import KINDS
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments.journal import Journal
-from mjlos.experiments.missions import MISSIONS, needs
-from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.soak import drawn_jobs, grid_jobs, summary, world_sampling
 from mjlos.experiments.study import RunOptions, parse_seeds, run_jobs
 from mjlos.io import ensure_writable_dir

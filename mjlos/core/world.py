@@ -110,7 +110,7 @@ class WorldConfig:
     keep_out: float = 8.0  # minimum edge distance from any start or goal
     start_v: tuple[float, float] = (0.0, 0.0)  # UGV start (x, y), z = 0
     goal_v: tuple[float, float] = (100.0, 100.0)  # UGV goal (x, y): a ~141 m mission
-    # the mission's geometry (experiments.missions.Mission.world sets both from its mission)
+    # the mission's geometry (core.missions.Mission.world sets both from its mission)
     altitude: float = 20.0  # UAV start and goal altitude
     uav_ahead: float = 5.0  # UAV start ahead of the UGV along the mission heading
     n_elevated: int = 0  # extra elevated occluders (base z > 0) the rover drives under
@@ -286,7 +286,7 @@ class Motion:
     """How obstacle ``index`` changes during an episode: absent before ``appear`` seconds (a
     sudden occluder), and its centre patrolling back and forth between where it stands and
     ``to`` (x, y) at ``speed`` m/s (a moving obstacle). ``between``: where it appears is decided
-    during the run, midway between the vehicles (:class:`mjlos.experiments.scenarios.Scene` resolves it and
+    during the run, midway between the vehicles (:class:`mjlos.core.scenarios.Scene` resolves it and
     records the place, so the finished episode's world says where it was).
     """
 

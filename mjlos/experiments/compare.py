@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mjlos.core.missions import MISSIONS, Mission
+from mjlos.core.scenarios import KINDS, scenario
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
 from mjlos.experiments import stats
@@ -47,8 +49,6 @@ from mjlos.experiments.journal import (
     rows_checked,
 )
 from mjlos.experiments.methods import METHODS
-from mjlos.experiments.missions import MISSIONS, Mission
-from mjlos.experiments.scenarios import KINDS, scenario
 from mjlos.experiments.study import Job, RowKeys, RunOptions, result_row, run_job
 from mjlos.io import (
     atomic_write_bytes,
@@ -135,7 +135,7 @@ class Sweep:
     mission: Mission = field(default_factory=lambda: MISSIONS["forward"])
     fidelity: str = "rollout"
     max_steps: int = 4000
-    kind: str = "plain"  # the scenario kind (:data:`mjlos.experiments.scenarios.KINDS`)
+    kind: str = "plain"  # the scenario kind (:data:`mjlos.core.scenarios.KINDS`)
     reference: str | None = None  # the paired differences' (None: proposed if run, else the first)
 
     def __post_init__(self) -> None:

@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
+from mjlos.core.missions import get_mission
 from mjlos.core.world import MAX_OBSTACLES, World
 from mjlos.experiments.journal import Journal
-from mjlos.experiments.missions import get_mission
 from mjlos.experiments.study import RunOptions, run, world_key
 
 __all__ = ["measure"]

@@ -37,7 +37,7 @@ __all__ = [
 class Policy(Protocol):
     """What :func:`run_episode` drives: ``reset()`` before the episode, then ``step(x_u, x_v)``
     at every row, the commands and the diagnostics (a :class:`ControlOutput`). One that follows
-    a changing obstacle set (a scenario's :class:`~mjlos.experiments.scenarios.Scene`) has
+    a changing obstacle set (a scenario's :class:`~mjlos.core.scenarios.Scene`) has
     ``set_obstacles(obstacles)`` too."""
 
     def reset(self) -> None: ...
@@ -170,7 +170,7 @@ def run_episode(
     one step).
 
     ``on_step(k, x_u, x_v, output, extras)`` is called at every row (a logger, a video).
-    ``scene`` (a :class:`mjlos.experiments.scenarios.Scene`) makes obstacles appear or move: whenever the
+    ``scene`` (a :class:`mjlos.core.scenarios.Scene`) makes obstacles appear or move: whenever the
     set changes, the policy's and the plant's ``set_obstacles`` are given it before the step.
     """
     if scene is not None and not hasattr(policy, "set_obstacles"):

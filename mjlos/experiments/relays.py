@@ -221,7 +221,7 @@ def chain_step_times(
     worlds ``seeds`` from a reset, the two alternate for ``repeat`` rounds after a warm-up, and
     each keeps its round of lowest median. Per step the wall time (``perf_counter_ns``) and the
     thread's CPU time (``thread_time_ns``, which a loaded machine moves far less) [µs]."""
-    from mjlos.experiments.missions import get_mission, needs
+    from mjlos.core.missions import get_mission, needs
     from mjlos.experiments.study import fidelity_config, vehicle_sizes
 
     mission = mission or get_mission(needs(preset).mission)

@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from mjlos.core.config import TABLE2_ANCHORS, ControllerConfig
+from mjlos.core.missions import MISSIONS, Mission
 from mjlos.core.modulation import TABLE2_EIGENVALUES, anchor_designs, interpolate_eigenvalues
 from mjlos.experiments import stats
 from mjlos.experiments.compare import Sweep, run_sweep, summarize
 from mjlos.experiments.methods import METHODS
 from mjlos.experiments.metrics import angular_deviation, turning_points
-from mjlos.experiments.missions import MISSIONS, Mission
 from mjlos.experiments.study import RunOptions, run
 
 __all__ = [

@@ -14,9 +14,9 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from mjlos.core.missions import Mission
+from mjlos.core.scenarios import KINDS
 from mjlos.core.world import sample_world
-from mjlos.experiments.missions import Mission
-from mjlos.experiments.scenarios import KINDS
 from mjlos.experiments.study import Job, RunOptions
 
 __all__ = ["drawn_jobs", "grid_jobs", "summary", "world_sampling"]
@@ -51,7 +51,7 @@ def drawn_jobs(
     mission: Mission, options: RunOptions, episodes: int, stream: int, presets: Sequence[str]
 ) -> list[Job]:
     """``episodes`` (preset, kind, seed) triples drawn from ``np.random.default_rng(stream)``:
-    a preset of ``presets``, a kind of :data:`~mjlos.experiments.scenarios.KINDS`, a seed
+    a preset of ``presets``, a kind of :data:`~mjlos.core.scenarios.KINDS`, a seed
     in [0, 2³¹ − 1)."""
     rng = np.random.default_rng(stream)
     return [

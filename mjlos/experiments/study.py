@@ -28,6 +28,8 @@ import numpy as np
 
 from mjlos import checks
 from mjlos.core.config import ControllerConfig
+from mjlos.core.missions import Mission
+from mjlos.core.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
 from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.experiments.backends import imap_unordered
@@ -44,9 +46,7 @@ from mjlos.experiments.journal import (
 )
 from mjlos.experiments.methods import METHODS, make_policy, method_config
 from mjlos.experiments.metrics import derived_columns, episode_metrics, failure_cause
-from mjlos.experiments.missions import Mission
 from mjlos.experiments.runfolder import OUTPUT_FILES, write_run
-from mjlos.experiments.scenarios import NoisyPolicy, Scene, noise_buffer, scenario, scenario_noise
 from mjlos.io import ensure_writable_dir, same_file, to_json, write_error
 
 __all__ = [
@@ -608,7 +608,7 @@ class Job:
     mission: Mission
     options: RunOptions
     tag: dict = field(default_factory=dict)  # carried into the row (e.g. the sweep's cell)
-    kind: str = "plain"  # the scenario kind (:data:`mjlos.experiments.scenarios.KINDS`)
+    kind: str = "plain"  # the scenario kind (:data:`mjlos.core.scenarios.KINDS`)
 
     def world(self) -> World:
         return scenario(self.kind, self.preset, self.seed, self.mission)[0]

@@ -1,6 +1,6 @@
 """The front of reconnaissance against connectivity: the library behind ``mjlos tradeoff``.
 
-For every target lead and cruise altitude (a :class:`~mjlos.experiments.missions.Mission` of
+For every target lead and cruise altitude (a :class:`~mjlos.core.missions.Mission` of
 its own, the UAV starting 5 m ahead), the proposed controller on the same seeds: :func:`jobs`
 builds the runs, :func:`table` reports them per cell (how often both goals are reached, the
 exact LOS fraction, the lead achieved, the steps and the path length).
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mjlos.experiments.missions import Mission
+from mjlos.core.missions import Mission
 from mjlos.experiments.study import Job, RunOptions
 
 __all__ = ["START_AHEAD", "cells", "jobs", "table"]

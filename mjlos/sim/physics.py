@@ -269,7 +269,7 @@ class LOSPhysics(Physics):
 
     def set_obstacles(self, scene) -> None:
         """Place the obstacles that appear or move where ``scene`` (a
-        :class:`mjlos.experiments.scenarios.Scene`) has them now: their mocap bodies (an absent one waits
+        :class:`mjlos.core.scenarios.Scene`) has them now: their mocap bodies (an absent one waits
         far away), and the radius an occluder was given when it appeared."""
         m, d = self._m, self._d
         obs = scene.world.obstacles

@@ -32,11 +32,11 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mjlos.core.config import ControllerConfig
+from mjlos.core.missions import MISSIONS
+from mjlos.core.scenarios import scenario
 from mjlos.experiments.bounds import BoundSpec, position_relays
 from mjlos.experiments.episode import rollout
-from mjlos.experiments.missions import MISSIONS
 from mjlos.experiments.runfolder import load_run
-from mjlos.experiments.scenarios import scenario
 from mjlos.experiments.study import RunOptions, run, save
 from mjlos.viz import figures
 from mjlos.viz.video import VideoConfig, frame_at

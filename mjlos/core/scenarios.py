@@ -23,9 +23,9 @@ import numpy as np
 
 from mjlos import checks
 from mjlos.core.geometry import Cylinders, signed_distance
+from mjlos.core.missions import Mission
 from mjlos.core.world import PARK, Motion, World
 from mjlos.errors import InputError
-from mjlos.experiments.missions import Mission
 
 __all__ = [
     "KINDS",
