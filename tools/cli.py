@@ -66,6 +66,10 @@ COMMANDS = {
         "mjlos.tools.bound",
         "what a canyon world allows: the single-link and two-hop LOS bounds along its route",
     ),
+    "train": (
+        "mjlos.tools.train",
+        "the trained reference on the levels: ARS, learned and residual, beside the controller",
+    ),
     "relay": (
         "mjlos.tools.relay",
         "the relay chain against the single link (and the midpoint relay) on canyon seeds",

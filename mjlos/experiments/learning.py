@@ -18,10 +18,12 @@ Two policies act in the normalised action box ``[-1, 1]^5`` of the task:
 reward summed over the episode, with reaching both goals counted as full reward for the steps
 left (so that reaching early never pays less than loitering near the goal), minus
 ``cost_weight`` per step with a cost (contact, LOS blocked, separation: a fixed Lagrange
-multiplier). The best policy seen, scored on the training worlds, is kept; the weight
-``W = 0`` (for the residual: the controller itself) is among those scored, so the residual
-policy is never worse than the controller *on the training worlds*. The reference table is
-measured on other worlds.
+multiplier); a training episode ends at its first contact (``stop_on_collision``: pushing
+against a cylinder for the rest of an episode would cost more than standing still ever does,
+and the learner would learn to stand still); the evaluation runs the task as it is. The best
+policy seen, scored on the training worlds, is kept; the weight ``W = 0`` (for the residual:
+the controller itself) is among those scored, so the residual policy is never worse than the
+controller *on the training worlds*. The reference table is measured on other worlds.
 """
 
 from __future__ import annotations
@@ -110,11 +112,12 @@ class ARSConfig:
     iterations: int = 20
     directions: int = 8  # N
     top: int = 4  # b
-    noise: float = 0.05  # ν
+    noise: float = 0.03  # ν
     step: float = 0.02  # α
     train_seeds: tuple[int, ...] = tuple(range(100, 108))  # the worlds trained on
     train_steps: int = 1500  # each training episode's limit
     cost_weight: float = 1.0
+    stop_on_collision: bool = True  # a training episode ends at its first contact
     scale: float = 0.3  # the residual's reach
     eval_every: int = 5  # score the current policy on every training world this often
     jobs: int = 2
@@ -161,13 +164,16 @@ def _env(name: str, seed: int, max_steps: int):
     return env
 
 
-def rollout(name: str, seed: int, policy, max_steps: int, rng_seed: int = 0) -> dict:
+def rollout(name: str, seed: int, policy, max_steps: int, rng_seed: int = 0,
+            stop_on_collision: bool = False) -> dict:  # fmt: skip
     """One episode of ``policy`` (a :class:`LinearPolicy`, ``"random"`` or ``"controller"``)
-    on world ``seed`` of task ``name``: its return, cost, LOS (the ray's), success and steps,
-    and the sums of the features visited (for the running statistics)."""
+    on world ``seed`` of task ``name`` (ended at the first contact with ``stop_on_collision``):
+    its return, cost, LOS (the ray's), success and steps, and the sums of the features visited
+    (for the running statistics)."""
     from mjlos.tasks.plants import ControllerPolicy
 
     env = _env(name, seed, max_steps)
+    env.task.stop_on_collision = stop_on_collision
     limits = np.array([*[env.task.speed_limits[0]] * 3, *[env.task.speed_limits[1]] * 2])
     ctrl = None
     if policy == "controller" or getattr(policy, "residual", False):
@@ -229,16 +235,32 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
     and the history (one row per iteration: the mean objective of the rollouts, the score)."""
     rng = np.random.default_rng(cfg.seed)
     pol = LinearPolicy.zero(residual, cfg.scale)
-    n, s1, s2 = 0, np.zeros(N_FEATURES), np.zeros(N_FEATURES)
+    n, s1, s2 = 0, np.zeros(N_FEATURES), np.zeros(N_FEATURES)  # visited states, Σf, Σf²
     history: list[dict] = []
     seeds = list(cfg.train_seeds)
+    stop = cfg.stop_on_collision
 
-    def score(p) -> float:
-        rows = evaluate(cfg.level, p, seeds, cfg.train_steps, pool)
+    def absorb(rows) -> None:  # the running statistics of the features (ARS V2)
+        nonlocal n, s1, s2
+        for x in rows:
+            n += x["steps"]
+            s1 = s1 + x["fsum"]
+            s2 = s2 + x["fsq"]
+
+    def normalised(p: LinearPolicy) -> LinearPolicy:
+        mean = s1 / n
+        std = np.sqrt(np.maximum(s2 / n - mean * mean, 0.0))
+        std[std < 1e-6] = 1.0  # a feature that has not varied yet passes unscaled
+        return dataclasses.replace(p, mean=mean, std=std)
+
+    def score(p: LinearPolicy) -> float:
+        rows = _map(pool, [(cfg.level, s, p, cfg.train_steps, s, stop) for s in seeds])
+        absorb(rows)
         return float(np.mean([objective(r, cfg.train_steps, cfg.cost_weight) for r in rows]))
 
     with _pool(cfg.jobs) or _NoPool() as pool:
-        best, best_score = pol, score(pol)
+        best_score = score(pol)  # W = 0: its states give the first feature statistics
+        pol = best = normalised(pol)
         log(f"  iteration 0: score {best_score:.1f} (W = 0)")
         for it in range(1, cfg.iterations + 1):
             t0 = time.perf_counter()
@@ -248,7 +270,7 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
             for k in range(cfg.directions):
                 for sign in (1.0, -1.0):
                     p = dataclasses.replace(pol, weights=pol.weights + sign * cfg.noise * delta[k])
-                    items.append((cfg.level, int(worlds[k]), p, cfg.train_steps, it))
+                    items.append((cfg.level, int(worlds[k]), p, cfg.train_steps, it, stop))
             rows = _map(pool, items)
             r = np.array([objective(x, cfg.train_steps, cfg.cost_weight) for x in rows])
             r = r.reshape(cfg.directions, 2)
@@ -256,13 +278,8 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
             sigma = float(np.std(r[order])) or 1.0
             step = (r[order, 0] - r[order, 1]) @ delta[order].reshape(cfg.top, -1)
             w = pol.weights + cfg.step / (cfg.top * sigma) * step.reshape(pol.weights.shape)
-            for x in rows:
-                n += x["steps"]
-                s1 += x["fsum"]
-                s2 += x["fsq"]
-            mean = s1 / n
-            std = np.sqrt(np.maximum(s2 / n - mean * mean, 1e-8))
-            pol = dataclasses.replace(pol, weights=w, mean=mean, std=std)
+            absorb(rows)
+            pol = normalised(dataclasses.replace(pol, weights=w))
             row = {"iteration": it, "mean_objective": float(r.mean()),
                    "wall_s": time.perf_counter() - t0}  # fmt: skip
             if it % cfg.eval_every == 0 or it == cfg.iterations:
