@@ -95,7 +95,9 @@ def test_mjlos_train_smoke(tmp_path, capsys):
         assert entry["summary"]["episodes"] == 2
     table = (tmp_path / "reference.md").read_text()
     assert table.count("| level0_kinematic |") == 4
-    pol = LinearPolicy.from_json(json.loads((tmp_path / "level0_kinematic_residual.json").read_text()))
+    pol = LinearPolicy.from_json(
+        json.loads((tmp_path / "level0_kinematic_residual.json").read_text())
+    )
     assert pol.residual and pol.weights.shape == (5, N_FEATURES)
     capsys.readouterr()
     assert main(args + ["--resume"]) == 0
