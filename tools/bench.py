@@ -82,6 +82,10 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    help="instead: the relay chain's step (K = 1) beside the single link's (K = 0) "
                    "on their own canyon rollouts, seeds 0-2, wall and thread CPU time; about 1 "
                    "minute (docs/relay.md)")  # fmt: skip
+    p.add_argument("--env", action="store_true",
+                   help="instead: environment steps/s, both fidelities: bare MuJoCo, the dm_env task, "
+                   "Gymnasium single, SyncVectorEnv, AsyncVectorEnv and WorkerVectorEnv of 8 copies "
+                   "(2 processes); about 1 minute per --repeat (docs/learning.md)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--viz", action="store_true",
                    help="instead: what the viz costs (video frames/s, mjlos run --save, live "
@@ -110,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
         return _scale_bench(args)
     if args.chain:
         return _chain_bench(args)
+    if args.env:
+        return _env_bench(args)
     if args.viz:
         from mjlos.viz import bench as viz_bench
 
@@ -190,6 +196,23 @@ def _scale_bench(args: argparse.Namespace) -> int:
           f"{floor['task_us']:.1f} µs median; its C-level floor (the same controller calls + "
           f"{floor['substeps']} mj_step + one mj_ray): {floor['floor_us']:.1f} µs; "
           f"{floor['ratio']:.2f}x")  # fmt: skip
+    return 0
+
+
+def _env_bench(args: argparse.Namespace) -> int:
+    from mjlos.experiments.bench import env_throughput
+
+    res = [env_throughput(f, repeat=args.repeat) for f in ("kinematic", "dynamic")]
+    if args.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    labels = {"mujoco": "bare MuJoCo (floor)", "dm_env": "dm_env task", "gymnasium": "Gymnasium, single",
+              "sync": "SyncVectorEnv", "async": "AsyncVectorEnv", "workers": "WorkerVectorEnv"}  # fmt: skip
+    for r in res:
+        print(f"env steps/s, {r['task']} (fastest of {args.repeat}; vector envs: {r['envs']} copies, "
+              f"WorkerVectorEnv in {r['workers']} processes; {r['machine']})")  # fmt: skip
+        for k, label in labels.items():
+            print(f"  {label:<22} {r['steps_per_s'][k]:>8.0f}  ({r['over_single'][k]:.2f}x single)")
     return 0
 
 

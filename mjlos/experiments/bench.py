@@ -277,3 +277,103 @@ def sweep_throughput(seeds: int, fidelity: str = "rollout", repeat: int = 1) -> 
         settings.append(("ray", 2))
     with tempfile.TemporaryDirectory() as tmp:
         return throughput(sweep, settings, tmp, repeat)
+
+
+def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int = 3,
+                   workers: int = 2, envs_per_worker: int = 4,
+                   task: str = "recon_dense_{fidelity}") -> dict:  # fmt: skip
+    """Environment steps per second on one task, side by side (the fastest of ``repeat``
+    rounds, the configurations alternating within each round): the bare MuJoCo scene (commands
+    held for Δt, one ``mj_ray``: the floor), the dm_env task, the Gymnasium environment, and
+    vector environments of ``workers × envs_per_worker`` copies: Gymnasium's
+    ``SyncVectorEnv``, its ``AsyncVectorEnv`` (one process per copy) and
+    :class:`~mjlos.tasks.vector.WorkerVectorEnv` (``workers`` processes). Random normalised
+    actions, episodes reset as they end; about ``steps`` steps per configuration."""
+    import gymnasium
+
+    from mjlos import tasks
+    from mjlos.tasks import gym as mjlos_gym
+    from mjlos.tasks.vector import make_vector
+
+    name = task.format(fidelity=fidelity)
+    kw = dict(normalize_actions=True, flatten=True)
+    rng = np.random.default_rng(0)
+    n_vec = workers * envs_per_worker
+
+    def raw() -> float:
+        env = tasks.load(name, seed=0)
+        ph, n_sub = (
+            env.physics,
+            max(1, round(env.control_timestep() / env.physics.model.opt.timestep)),
+        )
+        a = rng.uniform(-1, 1, (steps, 5)) * 2.0
+        ph.reset_to_start()
+        t0 = time.perf_counter()
+        for i in range(steps):
+            if i % 400 == 0:
+                ph.reset_to_start()
+            ph.set_command(a[i, :3], a[i, 3:])
+            ph.step(n_sub)
+            ph.los_ray()
+        return steps / (time.perf_counter() - t0)
+
+    def dm() -> float:
+        env = tasks.load(name, seed=0, normalize_actions=True)
+        a = rng.uniform(-1, 1, (steps, 5))
+        env.reset()
+        t0 = time.perf_counter()
+        for i in range(steps):
+            env.step(a[i])  # a step after the last one is the next episode's reset
+        return steps / (time.perf_counter() - t0)
+
+    def gym() -> float:
+        env = mjlos_gym.make(name, seed=0, **kw)
+        a = rng.uniform(-1, 1, (steps, 5))
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for i in range(steps):
+            _, _, term, trunc, _ = env.step(a[i])
+            if term or trunc:
+                env.reset()
+        return steps / (time.perf_counter() - t0)
+
+    def vector(kind: str):
+        def run() -> float:
+            if kind == "async":
+                from functools import partial
+
+                fns = [partial(mjlos_gym.make, name, seed=i, **kw) for i in range(n_vec)]
+                env = gymnasium.vector.AsyncVectorEnv(fns)
+            else:
+                env = make_vector(name, n_vec, workers if kind == "workers" else 1, seed=0, **kw)
+            try:
+                env.reset(seed=0)
+                for _ in range(20):  # the workers' first steps (page faults, caches)
+                    env.step(rng.uniform(-1, 1, (n_vec, 5)))
+                k = max(1, steps // n_vec)
+                a = rng.uniform(-1, 1, (k, n_vec, 5))
+                t0 = time.perf_counter()
+                for i in range(k):
+                    env.step(a[i])
+                return k * n_vec / (time.perf_counter() - t0)
+            finally:
+                env.close()
+
+        return run
+
+    configs = {"mujoco": raw, "dm_env": dm, "gymnasium": gym, "sync": vector("sync"),
+               "async": vector("async"), "workers": vector("workers")}  # fmt: skip
+    best = {k: 0.0 for k in configs}
+    for _ in range(repeat):
+        for k, fn in configs.items():
+            best[k] = max(best[k], fn())
+    single = best["gymnasium"]
+    return {
+        "task": name,
+        "fidelity": fidelity,
+        "machine": machine(),
+        "envs": n_vec,
+        "workers": workers,
+        "steps_per_s": best,
+        "over_single": {k: v / single for k, v in best.items()},
+    }

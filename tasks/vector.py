@@ -1,0 +1,178 @@
+"""Vector environments of the mjlos tasks that are worth their processes on a few cores.
+
+Gymnasium's ``AsyncVectorEnv`` runs one process per environment and pays a round trip through a
+pipe, and the main process's stacking of every ``info`` key, per environment per step; an mjlos
+step costs about half a millisecond, so on two cores that overhead ate the gain (measured: ×2
+async gave 0.27× a single environment's steps/s). :class:`WorkerVectorEnv` runs ``workers``
+processes, each stepping its share of the environments as a ``SyncVectorEnv`` and answering
+once per step for all of them, so the round trip is paid per worker, not per environment.
+Its semantics are the ``SyncVectorEnv``'s over all the environments (the same batched spaces,
+the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with ``s + i``), which a
+test checks step for step. ``mjlos bench --env`` measures both.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from collections.abc import Callable, Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium.vector import SyncVectorEnv, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from mjlos.errors import InputError
+
+__all__ = ["WorkerVectorEnv", "make_vector"]
+
+
+def _worker(conn, env_fns) -> None:
+    env = SyncVectorEnv(env_fns)
+    try:
+        while True:
+            cmd, arg = conn.recv()
+            try:
+                if cmd == "reset":
+                    out = env.reset(seed=arg[0], options=arg[1])
+                elif cmd == "step":
+                    out = env.step(arg)
+                elif cmd == "close":
+                    conn.send(("ok", None))
+                    return
+                else:
+                    raise InputError(f"vector worker: unknown command {cmd!r}")
+                conn.send(("ok", out))
+            except Exception as e:  # sent to the main process, raised there
+                conn.send(("error", (e, traceback.format_exc())))
+    finally:
+        env.close()
+        conn.close()
+
+
+def _concat(space: gymnasium.Space, parts: list):
+    """Batched observations of ``space`` from several workers, in order."""
+    if isinstance(space, gymnasium.spaces.Dict):
+        return {k: _concat(space[k], [p[k] for p in parts]) for k in space.keys()}
+    return np.concatenate(parts, axis=0)
+
+
+def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
+    """The ``SyncVectorEnv`` infos of the workers as one: every key over all environments, with
+    zeros (and a False ``_key`` mask) where a worker had no value."""
+    keys = list(dict.fromkeys(k for info in infos for k in info))
+    out = {}
+    for k in keys:
+        arrays = [info.get(k) for info in infos]
+        template = next(np.asarray(a) for a in arrays if a is not None)
+        parts = [
+            np.asarray(a) if a is not None else np.zeros((n, *template.shape[1:]), template.dtype)
+            for a, n in zip(arrays, sizes)
+        ]
+        out[k] = np.concatenate(parts, axis=0)
+    return out
+
+
+class WorkerVectorEnv(VectorEnv):
+    """``len(env_fns)`` environments stepped by ``workers`` processes (module doc)."""
+
+    def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]], workers: int = 2,
+                 context: str | None = None):  # fmt: skip
+        n = len(env_fns)
+        if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
+            raise InputError(
+                f"workers: expected an integer in [1, {n}] (the envs), got {workers!r}"
+            )
+        probe = env_fns[0]()
+        self.single_observation_space = probe.observation_space
+        self.single_action_space = probe.action_space
+        self.metadata = dict(
+            probe.metadata, autoreset_mode=gymnasium.vector.AutoresetMode.NEXT_STEP
+        )
+        self.render_mode = probe.render_mode
+        self.spec = probe.spec
+        probe.close()
+        self.num_envs = n
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        bounds = np.linspace(0, n, workers + 1).round().astype(int)
+        self._slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._sizes = [s.stop - s.start for s in self._slices]
+        ctx = mp.get_context(context)
+        self._conns, self._procs = [], []
+        for s in self._slices:
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_worker, args=(child, list(env_fns[s])), daemon=True)
+            p.start()
+            child.close()
+            self._conns.append(parent)
+            self._procs.append(p)
+        self.closed = False
+
+    def _ask(self, cmd: str, args: list) -> list:
+        if self.closed:
+            raise InputError(f"{cmd}(): the vector environment is closed; make a new one")
+        for conn, a in zip(self._conns, args):
+            conn.send((cmd, a))
+        out = []
+        for conn in self._conns:
+            status, value = conn.recv()
+            if status == "error":
+                exc, tb = value
+                if isinstance(exc, InputError):  # bad input: the same one-line error here
+                    raise InputError(str(exc))
+                raise RuntimeError(f"a vector worker failed:\n{tb}")
+            out.append(value)
+        return out
+
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
+        """Every environment's reset; ``seed=s`` seeds environment ``i`` with ``s + i``."""
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise InputError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
+        parts = self._ask("reset", [(seeds[s], options) for s in self._slices])
+        obs = _concat(self.single_observation_space, [p[0] for p in parts])
+        return obs, _merge_infos([p[1] for p in parts], self._sizes)
+
+    def step(self, actions):
+        actions = np.asarray(actions)
+        parts = self._ask("step", [actions[s] for s in self._slices])
+        obs = _concat(self.single_observation_space, [p[0] for p in parts])
+        rew, term, trunc = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3))
+        return obs, rew, term, trunc, _merge_infos([p[4] for p in parts], self._sizes)
+
+    def close_extras(self, **kwargs) -> None:
+        if self.closed:
+            return
+        for conn in self._conns:
+            try:
+                conn.send(("close", None))
+                conn.recv()
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=10)
+            if p.is_alive():
+                p.terminate()
+        self.closed = True
+
+
+def make_vector(name: str, num_envs: int, workers: int = 1, seed: int | None = None,
+                **kwargs) -> VectorEnv:  # fmt: skip
+    """``num_envs`` copies of task ``name`` (:func:`mjlos.tasks.gym.make` keywords, the
+    environment ``i`` built with ``seed + i``): a ``SyncVectorEnv`` for ``workers=1``, else a
+    :class:`WorkerVectorEnv` over ``workers`` processes."""
+    from functools import partial
+
+    from mjlos.tasks.gym import make
+
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= 1024:
+        raise InputError(f"num_envs: expected an integer in [1, 1024], got {num_envs!r}")
+    base = 0 if seed is None else seed
+    fns = [partial(make, name, seed=base + i, **kwargs) for i in range(num_envs)]
+    return SyncVectorEnv(fns) if workers == 1 else WorkerVectorEnv(fns, workers)

@@ -1,0 +1,59 @@
+"""WorkerVectorEnv (issue 20): the SyncVectorEnv's semantics over worker processes."""
+
+import numpy as np
+import pytest
+
+from mjlos.errors import InputError
+from mjlos.tasks.vector import WorkerVectorEnv, make_vector
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("flatten", [True, False])
+def test_worker_vector_env_steps_like_the_sync_one(flatten):
+    """Five copies in two processes (3 + 2) against SyncVectorEnv, through two episode ends:
+    observations, rewards, ends and every info key, step for step."""
+    kw = dict(normalize_actions=True, flatten=flatten, max_steps=40)
+    a = make_vector("level0_kinematic", 5, workers=1, seed=0, **kw)
+    b = make_vector("level0_kinematic", 5, workers=2, seed=0, **kw)
+    assert isinstance(b, WorkerVectorEnv) and sorted(b._sizes) == [2, 3]
+    try:
+        assert b.observation_space == a.observation_space
+        assert b.action_space == a.action_space
+        ra, rb = a.reset(seed=3), b.reset(seed=3)
+        assert _same(ra[0], rb[0]) and _same(ra[1], rb[1])
+        assert list(rb[1]["world_seed"]) == [3, 4, 5, 6, 7]  # env i plays world seed + i
+        rng = np.random.default_rng(0)
+        ended = 0
+        for _ in range(90):
+            act = rng.uniform(-1, 1, (5, 5))
+            ra, rb = a.step(act), b.step(act)
+            for x, y in zip(ra, rb):
+                assert _same(x, y)
+            ended += int(ra[3].sum())
+        assert ended >= 5  # every copy reached its step limit at least once
+    finally:
+        a.close()
+        b.close()
+    with pytest.raises(InputError, match="closed"):
+        b.step(np.zeros((5, 5)))
+
+
+def test_bad_arguments_and_worker_errors_are_clear():
+    with pytest.raises(InputError, match="workers"):
+        make_vector("level0_kinematic", 2, workers=3)
+    with pytest.raises(InputError, match="num_envs"):
+        make_vector("level0_kinematic", 0)
+    env = make_vector("level0_kinematic", 2, workers=2, normalize_actions=True)
+    try:
+        env.reset(seed=0)
+        bad = np.zeros((2, 5))
+        bad[1, 2] = np.nan
+        with pytest.raises(InputError, match=r"action\[2\]"):  # raised in a worker, named here
+            env.step(bad)
+    finally:
+        env.close()
