@@ -29,6 +29,7 @@ scene in MuJoCo's passive viewer (a display is needed), the LOS segment drawn in
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Callable
 from typing import ClassVar
@@ -36,7 +37,6 @@ from typing import ClassVar
 import gymnasium
 import numpy as np
 from shimmy import DmControlCompatibilityV0
-from shimmy.utils.dm_env import dm_env_step2gym_step
 
 from mjlos import checks
 from mjlos.core.world import World
@@ -76,10 +76,17 @@ class GymEnvironment(DmControlCompatibilityV0):
             raise InputError(
                 f"render_mode: expected None, 'human' or 'rgb_array', got {render_mode!r}"
             )
+        if render_mode == "human" and not display_available():
+            raise InputError(
+                "render_mode='human': no display (DISPLAY or WAYLAND_DISPLAY is not set); "
+                "use render_mode='rgb_array', or run under a display (e.g. xvfb-run)"
+            )
         # shimmy's own "human" is Gymnasium's window without the task drawn: ours is below
         super().__init__(env, render_mode=None if render_mode == "human" else render_mode,
                          render_kwargs=render_kwargs)  # fmt: skip
         self.render_mode = render_mode
+        if not display_available():  # what this machine can show (Gymnasium's checker asks)
+            self.metadata = {**self.metadata, "render_modes": ["rgb_array"]}
         self._dict_space = self.observation_space
         if flatten:  # one Box: the Dict space's keys (alphabetical), as FlattenObservation
             self.observation_space = gymnasium.spaces.flatten_space(self._dict_space)
@@ -97,7 +104,7 @@ class GymEnvironment(DmControlCompatibilityV0):
         gymnasium.Env.reset(self, seed=seed)  # shimmy's reset, without its "human" window
         if seed is not None:
             self.np_random = np.random.RandomState(seed=seed)
-        obs, _, _, _, info = dm_env_step2gym_step(self._env.reset())
+        obs, _, _, _, info = _gym_step(self._env.reset())
         self._running = True
         if self.render_mode == "human":
             self.render()
@@ -110,7 +117,7 @@ class GymEnvironment(DmControlCompatibilityV0):
                 "step(): the episode has ended (terminated or truncated) or never began; "
                 "call reset() first"
             )
-        obs, reward, terminated, truncated, info = dm_env_step2gym_step(self._env.step(action))
+        obs, reward, terminated, truncated, info = _gym_step(self._env.step(action))
         self._running = not (terminated or truncated)
         if self.render_mode == "human":
             self.render()
@@ -159,8 +166,11 @@ class GymEnvironment(DmControlCompatibilityV0):
                 t.join(timeout=10.0)
             self._window = None
 
-    def _obs(self, obs):
-        return gymnasium.spaces.flatten(self._dict_space, obs) if self._flatten else obs
+    def _obs(self, obs: dict):
+        if not self._flatten:
+            return obs
+        # gymnasium.spaces.flatten of the Dict space, for its keys and float64 Boxes only
+        return np.concatenate([obs[k].ravel() for k in self._dict_space.keys()])
 
     def _info(self, info: dict) -> dict:
         task = self._env.task
@@ -177,6 +187,23 @@ class GymEnvironment(DmControlCompatibilityV0):
     def _check_open(self, what: str) -> None:
         if self._closed:
             raise InputError(f"{what}(): the environment is closed; make a new one")
+
+
+def display_available() -> bool:
+    """Whether a window can open: a display is named (X11's ``DISPLAY``, Wayland's)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _gym_step(ts) -> tuple:
+    """shimmy's ``dm_env_step2gym_step`` for the mjlos tasks, whose observations are already
+    new float64 arrays and whose reward is a float: the same five values, without its per-key
+    conversions (a quarter of a step's cost)."""
+    terminated = truncated = False
+    if ts.last():
+        truncated = ts.discount > 0
+        terminated = not truncated
+    info = {"timestep.discount": ts.discount, "timestep.step_type": ts.step_type}
+    return dict(ts.observation), 0 if ts.reward is None else ts.reward, terminated, truncated, info
 
 
 class SafetyGymEnvironment(gymnasium.Wrapper):

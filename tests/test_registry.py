@@ -198,3 +198,12 @@ def test_bad_registry_options_name_the_field():
         mjlos_gym.make("level0_kinematic", render_mode="window")
     with pytest.raises(InputError, match="unknown single-link task"):
         mjlos_gym.make("relay_canyon_kinematic")
+
+
+def test_human_mode_without_a_display_says_so(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(InputError, match="render_mode='human': no display"):
+        mjlos_gym.make("level0_kinematic", render_mode="human")
+    env = mjlos_gym.make("level0_kinematic")
+    assert env.metadata["render_modes"] == ["rgb_array"]  # what Gymnasium's checker will try
