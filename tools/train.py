@@ -3,8 +3,9 @@
 For each level, ARS (:mod:`mjlos.experiments.learning`) trains a linear policy from scratch
 (``learned``) and a residual one on top of the modulation controller (``residual``) on the
 training worlds, then the random policy, the controller and both trained policies are measured
-on the evaluation worlds (not trained on) at the task's own episode limit: return, cost, LOS
-(the ray's), success and steps, mean and 95 % interval. ``--out`` keeps, as each finishes, the
+on the evaluation worlds (not trained on) at the task's own episode limit: the objective ARS
+maximises (over that horizon), the task's return, cost, LOS (the ray's), success and steps,
+mean and 95 % interval. ``--out`` keeps, as each finishes, the
 policies (JSON), the training histories, every evaluation row and the table (``reference.md``);
 an interrupted run keeps what it finished and ``--resume`` goes on from there.
 """
@@ -19,15 +20,16 @@ import time
 from pathlib import Path
 
 from mjlos.errors import InputError
-from mjlos.experiments.learning import POLICIES, ARSConfig, evaluate, train
+from mjlos.experiments.learning import POLICIES, ARSConfig, evaluate, objective, train
 from mjlos.experiments.stats import mean_ci
 from mjlos.experiments.study import parse_seeds
 from mjlos.io import atomic_write_json, atomic_write_text, ensure_writable_dir
 from mjlos.tasks.registry import REGISTRY
 from mjlos.tools.common import ascii_int
 
-COLUMNS = (("return", "return", "{:.1f}"), ("cost", "cost", "{:.1f}"), ("los", "LOS", "{:.3f}"),
-           ("success", "success", "{:.2f}"), ("steps", "steps", "{:.0f}"))  # fmt: skip
+COLUMNS = (("objective", "objective", "{:.0f}"), ("return", "return", "{:.1f}"),
+           ("cost", "cost", "{:.1f}"), ("los", "LOS", "{:.3f}"), ("success", "success", "{:.2f}"),
+           ("steps", "steps", "{:.0f}"))  # fmt: skip
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
@@ -139,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             with ProcessPoolExecutor(args.jobs) as pool:
                 rows = evaluate(level, pol, args.eval_list, steps, pool)
+            for r in rows:  # what ARS maximises, over the evaluation's horizon
+                r["objective"] = objective(r, steps, cfg.cost_weight, cfg.success_bonus)
             entry.update(rows=rows, summary=_summary(rows), eval_wall_s=time.perf_counter() - t0)
             per[policy] = entry
             save()

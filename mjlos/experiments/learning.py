@@ -16,7 +16,9 @@ Two policies act in the normalised action box ``[-1, 1]^5`` of the task:
 
 ``f̃ = (f − μ) / σ`` with :func:`features`. What ARS maximises (:func:`objective`): the task's
 reward summed over the episode, with reaching both goals counted as full reward for the steps
-left (so that reaching early never pays less than loitering near the goal), minus
+left plus ``success_bonus`` (the task's reward near the goal is almost 1 per step and reaching
+ends the episode, so without them hovering a metre off the goal pays as much as reaching it,
+and a first residual policy learned exactly that), minus
 ``cost_weight`` per step with a cost (contact, LOS blocked, separation: a fixed Lagrange
 multiplier); a training episode ends at its first contact (``stop_on_collision``: pushing
 against a cylinder for the rest of an episode would cost more than standing still ever does,
@@ -117,6 +119,7 @@ class ARSConfig:
     train_seeds: tuple[int, ...] = tuple(range(100, 108))  # the worlds trained on
     train_steps: int = 1500  # each training episode's limit
     cost_weight: float = 1.0
+    success_bonus: float = 200.0  # on top of the steps left: reaching beats hovering by the goal
     stop_on_collision: bool = True  # a training episode ends at its first contact
     scale: float = 0.3  # the residual's reach
     eval_every: int = 5  # score the current policy on every training world this often
@@ -140,9 +143,9 @@ class ARSConfig:
             raise InputError("train_seeds: expected at least one world seed")
 
 
-def objective(m: dict, max_steps: int, cost_weight: float) -> float:
+def objective(m: dict, max_steps: int, cost_weight: float, success_bonus: float = 0.0) -> float:
     """What ARS maximises for an episode's measures ``m`` (module doc)."""
-    bonus = (max_steps - m["steps"]) if m["success"] else 0.0
+    bonus = (max_steps - m["steps"] + success_bonus) if m["success"] else 0.0
     return m["return"] + bonus - cost_weight * m["cost"]
 
 
@@ -256,7 +259,11 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
     def score(p: LinearPolicy) -> float:
         rows = _map(pool, [(cfg.level, s, p, cfg.train_steps, s, stop) for s in seeds])
         absorb(rows)
-        return float(np.mean([objective(r, cfg.train_steps, cfg.cost_weight) for r in rows]))
+        return float(
+            np.mean(
+                [objective(r, cfg.train_steps, cfg.cost_weight, cfg.success_bonus) for r in rows]
+            )
+        )
 
     with _pool(cfg.jobs) or _NoPool() as pool:
         best_score = score(pol)  # W = 0: its states give the first feature statistics
@@ -272,7 +279,9 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
                     p = dataclasses.replace(pol, weights=pol.weights + sign * cfg.noise * delta[k])
                     items.append((cfg.level, int(worlds[k]), p, cfg.train_steps, it, stop))
             rows = _map(pool, items)
-            r = np.array([objective(x, cfg.train_steps, cfg.cost_weight) for x in rows])
+            r = np.array(
+                [objective(x, cfg.train_steps, cfg.cost_weight, cfg.success_bonus) for x in rows]
+            )
             r = r.reshape(cfg.directions, 2)
             order = np.argsort(-r.max(axis=1))[: cfg.top]
             sigma = float(np.std(r[order])) or 1.0
