@@ -33,7 +33,7 @@ from mjlos.core.missions import get_mission, needs
 from mjlos.core.scenarios import KINDS, NOISE_STD, noise_buffer, scenario
 from mjlos.core.world import World
 
-__all__ = ["LEVELS", "REGISTRY", "TaskEntry", "entries", "markdown_table"]
+__all__ = ["LEVELS", "REGISTRY", "TaskEntry", "entries", "markdown_table", "parallel_env"]
 
 FIDELITIES = ("kinematic", "dynamic")
 _MISSIONS = ("forward", "lead15", "fig7", "fig8")
@@ -61,10 +61,11 @@ class TaskEntry:
 
     @property
     def pettingzoo(self) -> bool:
-        """Whether :func:`mjlos.tasks.registry.parallel_env` serves it: the relay tasks, and the
-        plain worlds of a preset's own mission (the two-agent game, ``relays=0``)."""
+        """Whether :func:`parallel_env` serves it: the relay tasks, and the plain worlds of a
+        preset's own mission (the two-agent game, ``relays=0``; not the city's 10 000 steps)."""
         own = needs(self.preset).mission
-        return self.relays is not None or (self.kind == "plain" and self.mission == own)
+        plain = self.kind == "plain" and self.mission == own and self.level is None
+        return self.relays is not None or (plain and self.preset != "city")
 
     @property
     def max_steps(self) -> int:
@@ -131,6 +132,22 @@ LEVELS = tuple(e for e in REGISTRY.values() if e.level is not None)
 def entries(**where) -> tuple[TaskEntry, ...]:
     """The entries whose fields equal ``where`` (``entries(preset="dense", kind="noisy")``)."""
     return tuple(e for e in REGISTRY.values() if all(getattr(e, k) == v for k, v in where.items()))
+
+
+def parallel_env(name: str, **options):
+    """Entry ``name`` as a PettingZoo ``ParallelEnv``
+    (:class:`~mjlos.tasks.multiagent.ChainParallelEnv`, the ``[multiagent]`` extra): the rover
+    and the scout (and the relays of a relay task) as agents; ``options`` go to it."""
+    from mjlos.errors import InputError
+
+    e = REGISTRY.get(name)
+    if e is None or not e.pettingzoo:
+        served = ", ".join(n for n, x in REGISTRY.items() if x.pettingzoo)
+        raise InputError(f"task: {name!r} has no PettingZoo view; these have: {served}")
+    from mjlos.tasks.multiagent import ChainParallelEnv
+
+    options.setdefault("relays", e.relays or 0)
+    return ChainParallelEnv(fidelity=e.fidelity, preset=e.preset, **options)
 
 
 @functools.cache

@@ -207,3 +207,21 @@ def test_human_mode_without_a_display_says_so(monkeypatch):
         mjlos_gym.make("level0_kinematic", render_mode="human")
     env = mjlos_gym.make("level0_kinematic")
     assert env.metadata["render_modes"] == ["rgb_array"]  # what Gymnasium's checker will try
+
+
+def test_the_pettingzoo_view_comes_from_the_registry():
+    from pettingzoo.test import parallel_api_test
+
+    from mjlos.tasks.registry import parallel_env
+
+    served = [n for n, e in REGISTRY.items() if e.pettingzoo]
+    assert "recon_dense_kinematic" in served and "relay_canyon_dynamic" in served
+    assert "recon_city_kinematic" not in served and "level1_kinematic" not in served
+    env = parallel_env("recon_clutter_kinematic", max_steps=30)
+    assert env.possible_agents == ["rover", "scout"]
+    # its world is the registry entry's
+    assert world_key(env._env.task.world) == world_key(REGISTRY["recon_clutter_kinematic"].world(0))
+    parallel_api_test(env, num_cycles=40)
+    assert parallel_env("relay_canyon_kinematic", max_steps=5).possible_agents[1] == "relay_0"
+    with pytest.raises(InputError, match="no PettingZoo view"):
+        parallel_env("level2_kinematic")

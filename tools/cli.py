@@ -66,6 +66,10 @@ COMMANDS = {
         "mjlos.tools.bound",
         "what a canyon world allows: the single-link and two-hop LOS bounds along its route",
     ),
+    "tasks": (
+        "mjlos.tools.tasks",
+        "the task registry: the README's table of tasks, or every task's names and views",
+    ),
     "train": (
         "mjlos.tools.train",
         "the trained reference on the levels: ARS, learned and residual, beside the controller",
