@@ -148,10 +148,15 @@ class Reconnaissance(base.Task):
     Observations (an ``OrderedDict`` of new float64 arrays): both vehicles' positions and
     velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min, with the LOS
     parameters of ``config``, whatever policy runs), the ray's verdict, the contact flag (a
-    vehicle touched an obstacle during the step), the safety ``cost`` (1 when the step had a
-    contact or the ray finds LOS blocked, else 0; at a reset: LOS alone), and the ``k_nearest``
-    obstacles relative to each vehicle. Reward in [0, 1]: the mean progress of the two vehicles
-    towards their goals, given only while the ray sees LOS.
+    vehicle touched an obstacle during the step), the safety ``cost`` (1 when any of
+    :attr:`costs` is: a contact during the step, LOS blocked by the ray, the UAV within
+    ``min_separation`` of the rover; at a reset no contact counts), the ``k_nearest`` obstacles
+    relative to each vehicle, and with ``camera`` the image ``pixels`` of that camera. With
+    ``position_noise`` the two positions are observed with Gaussian noise of that std per axis
+    (from the task's random state; the rover's z stays 0), everything else is the truth; with
+    ``drive_scene`` the task moves its world's appearing and moving obstacles itself. Reward in
+    [0, 1]: the mean progress of the two vehicles towards their goals, given only while the ray
+    sees LOS.
 
     ``world_sampler(seed) -> World``: draw a new world at every episode (see
     :meth:`initialize_episode_mjcf`); ``world`` is then only the first one compiled.
