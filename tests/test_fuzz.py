@@ -333,3 +333,24 @@ def test_found_a_motion_target_out_of_range_is_refused(to):
     doc["motions"][0]["to"] = to
     with pytest.raises(InputError, match=r"Motion\.to"):
         World.from_dict(doc)
+
+
+def test_positions_beyond_the_limit_are_refused_after_any_history():
+    """A regression found by the fuzz test above under another test order: after some steps, a
+    finite but huge coordinate (1e154) overflowed inside the step (a negative array size, a
+    ValueError from deep inside). Now it is an InputError naming the limit, whatever came before."""
+    from mjlos.core.step import POSITION_LIMIT
+
+    ctl = Controller.from_world(sample_world("dense", 0))
+    rng = np.random.default_rng(17)  # the first history that failed before the fix
+    for _ in range(60):
+        a = rng.uniform(-200, 200, 3)
+        try:
+            ctl.step(np.array([a[0], a[1], abs(a[2]) % 60]), rng.uniform(-200, 200, 3))
+        except InputError:
+            pass
+        with pytest.raises(InputError, match="beyond"):
+            ctl.step([-1.0, 1e154, 742169864.0], np.array([1.0, 2.0, 3.0], dtype=np.float32))
+    with pytest.raises(InputError, match="beyond"):
+        ctl.step([0.0, 0.0, 20.0], [POSITION_LIMIT * 1.5, 0.0, 0.0])
+    ctl.step([0.0, 0.0, 20.0], [5.0, 5.0, 0.0])  # and it steps on

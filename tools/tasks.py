@@ -12,13 +12,17 @@ import argparse
 from mjlos.tasks.registry import REGISTRY, markdown_table
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos tasks", description=__doc__.split("\n\n")[0])
     p.add_argument("--names", action="store_true", help="one task per line instead of the table")
     p.add_argument("--preset", help="only this preset's tasks")
     p.add_argument("--kind", help="only this scenario kind's tasks")
     p.add_argument("--fidelity", choices=("kinematic", "dynamic"), help="only this fidelity")
-    args = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
     if not args.names:
         print(markdown_table(), end="")
         return 0

@@ -77,6 +77,7 @@ STATUS = {
     2: "UAV and UGV at the same point: the LOS segment is undefined",
     3: "the step's result is not finite (positions too large?)",
     4: "two neighbouring nodes of the relay chain at one point: a link is undefined",
+    5: "a position lies beyond ±1e7 m (ten times the largest workspace)",
 }
 
 

@@ -55,6 +55,7 @@ from mjlos.core.viewpoint import (
 
 __all__ = [
     "DETOUR_POINTS",
+    "POSITION_LIMIT",
     "STATE",
     "Commands",
     "Detour",
@@ -184,15 +185,22 @@ class Commands(NamedTuple):
 
 
 # --- the inputs ----------------------------------------------------------------------------------
+POSITION_LIMIT = 1e7  # m: ten times the largest workspace (mjlos.checks.MAX_COORD)
+
+
 @njit(inline="always")
 def step_positions(x_u_in, x_v_in):
     """``(x_u, x_v, status)``: the positions as tuples, the rover's on z = 0, and the status a
-    step returns for them (0: fine; 1: not finite, 2: coincident; see
-    :data:`mjlos.core.diagnostics.STATUS`)."""
+    step returns for them (0: fine; 1: not finite, 2: coincident, 5: a coordinate beyond
+    :data:`POSITION_LIMIT`; see :data:`mjlos.core.diagnostics.STATUS`)."""
     x_u = (x_u_in[0], x_u_in[1], x_u_in[2])
     x_v = (x_v_in[0], x_v_in[1], 0.0)  # the UGV lives on z = 0
     if not (finite(x_u) and finite(x_v)):
         return x_u, x_v, 1
+    lim = POSITION_LIMIT
+    if not (abs(x_u[0]) <= lim and abs(x_u[1]) <= lim and abs(x_u[2]) <= lim
+            and abs(x_v[0]) <= lim and abs(x_v[1]) <= lim):  # fmt: skip
+        return x_u, x_v, 5  # squares of such coordinates overflow, and grid sizes with them
     if x_u[0] == x_v[0] and x_u[1] == x_v[1] and x_u[2] == x_v[2]:
         return x_u, x_v, 2
     return x_u, x_v, 0
