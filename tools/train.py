@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             with ProcessPoolExecutor(args.jobs) as pool:
                 rows = evaluate(level, pol, args.eval_list, steps, pool)
             for r in rows:  # what ARS maximises, over the evaluation's horizon
-                r["objective"] = objective(r, steps, cfg.cost_weight, cfg.success_bonus)
+                r["objective"] = objective(r, steps, cfg.cost_weight, cfg.bonus)
             entry.update(rows=rows, summary=_summary(rows), eval_wall_s=time.perf_counter() - t0)
             per[policy] = entry
             save()

@@ -16,9 +16,10 @@ Two policies act in the normalised action box ``[-1, 1]^5`` of the task:
 
 ``f̃ = (f − μ) / σ`` with :func:`features`. What ARS maximises (:func:`objective`): the task's
 reward summed over the episode, with reaching both goals counted as full reward for the steps
-left plus ``success_bonus`` (the task's reward near the goal is almost 1 per step and reaching
-ends the episode, so without them hovering a metre off the goal pays as much as reaching it,
-and a first residual policy learned exactly that), minus
+left plus ``success_bonus`` (by default a whole training episode's worth, ``train_steps``: the
+task's reward near the goal is almost 1 per step and reaching ends the episode, so without the
+bonus hovering a metre off the goal pays as much as reaching it; a first residual policy
+learned exactly that, and with a bonus of 200 one still hovered on 1 world in 20), minus
 ``cost_weight`` per step with a cost (contact, LOS blocked, separation: a fixed Lagrange
 multiplier); a training episode ends at its first contact (``stop_on_collision``: pushing
 against a cylinder for the rest of an episode would cost more than standing still ever does,
@@ -119,7 +120,7 @@ class ARSConfig:
     train_seeds: tuple[int, ...] = tuple(range(100, 108))  # the worlds trained on
     train_steps: int = 1500  # each training episode's limit
     cost_weight: float = 1.0
-    success_bonus: float = 200.0  # on top of the steps left: reaching beats hovering by the goal
+    success_bonus: float | None = None  # on top of the steps left; None: train_steps
     stop_on_collision: bool = True  # a training episode ends at its first contact
     scale: float = 0.3  # the residual's reach
     eval_every: int = 5  # score the current policy on every training world this often
@@ -139,8 +140,15 @@ class ARSConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 < v < math.inf):
                 raise InputError(f"{name}: expected a positive number, got {v!r}")
+        if self.success_bonus is not None and not 0.0 <= self.success_bonus < math.inf:
+            raise InputError(f"success_bonus: expected a number >= 0, got {self.success_bonus!r}")
         if not self.train_seeds:
             raise InputError("train_seeds: expected at least one world seed")
+
+    @property
+    def bonus(self) -> float:
+        """The success bonus in use (``train_steps`` unless set)."""
+        return float(self.train_steps if self.success_bonus is None else self.success_bonus)
 
 
 def objective(m: dict, max_steps: int, cost_weight: float, success_bonus: float = 0.0) -> float:
@@ -260,9 +268,7 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
         rows = _map(pool, [(cfg.level, s, p, cfg.train_steps, s, stop) for s in seeds])
         absorb(rows)
         return float(
-            np.mean(
-                [objective(r, cfg.train_steps, cfg.cost_weight, cfg.success_bonus) for r in rows]
-            )
+            np.mean([objective(r, cfg.train_steps, cfg.cost_weight, cfg.bonus) for r in rows])
         )
 
     with _pool(cfg.jobs) or _NoPool() as pool:
@@ -279,9 +285,7 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
                     p = dataclasses.replace(pol, weights=pol.weights + sign * cfg.noise * delta[k])
                     items.append((cfg.level, int(worlds[k]), p, cfg.train_steps, it, stop))
             rows = _map(pool, items)
-            r = np.array(
-                [objective(x, cfg.train_steps, cfg.cost_weight, cfg.success_bonus) for x in rows]
-            )
+            r = np.array([objective(x, cfg.train_steps, cfg.cost_weight, cfg.bonus) for x in rows])
             r = r.reshape(cfg.directions, 2)
             order = np.argsort(-r.max(axis=1))[: cfg.top]
             sigma = float(np.std(r[order])) or 1.0
