@@ -104,3 +104,20 @@ def test_mjlos_train_smoke(tmp_path, capsys):
     assert capsys.readouterr().out.count("kept from") == 4
     assert main(["train", "--train-seeds", "5", "--eval-seeds", "5", "--out", str(tmp_path)]) == 2
     assert "--eval-seeds: must not include a training world" in capsys.readouterr().err
+
+
+def test_the_residual_fades_out_near_each_goal():
+    """Within ``fade_radius`` of its goal a vehicle's residual shrinks with the distance, to 0
+    at the goal: there the controller finishes alone."""
+    w = np.zeros((5, N_FEATURES))
+    w[:, 6] = 0.1  # the residual reads one feature only: W f = 0.1 on every axis
+    p = LinearPolicy(w, np.zeros(N_FEATURES), np.ones(N_FEATURES), residual=True, scale=0.3)
+    base = np.zeros(5)
+    f = np.zeros(N_FEATURES)
+    f[6] = 1.0
+    f[0:3] = (0.0, 0.0, 0.0)  # the UAV at its goal
+    f[3:6] = (20.0, 0.0, 0.0)  # the rover 20 m from its own
+    a = p.act(f, base)
+    assert np.all(a[:3] == 0.0) and np.allclose(a[3:], 0.03)  # 0.3 x 0.1 at full strength
+    f[0:3] = (2.5, 0.0, 0.0)  # half the radius: half the residual
+    assert p.act(f, base)[0] == pytest.approx(0.5 * a[3])

@@ -10,9 +10,12 @@ and standard deviation are updated from every state visited. It needs nothing be
 Two policies act in the normalised action box ``[-1, 1]^5`` of the task:
 
 - **learned**: ``a = clip(W f̃)``, from ``W = 0`` (standing still);
-- **residual**: ``a = clip(a_ctrl + scale · W f̃)`` on top of the modulation controller's own
-  command ``a_ctrl`` (:meth:`mjlos.tasks.plants.ControllerPolicy.for_env`); ``W = 0`` is the
-  controller.
+- **residual**: ``a = clip(a_ctrl + scale · φ · W f̃)`` on top of the modulation controller's
+  own command ``a_ctrl`` (:meth:`mjlos.tasks.plants.ControllerPolicy.for_env`); ``W = 0`` is the
+  controller. ``φ`` fades each vehicle's part out within ``fade_radius`` of its goal (its
+  distance over the radius, at most 1), where the controller's own convergence finishes the
+  mission: without it a residual policy kept one vehicle hovering a metre off its goal for a
+  whole episode on 1 evaluation world in 20.
 
 ``f̃ = (f − μ) / σ`` with :func:`features`. What ARS maximises (:func:`objective`): the task's
 reward summed over the episode, with reaching both goals counted as full reward for the steps
@@ -86,6 +89,7 @@ class LinearPolicy:
     std: np.ndarray
     residual: bool = False
     scale: float = 0.3  # the residual's reach, in normalised action units
+    fade_radius: float = 5.0  # m: each vehicle's residual fades out this near its goal
 
     @classmethod
     def zero(cls, residual: bool = False, scale: float = 0.3) -> LinearPolicy:
@@ -94,8 +98,10 @@ class LinearPolicy:
 
     def act(self, feat: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         u = self.weights @ ((feat - self.mean) / self.std)
-        if self.residual:
-            u = base + self.scale * u
+        if self.residual:  # features 0-2 and 3-5: each vehicle's goal relative to it
+            fade_u = min(1.0, math.hypot(*feat[0:3]) / self.fade_radius)
+            fade_v = min(1.0, math.hypot(*feat[3:6]) / self.fade_radius)
+            u = base + self.scale * np.array([fade_u] * 3 + [fade_v] * 2) * u
         return np.clip(u, -1.0, 1.0)
 
     def to_json(self) -> dict:
