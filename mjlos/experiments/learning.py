@@ -24,12 +24,14 @@ task's reward near the goal is almost 1 per step and reaching ends the episode, 
 bonus hovering a metre off the goal pays as much as reaching it; a first residual policy
 learned exactly that, and with a bonus of 200 one still hovered on 1 world in 20), minus
 ``cost_weight`` per step with a cost (contact, LOS blocked, separation: a fixed Lagrange
-multiplier); a training episode ends at its first contact (``stop_on_collision``: pushing
+multiplier, 10 by default); a training episode ends at its first contact (``stop_on_collision``: pushing
 against a cylinder for the rest of an episode would cost more than standing still ever does,
 and the learner would learn to stand still); the evaluation runs the task as it is. The best
-policy seen, scored on the training worlds, is kept; the weight ``W = 0`` (for the residual:
-the controller itself) is among those scored, so the residual policy is never worse than the
-controller *on the training worlds*. The reference table is measured on other worlds.
+policy seen, scored every ``eval_every`` iterations on validation worlds (``val_seeds``, neither
+trained on nor in the reference table), is kept; the weight ``W = 0`` (for the residual: the
+controller itself) is among those scored, so the residual policy is never worse than the
+controller *on the validation worlds*. (Chosen on the training worlds instead, a residual
+policy that reached all 8 of them collided and failed on 3 of 20 others.)
 """
 
 from __future__ import annotations
@@ -124,11 +126,12 @@ class ARSConfig:
     noise: float = 0.03  # ν
     step: float = 0.02  # α
     train_seeds: tuple[int, ...] = tuple(range(100, 108))  # the worlds trained on
+    val_seeds: tuple[int, ...] = tuple(range(200, 216))  # the worlds the best policy is chosen on
     train_steps: int = 1500  # each training episode's limit
-    cost_weight: float = 1.0
+    cost_weight: float = 10.0
     success_bonus: float | None = None  # on top of the steps left; None: train_steps
     stop_on_collision: bool = True  # a training episode ends at its first contact
-    scale: float = 0.3  # the residual's reach
+    scale: float = 0.15  # the residual's reach
     eval_every: int = 5  # score the current policy on every training world this often
     jobs: int = 2
     seed: int = 0
@@ -148,8 +151,10 @@ class ARSConfig:
                 raise InputError(f"{name}: expected a positive number, got {v!r}")
         if self.success_bonus is not None and not 0.0 <= self.success_bonus < math.inf:
             raise InputError(f"success_bonus: expected a number >= 0, got {self.success_bonus!r}")
-        if not self.train_seeds:
-            raise InputError("train_seeds: expected at least one world seed")
+        if not self.train_seeds or not self.val_seeds:
+            raise InputError("train_seeds, val_seeds: expected at least one world seed each")
+        if set(self.train_seeds) & set(self.val_seeds):
+            raise InputError("val_seeds: must not include a training world")
 
     @property
     def bonus(self) -> float:
@@ -248,7 +253,7 @@ def evaluate(name: str, policy, seeds, max_steps: int, pool=None) -> list[dict]:
 
 
 def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list[dict]]:
-    """ARS V2-t on ``cfg.level`` (module doc): the best policy scored on the training worlds,
+    """ARS V2-t on ``cfg.level`` (module doc): the best policy scored on the validation worlds,
     and the history (one row per iteration: the mean objective of the rollouts, the score)."""
     rng = np.random.default_rng(cfg.seed)
     pol = LinearPolicy.zero(residual, cfg.scale)
