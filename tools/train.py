@@ -7,7 +7,8 @@ controller and both trained policies are measured on the evaluation worlds (neit
 nor chosen on) at the task's own episode limit: the objective ARS maximises (over that
 horizon), the task's return, cost, LOS (the ray's), success and steps, mean and 95 %
 interval. ``--out`` keeps, as each finishes, the policies (JSON), the training histories,
-every evaluation row and the table (``reference.md``); an interrupted run keeps what it finished and ``--resume`` goes on from there.
+every evaluation row and the table (``reference.md``); an interrupted run keeps what it
+finished and ``--resume`` goes on from there.
 """
 
 from __future__ import annotations
