@@ -104,7 +104,9 @@ def test_mjlos_train_smoke(tmp_path, capsys):
     assert main(args + ["--resume"]) == 0
     assert capsys.readouterr().out.count("kept from") == 4
     assert main(["train", "--train-seeds", "5", "--eval-seeds", "5", "--out", str(tmp_path)]) == 2
-    assert "--eval-seeds: must not include a training or validation world" in capsys.readouterr().err
+    assert (
+        "--eval-seeds: must not include a training or validation world" in capsys.readouterr().err
+    )
 
 
 def test_the_residual_fades_out_near_each_goal():
