@@ -43,7 +43,19 @@ def test_twenty_seed_dense_comparison_has_every_column(tmp_path, capsys):
     assert main(argv) == 0
     printed = capsys.readouterr().out
     md = (out / "summary.md").read_text()
-    assert md in printed
+    # the terminal shows the narrow table (issue 21), the file every column
+    from mjlos.tools.compare import TERMINAL_COLUMNS
+
+    shown = [line for line in printed.splitlines() if line.startswith("| ")]
+    labels = [c.label for c in COLUMNS if c.name in TERMINAL_COLUMNS]
+    assert [c.strip() for c in shown[0].strip("|").split("|")] == [
+        "method",
+        "runs",
+        "errors",
+        *labels,
+    ]
+    assert max(map(len, shown)) <= 140, max(map(len, shown))  # measured: 135
+    assert f"every column: {out}/summary.md" in printed
     table = [line for line in md.splitlines() if line.startswith("| ")]
     header = [c.strip() for c in table[0].strip("|").split("|")]
     assert header == ["method", "runs", "errors", *(c.label for c in COLUMNS)]

@@ -41,6 +41,10 @@ from mjlos.tools.common import ascii_int, parse_seeds
 MAX_RUNS = 1_000_000  # (method, seed) pairs in one sweep
 
 
+# What a terminal shows (at most 140 characters wide); summary.md and summary.json have every column.
+TERMINAL_COLUMNS = ("success", "los_exact", "collided", "steps", "step_ms")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjlos compare", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
@@ -119,12 +123,13 @@ def main(argv: list[str] | None = None) -> int:
         )
     finally:
         bar.close()
-    print(summary_markdown(res.summary), end="")
+    print(summary_markdown(res.summary, columns=TERMINAL_COLUMNS), end="")
     for r in failed:
         print(f"run failed: {r.get('method')} seed {r.get('seed')}: {r['error']}", file=sys.stderr)
     rate = f" = {res.runs_per_s:.2f} runs/s" if res.runs_per_s else ""
     files = f"{out}/{{rows.csv, summary.md, summary.json}}"
-    print(f"\n{res.ran} runs in {res.wall_s:.1f} s{rate} ({args.backend}, --jobs {args.jobs}); "
+    print(f"\n(the columns above; every column: {out}/summary.md)")
+    print(f"{res.ran} runs in {res.wall_s:.1f} s{rate} ({args.backend}, --jobs {args.jobs}); "
           f"{res.kept} kept from {out}/results.jsonl; wrote {files}")  # fmt: skip
     whole = res.folder_summary["setup"]
     n = sum(e["runs"] for e in res.folder_summary["methods"].values())
