@@ -109,18 +109,29 @@ def test_mjlos_train_smoke(tmp_path, capsys):
     )
 
 
-def test_the_residual_fades_out_near_each_goal():
-    """Within ``fade_radius`` of its goal a vehicle's residual shrinks with the distance, to 0
-    at the goal: there the controller finishes alone."""
+def test_the_residual_bends_the_command_but_never_stops_it():
+    """Per vehicle the residual is at most half the controller's own commanded speed (so the
+    sum keeps at least half of it along the command), and it fades to 0 at the goal."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        w = rng.normal(size=(5, N_FEATURES)) * 5.0
+        p = LinearPolicy(w, np.zeros(N_FEATURES), np.ones(N_FEATURES), residual=True)
+        f = rng.normal(size=N_FEATURES) * 20.0
+        base = rng.uniform(-1, 1, 5) * 0.6
+        a = p.act(f, base)
+        for sl in (slice(0, 3), slice(3, 5)):
+            b, r = base[sl], a[sl] - base[sl]
+            assert np.linalg.norm(r) <= 0.5 * np.linalg.norm(b) + 1e-12
+            assert a[sl] @ b >= 0.5 * (b @ b) - 1e-12  # never stopped, never reversed
     w = np.zeros((5, N_FEATURES))
     w[:, 6] = 0.1  # the residual reads one feature only: W f = 0.1 on every axis
-    p = LinearPolicy(w, np.zeros(N_FEATURES), np.ones(N_FEATURES), residual=True, scale=0.3)
-    base = np.zeros(5)
+    p = LinearPolicy(w, np.zeros(N_FEATURES), np.ones(N_FEATURES), residual=True, scale=0.5)
+    base = np.array([0.6, 0.0, 0.0, 0.4, 0.0])
     f = np.zeros(N_FEATURES)
     f[6] = 1.0
-    f[0:3] = (0.0, 0.0, 0.0)  # the UAV at its goal
-    f[3:6] = (20.0, 0.0, 0.0)  # the rover 20 m from its own
-    a = p.act(f, base)
-    assert np.all(a[:3] == 0.0) and np.allclose(a[3:], 0.03)  # 0.3 x 0.1 at full strength
-    f[0:3] = (2.5, 0.0, 0.0)  # half the radius: half the residual
-    assert p.act(f, base)[0] == pytest.approx(0.5 * a[3])
+    f[3:6] = (20.0, 0.0, 0.0)  # the rover 20 m from its goal: full strength
+    a = p.act(f, base)  # the UAV at its goal (features 0-2 zero): no residual
+    assert np.array_equal(a[:3], base[:3])
+    assert np.allclose(a[3:] - base[3:], 0.5 * 0.4 / np.sqrt(2) * 0.1)
+    f[0:3] = (2.5, 0.0, 0.0)  # half the fade radius: half the residual
+    assert np.allclose(p.act(f, base)[:3] - base[:3], 0.5 * 0.5 * 0.6 / np.sqrt(3) * 0.1)

@@ -10,12 +10,13 @@ and standard deviation are updated from every state visited. It needs nothing be
 Two policies act in the normalised action box ``[-1, 1]^5`` of the task:
 
 - **learned**: ``a = clip(W f̃)``, from ``W = 0`` (standing still);
-- **residual**: ``a = clip(a_ctrl + scale · φ · W f̃)`` on top of the modulation controller's
+- **residual**: ``a = clip(a_ctrl + k · clip(W f̃))`` on top of the modulation controller's
   own command ``a_ctrl`` (:meth:`mjlos.tasks.plants.ControllerPolicy.for_env`); ``W = 0`` is the
-  controller. ``φ`` fades each vehicle's part out within ``fade_radius`` of its goal (its
-  distance over the radius, at most 1), where the controller's own convergence finishes the
-  mission: without it a residual policy kept one vehicle hovering a metre off its goal for a
-  whole episode on 1 evaluation world in 20.
+  controller. Per vehicle, ``k`` is ``scale`` (0.5) times that vehicle's commanded speed, so the
+  residual can bend the command and change its speed by up to half but never stop or reverse
+  it, faded out within ``fade_radius`` of the vehicle's goal (its distance over the radius),
+  where the controller finishes alone. (An additive residual of fixed reach learned to hover a
+  metre off the goal on 1 evaluation world in 20, then, faded, to stall on 4 in 20.)
 
 ``f̃ = (f − μ) / σ`` with :func:`features`. What ARS maximises (:func:`objective`): the task's
 reward summed over the episode, with reaching both goals counted as full reward for the steps
@@ -90,21 +91,26 @@ class LinearPolicy:
     mean: np.ndarray
     std: np.ndarray
     residual: bool = False
-    scale: float = 0.3  # the residual's reach, in normalised action units
+    scale: float = 0.5  # the residual's reach: this share of the controller's own speed
     fade_radius: float = 5.0  # m: each vehicle's residual fades out this near its goal
 
     @classmethod
-    def zero(cls, residual: bool = False, scale: float = 0.3) -> LinearPolicy:
+    def zero(cls, residual: bool = False, scale: float = 0.5) -> LinearPolicy:
         return cls(np.zeros((5, N_FEATURES)), np.zeros(N_FEATURES), np.ones(N_FEATURES),
                    residual, scale)  # fmt: skip
 
     def act(self, feat: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         u = self.weights @ ((feat - self.mean) / self.std)
-        if self.residual:  # features 0-2 and 3-5: each vehicle's goal relative to it
-            fade_u = min(1.0, math.hypot(*feat[0:3]) / self.fade_radius)
-            fade_v = min(1.0, math.hypot(*feat[3:6]) / self.fade_radius)
-            u = base + self.scale * np.array([fade_u] * 3 + [fade_v] * 2) * u
-        return np.clip(u, -1.0, 1.0)
+        if not self.residual:
+            return np.clip(u, -1.0, 1.0)
+        # each vehicle's residual: at most `scale` times its own command's speed, faded near its
+        # goal (features 0-2 and 3-5: the goal relative to the vehicle)
+        r = np.clip(u, -1.0, 1.0)
+        ku = self.scale * min(1.0, math.hypot(*feat[0:3]) / self.fade_radius)
+        kv = self.scale * min(1.0, math.hypot(*feat[3:6]) / self.fade_radius)
+        ku *= math.hypot(*base[0:3]) / math.sqrt(3.0)  # |r| <= sqrt(3) on three axes
+        kv *= math.hypot(*base[3:5]) / math.sqrt(2.0)
+        return np.clip(base + np.array([ku, ku, ku, kv, kv]) * r, -1.0, 1.0)
 
     def to_json(self) -> dict:
         return {k: v.tolist() if isinstance(v, np.ndarray) else v
@@ -131,7 +137,7 @@ class ARSConfig:
     cost_weight: float = 10.0
     success_bonus: float | None = None  # on top of the steps left; None: train_steps
     stop_on_collision: bool = True  # a training episode ends at its first contact
-    scale: float = 0.15  # the residual's reach
+    scale: float = 0.5  # the residual's reach, a share of the controller's speed
     eval_every: int = 5  # score the current policy on every training world this often
     jobs: int = 2
     seed: int = 0
