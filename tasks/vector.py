@@ -28,7 +28,7 @@ __all__ = ["WorkerVectorEnv", "make_vector"]
 
 
 def _worker(conn, env_fns) -> None:
-    env = SyncVectorEnv(env_fns)
+    env = SyncVectorEnv(env_fns, copy=False)  # its batch is pickled to the main process anyway
     try:
         while True:
             cmd, arg = conn.recv()

@@ -2,6 +2,7 @@
 ``mjlos train`` (a few thousand environment steps)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,3 +136,26 @@ def test_the_residual_bends_the_command_but_never_stops_it():
     assert np.allclose(a[3:] - base[3:], 0.5 * 0.4 / np.sqrt(2) * 0.1)
     f[0:3] = (2.5, 0.0, 0.0)  # half the fade radius: half the residual
     assert np.allclose(p.act(f, base)[:3] - base[:3], 0.5 * 0.5 * 0.6 / np.sqrt(3) * 0.1)
+
+
+DATA = Path(__file__).resolve().parents[1] / "docs" / "data" / "learning"
+
+
+def test_the_reference_table_is_the_saved_runs_and_replays():
+    """docs/learning.md's table is the one of docs/data/learning/reference.json, and a saved
+    policy flies its recorded episode again (the same steps, success, cost and LOS)."""
+    from mjlos.tools.train import table
+
+    ref = json.loads((DATA / "reference.json").read_text())
+    assert table(ref["results"]).strip() in (DATA.parents[1] / "learning.md").read_text()
+    for level in ("level0_kinematic", "level1_kinematic"):
+        s = {p: e["summary"] for p, e in ref["results"][level].items()}
+        # the claims of docs/learning.md
+        assert s["residual"]["success"]["mean"] == s["controller"]["success"]["mean"] == 1.0
+        assert s["residual"]["los"]["mean"] >= s["controller"]["los"]["mean"] - 0.001
+        assert s["learned"]["success"]["mean"] == 0.0
+    pol = LinearPolicy.from_json(json.loads((DATA / "level0_kinematic_residual.json").read_text()))
+    row = ref["results"]["level0_kinematic"]["residual"]["rows"][0]
+    again = rollout("level0_kinematic", row["seed"], pol, 4000)
+    for k in ("steps", "success", "cost", "los"):
+        assert again[k] == row[k], k

@@ -84,8 +84,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    "minute (docs/relay.md)")  # fmt: skip
     p.add_argument("--env", action="store_true",
                    help="instead: environment steps/s, both fidelities: bare MuJoCo, the dm_env task, "
-                   "Gymnasium single, SyncVectorEnv, AsyncVectorEnv and WorkerVectorEnv of 8 copies "
-                   "(2 processes); about 1 minute per --repeat (docs/learning.md)")  # fmt: skip
+                   "Gymnasium single, two singles at once (the machine's ceiling), SyncVectorEnv, "
+                   "AsyncVectorEnv and WorkerVectorEnv (2 processes) of 32 kinematic and 8 dynamic copies; "
+                   "about 1.5 minutes per --repeat (docs/learning.md)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--viz", action="store_true",
                    help="instead: what the viz costs (video frames/s, mjlos run --save, live "
@@ -202,17 +203,24 @@ def _scale_bench(args: argparse.Namespace) -> int:
 def _env_bench(args: argparse.Namespace) -> int:
     from mjlos.experiments.bench import env_throughput
 
-    res = [env_throughput(f, repeat=args.repeat) for f in ("kinematic", "dynamic")]
+    # copies per worker: a kinematic step is cheap, so many amortise the round trip; a dynamic
+    # step is dear, and fewer keep each process's MuJoCo data in cache (measured: 16 dynamic
+    # copies per process ran 1.13x a single env, 4 ran 1.5x)
+    res = [env_throughput(f, repeat=args.repeat, envs_per_worker=n)
+           for f, n in (("kinematic", 16), ("dynamic", 4))]  # fmt: skip
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
     labels = {"mujoco": "bare MuJoCo (floor)", "dm_env": "dm_env task", "gymnasium": "Gymnasium, single",
-              "sync": "SyncVectorEnv", "async": "AsyncVectorEnv", "workers": "WorkerVectorEnv"}  # fmt: skip
+              "ceiling": f"ceiling: {res[0]['workers']} singles at once", "sync": "SyncVectorEnv",
+              "async": "AsyncVectorEnv", "workers": "WorkerVectorEnv"}  # fmt: skip
     for r in res:
         print(f"env steps/s, {r['task']} (fastest of {args.repeat}; vector envs: {r['envs']} copies, "
               f"WorkerVectorEnv in {r['workers']} processes; {r['machine']})")  # fmt: skip
         for k, label in labels.items():
-            print(f"  {label:<22} {r['steps_per_s'][k]:>8.0f}  ({r['over_single'][k]:.2f}x single)")
+            print(f"  {label:<26} {r['steps_per_s'][k]:>8.0f}  ({r['over_single'][k]:.2f}x single)")
+        w = r["steps_per_s"]
+        print(f"  WorkerVectorEnv reaches {w['workers'] / w['ceiling']:.0%} of the ceiling")
     return 0
 
 

@@ -37,7 +37,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mjlos train", description=__doc__.split("\n\n")[0])
     p.add_argument("--levels", default="level0_kinematic,level1_kinematic",
                    help="tasks of the registry, comma separated (default: levels 0 and 1, kinematic)")  # fmt: skip
-    p.add_argument("--iterations", type=ascii_int, default=30, help="ARS iterations (default 30)")
+    p.add_argument("--iterations", type=ascii_int, default=40, help="ARS iterations (default 40)")
     p.add_argument("--directions", type=ascii_int, default=8, help="ARS directions N (default 8)")
     p.add_argument("--top", type=ascii_int, default=4, help="directions kept b (default 4)")
     p.add_argument("--train-seeds", default="100-107", help="worlds trained on (default 100-107)")

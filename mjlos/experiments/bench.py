@@ -279,16 +279,38 @@ def sweep_throughput(seeds: int, fidelity: str = "rollout", repeat: int = 1) -> 
         return throughput(sweep, settings, tmp, repeat)
 
 
+def _gym_steps_per_s(name: str, steps: int, kw: dict, seed: int = 0) -> float:
+    """Steps/s of one Gymnasium environment of task ``name`` under random actions."""
+    from mjlos.tasks import gym as mjlos_gym
+
+    rng = np.random.default_rng(seed)
+    env = mjlos_gym.make(name, seed=seed, **kw)
+    a = rng.uniform(-1, 1, (steps, 5))
+    env.reset(seed=seed)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        _, _, term, trunc, _ = env.step(a[i])
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def _ceiling_job(args) -> float:
+    return _gym_steps_per_s(*args)
+
+
 def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int = 3,
-                   workers: int = 2, envs_per_worker: int = 4,
+                   workers: int = 2, envs_per_worker: int = 16,
                    task: str = "recon_dense_{fidelity}") -> dict:  # fmt: skip
     """Environment steps per second on one task, side by side (the fastest of ``repeat``
     rounds, the configurations alternating within each round): the bare MuJoCo scene (commands
     held for Δt, one ``mj_ray``: the floor), the dm_env task, the Gymnasium environment, and
     vector environments of ``workers × envs_per_worker`` copies: Gymnasium's
     ``SyncVectorEnv``, its ``AsyncVectorEnv`` (one process per copy) and
-    :class:`~mjlos.tasks.vector.WorkerVectorEnv` (``workers`` processes). Random normalised
-    actions, episodes reset as they end; about ``steps`` steps per configuration."""
+    :class:`~mjlos.tasks.vector.WorkerVectorEnv` (``workers`` processes); and the machine's
+    ceiling for them, ``workers`` single environments in as many processes at once, with no
+    communication (their summed steps/s). Random normalised actions, episodes reset as they
+    end; about ``steps`` steps per configuration."""
     import gymnasium
 
     from mjlos import tasks
@@ -327,15 +349,14 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
         return steps / (time.perf_counter() - t0)
 
     def gym() -> float:
-        env = mjlos_gym.make(name, seed=0, **kw)
-        a = rng.uniform(-1, 1, (steps, 5))
-        env.reset(seed=0)
-        t0 = time.perf_counter()
-        for i in range(steps):
-            _, _, term, trunc, _ = env.step(a[i])
-            if term or trunc:
-                env.reset()
-        return steps / (time.perf_counter() - t0)
+        return _gym_steps_per_s(name, steps, kw)
+
+    def ceiling() -> float:
+        import concurrent.futures
+
+        with concurrent.futures.ProcessPoolExecutor(workers) as pool:
+            list(pool.map(_ceiling_job, [(name, 50, kw, i) for i in range(workers)]))  # warm
+            return sum(pool.map(_ceiling_job, [(name, steps, kw, i) for i in range(workers)]))
 
     def vector(kind: str):
         def run() -> float:
@@ -361,8 +382,8 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
 
         return run
 
-    configs = {"mujoco": raw, "dm_env": dm, "gymnasium": gym, "sync": vector("sync"),
-               "async": vector("async"), "workers": vector("workers")}  # fmt: skip
+    configs = {"mujoco": raw, "dm_env": dm, "gymnasium": gym, "ceiling": ceiling,
+               "sync": vector("sync"), "async": vector("async"), "workers": vector("workers")}  # fmt: skip
     best = {k: 0.0 for k in configs}
     for _ in range(repeat):
         for k, fn in configs.items():
