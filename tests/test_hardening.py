@@ -254,6 +254,9 @@ def test_a_huge_seed_range_is_lazy(monkeypatch, capsys):
             raise KeyboardInterrupt
         return run(world, options)
 
+    # imports and the first compile (or cache load) are not the seed range's: done before
+    # tracing, so the test measures the same alone as after other tests
+    assert main(["rollout", "--seeds", "0", "--max-steps", "1"]) == 0
     monkeypatch.setattr("mjlos.experiments.study.run", fake_run)
     tracemalloc.start()
     t0 = time.perf_counter()
@@ -466,7 +469,7 @@ def test_tasks_load_refuses_a_world_that_is_not_one():
 @pytest.mark.parametrize("big", [1e155, 1e200, 1e300, -1e308])
 def test_huge_positions_are_an_error_not_nan(dense0, big):
     ctl = Controller.from_world(dense0)
-    with pytest.raises(InputError, match="not finite"):
+    with pytest.raises(InputError, match=r"beyond ±1e7 m"):  # refused before it can overflow
         ctl.step(np.array([big, 0.0, 20.0]), np.zeros(3))
     out = ctl.step(np.array([1e6, 0.0, 20.0]), np.zeros(3))  # far but sound: finite commands
     assert np.all(np.isfinite(out.v_u)) and np.all(np.isfinite(out.v_v))

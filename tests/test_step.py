@@ -62,7 +62,7 @@ def test_fallback_hysteresis_sequence_and_reset(dense0):
             [5.0, 6.0, 7.0],
             "x_u, x_v: UAV and UGV at the same point",
         ),  # x_v on z = 0
-        ([1e300, 0.0, 20.0], [0.0, 0.0, 0.0], "x_u, x_v: the step's result is not finite"),
+        ([1e300, 0.0, 20.0], [0.0, 0.0, 0.0], "x_u, x_v: a position lies beyond ±1e7 m"),
     ],
 )
 @pytest.mark.parametrize("as_array", [True, False], ids=["array", "list"])
