@@ -169,7 +169,7 @@ class GymEnvironment(DmControlCompatibilityV0):
     def _obs(self, obs: dict):
         if not self._flatten:
             return obs
-        # gymnasium.spaces.flatten of the Dict space, for its keys and float64 Boxes only
+        # gymnasium.spaces.flatten of the Dict space (a uint8 image is upcast, as flatten_space)
         return np.concatenate([obs[k].ravel() for k in self._dict_space.keys()])
 
     def _info(self, info: dict) -> dict:
