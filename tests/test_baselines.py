@@ -552,6 +552,9 @@ def test_bench_times_the_methods_side_by_side(capsys):
     assert list(r["methods"]) == ["proposed", "apf"]
     assert r["methods"]["proposed"]["over_proposed"] == 1.0
     assert r["methods"]["apf"]["paper_ms"] == 4.32 and r["methods"]["apf"]["faster_than_paper"] > 0
+    assert r["methods"]["proposed"]["cpu_over_proposed"] == 1.0
+    for m in r["methods"].values():  # the thread's CPU time cannot exceed the wall time of a call
+        assert 0 < m["cpu_median_us"] <= m["median_us"] * 1.05 + 1.0
     assert r["phi_pred"]["median_us"] > 0
 
 

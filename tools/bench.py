@@ -154,14 +154,19 @@ def main(argv: list[str] | None = None) -> int:
         print("step time by method, own rollouts of dense worlds 0-2 (fastest of "
               f"{args.repeat} rounds); paper: Table 4, i7-12700H")  # fmt: skip
         print(f"{'':<14} {'steps':>6} {'mean µs':>9} {'median µs':>10} {'P95 µs':>9} "
-              f"{'x proposed':>10} {'paper ms':>9} {'x faster':>9}")  # fmt: skip
+              f"{'CPU µs':>8} {'x proposed':>10} {'CPU x':>6} {'paper ms':>9} {'x faster':>9}")  # fmt: skip
         for m, r in res["methods"].items():
             ratio = "-" if r["over_proposed"] is None else f"{r['over_proposed']:.1f}"
+            cpu_ratio = "-" if r["cpu_over_proposed"] is None else f"{r['cpu_over_proposed']:.1f}"
             paper = "-" if r["paper_ms"] is None else f"{r['paper_ms']:.2f}"
             fast = "-" if r["faster_than_paper"] is None else f"{r['faster_than_paper']:.1f}"
             print(f"{m:<14} {r['steps']:>6} {r['mean_us']:>9.1f} {r['median_us']:>10.1f} "
-                  f"{r['p95_us']:>9.1f} {ratio:>10} {paper:>9} {fast:>9}")  # fmt: skip
-        print("(x proposed, x faster: ratios of the medians)")
+                  f"{r['p95_us']:>9.1f} {r['cpu_median_us']:>8.1f} {ratio:>10} {cpu_ratio:>6} "
+                  f"{paper:>9} {fast:>9}")  # fmt: skip
+        print(
+            "(x proposed, x faster: ratios of the wall medians; CPU: the thread's CPU time, "
+            "median, and its ratio)"
+        )
     if "phi_pred" in res:
         print(f"one Φ̄_pred (3 LOS assessments, the least a sampled candidate costs): median "
               f"{res['phi_pred']['median_us']:.1f} µs")  # fmt: skip

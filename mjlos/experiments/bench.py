@@ -141,25 +141,41 @@ PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}  # Ta
 
 def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) -> dict:
     """Per-step compute time [µs] of each method on its own kinematic rollouts of dense worlds
-    ``seeds`` (at most ``steps`` each): the methods alternate, ``repeat`` rounds, and each keeps
-    the round with the lowest median. The ratios are of medians, which a shared machine's
-    interruptions move far less than the means."""
+    ``seeds`` (at most ``steps`` each), as wall time and as the thread's CPU time
+    (``time.thread_time_ns``: what other processes on a loaded machine take from the wall
+    clock does not count). Each method's states are recorded once, then replayed through its
+    policy from a reset (the same calls in the same order): the methods alternate, ``repeat``
+    rounds after a warm-up round, and each keeps its round with the lowest median wall time.
+    The ratios are of medians, which interruptions move far less than the means."""
     worlds = [sample_world("dense", s) for s in seeds]
     policies = {m: [make_policy(m, w) for w in worlds] for m in methods}
+    states = {
+        m: [(np.asarray(tr.x_u), np.asarray(tr.x_v))
+            for tr in (rollout(w, policy=p, max_steps=steps) for w, p in zip(worlds, policies[m]))]
+        for m in methods
+    }  # fmt: skip
+    wall_ns, cpu_ns = time.perf_counter_ns, time.thread_time_ns
     best: dict = {}
     for _ in range(repeat + 1):  # the first round warms up
         for m in methods:
-            ct = np.concatenate([
-                rollout(w, policy=p, max_steps=steps).diagnostics["compute_time"][:-1]
-                for w, p in zip(worlds, policies[m])
-            ]) * 1e6  # fmt: skip
-            r = {**stats(ct), "mean_us": float(np.mean(ct))}
+            wall, cpu = [], []
+            for p, (x_u, x_v) in zip(policies[m], states[m]):
+                p.reset()
+                for a, b in zip(x_u[:-1], x_v[:-1]):
+                    t0, c0 = wall_ns(), cpu_ns()
+                    p.step(a, b)
+                    c1, t1 = cpu_ns(), wall_ns()
+                    wall.append(t1 - t0)
+                    cpu.append(c1 - c0)
+            w, c = np.array(wall) * 1e-3, np.array(cpu) * 1e-3
+            r = {**stats(w), "mean_us": float(np.mean(w)), "cpu_median_us": float(np.median(c)),
+                 "cpu_mean_us": float(np.mean(c))}  # fmt: skip
             if m not in best or r["median_us"] < best[m]["median_us"]:
                 best[m] = r
+    base = best.get("proposed")
     for m, r in best.items():
-        r["over_proposed"] = (
-            r["median_us"] / best["proposed"]["median_us"] if "proposed" in best else None
-        )
+        r["over_proposed"] = r["median_us"] / base["median_us"] if base else None
+        r["cpu_over_proposed"] = r["cpu_median_us"] / base["cpu_median_us"] if base else None
         paper = PAPER_STEP_MS.get(m)
         r["paper_ms"] = paper
         r["faster_than_paper"] = 1e3 * paper / r["median_us"] if paper else None
