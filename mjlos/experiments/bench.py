@@ -12,7 +12,9 @@
   dm_control task; the runs alternate and the fastest is kept.
 - The sweep throughput of ``mjlos compare`` on local processes and through Ray.
 
-Timings are wall-clock on a shared machine: compare the ratios, measured side by side.
+Timings are wall-clock on a shared machine: compare the ratios, measured side by side. The
+methods' steps are also timed in the thread's CPU time, whose ratios a loaded machine moves far
+less (``method_steps``).
 """
 
 from __future__ import annotations
