@@ -111,15 +111,16 @@ def _table4(r: dict) -> None:
 
 
 def _table5(r: dict) -> None:
-    print("Table 5: step time against the number of anchors, ours (paper) [ms]")
-    print("| anchors | N | mean | P95 | mean ratio to N_a |")
-    print("|---|---|---|---|---|")
+    print("Table 5: step time against the number of anchors, ours (paper) [ms]; ours without the "
+          "first step, which plans the route (its time apart)")  # fmt: skip
+    print("| anchors | N | mean | P95 | mean ratio to N_a | first step |")
+    print("|---|---|---|---|---|---|")
     base = r["single"]["N_a"]["mean_ms"]
     pbase = r["paper"]["N_a"][0]
     for k, n in r["anchors"].items():
         s, p = r["single"][k], r["paper"][k]
         print(f"| {k} | {n} | {s['mean_ms']:.4f} ({p[0]:.3f}) | {s['p95_ms']:.4f} ({p[1]:.3f}) | "
-              f"{s['mean_ms'] / base:.3f} ({p[0] / pbase:.3f}) |")  # fmt: skip
+              f"{s['mean_ms'] / base:.3f} ({p[0] / pbase:.3f}) | {s['first_ms']:.2f} |")  # fmt: skip
     for k, m in r.get("many", {}).items():
         print(f"  {k}, over seeds: mean {_ci(m['mean_ms'], 4)} ms, P95 {_ci(m['p95_ms'], 4)} ms, "
               f"ratio to N_a {_ci(m['ratio_to_N_a'], 3)}")  # fmt: skip

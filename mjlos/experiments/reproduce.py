@@ -244,16 +244,20 @@ def anchor_config(n: int, base: ControllerConfig | None = None) -> ControllerCon
 
 def table5(seed: int = 0, seeds=None, preset: str = "dense", repeat: int = 3) -> dict:
     """Step time (mean and P95 per episode) against the number of anchors N_a/2, N_a, 2 N_a, in
-    closed-loop rollouts of mission fig7. Single seed: the episode ``repeat`` times per anchor
-    count, alternating, the fastest (lowest mean) kept. Many seeds: one episode per seed and
-    count, mean and t-interval over seeds, and the paired ratio against N_a."""
+    closed-loop rollouts of mission fig7, without the first step, whose time (it plans the
+    rover's route) is reported apart (``first_ms``). Single seed: the episode ``repeat`` times
+    per anchor count, alternating, the fastest (lowest mean) kept. Many seeds: one episode per
+    seed and count, mean and t-interval over seeds, and the paired ratio against N_a."""
     mission = MISSIONS["fig7"]
     opts = {k: RunOptions(fidelity="rollout", config=anchor_config(n, mission.config()))
             for k, n in TABLE5_ANCHORS.items()}  # fmt: skip
 
-    def times(s: int, k: str) -> tuple[float, float]:
-        m = run(_world(mission, preset, s), opts[k]).metrics
-        return m["step_time_ms_mean"], m["step_time_ms_p95"]
+    def times(s: int, k: str) -> tuple[float, float, float]:
+        ct = 1e3 * np.asarray(
+            run(_world(mission, preset, s), opts[k]).trajectory.diagnostics["compute_time"]
+        )
+        ct = ct[np.isfinite(ct)]  # the last state has no step
+        return float(np.mean(ct[1:])), float(np.percentile(ct[1:], 95)), float(ct[0])
 
     single: dict = {}
     for _ in range(repeat):
@@ -262,7 +266,8 @@ def table5(seed: int = 0, seeds=None, preset: str = "dense", repeat: int = 3) ->
             if k not in single or t[0] < single[k][0]:
                 single[k] = t
     out = {"anchors": TABLE5_ANCHORS, "paper": PAPER_TABLE5, "choice": CHOICES["table5"],
-           "single": {k: {"mean_ms": v[0], "p95_ms": v[1]} for k, v in single.items()}}  # fmt: skip
+           "single": {k: {"mean_ms": v[0], "p95_ms": v[1], "first_ms": v[2]}
+                      for k, v in single.items()}}  # fmt: skip
     if seeds is not None:
         per = {k: [] for k in TABLE5_ANCHORS}
         for s in seeds:
