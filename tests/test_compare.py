@@ -288,3 +288,21 @@ def test_a_two_node_ray_cluster_gives_the_process_pools_rows(tmp_path):
         subprocess.run([exe, "stop", "--force"], env=env, capture_output=True, timeout=120)
         shutil.rmtree(short, ignore_errors=True)
     assert by_ray.ran == 6 and _untimed(by_ray.rows) == _untimed(pool.rows)
+
+
+def test_the_hard_setup_ablations_are_what_docs_compare_md_says(tmp_path):
+    """docs/compare.md's ablation rows for dense lead15, seeds 0-49 (rollout), at the stated
+    figures: the barrier keeps 8 of 50 runs (16 %) off the cylinders, the viewpoint search buys
+    2.05 pp of LOS, the route 441 steps, the LOS modulation costs 183."""
+    from mjlos.core.missions import get_mission
+    from mjlos.experiments.compare import Sweep, run_sweep
+
+    sweep = Sweep(preset="dense", mission=get_mission("lead15"), seeds=tuple(range(50)),
+                  methods=("proposed", "no_search", "no_route", "no_los_mod", "no_barrier"))  # fmt: skip
+    m = run_sweep(sweep, tmp_path / "abl", n_jobs=2).summary["methods"]
+    assert m["proposed"]["columns"]["collided"]["k"] == 0
+    assert m["no_barrier"]["columns"]["collided"]["k"] == 8
+    d = m["no_search"]["vs_reference"]["los_exact"]
+    assert round(100 * d["value"], 2) == -2.05 and d["hi"] < 0
+    assert round(m["no_route"]["vs_reference"]["steps"]["value"]) == 441
+    assert round(m["no_los_mod"]["vs_reference"]["steps"]["value"]) == 183

@@ -104,6 +104,12 @@ ABLATIONS = (
      "the exact segment test", dict(blockage="softmin")),
     ("eq35", "ablation: eq. 35 anchor eigenvalues (alpha, beta, gamma of ControllerConfig) "
      "instead of the Table 2 designs", dict(eigen_design="eq35")),
+    ("no_search", "ablation: no viewpoint search (the UAV's goal is the spot straight ahead at the "
+     "lead, the baselines' target)", dict(uav_goal="ahead")),
+    ("no_route", "ablation: no rover route (the rover heads straight for its goal, as the "
+     "baselines do; the obstacle modulation still turns it)", dict(route=False)),
+    ("no_barrier", "ablation: no barrier on the commands (spec §7.8: a step may close any share "
+     "of a gap)", dict(barrier_rate=0.0)),
 )  # fmt: skip
 for _name, _doc, _overrides in ABLATIONS:
     register(Method(_name, _doc, overrides=_overrides))
