@@ -48,6 +48,8 @@ BROWSER_ARGS = (
     "--no-first-run",
 )
 LOAD_S = 20.0  # the wasm viewer needs about this long on 2 CPU cores with software WebGL
+LOAD_MAX_S = 90.0  # ... and up to this long when the cores are busy: the page is polled until drawn
+BLANK_SHARE = 0.9  # a page whose pixels are this share one colour is not drawn yet
 VIEW_FOV_Y = 57.5  # degrees: the Rerun 3D view's vertical field of view, measured (rerun 0.46)
 
 
@@ -170,6 +172,7 @@ def screenshot(
             page = b.new_page(viewport={"width": width, "height": height})
             page.goto(url)
             page.wait_for_timeout(1000 * load_s)
+            _wait_drawn(page, max(0.0, LOAD_MAX_S - load_s))
             if step is not None:
                 bar = height - 14  # the bottom bar: play/pause at its left, the time at its right
                 page.mouse.click(26, bar)
@@ -177,13 +180,33 @@ def screenshot(
                 page.mouse.click(width - 51, bar)
                 page.wait_for_timeout(500)
                 page.keyboard.press("Control+A")
-                page.keyboard.type(str(int(step)))
+                page.wait_for_timeout(300)
+                # one key at a time: a busy viewer dropped keys typed at once ("218" became "8")
+                page.keyboard.type(str(int(step)), delay=150)
+                page.wait_for_timeout(300)
                 page.keyboard.press("Enter")
                 page.wait_for_timeout(5000)
             page.screenshot(path=str(out))
         finally:
             b.close()
     return out
+
+
+def _blank(png: bytes) -> bool:
+    """Whether a screenshot is one colour over :data:`BLANK_SHARE` of its pixels."""
+    import imageio.v3 as iio
+
+    img = iio.imread(png)[..., :3].reshape(-1, 3)
+    _, counts = np.unique(img[:: max(1, len(img) // 20000)], axis=0, return_counts=True)
+    return counts.max() >= BLANK_SHARE * counts.sum()
+
+
+def _wait_drawn(page, more_s: float) -> None:
+    """Poll the page once a second for up to ``more_s`` s more until the viewer has drawn it
+    (a loaded machine's software WebGL can take several times :data:`LOAD_S`)."""
+    deadline = time.monotonic() + more_s
+    while _blank(page.screenshot()) and time.monotonic() < deadline:
+        page.wait_for_timeout(1000)
 
 
 def project(points, eye, target, rect, fov_y: float = VIEW_FOV_Y, up=(0.0, 0.0, 1.0)) -> np.ndarray:
