@@ -28,7 +28,7 @@ from mjlos.errors import InputError
 from mjlos.sim.physics import LOSPhysics
 from mjlos.tasks.environment import Environment
 from mjlos.tasks.reconnaissance import MIN_SEPARATION, Reconnaissance
-from mjlos.tasks.registry import LEVELS, REGISTRY
+from mjlos.tasks.registry import FIDELITIES, LEVELS, REGISTRY
 from mjlos.tasks.relay import Relay
 
 __all__ = [
@@ -46,7 +46,6 @@ __all__ = [
 
 SUITE = containers.TaggedTasks()
 DEFAULT_MAX_STEPS = 4000  # Section 3.3
-FIDELITIES = ("kinematic", "dynamic")
 
 
 def _checked(world, fidelity: str, config, max_steps: int) -> int:

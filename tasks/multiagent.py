@@ -30,8 +30,8 @@ from pettingzoo import ParallelEnv
 
 from mjlos import checks
 from mjlos.core.chain import MAX_RELAYS
-from mjlos.core.config import ControllerConfig
-from mjlos.core.world import PRESETS, World, sample_world
+from mjlos.core.missions import get_mission, needs
+from mjlos.core.world import PRESETS, World
 from mjlos.errors import InputError
 
 __all__ = ["OBS_FIELDS", "OBS_SIZE", "ChainParallelEnv", "agent_names"]
@@ -172,16 +172,15 @@ class ChainParallelEnv(ParallelEnv):
 
     # --- helpers -----------------------------------------------------------------------------
     def _world(self, seed: int) -> World:
-        from mjlos.tasks import canyon_world
-
-        return canyon_world(seed) if self.preset == "canyon" else sample_world(self.preset, seed)
+        return get_mission(needs(self.preset).mission).world(self.preset, seed)
 
     def _make(self, world: World):
         from mjlos.tasks import make_relay_environment
 
-        options = dict(self._options)
-        if self.preset != "canyon":  # the preset's own mission: the reconnaissance task's config
-            options.setdefault("config", ControllerConfig())
+        options = dict(self._options)  # the preset's own mission's config (the canyon: lead30)
+        options.setdefault(
+            "config", get_mission(needs(self.preset).mission).config(preset=self.preset)
+        )
         return make_relay_environment(
             world, self.relays, self.fidelity, max_steps=self.max_steps, **options
         )

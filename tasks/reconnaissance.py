@@ -22,6 +22,7 @@ from mjlos.core.config import ControllerConfig
 from mjlos.core.geometry import nearest_rows
 from mjlos.core.jit import njit
 from mjlos.core.los import Assessor, assess_checked
+from mjlos.core.scenarios import Scene
 from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.sim.physics import LOSPhysics
@@ -310,8 +311,6 @@ class Reconnaissance(base.Task):
         self.contact = False
         self.scene = None
         if self.drive_scene and self.world.dynamic:
-            from mjlos.core.scenarios import Scene
-
             self.scene = Scene(self.world)
             self._move_obstacles(physics)
         self._assess(physics)
@@ -357,7 +356,7 @@ class Reconnaissance(base.Task):
             a.update(x_u, x_v)  # raises the InputError naming the non-finite position
         self._vals = vals
         self._ray_clear = physics.los_ray()
-        self._separation = math.dist(x_u.tolist(), x_v.tolist())
+        self._too_close = math.dist(x_u.tolist(), x_v.tolist()) < self.min_separation
 
     def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
         x_u, x_v = self._x
@@ -400,18 +399,15 @@ class Reconnaissance(base.Task):
     @property
     def cost(self) -> float:
         """The safety cost of the current step: 1.0 if any of :attr:`costs` is, else 0.0."""
-        return float(self.contact or not self._ray_clear or self._separation < self.min_separation)
+        return float(self.contact or not self._ray_clear or self._too_close)
 
     @property
     def costs(self) -> dict[str, float]:
         """The cost of the current step by cause (:data:`COST_CAUSES`), each 0.0 or 1.0: a
         vehicle touched an obstacle during the step, the ray finds LOS blocked now, the UAV is
         closer than ``min_separation`` to the rover's reference point."""
-        return {
-            "contact": float(self.contact),
-            "los_blocked": float(not self._ray_clear),
-            "separation": float(self._separation < self.min_separation),
-        }
+        causes = (self.contact, not self._ray_clear, self._too_close)
+        return {k: float(v) for k, v in zip(COST_CAUSES, causes)}
 
     @property
     def ray_clear(self) -> bool:

@@ -30,7 +30,7 @@ import functools
 from dataclasses import dataclass
 
 from mjlos.core.missions import get_mission, needs
-from mjlos.core.scenarios import KINDS, NOISE_STD, noise_buffer, scenario
+from mjlos.core.scenarios import KINDS, NOISE_STD, noise_buffer, scenario, scenario_noise
 from mjlos.core.world import World
 
 __all__ = ["LEVELS", "REGISTRY", "TaskEntry", "entries", "markdown_table", "parallel_env"]
@@ -97,8 +97,7 @@ def _single(preset: str, mission: str, kind: str, fidelity: str) -> TaskEntry:
     own = mission == needs(preset).mission and kind == "plain"
     parts = [preset] + ([] if own else [mission] + ([] if kind == "plain" else [kind]))
     name = "recon_" + "_".join([*parts, fidelity])
-    noise = NOISE_STD if kind == "noisy" else 0.0
-    return TaskEntry(name, preset, mission, kind, fidelity, noise=noise)
+    return TaskEntry(name, preset, mission, kind, fidelity, noise=scenario_noise(kind))
 
 
 def _build() -> dict[str, TaskEntry]:

@@ -65,7 +65,7 @@ def test_ars_climbs_a_known_objective(monkeypatch):
 
     monkeypatch.setattr(learning, "_job", fake)
     cfg = ARSConfig(iterations=60, directions=8, top=4, noise=0.02, step=0.002, eval_every=10,
-                    train_seeds=(0,), val_seeds=(1,), jobs=1)  # fmt: skip
+                    train_seeds=(0,), jobs=1)  # fmt: skip
     best, history = learning.train(cfg, residual=False, log=lambda _: None)
     start = -float(np.sum(target**2))
     end = -float(np.sum((best.weights - target) ** 2))
@@ -85,7 +85,7 @@ def test_mjlos_train_smoke(tmp_path, capsys):
     """The whole tool on a few thousand steps: every policy's row, the policies kept, a resume
     that keeps what was done."""
     args = ["train", "--levels", "level0_kinematic", "--iterations", "1", "--directions", "2",
-            "--top", "1", "--train-seeds", "100", "--val-seeds", "200", "--train-steps", "150",
+            "--top", "1", "--train-seeds", "100", "--train-steps", "150",
             "--eval-seeds",
             "1000,1001", "--eval-steps", "200", "--jobs", "1", "--out", str(tmp_path)]  # fmt: skip
     assert main(args) == 0
@@ -105,9 +105,7 @@ def test_mjlos_train_smoke(tmp_path, capsys):
     assert main(args + ["--resume"]) == 0
     assert capsys.readouterr().out.count("kept from") == 4
     assert main(["train", "--train-seeds", "5", "--eval-seeds", "5", "--out", str(tmp_path)]) == 2
-    assert (
-        "--eval-seeds: must not include a training or validation world" in capsys.readouterr().err
-    )
+    assert "--eval-seeds: must not include a training world" in capsys.readouterr().err
 
 
 def test_the_residual_bends_the_command_but_never_stops_it():

@@ -2,13 +2,12 @@
 
 For each level, ARS (:mod:`mjlos.experiments.learning`) trains a linear policy from scratch
 (``learned``) and a residual one on top of the modulation controller (``residual``) on the
-training worlds, keeping the best on the validation worlds; then the random policy, the
-controller and both trained policies are measured on the evaluation worlds (neither trained
-nor chosen on) at the task's own episode limit: the objective ARS maximises (over that
-horizon), the task's return, cost, LOS (the ray's), success and steps, mean and 95 %
-interval. ``--out`` keeps, as each finishes, the policies (JSON), the training histories,
-every evaluation row and the table (``reference.md``); an interrupted run keeps what it
-finished and ``--resume`` goes on from there.
+training worlds, keeping the best scored there; then the random policy, the controller and
+both trained policies are measured on the evaluation worlds (not trained on) at the task's
+own episode limit: the objective ARS maximises (over that horizon), the task's return, cost,
+LOS (the ray's), success and steps, mean and 95 % interval. ``--out`` keeps, as each
+finishes, the policies (JSON), the training histories, every evaluation row and the table
+(``reference.md``); an interrupted run keeps what it finished and ``--resume`` goes on.
 """
 
 from __future__ import annotations
@@ -41,8 +40,6 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--directions", type=ascii_int, default=8, help="ARS directions N (default 8)")
     p.add_argument("--top", type=ascii_int, default=4, help="directions kept b (default 4)")
     p.add_argument("--train-seeds", default="100-107", help="worlds trained on (default 100-107)")
-    p.add_argument("--val-seeds", default="200-215",
-                   help="worlds the best policy is chosen on (default 200-215)")  # fmt: skip
     p.add_argument("--train-steps", type=ascii_int, default=1500,
                    help="a training episode's limit (default 1500)")  # fmt: skip
     p.add_argument("--eval-seeds", default="1000-1019",
@@ -62,12 +59,11 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
         if e is None or e.relays is not None:
             raise InputError(f"--levels: {name!r} is not a single-link task of the registry")
     args.train_list = tuple(parse_seeds(args.train_seeds, "--train-seeds"))
-    args.val_list = tuple(parse_seeds(args.val_seeds, "--val-seeds"))
     args.eval_list = list(parse_seeds(args.eval_seeds, "--eval-seeds"))
     if not args.eval_list:
         raise InputError("--eval-seeds: expected at least one seed")
-    if (set(args.train_list) | set(args.val_list)) & set(args.eval_list):
-        raise InputError("--eval-seeds: must not include a training or validation world")
+    if set(args.train_list) & set(args.eval_list):
+        raise InputError("--eval-seeds: must not include a training world")
     return args
 
 
@@ -124,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         per = results.setdefault(level, {})
         steps = args.eval_steps or REGISTRY[level].max_steps
         cfg = ARSConfig(level=level, iterations=args.iterations, directions=args.directions,
-                        top=args.top, train_seeds=args.train_list, val_seeds=args.val_list,
+                        top=args.top, train_seeds=args.train_list,
                         train_steps=args.train_steps,
                         jobs=args.jobs, seed=args.seed)  # fmt: skip
         for policy in POLICIES:

@@ -16,7 +16,8 @@ Two policies act in the normalised action box ``[-1, 1]^5`` of the task:
   residual can bend the command and change its speed by up to half but never stop or reverse
   it, faded out within ``fade_radius`` of the vehicle's goal (its distance over the radius),
   where the controller finishes alone. (An additive residual of fixed reach learned to hover a
-  metre off the goal on 1 evaluation world in 20, then, faded, to stall on 4 in 20.)
+  metre off the goal on 1 evaluation world in 20; faded, to collide on 3 in 20 (level 0); with
+  half the reach, to stall on 4 in 20 (level 1).)
 
 ``f̃ = (f − μ) / σ`` with :func:`features`. What ARS maximises (:func:`objective`): the task's
 reward summed over the episode, with reaching both goals counted as full reward for the steps
@@ -28,16 +29,16 @@ learned exactly that, and with a bonus of 200 one still hovered on 1 world in 20
 multiplier, 10 by default); a training episode ends at its first contact (``stop_on_collision``: pushing
 against a cylinder for the rest of an episode would cost more than standing still ever does,
 and the learner would learn to stand still); the evaluation runs the task as it is. The best
-policy seen, scored every ``eval_every`` iterations on validation worlds (``val_seeds``, neither
-trained on nor in the reference table), is kept; the weight ``W = 0`` (for the residual: the
-controller itself) is among those scored, so the residual policy is never worse than the
-controller *on the validation worlds*. (Chosen on the training worlds instead, a residual
-policy that reached all 8 of them collided and failed on 3 of 20 others.)
+policy seen, scored every ``eval_every`` iterations on the training worlds, is kept; the weight
+``W = 0`` (for the residual: the controller itself) is among those scored, so the residual
+policy is never worse than the controller *on the training worlds*. The reference table is
+measured on other worlds.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import math
 import time
@@ -132,7 +133,6 @@ class ARSConfig:
     noise: float = 0.03  # ν
     step: float = 0.02  # α
     train_seeds: tuple[int, ...] = tuple(range(100, 108))  # the worlds trained on
-    val_seeds: tuple[int, ...] = tuple(range(200, 216))  # the worlds the best policy is chosen on
     train_steps: int = 1500  # each training episode's limit
     cost_weight: float = 10.0
     success_bonus: float | None = None  # on top of the steps left; None: train_steps
@@ -157,10 +157,8 @@ class ARSConfig:
                 raise InputError(f"{name}: expected a positive number, got {v!r}")
         if self.success_bonus is not None and not 0.0 <= self.success_bonus < math.inf:
             raise InputError(f"success_bonus: expected a number >= 0, got {self.success_bonus!r}")
-        if not self.train_seeds or not self.val_seeds:
-            raise InputError("train_seeds, val_seeds: expected at least one world seed each")
-        if set(self.train_seeds) & set(self.val_seeds):
-            raise InputError("val_seeds: must not include a training world")
+        if not self.train_seeds:
+            raise InputError("train_seeds: expected at least one world seed")
 
     @property
     def bonus(self) -> float:
@@ -212,10 +210,12 @@ def rollout(name: str, seed: int, policy, max_steps: int, rng_seed: int = 0,
     steps = 0
     fsum = np.zeros(N_FEATURES)
     fsq = np.zeros(N_FEATURES)
+    learner = isinstance(policy, LinearPolicy)
     while not ts.last():
-        f = features(ts.observation)
-        fsum += f
-        fsq += f * f
+        if learner:  # its inputs, and their running statistics
+            f = features(ts.observation)
+            fsum += f
+            fsq += f * f
         base = None if ctrl is None else ctrl(ts) / limits
         if policy == "random":
             a = rng.uniform(-1.0, 1.0, 5)
@@ -259,7 +259,7 @@ def evaluate(name: str, policy, seeds, max_steps: int, pool=None) -> list[dict]:
 
 
 def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list[dict]]:
-    """ARS V2-t on ``cfg.level`` (module doc): the best policy scored on the validation worlds,
+    """ARS V2-t on ``cfg.level`` (module doc): the best policy scored on the training worlds,
     and the history (one row per iteration: the mean objective of the rollouts, the score)."""
     rng = np.random.default_rng(cfg.seed)
     pol = LinearPolicy.zero(residual, cfg.scale)
@@ -288,7 +288,7 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
             np.mean([objective(r, cfg.train_steps, cfg.cost_weight, cfg.bonus) for r in rows])
         )
 
-    with _pool(cfg.jobs) or _NoPool() as pool:
+    with _pool(cfg.jobs) or contextlib.nullcontext() as pool:
         best_score = score(pol)  # W = 0: its states give the first feature statistics
         pol = best = normalised(pol)
         log(f"  iteration 0: score {best_score:.1f} (W = 0)")
@@ -321,11 +321,3 @@ def train(cfg: ARSConfig, residual: bool, log=print) -> tuple[LinearPolicy, list
             log(f"  iteration {it}: mean objective {row['mean_objective']:.1f}{shown} "
                 f"({row['wall_s']:.1f} s)")  # fmt: skip
     return best, history
-
-
-class _NoPool:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
