@@ -198,8 +198,7 @@ def test_viewer_shows_the_scene_and_it_moves(display, tmp_path):
         f"only {_changed(a, b):.2%} of the pixels changed in 2 s of the chase camera: nothing moves"
     )
     # the LOS segment (drawn by the viewer's scene callback) shows in the chase view: green
-    px = _view(b).astype(int)
-    green = (px[..., 1] > 170) & (px[..., 0] < 110) & (px[..., 2] < 130)
+    green = _green(_view(b))
     assert green.sum() > 30, f"no LOS segment in the chase view ({green.sum()} green pixels)"
 
 
@@ -233,7 +232,11 @@ def test_gymnasium_human_mode_shows_the_scene_with_the_link(display, tmp_path):
         path = tmp_path / "human.xwd"
         image = np.zeros((1, 1, 3), np.uint8)
         deadline = time.monotonic() + FRAME_TIMEOUT_S
-        while image.std() <= MIN_STD and time.monotonic() < deadline:
+        # the viewer draws on its own thread: a loaded machine shows a first frame without
+        # the user geoms, so poll until the link is there (or the time is up)
+        while (
+            not (image.std() > MIN_STD and _green(image).sum() > 30) and time.monotonic() < deadline
+        ):
             time.sleep(0.5)
             r = _x(display, "xwd", "-root", "-silent", "-out", str(path))
             assert r.returncode == 0, r.stderr.decode()
@@ -245,6 +248,11 @@ def test_gymnasium_human_mode_shows_the_scene_with_the_link(display, tmp_path):
     finally:
         _stop(proc)
     assert image.std() > MIN_STD, f"blank window (pixel std {image.std():.1f})"
-    px = image.astype(int)
-    green = (px[..., 1] > 170) & (px[..., 0] < 110) & (px[..., 2] < 130)
+    green = _green(image)
     assert green.sum() > 30, f"no LOS segment in the window ({green.sum()} green pixels)"
+
+
+def _green(image: np.ndarray) -> np.ndarray:
+    """The pixels of the clear link's green (overlay.CLEAR_RGBA as the screen shows it)."""
+    px = image.astype(int)
+    return (px[..., 1] > 170) & (px[..., 0] < 110) & (px[..., 2] < 130)
