@@ -30,12 +30,14 @@ import numpy as np
 
 from mjlos.baselines.common import (
     BaselinePolicy,
+    Frame,
     H,
     begin_step,
     cv_path,
     fill_record,
     phi_pred,
 )
+from mjlos.baselines.nav import NavPolicy, nav_begin, nav_finish
 from mjlos.core.declare import require, setting, validate
 from mjlos.core.geometry import (
     cylinder_normal,
@@ -46,7 +48,16 @@ from mjlos.core.geometry import (
 from mjlos.core.jit import njit
 from mjlos.core.vec3 import add, finite, norm, scale, sub
 
-__all__ = ["APF", "APFConfig", "attraction", "build", "los_term", "repulsion", "synthesise"]
+__all__ = [
+    "APF",
+    "APFConfig",
+    "APFNav",
+    "attraction",
+    "build",
+    "los_term",
+    "repulsion",
+    "synthesise",
+]
 
 
 _APF = functools.partial(setting, group="APF-LOS")
@@ -130,13 +141,8 @@ def synthesise(f, v_max: float):
 
 
 @njit
-def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
-    """One APF-LOS step into ``out[0]``; returns a status (0: ok, see
-    :data:`mjlos.core.diagnostics.STATUS`)."""
-    p, c = params[0], cfg[0]
-    status, frame = begin_step(x_u_in, x_v_in, p, cand)
-    if status:
-        return status
+def apf_body(frame: Frame, tab, p, pp, c, state, out) -> int:
+    """APF-LOS's commands from ``frame`` into ``out[0]``; returns 3 if one is not finite, else 0."""
     x_u, x_v, g_u, g_v = frame.x_u, frame.x_v, frame.g_u, frame.g_v
     f_u = add(
         attraction(x_u, g_u, c.k_att, c.d_att),
@@ -170,6 +176,28 @@ def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     return 0
 
 
+@njit
+def apf_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
+    """One APF-LOS step into ``out[0]``; returns a status (0: ok, see
+    :data:`mjlos.core.diagnostics.STATUS`)."""
+    status, frame = begin_step(x_u_in, x_v_in, params[0], cand)
+    if status:
+        return status
+    return apf_body(frame, tab, params[0], pp, cfg[0], state, out)
+
+
+@njit
+def apf_nav_step(x_u_in, x_v_in, tab, route, params, pp, cfg, nav, state, cand, out) -> int:
+    """One APF-LOS step with the navigation stack (:mod:`mjlos.baselines.nav`)."""
+    p = params[0]
+    status, frame, part = nav_begin(x_u_in, x_v_in, tab, route, p, nav[0], cand)
+    if status == 0:
+        status = apf_body(frame, tab, p, pp, cfg[0], state, out)
+    if status == 0:
+        nav_finish(frame, part, tab, p, nav[0], out[0])
+    return status
+
+
 class APF(BaselinePolicy):
     """APF-LOS as a policy; ``state["phi_pred"]`` is the last step's Φ̄_pred (NaN in the
     deadband, where the LOS term is 0 and nothing is predicted)."""
@@ -179,6 +207,17 @@ class APF(BaselinePolicy):
     CONFIG = APFConfig
 
 
+class APFNav(NavPolicy, APF):
+    """APF-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
+
+    kernel = staticmethod(apf_nav_step)
+
+
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> APF:
     """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
     return APF.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
+
+
+def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> APFNav:
+    """The registry's constructor of ``apf_nav``."""
+    return APFNav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

@@ -56,6 +56,7 @@ __all__ = [
     "cv_path",
     "mission_goal",
     "phi_pred",
+    "uav_spot",
 ]
 
 # One evaluated candidate command of a sampling baseline (DWA-LOS, VO-LOS).
@@ -91,15 +92,23 @@ def mission_goal(x_v, p):
     :func:`~mjlos.core.fields.handover_weight` (the proposed method's "ahead" mode, spec §7.4), or the
     fixed final goal when ``p.fixed_uav_goal``.
     """
+    t_hat = ugv_forward(x_v, (p.goal_v[0], p.goal_v[1], p.goal_v[2]))
+    return uav_spot(x_v, t_hat, p), t_hat
+
+
+@njit
+def uav_spot(x_v, t_hat, p):
+    """The UAV's goal for the rover at ``x_v`` heading along ``t_hat``: the spot ``min(ℓ,
+    remaining)`` ahead at the altitude, blended into the final UAV goal within
+    ``handover_radius`` of the rover's goal (or that goal itself when ``p.fixed_uav_goal``)."""
     goal_u = (p.goal_u[0], p.goal_u[1], p.goal_u[2])
-    goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
-    t_hat = ugv_forward(x_v, goal_v)
     if p.fixed_uav_goal:
-        return goal_u, t_hat
+        return goal_u
+    goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
     remaining = math.sqrt((goal_v[0] - x_v[0]) ** 2 + (goal_v[1] - x_v[1]) ** 2)
     g = spot(x_v, t_hat, min(p.lead, remaining), 0.0, p.altitude)
     h = handover_weight(x_v, goal_v, p.handover_radius)
-    return add(scale(g, 1.0 - h), scale(goal_u, h)), t_hat
+    return add(scale(g, 1.0 - h), scale(goal_u, h))
 
 
 # --- the unified LOS protocol -------------------------------------------------------------------

@@ -39,6 +39,7 @@ import numpy as np
 
 from mjlos.baselines.common import (
     BaselinePolicy,
+    Frame,
     H,
     begin_step,
     cv_path,
@@ -47,12 +48,13 @@ from mjlos.baselines.common import (
     path_clearance,
     phi_pred,
 )
+from mjlos.baselines.nav import NavPolicy, nav_begin, nav_finish
 from mjlos.core.declare import require, setting, validate
 from mjlos.core.jit import njit
 from mjlos.core.vec3 import dot, finite, sub, unit
 from mjlos.core.viewpoint import near_table
 
-__all__ = ["DWA", "DWAConfig", "arc_step", "build", "rover_window", "uav_window"]
+__all__ = ["DWA", "DWAConfig", "DWANav", "arc_step", "build", "rover_window", "uav_window"]
 
 
 _DWA = functools.partial(setting, group="DWA-LOS")
@@ -290,13 +292,9 @@ def _uav_choice(x_u, g_u, other, tab, near, p, q, c, s, cand, k: int, w: Scratch
 
 
 @njit
-def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
-    """One DWA-LOS step into ``out[0]``: the rover's window, then the UAV's; the candidates into
-    ``cand``; returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
-    p, q, c, s = params[0], pp[0], cfg[0], state[0]
-    status, f = begin_step(x_u_in, x_v_in, p, cand)
-    if status:
-        return status
+def dwa_body(f: Frame, tab, p, q, c, s, cand, out) -> int:
+    """DWA-LOS's choices from the frame ``f``: the rover's window, then the UAV's, the candidates
+    into ``cand``, the commands into ``out[0]``; returns 3 if one is not finite, else 0."""
     dt = p.dt
     # the first step: the rover faces its goal, both at rest
     theta = s.heading_v if s.started else math.atan2(f.t_hat[1], f.t_hat[0])
@@ -327,6 +325,30 @@ def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
     return 0
 
 
+@njit
+def dwa_step(x_u_in, x_v_in, tab, params, pp, cfg, state, cand, out) -> int:
+    """One DWA-LOS step into ``out[0]`` (:func:`dwa_body`); returns a status (0: ok, see
+    :data:`mjlos.core.diagnostics.STATUS`)."""
+    status, f = begin_step(x_u_in, x_v_in, params[0], cand)
+    if status:
+        return status
+    return dwa_body(f, tab, params[0], pp[0], cfg[0], state[0], cand, out)
+
+
+@njit
+def dwa_nav_step(x_u_in, x_v_in, tab, route, params, pp, cfg, nav, state, cand, out) -> int:
+    """One DWA-LOS step with the navigation stack (:mod:`mjlos.baselines.nav`); the UAV's window
+    is next centred on the command the barrier left (the rover keeps its own ``(v, ω)``)."""
+    p = params[0]
+    status, f, part = nav_begin(x_u_in, x_v_in, tab, route, p, nav[0], cand)
+    if status == 0:
+        status = dwa_body(f, tab, p, pp[0], cfg[0], state[0], cand, out)
+    if status == 0:
+        v_u = nav_finish(f, part, tab, p, nav[0], out[0])
+        state[0].vel_u[0], state[0].vel_u[1], state[0].vel_u[2] = v_u
+    return status
+
+
 class DWA(BaselinePolicy):
     """DWA-LOS as a policy. Its carried state (``state``): the rover's heading and last
     ``(v, ω)``, the UAV's last velocity, and whether each fell back to braking."""
@@ -351,6 +373,17 @@ class DWA(BaselinePolicy):
         return DWAConfig.size(params)
 
 
+class DWANav(NavPolicy, DWA):
+    """DWA-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
+
+    kernel = staticmethod(dwa_nav_step)
+
+
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> DWA:
     """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
     return DWA.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
+
+
+def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> DWANav:
+    """The registry's constructor of ``dwa_nav``."""
+    return DWANav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

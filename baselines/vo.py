@@ -33,6 +33,7 @@ import numpy as np
 
 from mjlos.baselines.common import (
     BaselinePolicy,
+    Frame,
     H,
     begin_step,
     cv_path,
@@ -42,12 +43,13 @@ from mjlos.baselines.common import (
     path_clearance,
     phi_pred,
 )
+from mjlos.baselines.nav import NavPolicy, nav_begin, nav_finish
 from mjlos.core.declare import Items, setting, validate
 from mjlos.core.jit import njit
 from mjlos.core.vec3 import dot, finite, norm, scale, sub
 from mjlos.core.viewpoint import near_table
 
-__all__ = ["VO", "VOConfig", "build", "candidate_direction"]
+__all__ = ["VO", "VOConfig", "VONav", "build", "candidate_direction"]
 
 
 _VO = functools.partial(setting, group="VO-LOS")
@@ -167,13 +169,9 @@ def _choose(x, g, v_max, inflate, planar, x_other, v_other, levels, tab, near, q
 
 
 @njit
-def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> int:
-    """One VO-LOS step into ``out[0]``: the rover's candidates, then the UAV's, into ``cand``;
-    returns a status (0: ok, see :data:`mjlos.core.diagnostics.STATUS`)."""
-    p, q, c, s = params[0], pp[0], cfg[0], state[0]
-    status, f = begin_step(x_u_in, x_v_in, p, cand)
-    if status:
-        return status
+def vo_body(f: Frame, tab, p, q, c, levels, s, cand, out) -> int:
+    """VO-LOS's choices from the frame ``f``: the rover's candidates, then the UAV's, into
+    ``cand``, the commands into ``out[0]``; returns 3 if one is not finite, else 0."""
     reach = H * p.dt
     near_v = near_table(f.x_v, tab, p.v_max_v * reach + p.inflate_v + c.safety_range)
     near_u = near_table(f.x_u, tab, p.v_max_u * reach + p.inflate_u + c.safety_range)
@@ -190,6 +188,30 @@ def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> i
     s.fallback_u = fb_u
     fill_record(out[0], f.x_u, f.x_v, v_u, v_v, f_u, f_v, f.g_u, f.t_hat, tab, p)
     return 0
+
+
+@njit
+def vo_step(x_u_in, x_v_in, tab, params, pp, cfg, levels, state, cand, out) -> int:
+    """One VO-LOS step into ``out[0]`` (:func:`vo_body`); returns a status (0: ok, see
+    :data:`mjlos.core.diagnostics.STATUS`)."""
+    status, f = begin_step(x_u_in, x_v_in, params[0], cand)
+    if status:
+        return status
+    return vo_body(f, tab, params[0], pp[0], cfg[0], levels, state[0], cand, out)
+
+
+@njit
+def vo_nav_step(x_u_in, x_v_in, tab, route, params, pp, cfg, levels, nav, state, cand, out) -> int:
+    """One VO-LOS step with the navigation stack (:mod:`mjlos.baselines.nav`); the rover's next
+    prediction holds the UAV command the barrier left."""
+    p = params[0]
+    status, f, part = nav_begin(x_u_in, x_v_in, tab, route, p, nav[0], cand)
+    if status == 0:
+        status = vo_body(f, tab, p, pp[0], cfg[0], levels, state[0], cand, out)
+    if status == 0:
+        v_u = nav_finish(f, part, tab, p, nav[0], out[0])
+        state[0].vel_u[0], state[0].vel_u[1], state[0].vel_u[2] = v_u
+    return status
 
 
 class VO(BaselinePolicy):
@@ -215,6 +237,17 @@ class VO(BaselinePolicy):
         return (np.array(self.params.speed_levels, dtype=float),)
 
 
+class VONav(NavPolicy, VO):
+    """VO-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
+
+    kernel = staticmethod(vo_nav_step)
+
+
 def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VO:
     """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
     return VO.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
+
+
+def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VONav:
+    """The registry's constructor of ``vo_nav``."""
+    return VONav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

@@ -45,6 +45,10 @@ COMMANDS = {
         "mjlos.tools.vehicles",
         "how both vehicles follow velocity commands, both fidelities",
     ),
+    "rejudge": (
+        "mjlos.tools.rejudge",
+        "a comparison's runs judged again from their trajectories: LOS by mj_ray, sampled hulls",
+    ),
     "raycheck": (
         "mjlos.tools.raycheck",
         "mj_ray vs the exact segment test; the soft-min metric's confusion matrix",

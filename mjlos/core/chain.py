@@ -38,18 +38,16 @@ from mjlos.core.step import (
     Commands,
     _carry_motion,
     _eigenvalues,
-    _heading,
-    _no_detour,
-    _stuck,
     accel_limit,
     carry_detour,
     lag_leash,
     pace_index,
     rover_frame,
+    rover_heading,
     sight_leash,
     tracking_error,
     uav_command,
-    uav_detour,
+    uav_escape,
     uav_frame,
     uav_nominal,
 )
@@ -577,8 +575,7 @@ def _uav(i, nodes, m, phi, blocked, goals, v_v, anchors, tab, p, c, s, d) -> int
     partner = _row(nodes, i) if worst == i else _row(nodes, i + 2)
     hurry = blocked[i] or (i + 1 < m and blocked[i + 1])
     track = tracking_error(x, s, p)
-    stuck_time, stuck = _stuck(x, g, p, s)
-    escape = uav_detour(x, g, tab, p, s) if stuck else _no_detour(g)
+    stuck_time, escape = uav_escape(x, g, tab, p, s)
     f = uav_nominal(x, escape.aim, hurry or escape.active, p, s)
     lam = _eigenvalues(phi[worst], anchors, p)
     e1, e2, e3, fb = uav_frame(x, partner, g, s.fallback_u, p)
@@ -611,7 +608,7 @@ def chain_step(x_in, x_v_in, tab, anchors, route, params, chain, cstate, ustate,
     if status:
         return status
     x_v = _row(nodes, 0)
-    heading = _heading(x_v, (p.goal_v[0], p.goal_v[1], p.goal_v[2]), route, p, cs)
+    heading = rover_heading(x_v, (p.goal_v[0], p.goal_v[1], p.goal_v[2]), route, p, cs)
     phi, sigma, blocked, bt = _assess_links(nodes, m, tab, p, cs, d)
     goals, near, _ = _goals(nodes, m, heading, tab, route, p, c, cs, d)
     v_v = _rover(nodes, m, heading, phi, sigma, blocked, bt, goals, near, route, anchors, tab, p,

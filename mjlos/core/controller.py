@@ -33,16 +33,18 @@ from mjlos.core.step import STATE, controller_step
 from mjlos.errors import InputError
 
 __all__ = [
+    "NO_ROUTE",
     "CompiledPolicy",
     "ControlOutput",
     "Controller",
     "RecordBlock",
+    "RoutedPolicy",
     "policy_inputs",
     "run_kernel",
 ]
 
 _BLOCK = 512  # diagnostics records allocated at a time
-_NO_ROUTE = np.zeros((0, 3))  # (the compiled step then aims straight at the goal)
+NO_ROUTE = np.zeros((0, 3))  # (the compiled step then aims straight at the goal)
 
 
 class ControlOutput(NamedTuple):
@@ -236,7 +238,44 @@ class CompiledPolicy:
         return run_kernel(self.kernel, x_u, x_v, self.compiled_args(), out, t0)
 
 
-class Controller(CompiledPolicy):
+class RoutedPolicy(CompiledPolicy):
+    """A :class:`CompiledPolicy` whose rover follows a route (:mod:`mjlos.core.route`, spec §7.7)
+    planned at the first step after a reset when ``config.route`` is on. The subclass keeps its
+    parameter record (:data:`~mjlos.core.params.PARAMS`) in ``_params`` and the record of its
+    progress along the route (``route_seg``) in ``_state`` (or says where in
+    :meth:`_route_state`), passes ``_route`` to its kernel and sets it to :data:`NO_ROUTE` on
+    reset."""
+
+    _route = NO_ROUTE
+
+    @property
+    def route(self) -> np.ndarray | None:
+        """The rover's route ``(K, 3)`` (:mod:`mjlos.core.route`), planned at the first step after a
+        reset; None before that or with ``config.route`` off."""
+        return self._route if len(self._route) else None
+
+    def _plan(self, x_v) -> None:
+        cfg, p = self.config, self._params[0]
+        start = np.asarray(x_v, dtype=float)
+        if not np.all(np.isfinite(start)):
+            return  # the step reports it
+        planned = plan_route(
+            self._table, start, self.goal_v, p["inflate_v"], p["top_v"],
+            cfg.route_resolution, cfg.route_margin, cfg.route_weight, cfg.route_shade,
+        )  # fmt: skip
+        self._route = np.ascontiguousarray(planned)
+        self._route_state()["route_seg"] = 0  # progress along the new route
+
+    def _route_state(self) -> np.ndarray:
+        """The state record the kernel keeps its progress along the route in (``route_seg``)."""
+        return self._state
+
+    def _before_step(self, x_u, x_v) -> None:
+        if self.config.route and not len(self._route):
+            self._plan(check_positions(x_u, x_v)[1])
+
+
+class Controller(RoutedPolicy):
     """The proposed controller (Algorithm 1 with the spec §7 additions) as one policy; its
     arguments are :class:`CompiledPolicy`'s."""
 
@@ -258,7 +297,7 @@ class Controller(CompiledPolicy):
         self._state[:] = records(1, STATE)
         self._state["clear_time"] = np.inf
         self._state["v_set"] = True  # at rest: the first command is shaped from zero too
-        self._route = _NO_ROUTE  # planned again from where the rover is at the next step
+        self._route = NO_ROUTE  # planned again from where the rover is at the next step
         self._local_at = None  # the local table is chosen again at the next step (spec §7.11)
 
     def set_obstacles(self, obstacles: Cylinders) -> None:
@@ -272,31 +311,9 @@ class Controller(CompiledPolicy):
         if len(self._route) and not route_clear(
             self._route, self._table, p["inflate_v"], 0.0, p["top_v"]
         ):
-            self._route = _NO_ROUTE
-
-    @property
-    def route(self) -> np.ndarray | None:
-        """The rover's route ``(K, 3)`` (:mod:`mjlos.core.route`), planned at the first step after a
-        reset; None before that or with ``config.route`` off."""
-        return self._route if len(self._route) else None
+            self._route = NO_ROUTE
 
     def compiled_args(self) -> tuple:
         """The arguments of :func:`~mjlos.core.step.controller_step` after the two positions and
         before the output record (to time or call the compiled step directly)."""
         return self._local, self._anchors, self._route, self._params, self._state
-
-    def _plan(self, x_v) -> None:
-        cfg, p = self.config, self._params[0]
-        start = np.asarray(x_v, dtype=float)
-        if not np.all(np.isfinite(start)):
-            return  # the step reports it
-        planned = plan_route(
-            self._table, start, self.goal_v, p["inflate_v"], p["top_v"],
-            cfg.route_resolution, cfg.route_margin, cfg.route_weight, cfg.route_shade,
-        )  # fmt: skip
-        self._route = np.ascontiguousarray(planned)
-        self._state["route_seg"] = 0  # progress along the new route
-
-    def _before_step(self, x_u, x_v) -> None:
-        if self.config.route and not len(self._route):
-            self._plan(check_positions(x_u, x_v)[1])

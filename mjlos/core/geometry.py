@@ -251,7 +251,15 @@ _GOLD = (math.sqrt(5.0) - 1.0) / 2.0
 
 @njit
 def segment_min_sdf(a, b, tab, i: int, inflate: float, iters: int = 200) -> float:
-    """Exact minimum of the signed distance to cylinder ``i`` along the segment ``[a, b]``.
+    """Exact minimum of the signed distance to cylinder ``i`` along the segment ``[a, b]``
+    (:func:`segment_argmin_sdf`); negative values are penetration depths."""
+    return segment_argmin_sdf(a, b, tab, i, inflate, iters)[0]
+
+
+@njit
+def segment_argmin_sdf(a, b, tab, i: int, inflate: float, iters: int = 200):
+    """``(d, s)``: the exact minimum ``d`` of the signed distance to cylinder ``i`` along the
+    segment ``a + s (b − a)``, ``s ∈ [0, 1]``, and where it is.
 
     The signed distance of a convex set is convex, so its restriction to the segment is too, and
     golden-section search converges to the minimum (to ~1e-13 of the parameter); the end points
@@ -274,8 +282,13 @@ def segment_min_sdf(a, b, tab, i: int, inflate: float, iters: int = 200) -> floa
             lo, x1, f1 = x1, x2, f2
             x2 = lo + _GOLD * (hi - lo)
             f2 = cylinder_sdf((a[0] + x2 * sx, a[1] + x2 * sy, a[2] + x2 * sz), tab, i, inflate)
-    ends = min(cylinder_sdf(a, tab, i, inflate), cylinder_sdf(b, tab, i, inflate))
-    return min(f1, f2, ends)
+    d, s = (f1, x1) if f1 <= f2 else (f2, x2)
+    fa, fb = cylinder_sdf(a, tab, i, inflate), cylinder_sdf(b, tab, i, inflate)
+    if fa < d:
+        d, s = fa, 0.0
+    if fb < d:
+        d, s = fb, 1.0
+    return d, s
 
 
 # --- reductions ---------------------------------------------------------------------------------

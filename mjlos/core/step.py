@@ -69,9 +69,11 @@ __all__ = [
     "controller_step",
     "keep_detour",
     "put_commands_and_los",
+    "rover_heading",
     "step_positions",
     "uav_command",
     "uav_detour",
+    "uav_escape",
 ]
 
 DETOUR_POINTS = 64  # the longest detour kept from one step to the next (a longer one is replanned)
@@ -207,7 +209,7 @@ def step_positions(x_u_in, x_v_in):
 
 
 @njit(inline="always")
-def _heading(x_v, goal_v, rover_route, p, s) -> Heading:
+def rover_heading(x_v, goal_v, rover_route, p, s) -> Heading:
     """The rover's aim and heading: along its route (spec §7.7) if it has one, else at its goal."""
     aim, scout, seg = goal_v, goal_v, s.route_seg
     if p.route and rover_route.shape[0] >= 2:
@@ -359,6 +361,14 @@ def uav_detour(x_u, g_u, tab, p, s) -> Detour:
             return _no_detour(g_u)  # walled in at this height: leave it to the field
     c, seg, _ = route_carrot(path, x_u, first, p.detour_lookahead)
     return Detour((c[0], c[1], g_u[2]), True, path, seg, fresh)
+
+
+@njit(inline="always")
+def uav_escape(x_u, g_u, tab, p, s):
+    """``(stuck_time, Detour)``: the stuck clock (:func:`_stuck`) and, when the UAV is stuck, its
+    :func:`uav_detour` to ``g_u`` (else none)."""
+    stuck_time, stuck = _stuck(x_u, g_u, p, s)
+    return stuck_time, uav_detour(x_u, g_u, tab, p, s) if stuck else _no_detour(g_u)
 
 
 @njit
@@ -686,7 +696,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, rover_route, params, state, ou
     if status:
         return status
     goal_v = (p.goal_v[0], p.goal_v[1], p.goal_v[2])
-    heading = _heading(x_v, goal_v, rover_route, p, s)
+    heading = rover_heading(x_v, goal_v, rover_route, p, s)
     n = tab.shape[1]
     clr = np.empty((p.n_samples, n))  # the LOS samples' clearances, scratch for the step
     los = assess(x_u, x_v, tab, p, clr, np.empty(n), np.empty(n))
@@ -695,8 +705,7 @@ def controller_step(x_u_in, x_v_in, tab, anchors, rover_route, params, state, ou
     margin = p.los_margin + p.track_margin * track  # a UAV that lags keeps a wider berth
     scouting = _scout(x_u, x_v, heading, link.recovering, margin, rover_route, tab, p, s)
     goal = _uav_goal(x_v, heading.t_hat, scouting.vp, p, s)
-    stuck_time, stuck = _stuck(x_u, goal.g_u, p, s)
-    escape = uav_detour(x_u, goal.g_u, tab, p, s) if stuck else _no_detour(goal.g_u)
+    stuck_time, escape = uav_escape(x_u, goal.g_u, tab, p, s)
     field = _uav_field(x_u, x_v, heading.t_hat, escape, goal.d_set, link.blocked, los, tab, p, s)
     pace = _pace(x_u, goal.g_u, link, scouting, los.sigma_blk, margin, p)
     f_v = scale(nominal_field(x_v, heading.aim, p.mu_v, p.cruise_v), pace.keep * pace.leash)

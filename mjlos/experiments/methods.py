@@ -115,11 +115,33 @@ for _name, _doc, _overrides in ABLATIONS:
     register(Method(_name, _doc, overrides=_overrides))
 
 # The classical baselines of Section 3.4 (mjlos.baselines builds on the core above).
-from mjlos.baselines import apf, dwa, vo  # noqa: E402
+from mjlos.baselines import apf, cbf, dwa, vo  # noqa: E402
 
 register(Method("apf", "APF-LOS: attraction, repulsion in ρ0, LOS deadband", build=apf.build))
 register(Method("dwa", "DWA-LOS: dynamic window, rollouts, LOS cost", build=dwa.build))
 register(Method("vo", "VO-LOS: 64 velocities, H-step rejection, LOS score", build=vo.build))
+
+# Equal scaffolding (issue 21): each baseline with the proposed method's rover route, barrier and
+# UAV detour (mjlos.baselines.nav), and the proposed method without them.
+register(
+    Method("cbf", "CBF-LOS: one QP per step, barriers on obstacles and the link", build=cbf.build)
+)
+for _name, _module in (("apf", apf), ("dwa", dwa), ("vo", vo), ("cbf", cbf)):
+    register(
+        Method(
+            f"{_name}_nav",
+            f"{_name.upper()}-LOS with the proposed method's rover route, barrier and UAV detour",
+            build=_module.build_nav,
+        )
+    )
+register(
+    Method(
+        "proposed_bare",
+        "proposed without its navigation stack (no rover route, barrier or UAV detour), as the "
+        "baselines run",
+        overrides=dict(route=False, barrier_rate=0.0, detour=False),
+    )
+)
 register(
     Method(
         "proposed_pred",
