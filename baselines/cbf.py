@@ -16,8 +16,9 @@ the nominal ones: ``min ½‖v_u − v̂_u‖² + ½ w_v ‖v_v − v̂_v‖² +
   ``s*`` (the envelope theorem: the minimum of a convex function along the segment moves with
   its end points in those shares).
 
-``v̂`` is eq. 1 towards the shared mission's goals (:func:`~mjlos.baselines.common.begin_step`)
-saturated at ``v_max``; the nearest ``max_obstacles`` and ``max_links`` rows are kept. The QP is
+``v̂`` is eq. 1 (gain ``nominal_gain``, the proposed method's μ by default) towards the shared
+mission's goals (:func:`~mjlos.baselines.common.begin_step`) saturated at ``v_max``; the
+nearest ``max_obstacles`` and ``max_links`` rows are kept. The QP is
 :func:`mjlos.core.qp.project_polyhedron` after ``v_v' = √w_v v_v``, ``δ' = √ρ δ``. Each
 vehicle's command is then saturated at its speed limit by scaling, which keeps every obstacle
 barrier of a safe state (``b <= 0`` there: 0 is feasible and the set is convex). Should the
@@ -66,6 +67,9 @@ N_VARS = 6  # v_u (3), √w_v v_v (2), √ρ δ (1)
 class CBFConfig:
     """CBF-LOS parameters (none is printed by the paper; the defaults are ours)."""
 
+    nominal_gain: float = _CBF(
+        1.2, "1/s", "> 0", "", "the nominal commands' gain towards the goals (eq. 1's μ)"
+    )
     alpha_obs: float = _CBF(1.0, "1/s", "> 0", "", "class-K gain of the obstacle barriers")
     alpha_los: float = _CBF(1.0, "1/s", "> 0", "", "class-K gain of the link barriers")
     los_margin: float = _CBF(0.7, "m", ">= 0", "", "clearance the link keeps from every cylinder")
@@ -170,8 +174,8 @@ def cbf_commands(f: Frame, tab, p, c, state, work):
     arrays ``(A, b, w, lam, h, s_at, normal, order)``."""
     A, b, w, lam, h, s_at, normal, order = work
     x_u, x_v = f.x_u, f.x_v
-    nom_u = nominal_field(x_u, f.g_u, p.mu_u, p.v_max_u)
-    nom_v = nominal_field(x_v, f.g_v, p.mu_v, p.v_max_v)
+    nom_u = nominal_field(x_u, f.g_u, c.nominal_gain, p.v_max_u)
+    nom_v = nominal_field(x_v, f.g_v, c.nominal_gain, p.v_max_v)
     sv = 1.0 / math.sqrt(c.rover_weight)
     sl = 1.0 / math.sqrt(c.slack_weight)
     r = 0

@@ -13,8 +13,9 @@ proposed method has around its own:
   (:func:`mjlos.core.step.uav_escape`).
 - **Barrier.** With ``barrier_rate > 0`` each command the baseline gives is replaced by the
   nearest that keeps every step outside the grown cylinders
-  (:func:`mjlos.core.avoidance.barrier_filter`; the UAV with the approach allowance), as the
-  proposed method's command is when its acceleration is not limited.
+  (:func:`mjlos.core.step.uav_barrier`, with the approach allowance;
+  :func:`mjlos.core.avoidance.rover_barrier`), as the proposed method's commands are when its
+  acceleration is not limited.
 
 What the proposed method adds beyond these (the viewpoint search, the leash and pace,
 feed-forward, recovery, the LOS modulation) is its LOS strategy, not scaffolding, and stays out.
@@ -27,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mjlos.baselines.common import Frame, uav_spot
-from mjlos.core.avoidance import barrier_filter
+from mjlos.core.avoidance import rover_barrier
 from mjlos.core.controller import NO_ROUTE, RoutedPolicy
 from mjlos.core.jit import njit, records
 from mjlos.core.step import (
@@ -36,6 +37,7 @@ from mjlos.core.step import (
     carry_detour,
     rover_heading,
     step_positions,
+    uav_barrier,
     uav_escape,
 )
 from mjlos.core.vec3 import put
@@ -76,15 +78,9 @@ def nav_begin(x_u_in, x_v_in, tab, route, p, s, cand):
 def nav_finish(f: Frame, part: NavPart, tab, p, s, d):
     """The baseline's commands in the record ``d`` through the barrier (``p.barrier_rate > 0``),
     and the navigation's state carried on in ``s``; returns the UAV's command."""
-    v_u = (d.v_u[0], d.v_u[1], d.v_u[2])
-    v_v = (d.v_v[0], d.v_v[1], 0.0)
-    rate = p.barrier_rate
-    if rate > 0.0:
-        v_u = barrier_filter(f.x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u,
-                             p.approach_accel_u, p.response_time_u)  # fmt: skip
-        v_v = barrier_filter(f.x_v, v_v, tab, p.inflate_v, rate, p.dt, True, p.top_v, p.v_max_v)
-        put(d.v_u, v_u)
-        put(d.v_v, v_v)
+    v_u = uav_barrier(f.x_u, (d.v_u[0], d.v_u[1], d.v_u[2]), tab, p)
+    put(d.v_u, v_u)
+    put(d.v_v, rover_barrier(f.x_v, (d.v_v[0], d.v_v[1], 0.0), tab, p, p.dt))
     s.route_seg = part.seg
     carry_detour(s, part.stuck_time, part.escape, part.g_u)
     put(s.v_u, v_u)

@@ -597,7 +597,13 @@ def rover_avoidance(x, v, tab, p, dt: float):
             x, v, tab, p.inflate_v, p.gamma_scale, p.tangent_bias, p.away_taper, True, p.top_v
         )
     v = saturate(v, p.v_max_v)
-    v = (v[0], v[1], 0.0)
+    return rover_barrier(x, (v[0], v[1], 0.0), tab, p, dt)
+
+
+@njit
+def rover_barrier(x, v, tab, p, dt: float):
+    """The rover's command ``v`` through the barrier over a step ``dt`` (``p.barrier_rate = 0``:
+    unchanged)."""
     if p.barrier_rate > 0.0:
         v = barrier_filter(x, v, tab, p.inflate_v, p.barrier_rate, dt, True, p.top_v, p.v_max_v)
     return v

@@ -18,6 +18,7 @@ from mjlos.errors import InputError
 
 __all__ = [
     "MAX_NUMBER",
+    "NAVIGATION_OFF",
     "PAPER_OVERRIDES",
     "TABLE2_ANCHORS",
     "ControllerConfig",
@@ -240,6 +241,10 @@ class ControllerConfig:
         """Algorithm 1 as printed: no spec §7 additions, the printed clearance, eq. 24 blockage."""
         return cls(**{**PAPER_OVERRIDES, **overrides})
 
+
+# The proposed method's navigation stack (issue 21): the rover's route, the barrier and the UAV's
+# detour, off (``proposed_bare``; the baselines' ``*_nav`` variants add the same stack).
+NAVIGATION_OFF = dict(route=False, barrier_rate=0.0, detour=False)
 
 # What turns the proposed controller into Algorithm 1 as printed (spec §7 lists each addition).
 PAPER_OVERRIDES = dict(

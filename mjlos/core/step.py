@@ -71,6 +71,7 @@ __all__ = [
     "put_commands_and_los",
     "rover_heading",
     "step_positions",
+    "uav_barrier",
     "uav_command",
     "uav_detour",
     "uav_escape",
@@ -517,11 +518,18 @@ def uav_command(x_u, f_u, lam, e_u, tab, p, s, accel_limit):
             x_u, prev, a_prev, v_u, tab, p.inflate_u, rate, p.dt, 0.0, p.v_max_u, acc, lag,
             accel_limit, p.jerk_limit_u,
         )  # fmt: skip
-    if rate > 0.0:
-        v_u = barrier_filter(
-            x_u, v_u, tab, p.inflate_u, rate, p.dt, False, 0.0, p.v_max_u, acc, lag
-        )
-    return v_u, 0
+    return uav_barrier(x_u, v_u, tab, p), 0
+
+
+@njit
+def uav_barrier(x_u, v_u, tab, p):
+    """The UAV's command ``v_u`` through the barrier with the approach allowance (spec §7.8;
+    ``barrier_rate = 0``: unchanged), as :func:`uav_command` makes it safe when its acceleration
+    is not limited."""
+    if p.barrier_rate <= 0.0:
+        return v_u
+    return barrier_filter(x_u, v_u, tab, p.inflate_u, p.barrier_rate, p.dt, False, 0.0, p.v_max_u,
+                          p.approach_accel_u, p.response_time_u)  # fmt: skip
 
 
 @njit

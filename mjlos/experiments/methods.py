@@ -12,7 +12,7 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from mjlos.core.config import PAPER_OVERRIDES, ControllerConfig
+from mjlos.core.config import NAVIGATION_OFF, PAPER_OVERRIDES, ControllerConfig
 from mjlos.core.controller import Controller
 from mjlos.errors import InputError
 
@@ -139,7 +139,7 @@ register(
         "proposed_bare",
         "proposed without its navigation stack (no rover route, barrier or UAV detour), as the "
         "baselines run",
-        overrides=dict(route=False, barrier_rate=0.0, detour=False),
+        overrides=NAVIGATION_OFF,
     )
 )
 register(
