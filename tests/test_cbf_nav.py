@@ -257,3 +257,27 @@ def _nominal_link_clearance(world, cfg):
             x += cfg.dt * f * min(1.0, v_max / max(np.linalg.norm(f), 1e-12))
         out.append(_link_clearance([x_u], [x_v], world.obstacles)[0])
     return np.array(out)
+
+
+@pytest.mark.parametrize("cls", [CBF, APFNav])
+def test_baselines_follow_a_changing_obstacle_set(dense0, cls):
+    """``set_obstacles`` (a sudden occluder, moving obstacles): the next step assesses the new set
+    (its Φ̄ is the assessor's of the new cylinders), and a nav baseline's route that the new
+    cylinder blocks is planned again."""
+    from mjlos.core.los import Assessor
+
+    pol = cls.from_world(dense0)
+    x_u, x_v = dense0.start_u, dense0.start_v
+    pol.step(x_u, x_v)
+    mid = 0.5 * (x_u + x_v)
+    tower = Cylinders([[mid[0], mid[1], 0.0]], [1.0], [40.0])
+    more = Cylinders(np.vstack([dense0.obstacles.centers, tower.centers]),
+                     np.concatenate([dense0.obstacles.radii, tower.radii]),
+                     np.concatenate([dense0.obstacles.heights, tower.heights]))  # fmt: skip
+    before = getattr(pol, "route", None)
+    pol.set_obstacles(more)
+    d = pol.step(x_u, x_v).diagnostics
+    assert d.phi_bar == Assessor(more, pol.config)(x_u, x_v).phi_bar
+    assert d.sigma_blk > 0.0  # the tower stands in the link
+    if before is not None:  # (the tower is on the rover's first metres: the route is replanned)
+        assert not np.array_equal(pol.route, before)

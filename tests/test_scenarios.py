@@ -225,3 +225,21 @@ def test_the_task_observation_follows_the_obstacles_that_appear():
     again = plant._ts.observation
     start = Assessor(w.obstacles, cfg)(again["uav_position"], again["rover_position"])
     assert again["los_phi_bar"][0] == pytest.approx(start.phi_bar, rel=1e-12)
+
+
+def test_a_link_that_never_comes_back_is_a_finite_lower_bound_not_an_error():
+    """Issue 21: a baseline whose link the sudden occluder cuts for good was recorded as a failed
+    run ("non-finite metrics"), its recovery time being inf. Now the time runs to the episode's
+    end and ``los_recovered`` says it did not come back; a run recovered is ``True``, one with no
+    blocking event ``None``."""
+    from mjlos.experiments.metrics import los_recovery
+
+    w, _ = scenario("nlos_start", "dense", 0, FORWARD)
+    t = np.arange(6) * 0.1
+    assert los_recovery(t, np.zeros(6, dtype=bool), w) == (0.5, False)
+    assert los_recovery(t, np.array([0, 0, 1, 1, 0, 1], dtype=bool), w) == (0.2, True)
+    assert los_recovery(t, np.ones(6, dtype=bool), w) == (None, None)
+    row = run_job(Job("dense", 0, FORWARD, RunOptions(method="apf", fidelity="rollout",
+                                                      max_steps=60), kind="nlos_start"))  # fmt: skip
+    assert "error" not in row and row["los_recovered"] is False
+    assert row["los_recovery_s"] == pytest.approx(row["steps"] * 0.1, abs=0.11)

@@ -64,7 +64,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--interpreted", type=ascii_int, default=20, metavar="STATES",
                    help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
-    p.add_argument("--methods", default="proposed,proposed_pred,apf,dwa,vo",
+    p.add_argument("--methods", default="proposed,proposed_pred,apf,cbf,dwa,vo",
                    help="methods timed side by side on their own rollouts ('' to skip)")  # fmt: skip
     p.add_argument("--episode", type=ascii_int, default=462, metavar="STEPS",
                    help="MuJoCo episode length, bare physics vs task (default 462; 0: skip)")  # fmt: skip
@@ -87,6 +87,10 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    "Gymnasium single, two singles at once (the machine's ceiling), SyncVectorEnv, "
                    "AsyncVectorEnv and WorkerVectorEnv (2 processes) of 32 kinematic and 8 dynamic copies; "
                    "about 1.5 minutes per --repeat (docs/learning.md)")  # fmt: skip
+    p.add_argument("--check", action="store_true",
+                   help="instead: the step-time ratios the README states (thread CPU time, "
+                   "mjlos.experiments.bench.STATED_CPU_RATIOS) measured again; exit 1 when one "
+                   "is off by more than 1.5x; about 1 minute")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--viz", action="store_true",
                    help="instead: what the viz costs (video frames/s, mjlos run --save, live "
@@ -117,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
         return _chain_bench(args)
     if args.env:
         return _env_bench(args)
+    if args.check:
+        return _ratio_check(args)
     if args.viz:
         from mjlos.viz import bench as viz_bench
 
@@ -176,6 +182,30 @@ def main(argv: list[str] | None = None) -> int:
               f"{b['wall_ms']:.1f} ms (controller {b['controller_ms']:.1f}, physics {b['plant_ms']:.1f}); "
               f"through the task {t['wall_ms']:.1f} ms = {r['task_over_bare']:.2f}x the bare loop")  # fmt: skip
     return 0
+
+
+def _ratio_check(args: argparse.Namespace) -> int:
+    from mjlos.experiments.bench import (
+        RATIO_TOLERANCE,
+        STATED_CPU_RATIOS,
+        check_ratios,
+        machine,
+        method_steps,
+    )
+
+    res = method_steps(["proposed", *STATED_CPU_RATIOS], repeat=args.repeat)
+    rows = check_ratios(res)
+    if args.json:
+        print(json.dumps({"machine": machine(), "methods": res, "check": rows}, indent=1))
+    else:
+        print(f"step-time ratios against the README's, thread CPU time ({machine()}); "
+              f"proposed {res['proposed']['cpu_median_us']:.1f} µs")  # fmt: skip
+        print(f"{'method':<14} {'stated':>8} {'measured':>9} {'factor':>7}")
+        for r in rows:
+            flag = "" if r["ok"] else f"  <- beyond {RATIO_TOLERANCE}x"
+            print(f"{r['method']:<14} {r['stated']:>8.1f} {r['measured']:>9.2f} "
+                  f"{r['factor']:>7.2f}{flag}")  # fmt: skip
+    return 0 if all(r["ok"] for r in rows) else 1
 
 
 def _scale_bench(args: argparse.Namespace) -> int:

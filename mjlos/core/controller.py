@@ -204,6 +204,13 @@ class CompiledPolicy:
     def _build(self) -> None:
         """What the kernel takes besides the table, built once the inputs are checked."""
 
+    def set_obstacles(self, obstacles: Cylinders) -> None:
+        """The obstacles as they are now (some appeared or moved): the next step sees these."""
+        _check_cylinders(obstacles)
+        self.obstacles = obstacles
+        self._table, self._order = controller_table(obstacles)
+        self._index_table()
+
     def compiled_args(self) -> tuple:
         """The arguments of ``kernel`` after the two positions and before the output record (to
         time or call the compiled step directly)."""
@@ -254,6 +261,16 @@ class RoutedPolicy(CompiledPolicy):
         reset; None before that or with ``config.route`` off."""
         return self._route if len(self._route) else None
 
+    def set_obstacles(self, obstacles: Cylinders) -> None:
+        """The obstacles as they are now: the next step sees these, and if they block the rover's
+        route it is planned again from where the rover is then."""
+        super().set_obstacles(obstacles)
+        p = self._params[0]
+        if len(self._route) and not route_clear(
+            self._route, self._table, p["inflate_v"], 0.0, p["top_v"]
+        ):
+            self._route = NO_ROUTE
+
     def _plan(self, x_v) -> None:
         cfg, p = self.config, self._params[0]
         start = np.asarray(x_v, dtype=float)
@@ -299,19 +316,6 @@ class Controller(RoutedPolicy):
         self._state["v_set"] = True  # at rest: the first command is shaped from zero too
         self._route = NO_ROUTE  # planned again from where the rover is at the next step
         self._local_at = None  # the local table is chosen again at the next step (spec §7.11)
-
-    def set_obstacles(self, obstacles: Cylinders) -> None:
-        """The obstacles as they are now (some appeared or moved): the next step sees these, and
-        if they block the rover's route it is planned again from where the rover is then."""
-        _check_cylinders(obstacles)
-        self.obstacles = obstacles
-        self._table, self._order = controller_table(obstacles)
-        self._index_table()
-        p = self._params[0]
-        if len(self._route) and not route_clear(
-            self._route, self._table, p["inflate_v"], 0.0, p["top_v"]
-        ):
-            self._route = NO_ROUTE
 
     def compiled_args(self) -> tuple:
         """The arguments of :func:`~mjlos.core.step.controller_step` after the two positions and

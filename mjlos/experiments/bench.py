@@ -43,6 +43,9 @@ from mjlos.experiments.methods import make_policy
 
 __all__ = [
     "PAPER_STEP_MS",
+    "RATIO_TOLERANCE",
+    "STATED_CPU_RATIOS",
+    "check_ratios",
     "episode_pair",
     "interpreted",
     "machine",
@@ -139,6 +142,30 @@ def interpreted(x_u: np.ndarray, x_v: np.ndarray) -> dict:
 
 # Table 4's per-step times [ms] (i7-12700H).
 PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}  # Table 4
+
+
+# The step-time ratios the README states: each method's median step in the thread's CPU time over
+# the proposed controller's, on their own kinematic rollouts of dense seeds 0-2 (`mjlos bench`;
+# tests/test_readme.py keeps the README's row equal to these). `mjlos bench --check` measures
+# them again and fails when one strays by more than RATIO_TOLERANCE either way: the quiet and
+# loaded runs of 2026-12-23 agreed within 1.02x, runs of different days within 1.2x; 1.5x is the
+# bar of issue 21 and leaves room for another machine of the same kind.
+STATED_CPU_RATIOS = {"proposed_pred": 2.1, "apf": 0.6, "cbf": 1.0, "dwa": 63.0, "vo": 126.0}
+RATIO_TOLERANCE = 1.5
+
+
+def check_ratios(methods: dict, stated: dict | None = None,
+                 tolerance: float = RATIO_TOLERANCE) -> list[dict]:  # fmt: skip
+    """Per stated method: ``{method, stated, measured, factor, ok}``, ``factor`` how far the
+    measured CPU ratio (:func:`method_steps`' ``cpu_over_proposed``) is from the stated one
+    (>= 1, either way) and ``ok`` whether it is within ``tolerance``."""
+    out = []
+    for m, want in (stated if stated is not None else STATED_CPU_RATIOS).items():
+        got = methods[m]["cpu_over_proposed"]
+        factor = max(got / want, want / got)
+        out.append({"method": m, "stated": want, "measured": got, "factor": factor,
+                    "ok": factor <= tolerance})  # fmt: skip
+    return out
 
 
 def method_steps(methods, seeds=(0, 1, 2), steps: int = 500, repeat: int = 3) -> dict:

@@ -6,7 +6,6 @@ never depends on what a policy chose to report.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -266,7 +265,7 @@ def episode_metrics(
         "lead_m_p10": float(np.percentile(lead, 10)),
         "lead_fraction_half": float(np.mean(lead >= 0.5 * target_lead)),
         **_route_lead(traj, world, cruise, target_lead),
-        "los_recovery_s": los_recovery(traj.t, los, world),
+        **dict(zip(("los_recovery_s", "los_recovered"), los_recovery(traj.t, los, world))),
         "stalled": bool(stalls),
         "stall_longest_s": float(max((b - a for a, b in stalls), default=0) * traj.dt),
     }
@@ -329,21 +328,24 @@ def tracking_errors(commands: np.ndarray, realised: np.ndarray | None, cruise: n
     return {"median": float(np.median(sel)), "p95": float(np.percentile(sel, 95))}
 
 
-def los_recovery(t: np.ndarray, los: np.ndarray, world) -> float | None:
-    """The longest time from an event that blocks the link (a blocked start; an obstacle
-    appearing, if the link is blocked once it is there) to the first row with exact LOS [s];
-    None without such an event, ``inf`` if LOS never came back."""
+def los_recovery(t: np.ndarray, los: np.ndarray, world) -> tuple[float | None, bool | None]:
+    """``(seconds, recovered)``: the longest time from an event that blocks the link (a blocked
+    start; an obstacle appearing, if the link is blocked once it is there) to the first row with
+    exact LOS [s], and whether LOS came back after every such event; ``(None, None)`` without
+    one. When it never came back the time runs to the episode's last row (a lower bound, finite:
+    a journal row keeps it) and ``recovered`` is False."""
     events = [0.0] if not los[0] else []
     events += [m.appear for m in world.motions if m.appear > 0.0]
-    worst = None
+    worst, recovered = None, None
     for e in events:
         after = np.flatnonzero(t >= e - 1e-9)
         if not len(after) or los[after[0]]:
             continue  # it did not block the link
         back = after[los[after]]
-        took = float(t[back[0]] - e) if len(back) else math.inf
+        took = float(t[back[0]] - e) if len(back) else float(t[-1] - e)
         worst = took if worst is None else max(worst, took)
-    return worst
+        recovered = bool(len(back)) and recovered is not False
+    return worst, recovered
 
 
 def _runs(mask: np.ndarray) -> list[int]:
