@@ -306,3 +306,91 @@ def test_the_hard_setup_ablations_are_what_docs_compare_md_says(tmp_path):
     assert round(100 * d["value"], 2) == -2.05 and d["hi"] < 0
     assert round(m["no_route"]["vs_reference"]["steps"]["value"]) == 441
     assert round(m["no_los_mod"]["vs_reference"]["steps"]["value"]) == 183
+
+
+# --- equal scaffolding (issue 21) ---------------------------------------------------------------
+def _scaffolding_data():
+    from mjlos.experiments.scaffolding import SETUPS, read_rows
+
+    folder = Path(__file__).resolve().parents[1] / "docs" / "data" / "scaffolding"
+    return {s: read_rows(folder / f"{s}.csv") for s, _, _ in SETUPS}
+
+
+def test_the_scaffolding_tables_are_made_from_the_saved_rows():
+    """docs/compare.md's scaffolding tables are :func:`~mjlos.experiments.scaffolding.tables` of the
+    rows saved in docs/data/scaffolding/, and every sweep there has all its runs."""
+    from mjlos.experiments.scaffolding import PAIRS, SETUPS, tables
+
+    data = _scaffolding_data()
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "compare.md").read_text()
+    assert tables(data) in doc
+    for stem, _, opts in SETUPS:
+        n = len(opts.get("seeds", range(20)))
+        methods = {m for (m, _) in data[stem]}
+        want = {m for p in PAIRS for m in p} - ({"dwa", "dwa_nav", "vo", "vo_nav"}
+                                                if opts.get("fidelity") == "dynamic" else set())  # fmt: skip
+        assert methods == want and len(data[stem]) == n * len(want)
+
+
+@pytest.mark.parametrize(("stem", "method", "seed"), [("dense_fig8", "cbf", 3),
+                         ("dense_lead15", "apf_nav", 5), ("dense_fig8", "proposed_bare", 0),
+                         ("dense_sudden_occluder", "vo_nav", 2)])  # fmt: skip
+def test_saved_scaffolding_rows_are_what_a_rerun_gives(stem, method, seed):
+    """A run rerun through the sweep's own jobs gives its saved row: the same run key (the
+    same scenario and options) and the same figures, bit for bit (locked versions)."""
+    from mjlos.experiments.scaffolding import SETUPS
+    from mjlos.experiments.study import run_job
+
+    opts = dict(next(o for s, _, o in SETUPS if s == stem))
+    opts["mission"] = MISSIONS[opts.get("mission", "forward")]
+    opts.pop("seeds", None)
+    job = Sweep(preset="dense", seeds=(seed,), methods=(method,), **opts).jobs()[0]
+    row, saved = run_job(job), _scaffolding_data()[stem][(method, seed)]
+    for k in ("run_key", "reached", "collisions", "steps", "los_fraction_exact", "lead_m_median"):
+        assert row[k] == saved[k], k
+
+
+def test_the_readme_states_what_the_scaffolding_rows_give():
+    """The README's equal-scaffolding bullet, figure by figure, from the saved rows."""
+    data = _scaffolding_data()
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    hard = ("dense_fig8", "dense_lead15")
+
+    def los(stem, m):
+        rs = data[stem]
+        return 100 * np.mean([r["los_fraction_exact"] for (mm, _), r in rs.items() if mm == m])
+
+    def span(values, digits=0):
+        return f"{min(values):.{digits}f}–{max(values):.{digits}f}"
+
+    nav = [los(s, m) for s in hard for m in ("apf_nav", "dwa_nav", "vo_nav")]
+    bare = [los(s, m) for s in hard for m in ("apf", "dwa", "vo")]
+    assert f"keep LOS on {span(np.floor(nav))[:2]}–{round(max(nav)):.0f} % of the steps" in readme
+    assert f"(bare: {span(np.round(bare))} %)" in readme
+    assert f"the proposed method keeps {min(los(s, 'proposed') for s in hard):.1f}–100 %" in readme
+    extra = []
+    for stem in data:
+        rs = data[stem]
+        seeds = sorted(s for (m, s) in rs if m == "proposed")
+        extra.append(np.mean([rs[("proposed_bare", s)]["steps"] - rs[("proposed", s)]["steps"]
+                              for s in seeds]))  # fmt: skip
+    assert f"takes {span(extra)} more steps" in readme
+    collided = {s: 100 * np.mean([r["collisions"] > 0 for (m, _), r in data[s].items()
+                                  if m == "proposed_bare"]) for s in data}  # fmt: skip
+    plain = [collided[s] for s in ("dense_fig8", "dense_lead15", "dense_forward")]
+    assert (
+        f"{span(plain)} % of its runs collide ({collided['dense_sudden_occluder']:.0f} %" in readme
+    )
+    for stem in ("dense_fig8", "dense_lead15", "dense_forward", "dense_fig8_dynamic"):
+        assert los(stem, "cbf") == 100.0
+    lead = {m: np.mean([r["lead_m_median"] for (mm, _), r in data["dense_fig8"].items() if mm == m])
+            for m in ("cbf", "proposed")}  # fmt: skip
+    assert (
+        f"({lead['cbf']:.1f} m of a 15 m lead on `fig8`, against\n  {lead['proposed']:.1f} m)"
+        in readme
+    )
+    occ = data["dense_sudden_occluder"]
+    reached = {m: sum(r["reached"] for (mm, _), r in occ.items() if mm == m)
+               for m in ("cbf", "cbf_nav", "proposed")}  # fmt: skip
+    assert f"{reached['cbf']}/20 reached ({reached['cbf_nav']}/20 with the stack)" in readme
+    assert f"against the proposed method's {reached['proposed']}/20" in readme

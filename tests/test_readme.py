@@ -25,3 +25,13 @@ def test_readme_commands_are_registered():
     named = set(re.findall(r"`mjlos ([a-z]\w*)", README.read_text()))
     assert named, "no command named"
     assert named <= set(COMMANDS), named - set(COMMANDS)
+
+
+def test_the_readme_states_the_ratios_bench_check_pins():
+    """The README's pinned step-time ratios are ``STATED_CPU_RATIOS``, which ``mjlos bench
+    --check`` measures again (a benchmark, not a timed test: the machine is shared)."""
+    from mjlos.experiments.bench import STATED_CPU_RATIOS
+
+    names = {"proposed_pred": "proposed_pred", "apf": "APF", "cbf": "CBF", "dwa": "DWA", "vo": "VO"}
+    stated = ", ".join(f"{names[m]} {v:g}" for m, v in STATED_CPU_RATIOS.items())
+    assert f"against the stated ratios ({stated})" in README.read_text()

@@ -148,9 +148,10 @@ PAPER_STEP_MS = {"proposed": 3.79, "apf": 4.32, "dwa": 4.39, "vo": 164.68}  # Ta
 # the proposed controller's, on their own kinematic rollouts of dense seeds 0-2 (`mjlos bench`;
 # tests/test_readme.py keeps the README's row equal to these). `mjlos bench --check` measures
 # them again and fails when one strays by more than RATIO_TOLERANCE either way: the quiet and
-# loaded runs of 2026-12-23 agreed within 1.02x, runs of different days within 1.2x; 1.5x is the
-# bar of issue 21 and leaves room for another machine of the same kind.
-STATED_CPU_RATIOS = {"proposed_pred": 2.1, "apf": 0.6, "cbf": 1.0, "dwa": 63.0, "vo": 126.0}
+# loaded runs agreed within 1.02x (2026-12-23) and 1.06x (2026-12-24, CBF-LOS added), the
+# same method on the two days within 1.04x; 1.5x is the bar of issue 21 and leaves room for
+# another machine of the same kind.
+STATED_CPU_RATIOS = {"proposed_pred": 2.1, "apf": 0.6, "cbf": 0.75, "dwa": 63.0, "vo": 126.0}
 RATIO_TOLERANCE = 1.5
 
 
