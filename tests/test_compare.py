@@ -353,7 +353,7 @@ def test_saved_scaffolding_rows_are_what_a_rerun_gives(stem, method, seed):
 def test_the_readme_states_what_the_scaffolding_rows_give():
     """The README's equal-scaffolding bullet, figure by figure, from the saved rows."""
     data = _scaffolding_data()
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
     hard = ("dense_fig8", "dense_lead15")
 
     def los(stem, m):
@@ -386,7 +386,7 @@ def test_the_readme_states_what_the_scaffolding_rows_give():
     lead = {m: np.mean([r["lead_m_median"] for (mm, _), r in data["dense_fig8"].items() if mm == m])
             for m in ("cbf", "proposed")}  # fmt: skip
     assert (
-        f"({lead['cbf']:.1f} m of a 15 m lead on `fig8`, against\n  {lead['proposed']:.1f} m)"
+        f"({lead['cbf']:.1f} m of a 15 m lead on `fig8`, against {lead['proposed']:.1f} m)"
         in readme
     )
     occ = data["dense_sudden_occluder"]
