@@ -53,7 +53,6 @@ __all__ = [
     "APFConfig",
     "APFNav",
     "attraction",
-    "build",
     "los_term",
     "repulsion",
     "synthesise",
@@ -211,13 +210,3 @@ class APFNav(NavPolicy, APF):
     """APF-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
 
     kernel = staticmethod(apf_nav_step)
-
-
-def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> APF:
-    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return APF.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
-
-
-def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> APFNav:
-    """The registry's constructor of ``apf_nav``."""
-    return APFNav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

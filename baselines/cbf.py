@@ -57,7 +57,7 @@ from mjlos.core.qp import QP_OK, project_polyhedron
 from mjlos.core.vec3 import finite
 from mjlos.errors import InputError
 
-__all__ = ["CBF", "CBFConfig", "CBFNav", "build", "build_nav", "cbf_step", "link_barriers"]
+__all__ = ["CBF", "CBFConfig", "CBFNav", "cbf_step", "link_barriers"]
 
 _CBF = functools.partial(setting, group="CBF-LOS")
 N_VARS = 6  # v_u (3), √w_v v_v (2), √ρ δ (1)
@@ -277,13 +277,3 @@ class CBFNav(NavPolicy, CBF):
     """CBF-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
 
     kernel = staticmethod(cbf_nav_step)
-
-
-def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> CBF:
-    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return CBF.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
-
-
-def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> CBFNav:
-    """The registry's constructor of ``cbf_nav``."""
-    return CBFNav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

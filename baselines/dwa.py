@@ -54,7 +54,7 @@ from mjlos.core.jit import njit
 from mjlos.core.vec3 import dot, finite, sub, unit
 from mjlos.core.viewpoint import near_table
 
-__all__ = ["DWA", "DWAConfig", "DWANav", "arc_step", "build", "rover_window", "uav_window"]
+__all__ = ["DWA", "DWAConfig", "DWANav", "arc_step", "rover_window", "uav_window"]
 
 
 _DWA = functools.partial(setting, group="DWA-LOS")
@@ -377,13 +377,3 @@ class DWANav(NavPolicy, DWA):
     """DWA-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
 
     kernel = staticmethod(dwa_nav_step)
-
-
-def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> DWA:
-    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return DWA.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
-
-
-def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> DWANav:
-    """The registry's constructor of ``dwa_nav``."""
-    return DWANav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

@@ -49,7 +49,7 @@ from mjlos.core.jit import njit
 from mjlos.core.vec3 import dot, finite, norm, scale, sub
 from mjlos.core.viewpoint import near_table
 
-__all__ = ["VO", "VOConfig", "VONav", "build", "candidate_direction"]
+__all__ = ["VO", "VOConfig", "VONav", "candidate_direction"]
 
 
 _VO = functools.partial(setting, group="VO-LOS")
@@ -241,13 +241,3 @@ class VONav(NavPolicy, VO):
     """VO-LOS with the proposed method's route, barrier and detour (:mod:`mjlos.baselines.nav`)."""
 
     kernel = staticmethod(vo_nav_step)
-
-
-def build(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VO:
-    """The method registry's constructor (:mod:`mjlos.experiments.methods`)."""
-    return VO.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
-
-
-def build_nav(world, config, radius_u: float = 0.0, radius_v: float = 0.0) -> VONav:
-    """The registry's constructor of ``vo_nav``."""
-    return VONav.from_world(world, config, radius_u=radius_u, radius_v=radius_v)

@@ -9,6 +9,7 @@ registered with :func:`register`, not copied.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -114,26 +115,31 @@ ABLATIONS = (
 for _name, _doc, _overrides in ABLATIONS:
     register(Method(_name, _doc, overrides=_overrides))
 
-# The classical baselines of Section 3.4 (mjlos.baselines builds on the core above).
-from mjlos.baselines import apf, cbf, dwa, vo  # noqa: E402
+# The classical baselines of Section 3.4 and CBF-LOS (mjlos.baselines builds on the core above),
+# then each with the proposed method's rover route, barrier and UAV detour (issue 21: equal
+# scaffolding, mjlos.baselines.nav), and the proposed method without them.
+from mjlos.baselines.apf import APF, APFNav  # noqa: E402
+from mjlos.baselines.cbf import CBF, CBFNav  # noqa: E402
+from mjlos.baselines.dwa import DWA, DWANav  # noqa: E402
+from mjlos.baselines.vo import VO, VONav  # noqa: E402
 
-register(Method("apf", "APF-LOS: attraction, repulsion in ρ0, LOS deadband", build=apf.build))
-register(Method("dwa", "DWA-LOS: dynamic window, rollouts, LOS cost", build=dwa.build))
-register(Method("vo", "VO-LOS: 64 velocities, H-step rejection, LOS score", build=vo.build))
 
-# Equal scaffolding (issue 21): each baseline with the proposed method's rover route, barrier and
-# UAV detour (mjlos.baselines.nav), and the proposed method without them.
-register(
-    Method("cbf", "CBF-LOS: one QP per step, barriers on obstacles and the link", build=cbf.build)
+def _from_world(cls, world, config, radius_u: float = 0.0, radius_v: float = 0.0):
+    """A baseline policy of class ``cls`` for ``world`` (a :attr:`Method.build`)."""
+    return cls.from_world(world, config, radius_u=radius_u, radius_v=radius_v)
+
+
+BASELINES = (
+    ("apf", "APF-LOS: attraction, repulsion in ρ0, LOS deadband", APF, APFNav),
+    ("dwa", "DWA-LOS: dynamic window, rollouts, LOS cost", DWA, DWANav),
+    ("vo", "VO-LOS: 64 velocities, H-step rejection, LOS score", VO, VONav),
+    ("cbf", "CBF-LOS: one QP per step, barriers on obstacles and the link", CBF, CBFNav),
 )
-for _name, _module in (("apf", apf), ("dwa", dwa), ("vo", vo), ("cbf", cbf)):
-    register(
-        Method(
-            f"{_name}_nav",
-            f"{_name.upper()}-LOS with the proposed method's rover route, barrier and UAV detour",
-            build=_module.build_nav,
-        )
-    )
+for _name, _doc, _bare, _ in BASELINES:
+    register(Method(_name, _doc, build=functools.partial(_from_world, _bare)))
+for _name, _doc, _, _nav in BASELINES:
+    register(Method(f"{_name}_nav", f"{_doc}; with the proposed method's rover route, barrier "
+                    "and UAV detour", build=functools.partial(_from_world, _nav)))  # fmt: skip
 register(
     Method(
         "proposed_bare",
