@@ -2,13 +2,15 @@
 
 Gymnasium's ``AsyncVectorEnv`` runs one process per environment and pays a round trip through a
 pipe, and the main process's stacking of every ``info`` key, per environment per step; an mjlos
-step costs about half a millisecond, so on two cores that overhead ate the gain (measured: ×2
-async gave 0.27× a single environment's steps/s). :class:`WorkerVectorEnv` runs ``workers``
-processes, each stepping its share of the environments as a ``SyncVectorEnv`` and answering
-once per step for all of them, so the round trip is paid per worker, not per environment.
-Its semantics are the ``SyncVectorEnv``'s over all the environments (the same batched spaces,
-the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with ``s + i``), which a
-test checks step for step. ``mjlos bench --env`` measures both.
+step costs about half a millisecond, so on two cores that overhead ate the gain (measured: ×2 async
+gave 0.27× a single environment's steps/s). :class:`WorkerVectorEnv` runs ``workers`` processes,
+each stepping its share of the environments as a ``SyncVectorEnv`` and answering once per step for
+all of them, so the round trip is paid per worker, not per environment. With ``local=True`` (the
+default) the main process is one of the workers: it sends the step to the others, steps its own
+share meanwhile, then gathers theirs, so ``workers=2`` on two cores is one extra process, not two,
+and no core waits on a pipe. Its semantics are the ``SyncVectorEnv``'s over all the environments
+(the same batched spaces, the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with
+``s + i``), which a test checks step for step. ``mjlos bench --env`` measures both.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ class WorkerVectorEnv(VectorEnv):
     """``len(env_fns)`` environments stepped by ``workers`` processes (module doc)."""
 
     def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]], workers: int = 2,
-                 context: str | None = None):  # fmt: skip
+                 context: str | None = None, local: bool = True):  # fmt: skip
         n = len(env_fns)
         if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
             raise InputError(
@@ -100,7 +102,9 @@ class WorkerVectorEnv(VectorEnv):
         self._sizes = [s.stop - s.start for s in self._slices]
         ctx = mp.get_context(context)
         self._conns, self._procs = [], []
-        for s in self._slices:
+        # the first share in this process (local), the others each in a process of its own
+        self._local = SyncVectorEnv(list(env_fns[self._slices[0]]), copy=False) if local else None
+        for s in self._slices[1:] if local else self._slices:
             parent, child = ctx.Pipe()
             p = ctx.Process(target=_worker, args=(child, list(env_fns[s])), daemon=True)
             p.start()
@@ -110,11 +114,24 @@ class WorkerVectorEnv(VectorEnv):
         self.closed = False
 
     def _ask(self, cmd: str, args: list) -> list:
+        """Every share's answer to ``cmd`` with its argument in ``args``, in order: the workers'
+        sent first, the local share's computed while they work."""
         if self.closed:
             raise InputError(f"{cmd}(): the vector environment is closed; make a new one")
-        for conn, a in zip(self._conns, args):
+        remote = args[1:] if self._local is not None else args
+        for conn, a in zip(self._conns, remote):
             conn.send((cmd, a))
         out = []
+        if self._local is not None:
+            try:
+                if cmd == "reset":
+                    out.append(self._local.reset(seed=args[0][0], options=args[0][1]))
+                else:
+                    out.append(self._local.step(args[0]))
+            except Exception:
+                for conn in self._conns:  # their answers would be read as the next call's
+                    conn.recv()
+                raise
         for conn in self._conns:
             status, value = conn.recv()
             if status == "error":
@@ -149,6 +166,8 @@ class WorkerVectorEnv(VectorEnv):
     def close_extras(self, **kwargs) -> None:
         if self.closed:
             return
+        if self._local is not None:
+            self._local.close()
         for conn in self._conns:
             try:
                 conn.send(("close", None))

@@ -13,13 +13,19 @@ def _same(a, b) -> bool:
     return np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("flatten", [True, False])
-def test_worker_vector_env_steps_like_the_sync_one(flatten):
-    """Five copies in two processes (3 + 2) against SyncVectorEnv, through two episode ends:
-    observations, rewards, ends and every info key, step for step."""
+@pytest.mark.parametrize(("flatten", "local"), [(True, True), (False, True), (True, False)])
+def test_worker_vector_env_steps_like_the_sync_one(flatten, local):
+    """Five copies in two shares (3 + 2: this process and a worker, or two workers) against
+    SyncVectorEnv, through two episode ends: observations, rewards, ends and every info key,
+    step for step."""
+    from functools import partial
+
+    from mjlos.tasks.gym import make
+
     kw = dict(normalize_actions=True, flatten=flatten, max_steps=40)
     a = make_vector("level0_kinematic", 5, workers=1, seed=0, **kw)
-    b = make_vector("level0_kinematic", 5, workers=2, seed=0, **kw)
+    b = WorkerVectorEnv([partial(make, "level0_kinematic", seed=i, **kw) for i in range(5)],
+                        workers=2, local=local)  # fmt: skip
     assert isinstance(b, WorkerVectorEnv) and sorted(b._sizes) == [2, 3]
     try:
         assert b.observation_space == a.observation_space
