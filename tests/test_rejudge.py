@@ -57,3 +57,12 @@ def test_rejudge_command_and_its_refusals(capsys):
         from mjlos.tools.rejudge import parse
 
         parse(["--tolerance", "2"])
+
+
+def test_rejudge_help_is_its_own(capsys):
+    from mjlos.tools.rejudge import parse
+
+    with pytest.raises(SystemExit) as e:
+        parse(["--help"])
+    out = capsys.readouterr().out
+    assert e.value.code == 0 and out.startswith("usage: mjlos rejudge") and "--tolerance" in out

@@ -78,7 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
     """The options, checked; ``args.sweep`` (a :class:`~mjlos.experiments.compare.Sweep`) and ``args.out``
     (with its default) filled in. Nothing is run or written."""
-    args = build_parser().parse_args(argv)
+    return with_sweep(build_parser().parse_args(argv))
+
+
+def with_sweep(args: argparse.Namespace) -> argparse.Namespace:
+    """``args`` of :func:`build_parser`'s options, checked, with ``args.sweep`` and ``args.out``
+    filled in."""
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     if not methods:
         raise InputError(f"--methods: expected a comma list of method names, got {args.methods!r}")

@@ -2,10 +2,11 @@
 independently of the package's metrics: LOS by MuJoCo's ``mj_ray``, collisions by sampling
 every move against the cylinders (:mod:`mjlos.experiments.rejudge`).
 
-Takes ``mjlos compare``'s scenario options (``--out``, ``--backend`` and the journal's are not
-used: nothing is written). Prints one line per run and, per method, the runs where the
-package's figures and the independent ones differ. Exit status 1 when a collision was missed
-or an LOS fraction differs by more than ``--tolerance``.
+Takes ``mjlos compare``'s options; ``--out``, ``--backend``, ``--address``, ``--retry-errors``
+and ``--no-progress`` are not used (nothing is written; ``--jobs`` local processes). Prints one
+line per run, the package's figures beside the independent ones, each run where they differ
+marked. Exit status 1 when a collision was missed or an LOS fraction differs by more than
+``--tolerance``.
 """
 
 from __future__ import annotations
@@ -18,21 +19,19 @@ from mjlos.tools import compare
 
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="mjlos rejudge", add_help=False)
-    p.add_argument(
-        "--tolerance",
-        default="0.002",
-        help="largest LOS-fraction difference accepted (default 0.002: grazing rows)",
-    )
-    own, rest = p.parse_known_args(argv)
+    p = compare.build_parser()
+    p.prog, p.description = "mjlos rejudge", __doc__
+    p.add_argument("--tolerance", default="0.002",
+                   help="largest LOS-fraction difference accepted (default 0.002: grazing rows)")  # fmt: skip
+    args = p.parse_args(argv)
     try:
-        own.tolerance = float(own.tolerance)
+        tol = float(args.tolerance)
     except ValueError:
-        raise InputError(f"--tolerance: expected a number, got {own.tolerance!r}") from None
-    if not 0.0 <= own.tolerance <= 1.0:
-        raise InputError(f"--tolerance: expected a number in [0, 1], got {own.tolerance!r}")
-    args = compare.parse(rest)
-    args.tolerance = own.tolerance
+        raise InputError(f"--tolerance: expected a number, got {args.tolerance!r}") from None
+    if not 0.0 <= tol <= 1.0:
+        raise InputError(f"--tolerance: expected a number in [0, 1], got {args.tolerance!r}")
+    args = compare.with_sweep(args)
+    args.tolerance = tol
     return args
 
 
