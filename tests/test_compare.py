@@ -310,10 +310,11 @@ def test_the_hard_setup_ablations_are_what_docs_compare_md_says(tmp_path):
 
 # --- equal scaffolding (issue 21) ---------------------------------------------------------------
 def _scaffolding_data():
-    from mjlos.experiments.scaffolding import SETUPS, read_rows
+    from mjlos.experiments.docdata import read_rows
+    from mjlos.experiments.scaffolding import SETUPS
 
     folder = Path(__file__).resolve().parents[1] / "docs" / "data" / "scaffolding"
-    return {s: read_rows(folder / f"{s}.csv") for s, _, _ in SETUPS}
+    return {s: read_rows(folder / f"{s}.jsonl") for s, _, _ in SETUPS}
 
 
 def test_the_scaffolding_tables_are_made_from_the_saved_rows():

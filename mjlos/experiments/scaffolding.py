@@ -2,22 +2,19 @@
 navigation stack (``*_nav``), the proposed method with and without it, on the hard set-ups.
 
 :data:`SETUPS` are the sweeps (``mjlos compare`` runs them; docs/compare.md lists the
-commands); :func:`keep_rows` keeps the columns the tables need from a sweep's journal, and
-:func:`tables` writes docs/compare.md's tables from those rows, with paired intervals
-(:mod:`mjlos.experiments.stats`). ``docs/data/scaffolding/`` holds the rows the docs were made
+commands); :func:`mjlos.experiments.docdata.keep_rows` keeps the :data:`COLUMNS` the tables
+need from a sweep's journal, and :func:`tables` writes docs/compare.md's tables from those rows,
+with paired intervals (:mod:`mjlos.experiments.stats`). ``docs/data/scaffolding/`` holds the rows the docs were made
 from; tests/test_compare.py regenerates the tables from them and reruns some of them.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 from collections.abc import Iterable
-from pathlib import Path
 
 from mjlos.experiments.stats import mean_ci, paired_mean_ci, paired_rate_ci
 
-__all__ = ["COLUMNS", "PAIRS", "SETUPS", "keep_rows", "read_rows", "tables"]
+__all__ = ["COLUMNS", "PAIRS", "SETUPS", "tables"]
 
 # (file stem, label, mjlos compare's options); seeds 0-19 unless the options say otherwise
 SETUPS = (
@@ -33,35 +30,6 @@ PAIRS = (("proposed_bare", "proposed"), ("apf", "apf_nav"), ("dwa", "dwa_nav"),
          ("vo", "vo_nav"), ("cbf", "cbf_nav"))  # fmt: skip
 COLUMNS = ("method", "seed", "reached", "collisions", "los_fraction_exact", "lead_m_median",
            "steps", "run_key")  # fmt: skip
-
-
-def keep_rows(journal: Path, out: Path) -> int:
-    """The :data:`COLUMNS` of a sweep journal's (``results.jsonl``) finished rows into the CSV
-    ``out``, sorted by method and seed; returns the number of rows."""
-    rows = []
-    for line in Path(journal).read_text().splitlines():
-        r = json.loads(line)
-        if "error" not in r:
-            rows.append({k: r[k] for k in COLUMNS})
-    rows.sort(key=lambda r: (r["method"], r["seed"]))
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS, lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
-    return len(rows)
-
-
-def read_rows(path: Path) -> dict:
-    """``{(method, seed): row}`` of a CSV :func:`keep_rows` wrote, the values typed back."""
-    out = {}
-    with open(path, newline="") as f:
-        for r in csv.DictReader(f):
-            row = {"method": r["method"], "seed": int(r["seed"]), "reached": r["reached"] == "True",
-                   "collisions": int(r["collisions"]), "steps": int(r["steps"]),
-                   "los_fraction_exact": float(r["los_fraction_exact"]),
-                   "lead_m_median": float(r["lead_m_median"]), "run_key": r["run_key"]}  # fmt: skip
-            out[(row["method"], row["seed"])] = row
-    return out
 
 
 def _seeds(rs: dict, *methods: str) -> list[int]:
@@ -110,9 +78,10 @@ def _table(first: str, labels: Iterable[str], lines: Iterable[str]) -> str:
 
 
 def tables(data: dict) -> str:
-    """docs/compare.md's scaffolding tables from ``{stem: rows}`` (:func:`read_rows` of each of
-    :data:`SETUPS`): each method's LOS, lead, goals and collisions, then what the stack buys
-    (``+nav`` − bare, paired) in LOS, success and steps."""
+    """docs/compare.md's scaffolding tables from ``{stem: rows}``
+    (:func:`~mjlos.experiments.docdata.read_rows` of each of :data:`SETUPS`): each method's LOS,
+    lead, goals and collisions, then what the stack buys (``+nav`` − bare, paired) in LOS,
+    success and steps."""
     stems = [s for s, _, _ in SETUPS]
     labels = [lab for _, lab, _ in SETUPS]
     out = ["**Each method: LOS (exact) %, mean [95 % interval] over seeds; the UAV's lead along "

@@ -1,0 +1,32 @@
+"""Rows saved for the docs' tables (``docs/data/``): a sweep's journal cut to the columns its
+tables need, one JSON object per line, sorted by method and seed, and read back. A test can
+then regenerate a table from them, and rerun some of them, without the sweep."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from mjlos.io import atomic_write_text, to_json
+
+__all__ = ["keep_rows", "read_rows"]
+
+
+def keep_rows(journal: str | Path, out: str | Path, columns: Sequence[str]) -> int:
+    """The ``columns`` of a sweep journal's (``results.jsonl``) finished rows into ``out``
+    (JSON Lines; a missing column is null); returns the number of rows."""
+    rows = []
+    for line in Path(journal).read_text().splitlines():
+        r = json.loads(line)
+        if "error" not in r:
+            rows.append({k: r.get(k) for k in columns})
+    rows.sort(key=lambda r: (r["method"], r["seed"]))
+    atomic_write_text(out, "".join(to_json(r, indent=None) + "\n" for r in rows))
+    return len(rows)
+
+
+def read_rows(path: str | Path) -> dict:
+    """``{(method, seed): row}`` of a file :func:`keep_rows` wrote."""
+    rows = (json.loads(line) for line in Path(path).read_text().splitlines() if line)
+    return {(r["method"], r["seed"]): r for r in rows}
