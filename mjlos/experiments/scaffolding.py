@@ -4,8 +4,9 @@ navigation stack (``*_nav``), the proposed method with and without it, on the ha
 :data:`SETUPS` are the sweeps (``mjlos compare`` runs them; docs/compare.md lists the
 commands); :func:`mjlos.experiments.docdata.keep_rows` keeps the :data:`COLUMNS` the tables
 need from a sweep's journal, and :func:`tables` writes docs/compare.md's tables from those rows,
-with paired intervals (:mod:`mjlos.experiments.stats`). ``docs/data/scaffolding/`` holds the rows the docs were made
-from; tests/test_compare.py regenerates the tables from them and reruns some of them.
+with paired intervals (:mod:`mjlos.experiments.stats`). ``docs/data/scaffolding/`` holds the
+rows the docs were made from; tests/test_compare.py regenerates the tables from them and reruns
+some of them.
 """
 
 from __future__ import annotations
