@@ -1,6 +1,7 @@
 """``mjlos compare`` and its library: the 20-seed comparison, resume, failures, bad input, Ray."""
 
 import csv
+import dataclasses
 import json
 import os
 import shutil
@@ -395,3 +396,68 @@ def test_the_readme_states_what_the_scaffolding_rows_give():
                for m in ("cbf", "cbf_nav", "proposed")}  # fmt: skip
     assert f"{reached['cbf']}/20 reached ({reached['cbf_nav']}/20 with the stack)" in readme
     assert f"against the proposed method's {reached['proposed']}/20" in readme
+
+
+# --- the methods and the baselines, 100 seeds (issue 21: pins equal to the claims) ---------------
+BASELINE_METHODS = ("proposed", "proposed_pred", "apf", "dwa", "vo", "paper")
+BASELINE_SHOWN = ("success", "collided", "los_exact", "lead_m", "stalled", "step_p95_ms", "path_m",
+                  "smooth_uav_deg", "smooth_ugv_deg", "steps")  # fmt: skip
+BASELINE_SETUPS = [(p, m) for p in ("dense", "sparse") for m in ("forward", "fig8")]
+
+
+def _baseline_rows():
+    from mjlos.experiments.docdata import read_rows
+
+    folder = Path(__file__).resolve().parents[1] / "docs" / "data" / "baselines"
+    return {(p, m): read_rows(folder / f"{p}_{m}.jsonl") for p, m in BASELINE_SETUPS}
+
+
+def _baseline_sweep(preset, mission):
+    return Sweep(preset=preset, mission=MISSIONS[mission], seeds=tuple(range(100)),
+                 methods=BASELINE_METHODS)  # fmt: skip
+
+
+def test_the_100_seed_baseline_tables_are_the_saved_rows():
+    """docs/compare.md's tables of the methods and the baselines on 100 seeds are the summaries
+    of the rows saved in docs/data/baselines/, every run there."""
+    from mjlos.experiments.docdata import summary_table
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "compare.md").read_text()
+    for (preset, mission), rows in _baseline_rows().items():
+        assert len(rows) == 100 * len(BASELINE_METHODS)
+        table = summary_table(rows, _baseline_sweep(preset, mission), BASELINE_SHOWN)
+        assert table in doc, (preset, mission)
+
+
+@pytest.mark.parametrize(("preset", "mission", "method", "seed"), [("dense", "fig8", "dwa", 7),
+                         ("sparse", "forward", "apf", 16), ("dense", "forward", "proposed", 42)])  # fmt: skip
+def test_saved_baseline_rows_are_what_a_rerun_gives(preset, mission, method, seed):
+    from mjlos.experiments.study import run_job
+
+    sweep = dataclasses.replace(_baseline_sweep(preset, mission), seeds=(seed,), methods=(method,))
+    row, saved = run_job(sweep.jobs()[0]), _baseline_rows()[(preset, mission)][(method, seed)]
+    for k in ("run_key", "reached", "collisions", "steps", "los_fraction_exact", "lead_m_median",
+              "stalled", "path_length_m"):  # fmt: skip
+        assert row[k] == saved[k], k
+
+
+def test_the_readme_states_what_the_100_seed_rows_give():
+    """The README's comparison bullets, figure by figure, from the saved rows."""
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    data = _baseline_rows()
+
+    def per(method, key):
+        return [np.mean([r[key] for (m, _), r in rows.items() if m == method])
+                for rows in data.values()]  # fmt: skip
+
+    assert min(per("proposed", "los_fraction_exact")) >= 0.995
+    assert max(per("proposed", "collisions")) == 0 and max(per("proposed", "stalled")) == 0
+    assert (
+        "keeps LOS on ≥ 99.5 % of the steps in every set-up and never collides or stalls" in readme
+    )
+    ok = [100 * v for v in per("apf", "reached")]
+    assert f"stalls in local minima ({min(ok):.0f}–{max(ok):.0f} % success)" in readme
+    dwa, vo = ([100 * v for v in per(m, "los_fraction_exact")] for m in ("dwa", "vo"))
+    assert max(per("dwa", "collisions")) == 0 and max(per("vo", "collisions")) == 0
+    assert (f"never collide, but keep LOS on {min(dwa):.0f}–{max(dwa):.0f} % and "
+            f"{min(vo):.0f}–{max(vo):.0f} % of the steps") in readme  # fmt: skip

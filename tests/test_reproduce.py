@@ -85,3 +85,22 @@ def test_paper_tables_are_consistent():
         for _turn, _step, _pos, v0, v1, pct in rows:
             assert abs(100 * (v1 / v0 - 1)) == pytest.approx(pct, abs=0.11)
     assert np.all(rp.PAPER_TABLE2_VELOCITY[:, 0] > 0)
+
+
+def test_table1_figures_are_what_docs_compare_md_says(capsys):
+    """docs/compare.md's Table 1 figures (locked versions): seed 0's ‖M^LOS f‖/‖f‖ at the turns,
+    and over seeds 0-19 the share of the UAV's turns where its command is slower than its field
+    and the mean changes, each to the digits stated."""
+    assert main(["reproduce", "table1", "--seeds", "0-19", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    gains = {v: [t["los_gain"] for t in r["single"]["turns"][v]] for v in ("uav", "ugv")}
+    assert (round(min(gains["uav"]), 2), round(max(gains["uav"]), 2)) == (1.31, 1.52)
+    assert (round(min(gains["ugv"]), 2), round(max(gains["ugv"]), 2)) == (1.19, 1.44)
+    u, g = r["many"]["uav"], r["many"]["ugv"]
+    assert u["turns"] == g["turns"] == 120
+    dec = u["decelerating"]
+    assert [round(100 * dec[k]) for k in ("value", "lo", "hi")] == [84, 77, 90]
+    ch = u["change_pct"]
+    assert [round(ch[k]) for k in ("value", "lo", "hi")] == [-25, -35, -16]
+    assert [round(g["change_pct"][k]) for k in ("value", "lo", "hi")] == [44, 42, 46]
+    assert g["decelerating"]["value"] == 0.0

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from mjlos.io import atomic_write_text, to_json
 
-__all__ = ["keep_rows", "read_rows"]
+__all__ = ["keep_rows", "read_rows", "summary_table"]
 
 
 def keep_rows(journal: str | Path, out: str | Path, columns: Sequence[str]) -> int:
@@ -30,3 +30,16 @@ def read_rows(path: str | Path) -> dict:
     """``{(method, seed): row}`` of a file :func:`keep_rows` wrote."""
     rows = (json.loads(line) for line in Path(path).read_text().splitlines() if line)
     return {(r["method"], r["seed"]): r for r in rows}
+
+
+def summary_table(rows: dict, sweep, columns: Sequence[str]) -> str:
+    """The per-method table of ``mjlos compare``'s summary of saved ``rows`` (:func:`read_rows`)
+    for ``sweep`` (a :class:`~mjlos.experiments.compare.Sweep`), the ``columns`` shown: the
+    table docs/compare.md prints for that sweep."""
+    from mjlos.experiments.compare import summarize, summary_markdown
+
+    text = summary_markdown(summarize(list(rows.values()), sweep), 0, columns)
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| method | runs |"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return "\n".join(lines[start:end])
