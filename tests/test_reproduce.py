@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from mjlos.core.missions import MISSIONS
 from mjlos.experiments import reproduce as rp
 from mjlos.experiments.methods import METHODS
 from mjlos.tools.cli import main
@@ -104,3 +105,48 @@ def test_table1_figures_are_what_docs_compare_md_says(capsys):
     assert [round(ch[k]) for k in ("value", "lo", "hi")] == [-25, -35, -16]
     assert [round(g["change_pct"][k]) for k in ("value", "lo", "hi")] == [44, 42, 46]
     assert g["decelerating"]["value"] == 0.0
+
+
+def test_table4_doc_figures_are_the_saved_rows():
+    """docs/compare.md's Table 4 (dense fig7, seeds 0-19): path, smoothness, steps, success and
+    LOS of each method equal the means of the rows saved in docs/data/table4.jsonl to the digits
+    the doc states (the timing columns are one run's, not pinned); one row reruns bit for bit."""
+    import re
+    from pathlib import Path
+
+    from mjlos.experiments.docdata import read_rows
+    from mjlos.experiments.study import run_job
+
+    root = Path(__file__).resolve().parents[1]
+    rows = read_rows(root / "docs" / "data" / "table4.jsonl")
+    doc = (root / "docs" / "compare.md").read_text()
+    names = {"proposed": "proposed", "apf": "APF-LOS", "dwa": "DWA-LOS", "vo": "VO-LOS"}
+
+    def close(stated: str, value: float) -> bool:  # within half a unit of the last digit stated
+        d = len(stated.split(".")[1]) if "." in stated else 0
+        return abs(float(stated) - value) <= 0.5 * 10**-d + 1e-9
+
+    for m, label in names.items():
+        mine = [r for (mm, _), r in rows.items() if mm == m]
+        assert len(mine) == 20
+        line = re.search(rf"^  \| {re.escape(label)} \| .*$", doc, flags=re.M).group(0)
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        path, smooth, steps, success, los = cells[3], cells[4], cells[5], cells[6], cells[7]
+        mean = {
+            k: float(np.mean([r[k] for r in mine]))
+            for k in mine[0]
+            if k not in ("method", "run_key")
+        }.get
+        assert close(path.split()[0], mean("path_length_m")), (m, path)
+        u, g = smooth.split(" (")[0].split(" / ")
+        assert close(u, mean("smoothness_deg_uav")) and close(g, mean("smoothness_deg_ugv")), m
+        assert close(steps.split()[0], mean("steps")), (m, steps)
+        assert close(success.rstrip(" %"), 100 * mean("reached")), (m, success)
+        assert close(los.rstrip(" %"), 100 * mean("los_fraction_exact")), (m, los)
+    # one of them again, through the sweep reproduce table4 runs
+    from mjlos.experiments.compare import Sweep
+
+    job = Sweep(preset="dense", seeds=(3,), methods=("dwa",), mission=MISSIONS["fig7"]).jobs()[0]
+    row, saved = run_job(job), rows[("dwa", 3)]
+    for k in ("run_key", "steps", "los_fraction_exact", "path_length_m", "smoothness_deg_uav"):
+        assert row[k] == saved[k], k
