@@ -398,44 +398,58 @@ def test_the_readme_states_what_the_scaffolding_rows_give():
     assert f"against the proposed method's {reached['proposed']}/20" in readme
 
 
-# --- the methods and the baselines, 100 seeds (issue 21: pins equal to the claims) ---------------
-BASELINE_METHODS = ("proposed", "proposed_pred", "apf", "dwa", "vo", "paper")
-BASELINE_SHOWN = ("success", "collided", "los_exact", "lead_m", "stalled", "step_p95_ms", "path_m",
-                  "smooth_uav_deg", "smooth_ugv_deg", "steps")  # fmt: skip
-BASELINE_SETUPS = [(p, m) for p in ("dense", "sparse") for m in ("forward", "fig8")]
+# --- the 100-seed tables of docs/compare.md (issue 21: pins equal to the claims) -------------------
+HUNDRED = {  # docs/data/<folder>: its methods, the columns its tables show
+    "baselines": (("proposed", "proposed_pred", "apf", "dwa", "vo", "paper"),
+                  ("success", "collided", "los_exact", "lead_m", "stalled", "step_p95_ms",
+                   "path_m", "smooth_uav_deg", "smooth_ugv_deg", "steps")),
+    "ablations": (("proposed", "paper", "no_los_mod", "no_recovery", "no_dd", "softmin_blockage",
+                   "eq35"),
+                  ("success", "collided", "los_exact", "lead_m", "stalled", "path_m",
+                   "smooth_uav_deg", "smooth_ugv_deg", "steps")),
+}  # fmt: skip
+HUNDRED_SETUPS = [(p, m) for p in ("dense", "sparse") for m in ("forward", "fig8")]
 
 
-def _baseline_rows():
+def _hundred_rows(folder):
     from mjlos.experiments.docdata import read_rows
 
-    folder = Path(__file__).resolve().parents[1] / "docs" / "data" / "baselines"
-    return {(p, m): read_rows(folder / f"{p}_{m}.jsonl") for p, m in BASELINE_SETUPS}
+    base = Path(__file__).resolve().parents[1] / "docs" / "data" / folder
+    return {(p, m): read_rows(base / f"{p}_{m}.jsonl") for p, m in HUNDRED_SETUPS}
 
 
-def _baseline_sweep(preset, mission):
+def _hundred_sweep(folder, preset, mission):
     return Sweep(preset=preset, mission=MISSIONS[mission], seeds=tuple(range(100)),
-                 methods=BASELINE_METHODS)  # fmt: skip
+                 methods=HUNDRED[folder][0])  # fmt: skip
 
 
-def test_the_100_seed_baseline_tables_are_the_saved_rows():
-    """docs/compare.md's tables of the methods and the baselines on 100 seeds are the summaries
-    of the rows saved in docs/data/baselines/, every run there."""
-    from mjlos.experiments.docdata import summary_table
+@pytest.mark.parametrize("folder", sorted(HUNDRED))
+def test_the_100_seed_tables_are_the_saved_rows(folder):
+    """docs/compare.md's 100-seed tables (the methods and the baselines; the ablations, with their
+    paired tables) are the summaries of the rows saved in docs/data/<folder>/, every run there."""
+    from mjlos.experiments.docdata import paired_table, summary_table
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "compare.md").read_text()
-    for (preset, mission), rows in _baseline_rows().items():
-        assert len(rows) == 100 * len(BASELINE_METHODS)
-        table = summary_table(rows, _baseline_sweep(preset, mission), BASELINE_SHOWN)
-        assert table in doc, (preset, mission)
+    methods, shown = HUNDRED[folder]
+    for (preset, mission), rows in _hundred_rows(folder).items():
+        assert len(rows) == 100 * len(methods)
+        sweep = _hundred_sweep(folder, preset, mission)
+        assert summary_table(rows, sweep, shown) in doc, (preset, mission)
+        if folder == "ablations":
+            assert paired_table(rows, sweep, shown) in doc, (preset, mission)
 
 
-@pytest.mark.parametrize(("preset", "mission", "method", "seed"), [("dense", "fig8", "dwa", 7),
-                         ("sparse", "forward", "apf", 16), ("dense", "forward", "proposed", 42)])  # fmt: skip
-def test_saved_baseline_rows_are_what_a_rerun_gives(preset, mission, method, seed):
+@pytest.mark.parametrize(("folder", "preset", "mission", "method", "seed"),
+                         [("baselines", "dense", "fig8", "dwa", 7),
+                          ("baselines", "sparse", "forward", "apf", 16),
+                          ("baselines", "dense", "forward", "proposed", 42),
+                          ("ablations", "dense", "fig8", "no_los_mod", 11)])  # fmt: skip
+def test_saved_100_seed_rows_are_what_a_rerun_gives(folder, preset, mission, method, seed):
     from mjlos.experiments.study import run_job
 
-    sweep = dataclasses.replace(_baseline_sweep(preset, mission), seeds=(seed,), methods=(method,))
-    row, saved = run_job(sweep.jobs()[0]), _baseline_rows()[(preset, mission)][(method, seed)]
+    sweep = dataclasses.replace(_hundred_sweep(folder, preset, mission), seeds=(seed,),
+                                methods=(method,))  # fmt: skip
+    row, saved = run_job(sweep.jobs()[0]), _hundred_rows(folder)[(preset, mission)][(method, seed)]
     for k in ("run_key", "reached", "collisions", "steps", "los_fraction_exact", "lead_m_median",
               "stalled", "path_length_m"):  # fmt: skip
         assert row[k] == saved[k], k
@@ -444,7 +458,7 @@ def test_saved_baseline_rows_are_what_a_rerun_gives(preset, mission, method, see
 def test_the_readme_states_what_the_100_seed_rows_give():
     """The README's comparison bullets, figure by figure, from the saved rows."""
     readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
-    data = _baseline_rows()
+    data = _hundred_rows("baselines")
 
     def per(method, key):
         return [np.mean([r[key] for (m, _), r in rows.items() if m == method])
@@ -461,3 +475,9 @@ def test_the_readme_states_what_the_100_seed_rows_give():
     assert max(per("dwa", "collisions")) == 0 and max(per("vo", "collisions")) == 0
     assert (f"never collide, but keep LOS on {min(dwa):.0f}–{max(dwa):.0f} % and "
             f"{min(vo):.0f}–{max(vo):.0f} % of the steps") in readme  # fmt: skip
+    abl = _hundred_rows("ablations")[("dense", "forward")]
+    steps = {m: np.mean([r["steps"] for (mm, _), r in abl.items() if mm == m])
+             for m in ("proposed", "no_los_mod")}  # fmt: skip
+    more = 100 * (steps["no_los_mod"] / steps["proposed"] - 1)
+    assert (f"takes {more:.0f} % more steps (dense `forward`, {steps['no_los_mod']:.0f} against "
+            f"{steps['proposed']:.0f}") in readme  # fmt: skip

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from mjlos.io import atomic_write_text, to_json
 
-__all__ = ["keep_rows", "read_rows", "summary_table"]
+__all__ = ["keep_rows", "paired_table", "read_rows", "summary_table"]
 
 
 def keep_rows(journal: str | Path, out: str | Path, columns: Sequence[str]) -> int:
@@ -38,8 +38,19 @@ def summary_table(rows: dict, sweep, columns: Sequence[str]) -> str:
     table docs/compare.md prints for that sweep."""
     from mjlos.experiments.compare import summarize, summary_markdown
 
-    text = summary_markdown(summarize(list(rows.values()), sweep), 0, columns)
-    lines = text.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith("| method | runs |"))
+    return _table(summary_markdown(summarize(list(rows.values()), sweep), 0, columns), "runs")
+
+
+def paired_table(rows: dict, sweep, columns: Sequence[str]) -> str:
+    """The paired-differences table of the same summary as :func:`summary_table`."""
+    from mjlos.experiments.compare import summarize, summary_markdown
+
+    return _table(summary_markdown(summarize(list(rows.values()), sweep), 0, columns), "pairs")
+
+
+def _table(markdown: str, second: str) -> str:
+    """The table of ``markdown`` whose header starts ``| method | <second> |``."""
+    lines = markdown.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| method | {second} |"))
     end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
     return "\n".join(lines[start:end])
