@@ -111,15 +111,19 @@ def _keep_nearest(h, k: int, cap: int, order) -> int:
 
 
 @njit
-def link_barriers(x_u, x_v, tab, margin: float, reach: float, cap: int, h, s_at, normal) -> int:
+def link_barriers(x_u, x_v, tab, margin: float, reach: float, h, s_at, normal) -> int:
     """The link barriers' values ``h[i]``, closest points ``s_at[i]`` and normals ``normal[i]``
-    for every cylinder ``i`` (``+inf`` beyond ``reach``); returns how many are within it. The
-    horizontal clearance of the segment from the axis bounds ``min sdf`` from below and skips
-    the exact search for the far ones."""
+    for every cylinder ``i`` (``+inf`` beyond ``reach``); returns how many are within it.
+
+    The exact search is skipped for a cylinder the horizontal clearance rules out: of the piece
+    of the segment within the cylinder's slab grown by ``reach + margin``, the clearance from
+    the axis bounds ``sdf`` there from below, and the rest of the segment is farther than that
+    from the slab."""
     count = 0
+    pad = reach + margin
     for i in range(tab.shape[1]):
         h[i] = math.inf
-        if segment_xy_clearance(x_v, x_u, tab, i, 0.0) - margin >= reach:
+        if segment_xy_clearance(x_v, x_u, tab, i, pad) - margin >= reach:
             continue
         d, s = segment_argmin_sdf(x_v, x_u, tab, i, 0.0, 80)
         if d - margin >= reach:
@@ -184,7 +188,7 @@ def cbf_commands(f: Frame, tab, p, c, state, work):
     r = _obstacle_rows(x_v, tab, p.inflate_v, True, p.top_v, c, sv, A, b, r, h, order)
     hard = r
     r = _row(A, b, r, (0.0, 0.0, 0.0), (0.0, 0.0), 1.0, 0.0)  # δ >= 0
-    link_barriers(x_u, x_v, tab, c.los_margin, c.los_range, c.max_links, h, s_at, normal)
+    link_barriers(x_u, x_v, tab, c.los_margin, c.los_range, h, s_at, normal)
     order[c.max_links] = 0
     for i in range(tab.shape[1]):
         if h[i] < math.inf:

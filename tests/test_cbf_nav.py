@@ -81,7 +81,7 @@ def test_link_barrier_is_the_exact_clearance_with_its_gradient(rng):
     for _ in range(20):
         x_v = np.array([rng.uniform(-5, 0), rng.uniform(-5, 5), 0.0])
         x_u = np.array([rng.uniform(25, 35), rng.uniform(-8, 8), rng.uniform(8, 30)])
-        link_barriers(x_u, x_v, tab, 0.5, 1e9, 8, h, s_at, normal)
+        link_barriers(x_u, x_v, tab, 0.5, 1e9, h, s_at, normal)
         for i in range(n):
             assert h[i] == pytest.approx(brute(x_u, x_v, i) - 0.5, abs=2e-3)
             eps = 1e-5
@@ -93,6 +93,21 @@ def test_link_barrier_is_the_exact_clearance_with_its_gradient(rng):
                 if k < 2:
                     dv = (brute(x_u, x_v + e, i) - brute(x_u, x_v - e, i)) / (2 * eps)
                     assert (1 - s_at[i]) * normal[i, k] == pytest.approx(dv, abs=2e-2)
+
+
+def test_link_barrier_sees_a_roof_just_below_the_link():
+    """A link 0.3 m over a cylinder's top: within ``reach``, its barrier is that clearance less the
+    margin, not skipped (the horizontal pre-test clips the segment to the slab grown by the
+    reach, where the link passes); one 30 m above is beyond the reach."""
+    obs = Cylinders([[10.0, 0.0, 0.0]], [2.0], [10.0])
+    tab = obs.table()
+    h, s_at, normal = np.empty(1), np.empty(1), np.empty((1, 3))
+    x_v, x_u = np.array([0.0, 0.0, 10.3]), np.array([20.0, 0.0, 10.3])
+    assert link_barriers(x_u, x_v, tab, 0.1, 5.0, h, s_at, normal) == 1
+    assert h[0] == pytest.approx(0.3 - 0.1, abs=1e-9)
+    np.testing.assert_allclose(normal[0], [0.0, 0.0, 1.0], atol=1e-6)  # (the top is flat: any s)
+    high = np.array([0.0, 0.0, 40.3]), np.array([20.0, 0.0, 40.3])
+    assert link_barriers(high[1], high[0], tab, 0.1, 5.0, h, s_at, normal) == 0 and h[0] == np.inf
 
 
 def test_cbf_keeps_the_link_off_a_cylinder_the_nominal_motion_blocks_it_with():
