@@ -76,6 +76,7 @@ def make_environment(
     min_separation: float = MIN_SEPARATION,
     camera: str | None = None,
     camera_size: int = 64,
+    reward: str = "proximity",
 ) -> Environment:
     """The reconnaissance task on ``world`` as a ``dm_env.Environment`` (Δt = ``config.dt``):
     exactly ``max_steps`` steps per episode; ``world_sampler(seed) -> World`` draws a new world
@@ -88,13 +89,15 @@ def make_environment(
     the std per axis [m] of the noise on the observed positions; ``min_separation`` [m] the
     UAV–rover distance below which a step costs (``separation``); ``camera`` (one of
     :data:`~mjlos.tasks.reconnaissance.CAMERAS`) adds the observation ``pixels``, that camera's
-    ``camera_size``² RGB image of the scene (no task overlay)."""
+    ``camera_size``² RGB image of the scene (no task overlay); ``reward`` one of
+    :data:`~mjlos.tasks.reconnaissance.REWARDS` (``"progress"``: only headway pays, see
+    :meth:`~mjlos.tasks.reconnaissance.Reconnaissance.get_reward`)."""
     max_steps = _checked(world, fidelity, config, max_steps)
     cfg = config if config is not None else ControllerConfig()
     world.validate(0.0)
     task = Reconnaissance(world, cfg, goal_tol, stop_on_collision, k_nearest, random,
                           world_sampler, normalize_actions, drive_scene, position_noise,
-                          min_separation, camera, camera_size)  # fmt: skip
+                          min_separation, camera, camera_size, reward)  # fmt: skip
     physics = LOSPhysics.from_world(world, fidelity)
     return Environment(physics, task, max_steps, cfg.dt, auto_reset)
 

@@ -27,8 +27,9 @@ from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.sim.physics import LOSPhysics
 
-__all__ = ["CAMERAS", "COST_CAUSES", "MIN_SEPARATION", "OBS_BOUNDS", "SPEED_TOLERANCE",
-           "Reconnaissance", "action_array", "bounded_spec", "limit_speed"]  # fmt: skip
+__all__ = ["CAMERAS", "COST_CAUSES", "MIN_SEPARATION", "OBS_BOUNDS", "REWARDS",
+           "SPEED_TOLERANCE", "Reconnaissance", "action_array", "bounded_spec",
+           "limit_speed"]  # fmt: skip
 
 # Relative excess over v_max let through untouched: the controllers saturate at v_max, and their
 # rounding (measured: 2e-14 at most, every method) must not change a bit of what they command.
@@ -36,6 +37,9 @@ SPEED_TOLERANCE = 1e-9
 _AXES = ("v_u x", "v_u y", "v_u z", "v_v x", "v_v y")
 CAMERAS = ("overview", "uav_view", "chase")  # the scene's cameras (mjlos.sim.mjcf)
 COST_CAUSES = ("contact", "los_blocked", "separation")
+REWARDS = ("proximity", "progress")  # the task's rewards (Reconnaissance.get_reward)
+PROGRESS_SCALE = 100.0  # "progress": a whole journey with LOS earns about this much ...
+REACH_BONUS = 10.0  # ... and reaching both goals this once
 MIN_SEPARATION = 2.0  # m: the UAV closer than this to the rover's reference point costs
 
 
@@ -178,7 +182,10 @@ class Reconnaissance(base.Task):
         min_separation: float = MIN_SEPARATION,
         camera: str | None = None,
         camera_size: int = 64,
+        reward: str = "proximity",
     ):
+        if reward not in REWARDS:
+            raise InputError(f"reward: expected one of {', '.join(REWARDS)}, got {reward!r}")
         if camera is not None and camera not in CAMERAS:
             raise InputError(
                 f"camera: expected None or one of {', '.join(CAMERAS)}, got {camera!r}"
@@ -216,6 +223,8 @@ class Reconnaissance(base.Task):
         self.scene = None  # the obstacles' state when the task drives them (drive_scene)
         self.min_separation = checks.distance(min_separation, "min_separation")
         self.camera, self.camera_size = camera, camera_size
+        self.reward = reward
+        self._potential = 1.0  # "progress": the journey's share left at the last step
         self.action_limited = False  # the last action was beyond a speed limit, and scaled back
         self.world_seed = world.seed  # the seed of the current world (drawn ones included)
         self._set_world(world)
@@ -314,6 +323,7 @@ class Reconnaissance(base.Task):
             self.scene = Scene(self.world)
             self._move_obstacles(physics)
         self._assess(physics)
+        self._potential = self._share_left()
         super().initialize_episode(physics)
 
     def before_step(self, action, physics: LOSPhysics) -> None:
@@ -422,12 +432,26 @@ class Reconnaissance(base.Task):
         du, dv = self.distances_to_goals()
         return du <= self.goal_tol and dv <= self.goal_tol
 
+    def _share_left(self) -> float:
+        """``φ = ½ (d_u / d_u0 + d_v / d_v0)``: the share of the journey still to go (1 at the
+        start, 0 at both goals)."""
+        du, dv = self.distances_to_goals()
+        return 0.5 * (du / self._d0[0] + dv / self._d0[1])
+
     def get_reward(self, physics: LOSPhysics) -> float:
+        """``"proximity"`` (the default): ``clip(1 − φ, 0, 1)`` while the ray sees LOS, else 0;
+        every step near the goals pays, so a learner may hover there rather than end the
+        episode. ``"progress"``: ``PROGRESS_SCALE (φ_prev − φ)`` while the ray sees LOS, else
+        0, and ``REACH_BONUS`` on the step both goals are reached: only headway pays, the
+        whole journey with LOS about ``PROGRESS_SCALE + REACH_BONUS``, hovering nothing."""
+        phi = self._share_left()
+        if self.reward == "progress":
+            step, self._potential = self._potential - phi, phi
+            r = PROGRESS_SCALE * step if self._ray_clear else 0.0
+            return float(r + (REACH_BONUS if self.reached() else 0.0))
         if not self._ray_clear:
             return 0.0
-        du, dv = self.distances_to_goals()
-        progress = 1.0 - 0.5 * (du / self._d0[0] + dv / self._d0[1])
-        return float(min(max(progress, 0.0), 1.0))
+        return float(min(max(1.0 - phi, 0.0), 1.0))
 
     def get_termination(self, physics: LOSPhysics):
         if self.reached():

@@ -387,3 +387,32 @@ def test_the_normalised_variant_passes_the_checker_without_a_warning():
         warnings.simplefilter("always")
         check_env(env.unwrapped)
     assert [str(w.message) for w in caught] == []
+
+
+def test_the_progress_reward_pays_headway_only():
+    """``reward="progress"`` (the learning researchers' finding: the default pays every step
+    near the goals, so hovering there beats ending the episode). Standing still earns exactly
+    0; the controller's episode, the link clear on every step, earns the telescoping sum
+    ``100 (φ_0 − φ_T) + 10`` (the reach bonus), about 110; the default reward is unchanged."""
+    from mjlos.tasks.plants import ControllerPolicy
+    from mjlos.tasks.reconnaissance import PROGRESS_SCALE, REACH_BONUS
+
+    env = tasks.load("recon_sparse_kinematic", seed=0, max_steps=1000, reward="progress")
+    ts = env.reset()
+    still = sum(env.step(np.zeros(5)).reward for _ in range(30))
+    assert still == 0.0
+    policy = ControllerPolicy.for_env(env)
+    ts, total, clear = env.reset(), 0.0, True
+    phi0 = env.task._share_left()
+    while not ts.last():
+        ts = env.step(policy(ts))
+        total += ts.reward
+        clear &= env.task.ray_clear
+    assert env.task.reached() and clear
+    phi_end = env.task._share_left()
+    assert total == pytest.approx(PROGRESS_SCALE * (phi0 - phi_end) + REACH_BONUS, abs=1e-9)
+    default = tasks.load("recon_sparse_kinematic", seed=0, max_steps=5)
+    rewards = [default.step(np.zeros(5)).reward for _ in range(5)]
+    assert all(0.0 <= r <= 1.0 for r in rewards[1:])
+    with pytest.raises(InputError, match="reward: expected one of proximity, progress"):
+        tasks.load("recon_sparse_kinematic", seed=0, reward="sparse")
