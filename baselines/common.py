@@ -55,7 +55,9 @@ __all__ = [
     "begin_step",
     "cv_path",
     "mission_goal",
+    "no_frame",
     "phi_pred",
+    "start_step",
     "uav_spot",
 ]
 
@@ -234,16 +236,31 @@ class Frame(NamedTuple):
     t_hat: tuple  # the rover's heading t̂_v, eq. 3
 
 
+@njit(inline="always")
+def start_step(x_u_in, x_v_in, cand):
+    """``(x_u, x_v, status)``: the positions and the status the proposed step would return for
+    them (:func:`mjlos.core.step.step_positions`); when it is 0, the candidate rows ``cand``
+    marked unused."""
+    x_u, x_v, status = step_positions(x_u_in, x_v_in)
+    if status == 0:
+        for r in range(cand.shape[0]):
+            cand[r].vehicle = -1
+    return x_u, x_v, status
+
+
+@njit(inline="always")
+def no_frame(x_u, x_v) -> Frame:
+    """The frame of a step that failed its positions' check (it means nothing)."""
+    return Frame(x_u, x_v, x_u, x_v, (1.0, 0.0, 0.0))
+
+
 @njit
 def begin_step(x_u_in, x_v_in, p, cand):
-    """``(status, Frame)`` of a baseline's step: the status the proposed step would return for
-    the positions (:func:`mjlos.core.step.step_positions`) and, when it is 0, the candidate rows
-    ``cand`` marked unused and the frame (else a frame that means nothing)."""
-    x_u, x_v, status = step_positions(x_u_in, x_v_in)
+    """``(status, Frame)`` of a baseline's step (:func:`start_step`): the frame of the shared
+    mission when the status is 0 (else :func:`no_frame`)."""
+    x_u, x_v, status = start_step(x_u_in, x_v_in, cand)
     if status:
-        return status, Frame(x_u, x_v, x_u, x_v, (1.0, 0.0, 0.0))
-    for r in range(cand.shape[0]):
-        cand[r].vehicle = -1
+        return status, no_frame(x_u, x_v)
     g_u, t_hat = mission_goal(x_v, p)
     return 0, Frame(x_u, x_v, g_u, (p.goal_v[0], p.goal_v[1], 0.0), t_hat)
 

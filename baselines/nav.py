@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mjlos.baselines.common import Frame, uav_spot
+from mjlos.baselines.common import Frame, no_frame, start_step, uav_spot
 from mjlos.core.avoidance import rover_barrier
 from mjlos.core.controller import NO_ROUTE, RoutedPolicy
 from mjlos.core.jit import njit, records
@@ -36,7 +36,6 @@ from mjlos.core.step import (
     Detour,
     carry_detour,
     rover_heading,
-    step_positions,
     uav_barrier,
     uav_escape,
 )
@@ -60,14 +59,11 @@ def nav_begin(x_u_in, x_v_in, tab, route, p, s, cand):
     goal and heading along ``route`` (``(K, 3)``; none when K < 2 or ``p.route`` is off) and
     the UAV's goal its detour's aim while it detours; ``s`` the navigation's
     :data:`~mjlos.core.step.STATE` record."""
-    x_u, x_v, status = step_positions(x_u_in, x_v_in)
-    goal_v = (p.goal_v[0], p.goal_v[1], 0.0)
+    x_u, x_v, status = start_step(x_u_in, x_v_in, cand)
     if status:
         none = NavPart(0, 0.0, Detour(x_u, False, np.empty((0, 3)), 0, False), x_u)
-        return status, Frame(x_u, x_v, x_u, x_v, (1.0, 0.0, 0.0)), none
-    for r in range(cand.shape[0]):
-        cand[r].vehicle = -1
-    heading = rover_heading(x_v, goal_v, route, p, s)
+        return status, no_frame(x_u, x_v), none
+    heading = rover_heading(x_v, (p.goal_v[0], p.goal_v[1], 0.0), route, p, s)
     g_u = uav_spot(x_v, heading.t_hat, p)
     stuck_time, escape = uav_escape(x_u, g_u, tab, p, s)
     frame = Frame(x_u, x_v, escape.aim, heading.aim, heading.t_hat)

@@ -409,7 +409,7 @@ class Reconnaissance(base.Task):
     @property
     def cost(self) -> float:
         """The safety cost of the current step: 1.0 if any of :attr:`costs` is, else 0.0."""
-        return float(self.contact or not self._ray_clear or self._too_close)
+        return max(self.costs.values())
 
     @property
     def costs(self) -> dict[str, float]:

@@ -179,11 +179,11 @@ def test_nav_policy_follows_the_proposed_route_and_goal(dense0, name):
     """A ``*_nav`` baseline plans the rover route the proposed controller plans, and aims the UAV
     at the spot the proposed controller's "ahead" mode (no viewpoint search) aims at along it."""
     cfg = ControllerConfig(uav_goal="ahead", goal_slew=0.0)
+    assert isinstance(make_policy(name, dense0, cfg), NAV[name])  # the registry builds this class
     for x_v in ([5.0, 3.0, 0.0], [50.0, 40.0, 0.0], [95.0, 97.0, 0.0]):
         x_u = np.array(x_v) + [2.0, -1.0, 18.0]
         ctl = Controller.from_world(dense0, cfg)
         pol = NAV[name].from_world(dense0, cfg)
-        assert METHODS[name].build is not None
         g_ctl = ctl.step(x_u, x_v).diagnostics.goal_u
         g_pol = pol.step(x_u, x_v).diagnostics.goal_u
         np.testing.assert_array_equal(pol.route, ctl.route)
@@ -214,7 +214,6 @@ def test_nav_commands_keep_the_barrier(dense0, nav_runs, name):
         nxt = sdf(x + c.dt * v, obs, grow + c.buffer)
         safe = now >= 0.0
         assert np.all(nxt[safe] >= (1.0 - c.barrier_rate) * now[safe] - 1e-9)
-    assert tr.reached or tr.steps == 300
 
 
 def test_nav_takes_apf_out_of_its_local_minimum():

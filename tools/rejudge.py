@@ -45,7 +45,7 @@ def _job(job) -> dict:
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     sweep = args.sweep
-    if sweep.kind in ("sudden_occluder", "moving_obstacles"):
+    if sweep.jobs()[0].world().dynamic:  # (every seed of a kind alike)
         raise InputError(f"--kind: only static worlds are re-judged, got {sweep.kind!r}")
     print(f"# {sweep.preset} {sweep.kind}, mission {sweep.mission.name}, {sweep.fidelity}, "
           f"seeds {compare.seed_span(sweep.seeds)}: reported (by mjlos) vs re-judged")  # fmt: skip

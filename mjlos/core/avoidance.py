@@ -600,7 +600,7 @@ def rover_avoidance(x, v, tab, p, dt: float):
     return rover_barrier(x, (v[0], v[1], 0.0), tab, p, dt)
 
 
-@njit
+@njit(inline="always")
 def rover_barrier(x, v, tab, p, dt: float):
     """The rover's command ``v`` through the barrier over a step ``dt`` (``p.barrier_rate = 0``:
     unchanged)."""

@@ -256,7 +256,7 @@ def segment_min_sdf(a, b, tab, i: int, inflate: float, iters: int = 200) -> floa
     return segment_argmin_sdf(a, b, tab, i, inflate, iters)[0]
 
 
-@njit
+@njit(inline="always")
 def segment_argmin_sdf(a, b, tab, i: int, inflate: float, iters: int = 200):
     """``(d, s)``: the exact minimum ``d`` of the signed distance to cylinder ``i`` along the
     segment ``a + s (b − a)``, ``s ∈ [0, 1]``, and where it is.

@@ -521,7 +521,7 @@ def uav_command(x_u, f_u, lam, e_u, tab, p, s, accel_limit):
     return uav_barrier(x_u, v_u, tab, p), 0
 
 
-@njit
+@njit(inline="always")
 def uav_barrier(x_u, v_u, tab, p):
     """The UAV's command ``v_u`` through the barrier with the approach allowance (spec §7.8;
     ``barrier_rate = 0``: unchanged), as :func:`uav_command` makes it safe when its acceleration
