@@ -267,14 +267,15 @@ class CBF(BaselinePolicy):
     CONFIG = CBFConfig
 
     def _build(self) -> None:
-        super()._build()
-        for name in ("alpha_obs", "alpha_los"):
-            a = getattr(self.params, name)
+        params = self.params if self.params is not None else CBFConfig()
+        for name in ("alpha_obs", "alpha_los") if isinstance(params, CBFConfig) else ():
+            a = getattr(params, name)  # (checked before the kernel is compiled for it)
             if a * self.config.dt > 1.0:
                 raise InputError(
                     f"params.{name}: expected at most 1/dt = {1.0 / self.config.dt:g} 1/s (a "
                     f"step must not close more than the whole clearance), got {a!r}"
                 )
+        super()._build()
 
 
 class CBFNav(NavPolicy, CBF):
