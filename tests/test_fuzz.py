@@ -9,6 +9,7 @@ plain regression test at the end of this file.
 
 import argparse
 import copy
+import functools
 import importlib
 import json
 import math
@@ -213,7 +214,13 @@ def test_sample_world_of_any_valid_config(kw, seed):
 
 
 # --- Controller.step -----------------------------------------------------------------------------
-CTL = Controller.from_world(sample_world("dense", 0))
+@functools.cache
+def _ctl() -> Controller:
+    """One controller for the step tests, built at first use (not at collection: its kernel's
+    cold compile would run in every test worker at once)."""
+    return Controller.from_world(sample_world("dense", 0))
+
+
 coord = st.one_of(st.floats(-200, 200), numbers)
 position = st.one_of(
     st.tuples(coord, coord, coord).map(list),
@@ -233,13 +240,14 @@ position = st.one_of(
 def test_controller_step_random_positions(x_u, x_v, same):
     if same:
         x_v = copy.deepcopy(x_u)
+    ctl = _ctl()
     try:
-        out = CTL.step(x_u, x_v)
+        out = ctl.step(x_u, x_v)
     except InputError:
         return
     assert np.all(np.isfinite(out.v_u)) and np.all(np.isfinite(out.v_v)) and out.v_v[2] == 0.0
-    assert np.linalg.norm(out.v_u) <= CTL.config.v_max_u * (1 + 1e-9)  # the speed limits hold
-    assert np.linalg.norm(out.v_v) <= CTL.config.v_max_v * (1 + 1e-9)
+    assert np.linalg.norm(out.v_u) <= ctl.config.v_max_u * (1 + 1e-9)  # the speed limits hold
+    assert np.linalg.norm(out.v_v) <= ctl.config.v_max_v * (1 + 1e-9)
 
 
 # --- the command-line parsers ------------------------------------------------------------------
@@ -300,7 +308,7 @@ def test_found_a_huge_integer_radius_is_refused_not_an_overflow():
 def test_found_an_unsized_position_is_refused():
     for bad in (None, 0, 1.5):
         with pytest.raises(InputError, match="x_u"):
-            CTL.step(bad, np.zeros(3))
+            _ctl().step(bad, np.zeros(3))
 
 
 @pytest.mark.parametrize(
