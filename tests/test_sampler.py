@@ -54,12 +54,16 @@ def _scene(seed, n, on_nodes):
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 60), on_nodes=st.booleans())
 def test_first_free_candidate_is_the_brute_forces(seed, n, on_nodes):
     rng, cfg, xy, rad, keep, r = _scene(seed, n, on_nodes)
-    placed = W._Placed(n, cfg)
-    for c, rj in zip(xy, rad):
-        placed.add(c, rj)
+    cell, nx = W._cells(cfg)
+    head, nxt = np.full(nx * nx, -1), np.full(n, -1)  # each cell's cylinders, as _place_all links
+    for k, (x, y) in enumerate(xy):
+        b = W._bucket(x, y, cell, nx)
+        nxt[k], head[b] = head[b], k
     c = rng.random((64, 2)) * cfg.field_size
     ok = np.flatnonzero(_free_brute(c, r, keep, cfg, xy, rad))
-    assert placed.first_free(c, r, keep, cfg, -1.0) == (ok[0] if len(ok) else -1)
+    first = W._first_free(c, r, keep, (r + cfg.keep_out) ** 2, r + cfg.min_gap, xy, rad, head,
+                          nxt, cell, nx, -1.0)  # fmt: skip
+    assert first == (ok[0] if len(ok) else -1)
 
 
 @settings(max_examples=60, deadline=None)
@@ -70,10 +74,11 @@ def test_fallback_counts_and_picks_the_brute_forces_free_nodes(seed, n, on_nodes
     g = np.arange(0.0, cfg.field_size + 1e-9, W._GRID)
     centre = np.concatenate([keep, xy])
     need = np.concatenate([np.full(4, r + cfg.keep_out), np.maximum(rad + r + cfg.min_gap, 0.0)])
-    start, stop, per_row = W._blocked_runs(g, centre, need)
-    assert len(g) ** 2 - W._covered(start, stop, per_row).sum() == len(ix)
+    free, span = W._free_rows(g, centre, need)
+    assert free.sum() == len(ix)
+    assert np.array_equal(free, np.bincount(iy, minlength=len(g)))  # row by row
     for pick in {0, len(ix) // 3, len(ix) - 1} if len(ix) else ():
-        assert W._free_node(start, stop, per_row, len(g), pick) == (ix[pick], iy[pick])
+        assert W._free_node(g, centre, need, free, span, pick) == (ix[pick], iy[pick])
 
 
 # dense seeds whose sampling takes the fallback (1, 4 and 11 times), with the sha256 (first 16
@@ -83,14 +88,14 @@ FALLBACK_WORLDS = {82: "a32d9e4c874f6c75", 116: "d53ed4d0c8800a39", 124: "d45043
 
 def test_worlds_that_take_the_fallback_are_drawn_as_before(monkeypatch):
     calls = []
-    real = W._blocked_runs
-    monkeypatch.setattr(W, "_blocked_runs", lambda *a: calls.append(1) or real(*a))
+    real = W._centres
+    monkeypatch.setattr(W, "_centres", lambda *a: calls.append(real(*a)) or calls[-1])
     for seed, digest in FALLBACK_WORLDS.items():
         w = sample_world("dense", seed)
         o = w.obstacles
         flat = np.concatenate([o.centers.ravel(), o.radii, o.heights, [w.meta["attempt"]]])
         assert hashlib.sha256(flat.tobytes()).hexdigest()[:16] == digest, seed
-    assert len(calls) == 16  # the fallback was taken
+    assert sum(fallbacks for _, fallbacks in calls) == 16  # the fallback was taken
 
 
 @pytest.fixture(scope="module")

@@ -634,36 +634,11 @@ def _mission(cfg: WorldConfig):
     return su, sv, gu, gv
 
 
-class _Placed:
-    """The cylinders placed so far, in placement order, bucketed by a uniform grid over the field
-    whose cell is wider than any centre distance a placement can need (two radii and the gap), so
-    a candidate is checked against the cylinders of its own and its eight neighbouring cells
-    only: sampling a world costs O(N), not O(N²), and decides exactly as the check against every
-    placed cylinder (:func:`_first_free`)."""
-
-    def __init__(self, n: int, cfg: WorldConfig):
-        self.xy, self.rad = np.zeros((n, 2)), np.zeros(n)
-        self.count = 0
-        self.cell = 2.0 * cfg.r_max + max(cfg.min_gap, 0.0) + 1.0
-        self.nx = int(cfg.field_size // self.cell) + 1
-        self.head = np.full(self.nx * self.nx, -1, dtype=np.int64)
-        self.next = np.full(n, -1, dtype=np.int64)
-
-    def add(self, c: np.ndarray, r: float) -> None:
-        k = self.count
-        self.xy[k], self.rad[k] = c, r
-        b = _bucket(c[0], c[1], self.cell, self.nx)
-        self.next[k], self.head[b] = self.head[b], k
-        self.count = k + 1
-
-    def first_free(
-        self, c: np.ndarray, r: float, keep: np.ndarray, cfg: WorldConfig, side: float
-    ) -> int:
-        """The index of the first of the candidate centres ``c (K, 2)`` that keeps ``keep_out``
-        from the starts and goals and ``min_gap`` from every placed cylinder, and lies in
-        ``[0, side]²`` (``side`` < 0: anywhere); −1 if none does."""
-        return _first_free(c, r, keep, (r + cfg.keep_out) ** 2, r + cfg.min_gap, self.xy,
-                           self.rad, self.head, self.next, self.cell, self.nx, side)  # fmt: skip
+def _cells(cfg: WorldConfig) -> tuple[float, int]:
+    """The bucket grid of :func:`_place_all`: a cell wider than any centre distance a placement
+    can need (two radii and the gap), and the number of cells along a side of the field."""
+    cell = 2.0 * cfg.r_max + max(cfg.min_gap, 0.0) + 1.0
+    return cell, int(cfg.field_size // cell) + 1
 
 
 @njit
@@ -675,9 +650,14 @@ def _bucket(x: float, y: float, cell: float, nx: int) -> int:
 
 @njit
 def _first_free(c, r, keep, keep_need2, reach, xy, rad, head, nxt, cell, nx, side) -> int:
-    """:meth:`_Placed.first_free`: a cylinder ``j`` needs the centre distance
-    ``max(rad_j + reach, 0)`` (``reach = r + min_gap``); one outside the 3 × 3 cells around the
-    candidate is farther than a cell, so more than any it needs."""
+    """The index of the first of the candidate centres ``c (K, 2)`` for a cylinder of radius
+    ``r`` that keeps ``keep_need2`` (squared) from the starts and goals ``keep`` and ``min_gap``
+    from every placed cylinder (``xy``, ``rad``, bucketed as lists from ``head`` through
+    ``nxt``), and lies in ``[0, side]²`` (``side`` < 0: anywhere); −1 if none does.
+
+    A placed cylinder ``j`` needs the centre distance ``max(rad_j + reach, 0)`` (``reach = r +
+    min_gap``); one outside the 3 × 3 cells around the candidate is farther than a cell, so more
+    than any it needs."""
     for k in range(c.shape[0]):
         x, y = c[k, 0], c[k, 1]
         if side >= 0.0 and not (0.0 <= x <= side and 0.0 <= y <= side):
@@ -703,138 +683,235 @@ def _first_free(c, r, keep, keep_need2, reach, xy, rad, head, nxt, cell, nx, sid
     return -1
 
 
-def _place(rng, r: float, keep, cfg: WorldConfig, placed: _Placed):
-    """A centre for a cylinder of radius ``r``: with probability ``cfg.cluster`` the first free
-    one of 64 spots against placed cylinders; else the first free one of up to ``cfg.max_tries``
-    uniform draws (drawn 64 at a time), else a uniform pick among the free nodes of a
-    :data:`_GRID` grid over the field (the same stream); None if there is no room at that
-    resolution."""
-    L = cfg.field_size
-    xy, rad = placed.xy[: placed.count], placed.rad[: placed.count]
-    if cfg.cluster > 0.0 and len(rad) and rng.random() < cfg.cluster:
-        # against a placed cylinder: edge gap uniform in [min_gap, 0] (touching or overlapping)
-        j = rng.integers(len(rad), size=64)
-        theta = rng.random(64) * (2.0 * np.pi)
-        gap = cfg.min_gap * rng.random(64) if cfg.min_gap < 0 else np.full(64, cfg.min_gap)
-        dist = rad[j] + r + gap + 1e-9  # (no rounding below the minimum gap)
-        c = xy[j] + dist[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
-        k = placed.first_free(c, r, keep, cfg, L)
+@njit
+def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx):
+    """Centres ``(n, 2)`` of the cylinders of ``radii``, placed one by one in ``order``, each
+    from the seeded stream ``rng``; the number placed (< n where one found no room at the grid's
+    resolution) and the number of times the grid fallback was taken.
+
+    A cylinder of radius ``r`` (``keep_need2`` its squared least centre distance from the starts
+    and goals ``keep``): with probability ``cluster`` the first free one of 64 spots against
+    placed cylinders; else the first free one of up to ``max_tries`` uniform draws (drawn 64 at
+    a time), else a uniform pick among the free nodes of the ``grid`` (:data:`_GRID`) over the
+    field, from the same stream. The placed cylinders are bucketed by cells of side ``cell``
+    (``nx`` a side), so a candidate is checked against its own and the eight neighbouring cells
+    only: O(N) in all, and the same decisions as the check against every placed cylinder
+    (:func:`_first_free`). ``cfg_numbers`` = (side, keep_out, min_gap, cluster, max_tries).
+    """
+    side, keep_out, min_gap, cluster, max_tries = cfg_numbers
+    n = radii.shape[0]
+    out = np.zeros((n, 2))
+    xy, rad = np.zeros((n, 2)), np.zeros(n)  # in placement order
+    head = np.full(nx * nx, -1, dtype=np.int64)
+    nxt = np.full(n, -1, dtype=np.int64)
+    fallbacks = 0
+    for count in range(n):
+        i = order[count]
+        r = radii[i]
+        reach = r + min_gap
+        k, c = -1, np.empty((64, 2))
+        if cluster > 0.0 and count > 0 and rng.random() < cluster:
+            # against a placed cylinder: edge gap uniform in [min_gap, 0] (touching or overlapping)
+            j = rng.integers(0, count, 64)
+            theta = rng.random(64) * (2.0 * np.pi)
+            gap = min_gap * rng.random(64) if min_gap < 0 else np.full(64, min_gap)
+            for q in range(64):
+                dist = rad[j[q]] + r + gap[q] + 1e-9  # (no rounding below the minimum gap)
+                c[q, 0] = xy[j[q], 0] + dist * np.cos(theta[q])
+                c[q, 1] = xy[j[q], 1] + dist * np.sin(theta[q])
+            k = _first_free(c, r, keep, keep_need2[i], reach, xy, rad, head, nxt, cell, nx, side)
+        for _ in range(max(1, int(max_tries) // 64) if k < 0 else 0):
+            c = rng.random((64, 2)) * side
+            k = _first_free(c, r, keep, keep_need2[i], reach, xy, rad, head, nxt, cell, nx, -1.0)
+            if k >= 0:
+                break
         if k >= 0:
-            return c[k]
-    for _ in range(max(1, cfg.max_tries // 64)):
-        c = rng.random((64, 2)) * L
-        k = placed.first_free(c, r, keep, cfg, -1.0)
-        if k >= 0:
-            return c[k]
-    g = np.arange(0.0, L + 1e-9, _GRID)
-    centre = np.concatenate([keep, xy])
-    need = np.concatenate(
-        [np.full(len(keep), r + cfg.keep_out), np.maximum(rad + r + cfg.min_gap, 0.0)]
-    )  # as (r_j + r) + gap
-    start, stop, per_row = _blocked_runs(g, centre, need)
-    n_free = len(g) * len(g) - _covered(start, stop, per_row).sum()
-    if not n_free:
-        return None
-    ix, iy = _free_node(start, stop, per_row, len(g), rng.integers(n_free))
-    return np.array([g[ix], g[iy]])
+            x, y = c[k, 0], c[k, 1]
+        else:
+            fallbacks += 1
+            centre = np.concatenate((keep, xy[:count]))
+            need = np.empty(centre.shape[0])
+            need[: keep.shape[0]] = r + keep_out
+            for q in range(count):
+                need[keep.shape[0] + q] = max(rad[q] + r + min_gap, 0.0)  # as (r_j + r) + gap
+            free, span = _free_rows(grid, centre, need)
+            n_free = free.sum()
+            if n_free == 0:
+                return out, count, fallbacks
+            ix, iy = _free_node(grid, centre, need, free, span, rng.integers(0, n_free))
+            x, y = grid[ix], grid[iy]
+        out[i, 0], out[i, 1] = x, y
+        xy[count, 0], xy[count, 1], rad[count] = x, y, r
+        b = _bucket(x, y, cell, nx)
+        nxt[count], head[b] = head[b], count
+    return out, n, fallbacks
+
+
+def _centres(rng, radii: np.ndarray, keep: np.ndarray, cfg: WorldConfig):
+    """:func:`_place_all` for a world's ``radii``, largest first: the centres ``(n, 2)``, or None
+    where one cylinder found no room, and the number of grid fallbacks taken."""
+    cell, nx = _cells(cfg)
+    order = np.argsort(-radii, kind="stable")
+    keep_need2 = np.array([(r + cfg.keep_out) ** 2 for r in radii])  # as the scalar ** 2 rounds
+    numbers = (float(cfg.field_size), float(cfg.keep_out), float(cfg.min_gap),
+               float(cfg.cluster), float(cfg.max_tries))  # fmt: skip
+    grid = np.arange(0.0, cfg.field_size + 1e-9, _GRID)
+    xy, placed, fallbacks = _place_all(rng, radii, order, keep, keep_need2, numbers, grid, cell,
+                                       nx)  # fmt: skip
+    return (xy if placed == len(radii) else None), fallbacks
+
+
+@njit(inline="always")
+def _blocks(x: float, c: float, dy2: float, need2: float) -> bool:
+    """Whether a node ``x`` on a row ``dy2`` (squared) from a disc's centre ``c`` is blocked."""
+    d = x - c
+    return dy2 + d * d < need2
+
+
+_SURE_W = 1e-3  # m: a half-width from which the roots decide the run without the test ...
+_SURE_FRAC = 1e-6  # ... where each root is this far (in nodes) from a node: 1e3x the rounding
 
 
 @njit
-def _run(g, lo: int, hi: int, c: float, dy2: float, need2: float) -> tuple[int, int]:
+def _run(g, lo: int, hi: int, m: int, c: float, dy2: float, need2: float) -> tuple[int, int]:
     """The nodes ``[i0, i1)`` of ``g[lo:hi]`` a disc of centre ``c`` (in x) blocks on a row
-    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²``. They are one run: the
-    rounded distance grows monotonically away from ``c``, so each side is found by bisection."""
-    m = lo + np.searchsorted(g[lo:hi], c)
-    a, b = lo, m  # left of c: blocked is a suffix of [lo, m)
-    while a < b:
-        h = (a + b) // 2
-        d = g[h] - c
-        if dy2 + d * d < need2:
-            b = h
-        else:
-            a = h + 1
-    i0 = a
-    a, b = m, hi  # right of c: blocked is a prefix of [m, hi)
-    while a < b:
-        h = (a + b) // 2
-        d = g[h] - c
-        if dy2 + d * d < need2:
-            a = h + 1
-        else:
-            b = h
-    return (i0, a) if i0 < a else (0, 0)
+    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²`` (``g`` the nodes ``i ·
+    step``, exact multiples, as :data:`_GRID`'s are). They are one run around ``m`` (the first
+    node at or right of ``c``), between the roots ``c ± w``, ``w = √(need² − dy2)``.
+
+    Where ``w`` >= :data:`_SURE_W` and each root is :data:`_SURE_FRAC` of a step or more from a
+    node, the roots decide: the test's rounding (about 1e-10 of a step there) cannot move a
+    node across. Else the run's ends start at the roots and step to the last nodes that pass the
+    test itself (it is monotone on each side of ``c``)."""
+    w = math.sqrt(max(need2 - dy2, 0.0))
+    per_m = 1.0 / g[1] if g.shape[0] > 1 else 1.0  # nodes per metre (the roots need not round
+    x0, x1 = (c - w) * per_m, (c + w) * per_m  # as the test does: _SURE_FRAC covers the rest)
+    f0, f1 = math.floor(x0), math.floor(x1)
+    i0 = min(max(int(f0) + 1, lo), m)  # left: a suffix of [lo, m)
+    i1 = min(max(int(f1) + 1, m), hi)  # right: a prefix of [m, hi)
+    sure = w >= _SURE_W and min(x0 - f0, f0 + 1.0 - x0) >= _SURE_FRAC
+    if not (sure and min(x1 - f1, f1 + 1.0 - x1) >= _SURE_FRAC):
+        while i0 > lo and _blocks(g[i0 - 1], c, dy2, need2):
+            i0 -= 1
+        while i0 < m and not _blocks(g[i0], c, dy2, need2):
+            i0 += 1
+        while i1 < hi and _blocks(g[i1], c, dy2, need2):
+            i1 += 1
+        while i1 > m and not _blocks(g[i1 - 1], c, dy2, need2):
+            i1 -= 1
+    return (i0, i1) if i0 < i1 else (0, 0)
 
 
 @njit
-def _blocked_runs(g, centre, need):
-    """Each grid row's blocked runs of nodes, the discs ``(centre, need)`` clear free nodes in
-    (a node is free where ``(x − c_x)² + (y − c_y)² >= need²`` for every disc, each disc
-    touching the nodes within ``need`` of its centre in x and y): ``start``, ``stop`` sorted by
-    row then start, and ``per_row`` the number of runs of each row."""
-    n = g.shape[0]
-    rows = np.empty((centre.shape[0], 2), dtype=np.int64)
-    per_row = np.zeros(n, dtype=np.int64)
-    for d in range(centre.shape[0]):
-        rows[d, 0] = np.searchsorted(g, centre[d, 1] - need[d])
-        rows[d, 1] = np.searchsorted(g, centre[d, 1] + need[d])
-        for iy in range(rows[d, 0], rows[d, 1]):
-            per_row[iy] += 1
-    first = np.zeros(n + 1, dtype=np.int64)
-    first[1:] = np.cumsum(per_row)
-    start = np.zeros(first[n], dtype=np.int64)
-    stop = np.zeros(first[n], dtype=np.int64)
-    fill = first[:n].copy()
-    for d in range(centre.shape[0]):
-        cx, cy, need2 = centre[d, 0], centre[d, 1], need[d] * need[d]
-        lo = np.searchsorted(g, cx - need[d])
-        hi = np.searchsorted(g, cx + need[d])
-        for iy in range(rows[d, 0], rows[d, 1]):
-            dy = g[iy] - cy
-            start[fill[iy]], stop[fill[iy]] = _run(g, lo, hi, cx, dy * dy, need2)
-            fill[iy] += 1
-    for iy in range(n):
-        k = np.argsort(start[first[iy] : first[iy + 1]], kind="mergesort")
-        start[first[iy] : first[iy + 1]] = start[first[iy] : first[iy + 1]][k]
-        stop[first[iy] : first[iy + 1]] = stop[first[iy] : first[iy + 1]][k]
-    return start, stop, per_row
+def _disc_spans(g, centre, need):
+    """Per disc ``(centre, need)``: the rows ``[r0, r1)`` and the nodes ``[lo, hi)`` of ``g``
+    within ``need`` of its centre in y and x, and ``mid``, the first node at or right of it."""
+    nd = centre.shape[0]
+    span = np.empty((nd, 5), dtype=np.int64)
+    for d in range(nd):
+        span[d, 0] = np.searchsorted(g, centre[d, 1] - need[d])
+        span[d, 1] = np.searchsorted(g, centre[d, 1] + need[d])
+        span[d, 2] = np.searchsorted(g, centre[d, 0] - need[d])
+        span[d, 3] = np.searchsorted(g, centre[d, 0] + need[d])
+        span[d, 4] = span[d, 2] + np.searchsorted(g[span[d, 2] : span[d, 3]], centre[d, 0])
+    return span
 
 
 @njit
-def _covered(start, stop, per_row):
-    """The number of blocked nodes of each row: the length of the union of its runs."""
-    out = np.zeros(per_row.shape[0], dtype=np.int64)
+def _row_runs(g, iy, discs, n_discs, centre, need, span, start, stop) -> int:
+    """The blocked runs of row ``iy`` by the discs ``discs[:n_discs]`` (in order of their centres'
+    x, so the runs come nearly sorted) into ``start``, ``stop``, sorted by start by an insertion
+    sort in about linear time (ties in any order: the union is the same); their number."""
     k = 0
-    for iy in range(per_row.shape[0]):
-        reach = 0
-        for _ in range(per_row[iy]):
-            a, b = max(start[k], reach), stop[k]
-            if b > a:
-                out[iy] += b - a
-                reach = b
-            k += 1
+    for q in range(n_discs):
+        d = discs[q]
+        dy = g[iy] - centre[d, 1]
+        a, b = _run(g, span[d, 2], span[d, 3], span[d, 4], centre[d, 0], dy * dy,
+                    need[d] * need[d])  # fmt: skip
+        j = k
+        while j > 0 and start[j - 1] > a:
+            start[j], stop[j] = start[j - 1], stop[j - 1]
+            j -= 1
+        start[j], stop[j] = a, b
+        k += 1
+    return k
+
+
+@njit
+def _free_rows(g, centre, need):
+    """The number of free nodes of each row of the grid ``g × g`` (a node is free where
+    ``(x − c_x)² + (y − c_y)² >= need²`` for every disc, each disc touching the nodes within
+    ``need`` of its centre in x and y), and the disc spans (:func:`_disc_spans`). The rows are
+    swept once, with the discs that reach the row kept in order of their centres' x."""
+    n, nd = g.shape[0], centre.shape[0]
+    span = _disc_spans(g, centre, need)
+    by_row = np.argsort(span[:, 0], kind="mergesort")
+    active = np.empty(nd, dtype=np.int64)
+    start, stop = np.empty(nd, dtype=np.int64), np.empty(nd, dtype=np.int64)
+    free = np.zeros(n, dtype=np.int64)
+    n_act, nxt = 0, 0
+    for iy in range(n):
+        k = 0  # drop the discs that ended above this row, keeping the order
+        for q in range(n_act):
+            if span[active[q], 1] > iy:
+                active[k] = active[q]
+                k += 1
+        n_act = k
+        while nxt < nd and span[by_row[nxt], 0] <= iy:  # add the discs that begin here
+            d = by_row[nxt]
+            nxt += 1
+            if span[d, 1] <= iy:
+                continue
+            j = n_act
+            while j > 0 and centre[active[j - 1], 0] > centre[d, 0]:
+                active[j] = active[j - 1]
+                j -= 1
+            active[j] = d
+            n_act += 1
+        runs = _row_runs(g, iy, active, n_act, centre, need, span, start, stop)
+        free[iy] = n - _union(start, stop, runs)
+    return free, span
+
+
+@njit
+def _union(start, stop, runs: int) -> int:
+    """The number of nodes the first ``runs`` runs (sorted by start) cover together."""
+    out, reach = 0, 0
+    for k in range(runs):
+        a, b = max(start[k], reach), stop[k]
+        if b > a:
+            out += b - a
+            reach = b
     return out
 
 
 @njit
-def _free_node(start, stop, per_row, n: int, pick: int) -> tuple[int, int]:
+def _free_node(g, centre, need, free, span, pick: int) -> tuple[int, int]:
     """``(ix, iy)`` of the free node number ``pick`` in row-major order (as ``np.nonzero`` of
-    the free grid would list it)."""
+    the free grid would list it), given each row's free count ``free`` (:func:`_free_rows`)."""
+    nd = centre.shape[0]
+    iy = 0
+    while pick >= free[iy]:
+        pick -= free[iy]
+        iy += 1
+    discs = np.empty(nd, dtype=np.int64)
     k = 0
-    for iy in range(per_row.shape[0]):
-        x, reach = 0, 0  # x: the next node to look at; free nodes of this row before it counted
-        for _ in range(per_row[iy]):
-            a, b = max(start[k], reach), stop[k]
+    for d in np.argsort(centre[:, 0]):
+        if span[d, 0] <= iy < span[d, 1]:
+            discs[k] = d
             k += 1
-            if b <= a:
-                continue
-            if pick < a - x:
-                return x + pick, iy
-            pick -= a - x
-            x = reach = b
-        if pick < n - x:
+    start, stop = np.empty(nd, dtype=np.int64), np.empty(nd, dtype=np.int64)
+    runs = _row_runs(g, iy, discs, k, centre, need, span, start, stop)
+    x, reach = 0, 0  # x: the next node to look at; free nodes of this row before it counted
+    for q in range(runs):
+        a, b = max(start[q], reach), stop[q]
+        if b <= a:
+            continue
+        if pick < a - x:
             return x + pick, iy
-        pick -= n - x
-    return -1, -1
+        pick -= a - x
+        x = reach = b
+    return x + pick, iy
 
 
 def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides) -> World:
@@ -844,7 +921,7 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
     Radii and heights are drawn first (so their distribution is exactly Table 3's uniform), then
     each cylinder's centre is drawn uniformly until it keeps ``min_gap`` from the others and
     ``keep_out`` from every start and goal, falling back to a uniform choice among the free
-    nodes of a fine grid (:func:`_place`). If even that finds no room, the whole world is drawn
+    nodes of a fine grid (:func:`_place_all`). If even that finds no room, the whole world is drawn
     again from the seed's next stream (``SeedSequence(seed).spawn``), deterministically; the
     attempt is recorded in ``world.meta["attempt"]``. Every seed of the presets gives a world.
     """
@@ -878,15 +955,8 @@ def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides
         e_height = rng.uniform(*cfg.elevated_height, ne)
         bases = np.concatenate([np.zeros(n), e_base])
         heights = np.concatenate([heights, e_height])
-        xy = np.zeros((n + ne, 2))
-        placed = _Placed(n + ne, cfg)
-        for i in np.argsort(-radii, kind="stable"):
-            c = _place(rng, radii[i], keep, cfg, placed)
-            if c is None:
-                break
-            xy[i] = c
-            placed.add(c, radii[i])
-        else:
+        xy, _ = _centres(rng, radii, keep, cfg)
+        if xy is not None:
             if cfg.tall_share > 0.0:  # drawn last: worlds without a tail keep their stream
                 tall = np.flatnonzero(rng.random(n) < cfg.tall_share)
                 heights[tall] = rng.uniform(*cfg.tall_height, len(tall))

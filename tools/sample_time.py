@@ -1,0 +1,59 @@
+"""``sample_world``'s time at the scale sizes, for one checkout or several side by side.
+
+``python tools/sample_time.py [ROOT ...] [--rounds 3]`` times ``sample_world(cfg, 0)`` for the
+``dense``-density worlds of 2 880 and 11 520 cylinders (the issue-17 bars: 100 and 500 ms) with
+mjlos imported from each checkout ``ROOT`` (default: this one), in a fresh process per round,
+the checkouts alternating, and prints each one's fastest thread CPU time and its ratio to the
+first checkout's. A checkout's numba cache is warmed by a first, untimed call in each process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SIZES = ((2880, 800.0), (11520, 1600.0))
+_CHILD = """
+import json, sys, time
+sys.path.insert(0, {root!r})
+import mjlos.core.world as W
+assert W.__file__.startswith({root!r}), W.__file__
+from mjlos.core.world import WorldConfig, sample_world
+out = {{}}
+for n, side in {sizes!r}:
+    cfg = WorldConfig(n_obstacles=n, field_size=side, goal_v=(side, side))
+    sample_world(cfg, 0)  # compiled or loaded from the cache: not timed
+    t0 = time.thread_time()
+    sample_world(cfg, 0)
+    out[n] = (time.thread_time() - t0) * 1e3
+print(json.dumps(out))
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("roots", nargs="*", default=[str(Path(__file__).resolve().parents[1])])
+    ap.add_argument("--rounds", type=int, default=3)
+    a = ap.parse_args(argv)
+    roots = [str(Path(r).resolve()) for r in a.roots]
+    best = {r: {} for r in roots}
+    for _ in range(a.rounds):
+        for r in roots:
+            code = _CHILD.format(root=r, sizes=SIZES)
+            res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+            if res.returncode:
+                sys.exit(f"{r}: {res.stderr.strip().splitlines()[-1]}")
+            for n, ms in json.loads(res.stdout).items():
+                best[r][n] = min(best[r].get(n, float("inf")), ms)
+    for r in roots:
+        cells = ", ".join(f"{n} cylinders {ms:.0f} ms ({ms / best[roots[0]][n]:.2f}x)"
+                          for n, ms in best[r].items())  # fmt: skip
+        print(f"{r}: {cells}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
