@@ -81,6 +81,15 @@ def test_fallback_counts_and_picks_the_brute_forces_free_nodes(seed, n, on_nodes
         assert W._free_node(g, centre, need, free, span, pick) == (ix[pick], iy[pick])
 
 
+@settings(max_examples=200, deadline=None)
+@given(v=st.floats(-10.0, 80.0) | st.integers(-40, 400).map(lambda k: k * W._GRID),
+       side=st.sampled_from([20.0, 37.3, 60.0]))  # fmt: skip
+def test_nodes_below_is_numpys_searchsorted(v, side):
+    """The fallback's spans count the grid's nodes below a value by arithmetic, then check."""
+    g = np.arange(0.0, side + 1e-9, W._GRID)
+    assert W._nodes_below(g, v, 1.0 / W._GRID) == np.searchsorted(g, v)
+
+
 # dense seeds whose sampling takes the fallback (1, 4 and 11 times), with the sha256 (first 16
 # hex digits) of their centres, radii, heights and attempt as the O(N²) sampler of 29905e4 drew them
 FALLBACK_WORLDS = {82: "a32d9e4c874f6c75", 116: "d53ed4d0c8800a39", 124: "d450431126ff6129"}

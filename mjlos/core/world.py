@@ -773,10 +773,11 @@ _SURE_FRAC = 1e-6  # ... where each root is this far (in nodes) from a node: 1e3
 
 
 @njit
-def _run(g, lo: int, hi: int, m: int, c: float, dy2: float, need2: float) -> tuple[int, int]:
+def _run(g, per_m: float, lo: int, hi: int, m: int, c: float, dy2: float, need2: float
+         ) -> tuple[int, int]:  # fmt: skip
     """The nodes ``[i0, i1)`` of ``g[lo:hi]`` a disc of centre ``c`` (in x) blocks on a row
-    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²`` (``g`` the nodes ``i ·
-    step``, exact multiples, as :data:`_GRID`'s are). They are one run around ``m`` (the first
+    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²`` (``g`` the nodes ``i /
+    per_m``, exact multiples of the step, as :data:`_GRID`'s are). They are one run around ``m`` (the first
     node at or right of ``c``), between the roots ``c ± w``, ``w = √(need² − dy2)``.
 
     Where ``w`` >= :data:`_SURE_W` and each root is :data:`_SURE_FRAC` of a step or more from a
@@ -784,8 +785,7 @@ def _run(g, lo: int, hi: int, m: int, c: float, dy2: float, need2: float) -> tup
     node across. Else the run's ends start at the roots and step to the last nodes that pass the
     test itself (it is monotone on each side of ``c``)."""
     w = math.sqrt(max(need2 - dy2, 0.0))
-    per_m = 1.0 / g[1] if g.shape[0] > 1 else 1.0  # nodes per metre (the roots need not round
-    x0, x1 = (c - w) * per_m, (c + w) * per_m  # as the test does: _SURE_FRAC covers the rest)
+    x0, x1 = (c - w) * per_m, (c + w) * per_m  # (rounded otherwise than the test: _SURE_FRAC)
     f0, f1 = math.floor(x0), math.floor(x1)
     i0 = min(max(int(f0) + 1, lo), m)  # left: a suffix of [lo, m)
     i1 = min(max(int(f1) + 1, m), hi)  # right: a prefix of [m, hi)
@@ -802,31 +802,52 @@ def _run(g, lo: int, hi: int, m: int, c: float, dy2: float, need2: float) -> tup
     return (i0, i1) if i0 < i1 else (0, 0)
 
 
+@njit(inline="always")
+def _nodes_below(g, v: float, per_m: float) -> int:
+    """``np.searchsorted(g, v)`` on the grid ``g`` of nodes ``i / per_m``: the number of nodes
+    below ``v``, from its estimate ``⌈v · per_m⌉`` stepped until the comparisons agree."""
+    n = g.shape[0]
+    i = min(max(math.ceil(v * per_m), 0), n)
+    while i > 0 and g[i - 1] >= v:
+        i -= 1
+    while i < n and g[i] < v:
+        i += 1
+    return i
+
+
 @njit
 def _disc_spans(g, centre, need):
     """Per disc ``(centre, need)``: the rows ``[r0, r1)`` and the nodes ``[lo, hi)`` of ``g``
     within ``need`` of its centre in y and x, and ``mid``, the first node at or right of it."""
     nd = centre.shape[0]
+    per_m = 1.0 / g[1] if g.shape[0] > 1 else 1.0
     span = np.empty((nd, 5), dtype=np.int64)
     for d in range(nd):
-        span[d, 0] = np.searchsorted(g, centre[d, 1] - need[d])
-        span[d, 1] = np.searchsorted(g, centre[d, 1] + need[d])
-        span[d, 2] = np.searchsorted(g, centre[d, 0] - need[d])
-        span[d, 3] = np.searchsorted(g, centre[d, 0] + need[d])
-        span[d, 4] = span[d, 2] + np.searchsorted(g[span[d, 2] : span[d, 3]], centre[d, 0])
+        x, y, r = centre[d, 0], centre[d, 1], need[d]
+        span[d, 0] = _nodes_below(g, y - r, per_m)
+        span[d, 1] = _nodes_below(g, y + r, per_m)
+        span[d, 2] = _nodes_below(g, x - r, per_m)
+        span[d, 3] = _nodes_below(g, x + r, per_m)
+        span[d, 4] = min(max(_nodes_below(g, x, per_m), span[d, 2]), span[d, 3])
     return span
 
 
 @njit
 def _row_runs(g, iy, discs, n_discs, centre, need, span, start, stop) -> int:
-    """The blocked runs of row ``iy`` by the discs ``discs[:n_discs]`` (in order of their centres'
-    x, so the runs come nearly sorted) into ``start``, ``stop``, sorted by start by an insertion
-    sort in about linear time (ties in any order: the union is the same); their number."""
+    """The blocked runs of row ``iy`` by those of the discs ``discs[:n_discs]`` that reach it, into
+    ``start``, ``stop``, sorted by start; the discs that end above the row are dropped from
+    ``discs`` on the way, keeping their order. The discs come in order of their centres' x, so
+    the runs come nearly sorted and an insertion sort orders them in about linear time (ties in
+    any order: the union is the same). Returns the number of discs kept, one run each."""
+    per_m = 1.0 / g[1] if g.shape[0] > 1 else 1.0  # nodes per metre
     k = 0
     for q in range(n_discs):
         d = discs[q]
+        if span[d, 1] <= iy:
+            continue
+        discs[k] = d
         dy = g[iy] - centre[d, 1]
-        a, b = _run(g, span[d, 2], span[d, 3], span[d, 4], centre[d, 0], dy * dy,
+        a, b = _run(g, per_m, span[d, 2], span[d, 3], span[d, 4], centre[d, 0], dy * dy,
                     need[d] * need[d])  # fmt: skip
         j = k
         while j > 0 and start[j - 1] > a:
@@ -851,12 +872,6 @@ def _free_rows(g, centre, need):
     free = np.zeros(n, dtype=np.int64)
     n_act, nxt = 0, 0
     for iy in range(n):
-        k = 0  # drop the discs that ended above this row, keeping the order
-        for q in range(n_act):
-            if span[active[q], 1] > iy:
-                active[k] = active[q]
-                k += 1
-        n_act = k
         while nxt < nd and span[by_row[nxt], 0] <= iy:  # add the discs that begin here
             d = by_row[nxt]
             nxt += 1
@@ -868,8 +883,8 @@ def _free_rows(g, centre, need):
                 j -= 1
             active[j] = d
             n_act += 1
-        runs = _row_runs(g, iy, active, n_act, centre, need, span, start, stop)
-        free[iy] = n - _union(start, stop, runs)
+        n_act = _row_runs(g, iy, active, n_act, centre, need, span, start, stop)
+        free[iy] = n - _union(start, stop, n_act)
     return free, span
 
 
