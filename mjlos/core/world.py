@@ -776,9 +776,10 @@ _SURE_FRAC = 1e-6  # ... where each root is this far (in nodes) from a node: 1e3
 def _run(g, per_m: float, lo: int, hi: int, m: int, c: float, dy2: float, need2: float
          ) -> tuple[int, int]:  # fmt: skip
     """The nodes ``[i0, i1)`` of ``g[lo:hi]`` a disc of centre ``c`` (in x) blocks on a row
-    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²`` (``g`` the nodes ``i /
-    per_m``, exact multiples of the step, as :data:`_GRID`'s are). They are one run around ``m`` (the first
-    node at or right of ``c``), between the roots ``c ± w``, ``w = √(need² − dy2)``.
+    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²`` (``g`` the nodes
+    ``i / per_m``, exact multiples of the step, as :data:`_GRID`'s are). They are one run around
+    ``m`` (the first node at or right of ``c``), between the roots ``c ± w``, ``w = √(need² −
+    dy2)``.
 
     Where ``w`` >= :data:`_SURE_W` and each root is :data:`_SURE_FRAC` of a step or more from a
     node, the roots decide: the test's rounding (about 1e-10 of a step there) cannot move a
