@@ -15,16 +15,17 @@ import subprocess
 import sys
 from pathlib import Path
 
-SIZES = ((2880, 800.0), (11520, 1600.0))
+SIZES = ((2880, 800.0), (11520, 1600.0))  # two of mjlos.experiments.scale.SIZES: the bars'
 _CHILD = """
 import json, sys, time
 sys.path.insert(0, {root!r})
 import mjlos.core.world as W
 assert W.__file__.startswith({root!r}), W.__file__
-from mjlos.core.world import WorldConfig, sample_world
+from mjlos.core.world import sample_world
+from mjlos.experiments.scale import city_world_config
 out = {{}}
 for n, side in {sizes!r}:
-    cfg = WorldConfig(n_obstacles=n, field_size=side, goal_v=(side, side))
+    cfg = city_world_config(n, side)
     sample_world(cfg, 0)  # compiled or loaded from the cache: not timed
     t0 = time.thread_time()
     sample_world(cfg, 0)
