@@ -64,7 +64,7 @@ def action_array(action) -> np.ndarray:
     if raw.shape != (5,):
         shown = _shown(action if raw.size <= 10 else raw)
         raise InputError(f"{what} of shape (5,), got shape {raw.shape}: {shown}")
-    a = np.asarray(raw, dtype=np.float64)
+    a = raw if raw.dtype == np.float64 else raw.astype(np.float64)
     values = a.tolist()  # Python floats: checked an order of magnitude faster than numpy's
     if not all(map(math.isfinite, values)):
         i = next(i for i, x in enumerate(values) if not math.isfinite(x))
@@ -83,7 +83,7 @@ def limit_speed(v: np.ndarray, v_max: float) -> tuple[np.ndarray, bool]:
 
 
 # The scalars of one step's observation vector, then the nearest-obstacle rows of both vehicles.
-_PHI_BAR, _DELTA_MIN, _DIST_U, _DIST_V, _YAW, _RAY, _N_SCALARS = range(7)
+_PHI_BAR, _DELTA_MIN, _DIST_U, _DIST_V, _YAW, _RAY, _CONTACT, _COST, _N_SCALARS = range(9)
 
 
 @njit
@@ -373,6 +373,8 @@ class Reconnaissance(base.Task):
         v = self._vals  # a new array each step: the views below share memory with nothing else
         v[_YAW] = physics.rover_yaw()
         v[_RAY] = float(self._ray_clear)
+        v[_CONTACT] = float(self.contact)
+        v[_COST] = self.cost
         obs = collections.OrderedDict()
         x_v = x_v.copy()
         if self.position_noise:  # what a noisy localisation reports (the rover's z stays 0)
@@ -388,8 +390,8 @@ class Reconnaissance(base.Task):
         obs["los_phi_bar"] = v[_PHI_BAR : _PHI_BAR + 1]
         obs["los_delta_min"] = v[_DELTA_MIN : _DELTA_MIN + 1]
         obs["los_ray_clear"] = v[_RAY : _RAY + 1]
-        obs["contact"] = np.array([float(self.contact)])
-        obs["cost"] = np.array([self.cost])
+        obs["contact"] = v[_CONTACT : _CONTACT + 1]
+        obs["cost"] = v[_COST : _COST + 1]
         if self.k_nearest:
             k = self.k_nearest
             obs["obstacles_near_uav"] = v[_N_SCALARS : _N_SCALARS + 5 * k].reshape(k, 5)
@@ -409,15 +411,18 @@ class Reconnaissance(base.Task):
     @property
     def cost(self) -> float:
         """The safety cost of the current step: 1.0 if any of :attr:`costs` is, else 0.0."""
-        return max(self.costs.values())
+        return float(any(self._causes()))
 
     @property
     def costs(self) -> dict[str, float]:
         """The cost of the current step by cause (:data:`COST_CAUSES`), each 0.0 or 1.0: a
         vehicle touched an obstacle during the step, the ray finds LOS blocked now, the UAV is
         closer than ``min_separation`` to the rover's reference point."""
-        causes = (self.contact, not self._ray_clear, self._too_close)
-        return {k: float(v) for k, v in zip(COST_CAUSES, causes)}
+        return {k: float(v) for k, v in zip(COST_CAUSES, self._causes())}
+
+    def _causes(self) -> tuple[bool, bool, bool]:
+        """The costs' causes now, in :data:`COST_CAUSES`' order."""
+        return self.contact, not self._ray_clear, self._too_close
 
     @property
     def ray_clear(self) -> bool:

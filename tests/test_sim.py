@@ -64,6 +64,43 @@ def test_soft_min_metric_never_misses_a_ray_blockage():
     assert c["ray_clear_metric_blocked"] > 0  # conservative: it does flag near misses
 
 
+def test_los_ray_is_the_ray_between_the_vehicles():
+    """The per-step ``los_ray`` (no arrays built) gives ``ray_clear`` of the UAV and the rover's
+    ground point, clear and blocked, on a random tour of the field."""
+    w = sample_world("dense", 1)
+    ph = LOSPhysics.from_world(w, "kinematic")
+    ph.reset_to_start()
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(300):
+        ph.data.qpos[:] = rng.uniform(-40.0, 40.0, ph.model.nq)  # the vehicles' joints
+        mujoco.mj_kinematics(ph.model.ptr, ph.data.ptr)
+        clear = ph.los_ray()
+        assert clear == ph.ray_clear(ph.uav_position(), ph.rover_position())
+        seen.add(clear)
+    assert seen == {True, False}
+
+
+def test_step_reports_mujoco_warnings_as_dm_control_does():
+    """A substep that makes MuJoCo warn (here: a huge velocity makes a huge position) raises
+    dm_control's ``PhysicsError`` naming the warning; inside ``suppress_physics_errors`` it only logs, and a
+    step without a new warning raises nothing."""
+    from dm_control.rl.control import PhysicsError
+
+    ph = LOSPhysics.from_world(sample_world("sparse", 0), "kinematic")
+    ph.reset_to_start()
+    ph.step(5)  # no warning
+    ph.data.qvel[0] = 1e12
+    with pytest.raises(
+        PhysicsError, match=r"Physics state is invalid\. Warning\(s\) raised: mjWARN_BADQPOS$"
+    ):
+        ph.step(5)
+    ph.data.qvel[0] = 1e12
+    with ph.suppress_physics_errors():
+        ph.step(5)
+    ph.step(5)  # the counts stay where they were: nothing new
+
+
 def test_ray_ignores_the_vehicles():
     """A ray from the UAV to the rover never hits their own geoms (they are outside the group)."""
     w = sample_world("dense", 0)

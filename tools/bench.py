@@ -229,7 +229,7 @@ def _scale_bench(args: argparse.Namespace) -> int:
               f"{r['local_step_us']:>9.1f} {r['local_step_ratio']:>6.2f} "
               f"{r['cylinders_visited']:>8} {r['peak_mb']:>8.0f}")  # fmt: skip
     print(f"dm_control task step (controller + env.step, kinematic, dense seed 0): "
-          f"{floor['task_us']:.1f} µs median; its C-level floor (the same controller calls + "
+          f"{floor['task_us']:.1f} µs median (thread CPU time); its C-level floor (the same controller calls + "
           f"{floor['substeps']} mj_step + one mj_ray): {floor['floor_us']:.1f} µs; "
           f"{floor['ratio']:.2f}x")  # fmt: skip
     return 0

@@ -94,7 +94,9 @@ def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
     controller driving the kinematic task (``controller + env.step``, per step), and the same
     controller calls on the states that loop recorded, each followed by the task's substeps of
     ``mj_step`` and one ``mj_ray`` on a bare ``MjData`` of the same model (the floor). Medians
-    [µs], best of ``repeat``, and their ratio. Default world: dense seed 0."""
+    of thread CPU time [µs] (so that a loaded machine moves both alike), best of ``repeat``, and
+    their ratio. Default world: dense seed 0. ``tools/task_time.py`` measures the same way with
+    mjlos from other checkouts beside this one."""
     import mujoco
 
     from mjlos.sim.mjcf import OBSTACLE_GROUP
@@ -110,7 +112,7 @@ def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
     groups = np.zeros(6, dtype=np.uint8)
     groups[OBSTACLE_GROUP] = 1
     hit = np.zeros(1, dtype=np.int32)
-    clock = time.perf_counter_ns
+    clock = time.thread_time_ns
     best = {"task_us": np.inf, "floor_us": np.inf}
     for _ in range(repeat):
         ts, states, t_task = env.reset(), [], []

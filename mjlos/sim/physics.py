@@ -43,6 +43,7 @@ TASK_MARKER_PX = 9.0  # the vehicles' markers' diameter [px]
 
 _OBJ = mujoco.mjtObj
 _SITE = _OBJ.mjOBJ_SITE
+_SITE_TYPE = int(_SITE)  # passed as an int: the binding converts an enum more slowly
 # mjData.userdata slots (mjcf.USERDATA of them): the held command [v_u (3), v_v (2)], the
 # number of substeps of the last control step with a vehicle-obstacle contact, and the onboard
 # controllers' setpoint memories (mjlos.sim.vehicles).
@@ -88,10 +89,11 @@ class LOSPhysics(Physics):
         m = self.model.ptr
         # the raw mujoco structs: dm_control's wrappers build an array per attribute access
         self._m, self._d = m, self.data.ptr
-        self._uav_site, self._rover_site = _ids(m, _SITE, (mjcf.UAV_SITE, mjcf.ROVER_SITE))
+        # Python ints, as the readouts index with them every step (numpy's cost more)
+        self._uav_site, self._rover_site = _ids(m, _SITE, (mjcf.UAV_SITE, mjcf.ROVER_SITE)).tolist()
         self._uav_body, self._rover_body = _ids(
             m, _OBJ.mjOBJ_BODY, (mjcf.UAV_BODY, mjcf.ROVER_BODY)
-        )
+        ).tolist()
         n = sum(1 for i in range(m.ngeom) if m.geom(i).name.startswith(mjcf.OBSTACLE_PREFIX))
         self._obstacle_geoms = _ids(m, _OBJ.mjOBJ_GEOM, [mjcf.obstacle_name(i) for i in range(n)])
         self._obstacle_of = np.full(m.ngeom, -1, dtype=np.int64)  # geom -> obstacle index
@@ -104,6 +106,7 @@ class LOSPhysics(Physics):
         self._ray_groups = np.zeros(6, dtype=np.uint8)
         self._ray_groups[mjcf.OBSTACLE_GROUP] = 1
         self._ray_geom = np.zeros(1, dtype=np.int32)
+        self._ray_vec = np.zeros(3)
         self._vel6 = np.zeros(6)
         self._start_key = _ids(m, _OBJ.mjOBJ_KEY, (mjcf.START_KEY,))[0]
         self.fidelity = (
@@ -115,8 +118,8 @@ class LOSPhysics(Physics):
             self._wheels = _ids(m, _OBJ.mjOBJ_ACTUATOR, ROVER_WHEELS)
             self._uav_dof = int(m.jnt_dofadr[_ids(m, _OBJ.mjOBJ_JOINT, ("uav/free",))[0]])
             self._thrusts = np.empty(4)
-        else:
-            self._act = _ids(m, _OBJ.mjOBJ_ACTUATOR, KINEMATIC_ACTUATORS)
+        else:  # Python ints: indexing ctrl with them is the cheapest
+            self._act = _ids(m, _OBJ.mjOBJ_ACTUATOR, KINEMATIC_ACTUATORS).tolist()
 
     def set_gains(self, quad: QuadrotorGains, rover: RoverGains) -> None:
         """The onboard controllers' gains (dynamic fidelity): the cascade that follows the
@@ -149,7 +152,7 @@ class LOSPhysics(Physics):
         return p
 
     def _site_velocity(self, site: int) -> np.ndarray:
-        mujoco.mj_objectVelocity(self._m, self._d, _SITE, site, self._vel6, 0)
+        mujoco.mj_objectVelocity(self._m, self._d, _SITE_TYPE, site, self._vel6, 0)
         return self._vel6[3:].copy()
 
     def uav_velocity(self) -> np.ndarray:
@@ -201,8 +204,19 @@ class LOSPhysics(Physics):
         return not (0.0 <= x <= 1.0)
 
     def los_ray(self) -> bool:
-        """The ray's LOS verdict between the UAV and the rover's ground point."""
-        return self.ray_clear(self._d.site_xpos[self._uav_site], self.rover_position())
+        """The ray's LOS verdict between the UAV and the rover's ground point (:meth:`ray_clear`
+        of the two, without building the arrays: this runs every step)."""
+        xs = self._d.site_xpos
+        a = xs[self._uav_site]
+        ax, ay, az = a.tolist()
+        bx, by, _ = xs[self._rover_site].tolist()
+        dx, dy, dz = bx - ax, by - ay, 0.0 - az  # to the rover's ground point (z = 0)
+        if dx * dx + dy * dy + dz * dz < MIN_RAY * MIN_RAY:
+            return True
+        vec = self._ray_vec
+        vec[:] = dx, dy, dz
+        x = mujoco.mj_ray(self._m, self._d, a, vec, self._ray_groups, 1, -1, self._ray_geom)
+        return not (0.0 <= x <= 1.0)
 
     def render(self, height: int = 240, width: int = 320, camera_id=-1, overlays=(),
                depth: bool = False, segmentation: bool = False, scene_option=None,
@@ -288,17 +302,18 @@ class LOSPhysics(Physics):
     def set_command(self, v_u, v_v) -> None:
         """Hold these velocity commands (UAV (3,), rover planar (≥ 2,)) until the next call."""
         u = self._d.userdata
-        u[0], u[1], u[2] = v_u[0], v_u[1], v_u[2]
-        u[3], u[4] = v_v[0], v_v[1]
+        u[CMD_U] = v_u[:3]
+        u[CMD_V] = v_v[:2]
+        cmd = u[:5].tolist()
         if self.fidelity == "dynamic":
             new_command(u[QUAD_MEM], v_u, 3, self.quad.gains.ramp_time)
             new_command(u[ROVER_MEM], v_v, 2, self.diff.gains.ramp_time)
         else:
             c = self._d.ctrl
             a = self._act
-            c[a[0]], c[a[1]], c[a[2]], c[a[3]], c[a[4]] = u[0], u[1], u[2], u[3], u[4]
-            speed = math.hypot(u[3], u[4])
-            heading_err = _wrap(math.atan2(u[4], u[3]) - self.rover_yaw())
+            c[a[0]], c[a[1]], c[a[2]], c[a[3]], c[a[4]] = cmd
+            speed = math.hypot(cmd[3], cmd[4])
+            heading_err = _wrap(math.atan2(cmd[4], cmd[3]) - self.rover_yaw())
             c[a[5]] = max(-6.0, min(6.0, 4.0 * heading_err)) if speed > 0.05 else 0.0
 
     def _onboard(self) -> None:
@@ -325,15 +340,24 @@ class LOSPhysics(Physics):
         m, d = self._m, self._d
         contacts = 0
         dynamic = self.fidelity == "dynamic"
-        with self.check_invalid_state():
-            for _ in range(nstep):
-                if dynamic:
-                    self._onboard()
-                mujoco.mj_step2(m, d)
-                mujoco.mj_step1(m, d)
-                if d.ncon and self._touches_obstacle():
-                    contacts += 1
+        warned = self._warnings.tolist()  # MuJoCo's warning counts, only ever increasing
+        for _ in range(nstep):
+            if dynamic:
+                self._onboard()
+            mujoco.mj_step2(m, d)
+            mujoco.mj_step1(m, d)
+            if d.ncon and self._touches_obstacle():
+                contacts += 1
+        if self._warnings.tolist() != warned:
+            self._report_warnings(warned)
         d.userdata[CONTACT_SUBSTEPS] = contacts
+
+    def _report_warnings(self, before: list) -> None:
+        """dm_control's verdict on the warnings MuJoCo raised since the counts were ``before``
+        (``check_invalid_state``, whose context costs more than a substep when run every step):
+        a ``PhysicsError``, or a logged warning inside ``suppress_physics_errors``."""
+        with self.check_invalid_state():
+            self._warnings_before[:] = before  # judged against the counts before the step
 
 
 class ChainPhysics(LOSPhysics):
