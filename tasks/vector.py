@@ -18,19 +18,99 @@ from __future__ import annotations
 import multiprocessing as mp
 import traceback
 from collections.abc import Callable, Sequence
+from copy import deepcopy
 
 import gymnasium
 import numpy as np
-from gymnasium.vector import SyncVectorEnv, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
 
-__all__ = ["WorkerVectorEnv", "make_vector"]
+__all__ = ["BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
+
+
+def _info_array(value, n: int) -> np.ndarray:
+    """The batch array ``VectorEnv._add_info`` makes for a key whose first value is ``value``."""
+    if type(value) in (int, float, bool) or isinstance(value, np.number):
+        return np.zeros(n, dtype=type(value))
+    if isinstance(value, np.ndarray):
+        return np.zeros((n, *value.shape), dtype=value.dtype)
+    return np.full(n, fill_value=None, dtype=object)
+
+
+def _batched_infos(infos: list[dict], n: int) -> dict | None:
+    """``VectorEnv._add_info`` of every environment's ``infos[i]`` in turn, built key by key:
+    each key's array (typed by its first value) and its ``_key`` mask, in the same order. None
+    where a value is a dict or a ``final_obs`` (the caller then adds them one by one)."""
+    columns: dict[str, list] = {}
+    for i, info in enumerate(infos):
+        for key, value in info.items():
+            if key == "final_obs" or isinstance(value, dict):
+                return None
+            columns.setdefault(key, []).append((i, value))
+    out = {}
+    for key, column in columns.items():
+        array = _info_array(column[0][1], n)
+        mask = np.zeros(n, dtype=np.bool_)
+        for i, value in column:
+            array[i] = value
+            mask[i] = True
+        out[key], out[f"_{key}"] = array, mask
+    return out
+
+
+class BatchedSyncVectorEnv(SyncVectorEnv):
+    """Gymnasium's ``SyncVectorEnv`` with the same results, batching faster: the step's infos
+    are merged key by key once all the environments have stepped, not environment by
+    environment (with ten info keys that merge was a sixth of a kinematic step); a Box or a Dict
+    of Boxes is stacked straight into the batch. Other autoreset modes are Gymnasium's own."""
+
+    def step(self, actions):
+        if self.autoreset_mode != AutoresetMode.NEXT_STEP:
+            return super().step(actions)
+        if len(actions) != self.num_envs:
+            raise InputError(f"actions: expected {self.num_envs} rows, got {len(actions)}")
+        infos = []
+        for i, env in enumerate(self.envs):
+            if self._autoreset_envs[i]:
+                self._env_obs[i], info = env.reset()
+                self._rewards[i] = 0.0
+                self._terminations[i] = False
+                self._truncations[i] = False
+            else:
+                (self._env_obs[i], self._rewards[i], self._terminations[i],
+                 self._truncations[i], info) = env.step(actions[i])  # fmt: skip
+            infos.append(info)
+        merged = _batched_infos(infos, self.num_envs)
+        if merged is None:
+            merged = {}
+            for i, info in enumerate(infos):
+                merged = self._add_info(merged, info, i)
+        self._observations = self._stack(self._env_obs)
+        self._autoreset_envs = np.logical_or(self._terminations, self._truncations)
+        return (
+            deepcopy(self._observations) if self.copy else self._observations,
+            np.copy(self._rewards),
+            np.copy(self._terminations),
+            np.copy(self._truncations),
+            merged,
+        )
+
+    def _stack(self, obs: list):
+        """``concatenate(single_observation_space, obs, into the batch)``: ``np.stack`` per Box."""
+        space, out = self.single_observation_space, self._observations
+        if type(space) is gymnasium.spaces.Box:
+            return np.stack(obs, axis=0, out=out)
+        if type(space) is gymnasium.spaces.Dict and all(
+            type(s) is gymnasium.spaces.Box for s in space.values()
+        ):
+            return {k: np.stack([o[k] for o in obs], axis=0, out=out[k]) for k in space.keys()}
+        return concatenate(space, obs, out)
 
 
 def _worker(conn, env_fns) -> None:
-    env = SyncVectorEnv(env_fns, copy=False)  # its batch is pickled to the main process anyway
+    env = BatchedSyncVectorEnv(env_fns, copy=False)  # its batch is pickled to the main process
     try:
         while True:
             cmd, arg = conn.recv()
@@ -103,7 +183,9 @@ class WorkerVectorEnv(VectorEnv):
         ctx = mp.get_context(context)
         self._conns, self._procs = [], []
         # the first share in this process (local), the others each in a process of its own
-        self._local = SyncVectorEnv(list(env_fns[self._slices[0]]), copy=False) if local else None
+        self._local = (
+            BatchedSyncVectorEnv(list(env_fns[self._slices[0]]), copy=False) if local else None
+        )
         for s in self._slices[1:] if local else self._slices:
             parent, child = ctx.Pipe()
             p = ctx.Process(target=_worker, args=(child, list(env_fns[s])), daemon=True)
@@ -184,8 +266,9 @@ class WorkerVectorEnv(VectorEnv):
 def make_vector(name: str, num_envs: int, workers: int = 1, seed: int | None = None,
                 **kwargs) -> VectorEnv:  # fmt: skip
     """``num_envs`` copies of task ``name`` (:func:`mjlos.tasks.gym.make` keywords, the
-    environment ``i`` built with ``seed + i``): a ``SyncVectorEnv`` for ``workers=1``, else a
-    :class:`WorkerVectorEnv` over ``workers`` processes."""
+    environment ``i`` built with ``seed + i``): a :class:`BatchedSyncVectorEnv` (Gymnasium's
+    ``SyncVectorEnv``, batching faster) for ``workers=1``, else a :class:`WorkerVectorEnv` over
+    ``workers`` processes."""
     from functools import partial
 
     from mjlos.tasks.gym import make
@@ -194,4 +277,4 @@ def make_vector(name: str, num_envs: int, workers: int = 1, seed: int | None = N
         raise InputError(f"num_envs: expected an integer in [1, 1024], got {num_envs!r}")
     base = 0 if seed is None else seed
     fns = [partial(make, name, seed=base + i, **kwargs) for i in range(num_envs)]
-    return SyncVectorEnv(fns) if workers == 1 else WorkerVectorEnv(fns, workers)
+    return BatchedSyncVectorEnv(fns) if workers == 1 else WorkerVectorEnv(fns, workers)
