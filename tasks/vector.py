@@ -4,7 +4,8 @@ Gymnasium's ``AsyncVectorEnv`` runs one process per environment and pays a round
 pipe, and the main process's stacking of every ``info`` key, per environment per step; an mjlos
 step costs about half a millisecond, so on two cores that overhead ate the gain (measured: ×2 async
 gave 0.27× a single environment's steps/s). :class:`WorkerVectorEnv` runs ``workers`` processes,
-each stepping its share of the environments as a ``SyncVectorEnv`` and answering once per step for
+each stepping its share of the environments as a :class:`BatchedSyncVectorEnv` (Gymnasium's
+``SyncVectorEnv``, batching faster) and answering once per step for
 all of them, so the round trip is paid per worker, not per environment. With ``local=True`` (the
 default) the main process is one of the workers: it sends the step to the others, steps its own
 share meanwhile, then gathers theirs, so ``workers=2`` on two cores is one extra process, not two,

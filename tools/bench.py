@@ -84,9 +84,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    "minute (docs/relay.md)")  # fmt: skip
     p.add_argument("--env", action="store_true",
                    help="instead: environment steps/s, both fidelities: bare MuJoCo, the dm_env task, "
-                   "Gymnasium single, two singles at once (the machine's ceiling), SyncVectorEnv, "
-                   "AsyncVectorEnv and WorkerVectorEnv (2 processes) of 32 kinematic and 8 dynamic copies; "
-                   "about 1.5 minutes per --repeat (docs/learning.md)")  # fmt: skip
+                   "Gymnasium single, two singles at once (the machine's ceiling), BatchedSyncVectorEnv "
+                   "(make_vector, workers=1), AsyncVectorEnv and WorkerVectorEnv (2 processes) of 32 "
+                   "kinematic and 8 dynamic copies; about 1.5 minutes per --repeat (docs/learning.md)")  # fmt: skip
     p.add_argument("--check", action="store_true",
                    help="instead: the step-time ratios the README states (thread CPU time, "
                    "mjlos.experiments.bench.STATED_CPU_RATIOS) measured again; exit 1 when one "
@@ -247,7 +247,7 @@ def _env_bench(args: argparse.Namespace) -> int:
         print(json.dumps(res, indent=1))
         return 0
     labels = {"mujoco": "bare MuJoCo (floor)", "dm_env": "dm_env task", "gymnasium": "Gymnasium, single",
-              "ceiling": f"ceiling: {res[0]['workers']} singles at once", "sync": "SyncVectorEnv",
+              "ceiling": f"ceiling: {res[0]['workers']} singles at once", "sync": "BatchedSyncVectorEnv",
               "async": "AsyncVectorEnv", "workers": "WorkerVectorEnv"}  # fmt: skip
     for r in res:
         print(f"env steps/s, {r['task']} (fastest of {args.repeat}; vector envs: {r['envs']} copies, "

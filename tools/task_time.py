@@ -5,7 +5,8 @@
 by the proposed controller; the floor: the same controller calls on the recorded states, each
 followed by the task's substeps of ``mj_step`` and one ``mj_ray`` on a bare ``MjData``) with mjlos
 imported from each checkout ``ROOT`` (default: this one), in a fresh process per round, the
-checkouts alternating. The measuring code is this file's, so that older checkouts are timed the
+checkouts alternating (``--interleave``: the floor timed after each task step instead, with a
+second controller). The measuring code is this file's, so that older checkouts are timed the
 same way. It prints each checkout's median over the rounds of the task step, the floor and their
 ratio (thread CPU time, µs), and the rounds' ratios.
 """
@@ -43,10 +44,23 @@ substeps = round(env.control_timestep() / model.opt.timestep)
 groups = np.zeros(6, dtype=np.uint8)
 groups[OBSTACLE_GROUP] = 1
 hit = np.zeros(1, dtype=np.int32)
+ctl2 = Controller.from_world(world, cfg)  # the floor's calls, when interleaved
+
+
+def floor(x_u, x_v, c):
+    t0 = clock()
+    c.step(x_u, x_v)
+    for _ in range(substeps):
+        mujoco.mj_step(model, data)
+    mujoco.mj_ray(model, data, x_u, x_v - x_u, groups, 1, -1, hit)
+    return clock() - t0
+
+
 best = {{"task_us": np.inf, "floor_us": np.inf}}
 for _ in range({repeat}):
-    ts, states, t_task = env.reset(), [], []
+    ts, states, t_task, t_floor = env.reset(), [], [], []
     ctl.reset()
+    ctl2.reset()
     while not ts.last():
         o = ts.observation
         t0 = clock()
@@ -54,15 +68,11 @@ for _ in range({repeat}):
         ts = env.step(np.concatenate([out.v_u, out.v_v[:2]]))
         t_task.append(clock() - t0)
         states.append((o["uav_position"], o["rover_position"]))
-    ctl.reset()
-    t_floor = []
-    for x_u, x_v in states:
-        t0 = clock()
-        ctl.step(x_u, x_v)
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
-        mujoco.mj_ray(model, data, x_u, x_v - x_u, groups, 1, -1, hit)
-        t_floor.append(clock() - t0)
+        if {interleave}:
+            t_floor.append(floor(*states[-1], ctl2))
+    if not {interleave}:
+        ctl.reset()
+        t_floor = [floor(x_u, x_v, ctl) for x_u, x_v in states]
     best["task_us"] = min(best["task_us"], float(np.median(t_task)) * 1e-3)
     best["floor_us"] = min(best["floor_us"], float(np.median(t_floor)) * 1e-3)
 best["ratio"] = best["task_us"] / best["floor_us"]
@@ -75,12 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("roots", nargs="*", default=[str(Path(__file__).resolve().parents[1])])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--repeat", type=int, default=3, help="episodes per process, best kept")
+    ap.add_argument("--interleave", action="store_true",
+                    help="time the floor after each task step (a second controller makes its "
+                    "calls), not episode by episode as mjlos bench --scale does")  # fmt: skip
     a = ap.parse_args(argv)
     roots = [str(Path(r).resolve()) for r in a.roots]
     rows = {r: [] for r in roots}
     for _ in range(a.rounds):
         for r in roots:
-            code = _CHILD.format(root=r, repeat=a.repeat)
+            code = _CHILD.format(root=r, repeat=a.repeat, interleave=a.interleave)
             res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
             if res.returncode:
                 sys.exit(f"{r}: {res.stderr.strip().splitlines()[-1]}")

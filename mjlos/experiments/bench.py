@@ -351,8 +351,9 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
     """Environment steps per second on one task, side by side (the fastest of ``repeat``
     rounds, the configurations alternating within each round): the bare MuJoCo scene (commands
     held for Δt, one ``mj_ray``: the floor), the dm_env task, the Gymnasium environment, and
-    vector environments of ``workers × envs_per_worker`` copies: Gymnasium's
-    ``SyncVectorEnv``, its ``AsyncVectorEnv`` (one process per copy) and
+    vector environments of ``workers × envs_per_worker`` copies:
+    :class:`~mjlos.tasks.vector.BatchedSyncVectorEnv` (``make_vector(..., workers=1)``: Gymnasium's
+    ``SyncVectorEnv``, batching faster), Gymnasium's ``AsyncVectorEnv`` (one process per copy) and
     :class:`~mjlos.tasks.vector.WorkerVectorEnv` (``workers`` processes); and the machine's
     ceiling for them, ``workers`` single environments in as many processes at once, with no
     communication (their summed steps/s). Random normalised actions, episodes reset as they
