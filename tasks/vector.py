@@ -64,8 +64,9 @@ def _batched_infos(infos: list[dict], n: int) -> dict | None:
 class BatchedSyncVectorEnv(SyncVectorEnv):
     """Gymnasium's ``SyncVectorEnv`` with the same results, batching faster: the step's infos
     are merged key by key once all the environments have stepped, not environment by
-    environment (with ten info keys that merge was a sixth of a kinematic step); a Box or a Dict
-    of Boxes is stacked straight into the batch. Other autoreset modes are Gymnasium's own."""
+    environment, and a Box or a Dict of Boxes is stacked straight into the batch (with the tasks'
+    ten info keys, batching took 12 % of a kinematic vector step with flat observations and 19 %
+    with the Dict in Gymnasium's; 6 % and 13 % here). Other autoreset modes are Gymnasium's own."""
 
     def step(self, actions):
         if self.autoreset_mode != AutoresetMode.NEXT_STEP:

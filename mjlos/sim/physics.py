@@ -304,11 +304,11 @@ class LOSPhysics(Physics):
         u = self._d.userdata
         u[CMD_U] = v_u[:3]
         u[CMD_V] = v_v[:2]
-        cmd = u[:5].tolist()
         if self.fidelity == "dynamic":
             new_command(u[QUAD_MEM], v_u, 3, self.quad.gains.ramp_time)
             new_command(u[ROVER_MEM], v_v, 2, self.diff.gains.ramp_time)
         else:
+            cmd = u[:5].tolist()  # the held command as Python floats
             c = self._d.ctrl
             a = self._act
             c[a[0]], c[a[1]], c[a[2]], c[a[3]], c[a[4]] = cmd
