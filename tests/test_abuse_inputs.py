@@ -203,6 +203,9 @@ p = LOSPhysics.from_world(sample_world("sparse", 0))
 p.forward()
 a = np.array([3.0, 4.0, 0.0])
 print(p.ray_clear(a, a), p.ray_fraction(a, a + 1e-12), p.ray_clear(a, a + [0.0, 0.0, 5.0]))
+xs = p.data.site_xpos  # the UAV on the rover's ground point: the per-step los_ray's own path
+xs[p._uav_site] = xs[p._rover_site] * (1.0, 1.0, 0.0)
+print(p.los_ray())
 """
 
 
@@ -210,7 +213,7 @@ def test_a_zero_length_ray_is_clear_not_an_abort():
     """mj_ray aborted the interpreter (exit 1, no traceback) on a zero-length ray."""
     r = subprocess.run([sys.executable, "-c", _RAY], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.split() == ["True", "-1.0", "True"]
+    assert r.stdout.split() == ["True", "-1.0", "True", "True"]
 
 
 # --- 9: inputs that are not regular files -----------------------------------------------------
