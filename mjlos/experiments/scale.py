@@ -89,14 +89,15 @@ def scale_table(
     return rows
 
 
-def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
+def task_floor(world=None, steps: int = 400, repeat: int = 3, interleave: bool = False) -> dict:
     """The dm_control task's step against its C-level floor, on the same states: the proposed
     controller driving the kinematic task (``controller + env.step``, per step), and the same
     controller calls on the states that loop recorded, each followed by the task's substeps of
-    ``mj_step`` and one ``mj_ray`` on a bare ``MjData`` of the same model (the floor). Medians
-    of thread CPU time [µs] (so that a loaded machine moves both alike), best of ``repeat``, and
-    their ratio. Default world: dense seed 0. ``tools/task_time.py`` measures the same way with
-    mjlos from other checkouts beside this one."""
+    ``mj_step`` and one ``mj_ray`` on a bare ``MjData`` of the same model (the floor), timed
+    after the episode (or, ``interleave``, after each task step, a second controller making the
+    floor's calls). Medians of thread CPU time [µs] (so that a loaded machine moves both
+    alike), best of ``repeat``, and their ratio. Default world: dense seed 0.
+    ``tools/task_time.py`` runs this function with mjlos from other checkouts."""
     import mujoco
 
     from mjlos.sim.mjcf import OBSTACLE_GROUP
@@ -106,6 +107,7 @@ def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
     cfg = ControllerConfig()
     env = make_environment(world, "kinematic", cfg, max_steps=steps)
     ctl = Controller.from_world(world, cfg)
+    floor_ctl = Controller.from_world(world, cfg) if interleave else ctl
     model = env.physics.model.ptr
     data = mujoco.MjData(model)
     substeps = round(env.control_timestep() / model.opt.timestep)
@@ -113,10 +115,20 @@ def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
     groups[OBSTACLE_GROUP] = 1
     hit = np.zeros(1, dtype=np.int32)
     clock = time.thread_time_ns
+
+    def floor(x_u, x_v) -> int:
+        t0 = clock()
+        floor_ctl.step(x_u, x_v)
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+        mujoco.mj_ray(model, data, x_u, x_v - x_u, groups, 1, -1, hit)
+        return clock() - t0
+
     best = {"task_us": np.inf, "floor_us": np.inf}
     for _ in range(repeat):
-        ts, states, t_task = env.reset(), [], []
+        ts, states, t_task, t_floor = env.reset(), [], [], []
         ctl.reset()
+        floor_ctl.reset()
         while not ts.last():
             o = ts.observation
             t0 = clock()
@@ -124,15 +136,11 @@ def task_floor(world=None, steps: int = 400, repeat: int = 3) -> dict:
             ts = env.step(np.concatenate([out.v_u, out.v_v[:2]]))
             t_task.append(clock() - t0)
             states.append((o["uav_position"], o["rover_position"]))
-        ctl.reset()
-        t_floor = []
-        for x_u, x_v in states:
-            t0 = clock()
-            ctl.step(x_u, x_v)
-            for _ in range(substeps):
-                mujoco.mj_step(model, data)
-            mujoco.mj_ray(model, data, x_u, x_v - x_u, groups, 1, -1, hit)
-            t_floor.append(clock() - t0)
+            if interleave:
+                t_floor.append(floor(*states[-1]))
+        if not interleave:
+            ctl.reset()
+            t_floor = [floor(x_u, x_v) for x_u, x_v in states]
         best["task_us"] = min(best["task_us"], float(np.median(t_task)) * 1e-3)
         best["floor_us"] = min(best["floor_us"], float(np.median(t_floor)) * 1e-3)
     return {**best, "ratio": best["task_us"] / best["floor_us"], "substeps": substeps,
