@@ -816,12 +816,17 @@ def _nodes_below(g, v: float, per_m: float) -> int:
     return i
 
 
+@njit(inline="always")
+def _per_m(g) -> float:
+    """The grid's nodes per metre (its nodes are ``i / per_m``)."""
+    return 1.0 / g[1] if g.shape[0] > 1 else 1.0
+
+
 @njit
-def _disc_spans(g, centre, need):
+def _disc_spans(g, per_m: float, centre, need):
     """Per disc ``(centre, need)``: the rows ``[r0, r1)`` and the nodes ``[lo, hi)`` of ``g``
     within ``need`` of its centre in y and x, and ``mid``, the first node at or right of it."""
     nd = centre.shape[0]
-    per_m = 1.0 / g[1] if g.shape[0] > 1 else 1.0
     span = np.empty((nd, 5), dtype=np.int64)
     for d in range(nd):
         x, y, r = centre[d, 0], centre[d, 1], need[d]
@@ -834,13 +839,12 @@ def _disc_spans(g, centre, need):
 
 
 @njit
-def _row_runs(g, iy, discs, n_discs, centre, need, span, start, stop) -> int:
+def _row_runs(g, per_m: float, iy, discs, n_discs, centre, need, span, start, stop) -> int:
     """The blocked runs of row ``iy`` by those of the discs ``discs[:n_discs]`` that reach it, into
     ``start``, ``stop``, sorted by start; the discs that end above the row are dropped from
     ``discs`` on the way, keeping their order. The discs come in order of their centres' x, so
     the runs come nearly sorted and an insertion sort orders them in about linear time (ties in
     any order: the union is the same). Returns the number of discs kept, one run each."""
-    per_m = 1.0 / g[1] if g.shape[0] > 1 else 1.0  # nodes per metre
     k = 0
     for q in range(n_discs):
         d = discs[q]
@@ -865,8 +869,8 @@ def _free_rows(g, centre, need):
     ``(x − c_x)² + (y − c_y)² >= need²`` for every disc, each disc touching the nodes within
     ``need`` of its centre in x and y), and the disc spans (:func:`_disc_spans`). The rows are
     swept once, with the discs that reach the row kept in order of their centres' x."""
-    n, nd = g.shape[0], centre.shape[0]
-    span = _disc_spans(g, centre, need)
+    n, nd, per_m = g.shape[0], centre.shape[0], _per_m(g)
+    span = _disc_spans(g, per_m, centre, need)
     by_row = np.argsort(span[:, 0], kind="mergesort")
     active = np.empty(nd, dtype=np.int64)
     start, stop = np.empty(nd, dtype=np.int64), np.empty(nd, dtype=np.int64)
@@ -884,7 +888,7 @@ def _free_rows(g, centre, need):
                 j -= 1
             active[j] = d
             n_act += 1
-        n_act = _row_runs(g, iy, active, n_act, centre, need, span, start, stop)
+        n_act = _row_runs(g, per_m, iy, active, n_act, centre, need, span, start, stop)
         free[iy] = n - _union(start, stop, n_act)
     return free, span
 
@@ -917,7 +921,7 @@ def _free_node(g, centre, need, free, span, pick: int) -> tuple[int, int]:
             discs[k] = d
             k += 1
     start, stop = np.empty(nd, dtype=np.int64), np.empty(nd, dtype=np.int64)
-    runs = _row_runs(g, iy, discs, k, centre, need, span, start, stop)
+    runs = _row_runs(g, _per_m(g), iy, discs, k, centre, need, span, start, stop)
     x, reach = 0, 0  # x: the next node to look at; free nodes of this row before it counted
     for q in range(runs):
         a, b = max(start[q], reach), stop[q]
