@@ -81,23 +81,31 @@ def test_los_ray_is_the_ray_between_the_vehicles():
     assert seen == {True, False}
 
 
-def test_step_reports_mujoco_warnings_as_dm_control_does():
-    """A substep that makes MuJoCo warn (here: a huge velocity makes a huge position) raises
-    dm_control's ``PhysicsError`` naming the warning; inside ``suppress_physics_errors`` it only logs, and a
-    step without a new warning raises nothing."""
+def test_step_reports_mujoco_warnings_as_dm_control_does(caplog):
+    """A substep that makes MuJoCo warn (here: a huge velocity) raises dm_control's
+    ``PhysicsError`` with its message, naming every warning whose count rose during the step;
+    inside ``suppress_physics_errors`` the same message is only logged, and a step without a new
+    warning raises nothing."""
     from dm_control.rl.control import PhysicsError
 
     ph = LOSPhysics.from_world(sample_world("sparse", 0), "kinematic")
     ph.reset_to_start()
     ph.step(5)  # no warning
+    before = ph.data.warning.number.copy()
     ph.data.qvel[0] = 1e12
-    with pytest.raises(
-        PhysicsError, match=r"Physics state is invalid\. Warning\(s\) raised: mjWARN_BADQPOS$"
-    ):
+    with pytest.raises(PhysicsError) as err:
         ph.step(5)
+    rose = ph.data.warning.number > before
+    names = [n for n, up in zip(mujoco.mjtWarning.__members__, rose) if up]
+    assert (
+        names
+        and str(err.value) == f"Physics state is invalid. Warning(s) raised: {', '.join(names)}"
+    )
+    ph.reset_to_start()  # the counts back to 0
     ph.data.qvel[0] = 1e12
     with ph.suppress_physics_errors():
         ph.step(5)
+    assert f"Physics state is invalid. Warning(s) raised: {', '.join(names)}" in caplog.text
     ph.step(5)  # the counts stay where they were: nothing new
 
 
