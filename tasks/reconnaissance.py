@@ -367,6 +367,8 @@ class Reconnaissance(base.Task):
         self._vals = vals
         self._ray_clear = physics.los_ray()
         self._too_close = math.dist(x_u.tolist(), x_v.tolist()) < self.min_separation
+        # the costs' causes this step, in COST_CAUSES' order (the contact is the step's own)
+        self._causes = (self.contact, not self._ray_clear, self._too_close)
 
     def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
         x_u, x_v = self._x
@@ -411,18 +413,14 @@ class Reconnaissance(base.Task):
     @property
     def cost(self) -> float:
         """The safety cost of the current step: 1.0 if any of :attr:`costs` is, else 0.0."""
-        return float(any(self._causes()))
+        return float(any(self._causes))
 
     @property
     def costs(self) -> dict[str, float]:
         """The cost of the current step by cause (:data:`COST_CAUSES`), each 0.0 or 1.0: a
         vehicle touched an obstacle during the step, the ray finds LOS blocked now, the UAV is
         closer than ``min_separation`` to the rover's reference point."""
-        return {k: float(v) for k, v in zip(COST_CAUSES, self._causes())}
-
-    def _causes(self) -> tuple[bool, bool, bool]:
-        """The costs' causes now, in :data:`COST_CAUSES`' order."""
-        return self.contact, not self._ray_clear, self._too_close
+        return {k: float(v) for k, v in zip(COST_CAUSES, self._causes)}
 
     @property
     def ray_clear(self) -> bool:
