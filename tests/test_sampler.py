@@ -1,12 +1,14 @@
 """The bucketed sampler (spec §7.10, 7.11) decides exactly as the check against every cylinder."""
 
 import hashlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import mjlos.core.free_nodes as F
 import mjlos.core.world as W
 from mjlos.core.world import PRESETS, WorldConfig, sample_world
 
@@ -54,11 +56,7 @@ def _scene(seed, n, on_nodes):
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 60), on_nodes=st.booleans())
 def test_first_free_candidate_is_the_brute_forces(seed, n, on_nodes):
     rng, cfg, xy, rad, keep, r = _scene(seed, n, on_nodes)
-    cell, nx = W._cells(cfg)
-    head, nxt = np.full(nx * nx, -1), np.full(n, -1)  # each cell's cylinders, as _place_all links
-    for k, (x, y) in enumerate(xy):
-        b = W._bucket(x, y, cell, nx)
-        nxt[k], head[b] = head[b], k
+    head, nxt, cell, nx = _buckets(cfg, xy)
     c = rng.random((64, 2)) * cfg.field_size
     ok = np.flatnonzero(_free_brute(c, r, keep, cfg, xy, rad))
     first = W._first_free(c, r, keep, (r + cfg.keep_out) ** 2, r + cfg.min_gap, xy, rad, head,
@@ -74,11 +72,60 @@ def test_fallback_counts_and_picks_the_brute_forces_free_nodes(seed, n, on_nodes
     g = np.arange(0.0, cfg.field_size + 1e-9, W._GRID)
     centre = np.concatenate([keep, xy])
     need = np.concatenate([np.full(4, r + cfg.keep_out), np.maximum(rad + r + cfg.min_gap, 0.0)])
-    free, span = W._free_rows(g, centre, need)
+    free, span = F._free_rows(g, centre, need)
     assert free.sum() == len(ix)
     assert np.array_equal(free, np.bincount(iy, minlength=len(g)))  # row by row
     for pick in {0, len(ix) // 3, len(ix) - 1} if len(ix) else ():
-        assert W._free_node(g, centre, need, free, span, pick) == (ix[pick], iy[pick])
+        assert F._free_node(g, centre, need, free, span, pick) == (ix[pick], iy[pick])
+
+
+def _buckets(cfg, xy):
+    """Each cell's cylinders as linked lists, as _place_all keeps them."""
+    cell, nx = W._cells(cfg)
+    head, nxt = np.full(nx * nx, -1), np.full(len(xy), -1)
+    for k, (x, y) in enumerate(xy):
+        b = F._bucket(x, y, cell, nx)
+        nxt[k], head[b] = head[b], k
+    return head, nxt, cell, nx
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 40), on_nodes=st.booleans(),
+       later=st.integers(0, 8), drop=st.floats(0.0, 1.5))  # fmt: skip
+def test_listed_free_nodes_are_the_brute_forces(seed, n, on_nodes, later, drop):
+    """The list drawn for radii from ``floor`` on, with ``later`` cylinders placed after it
+    (lowering the clearances near them), then classified for ``r``: the free nodes of the dense
+    grid, in order, and the same picks. On-node centres and radii make clearances tie with r."""
+    _, cfg, xy, rad, keep, r = _scene(seed, n, on_nodes)
+    r = round(r * 4) / 4 if on_nodes else r  # nodes at exactly the need: ties
+    floor = r - (round(drop * 4) / 4 if on_nodes else drop)
+    g = np.arange(0.0, cfg.field_size + 1e-9, W._GRID)
+    first = max(n - later, 0)
+    ok, s_ix, s_t, row_ptr = F._set_build(g, keep, cfg.keep_out, xy, rad, first, floor,
+                                          r + F._SET_MARGIN, cfg.min_gap, 1 << 20)  # fmt: skip
+    assert ok
+    for q in range(first, n):
+        F._set_lower(g, 4.0, s_ix, s_t, row_ptr, xy[q, 0], xy[q, 1], rad[q] + cfg.min_gap,
+                     r + F._SET_MARGIN)  # fmt: skip
+    head, nxt, cell, nx = _buckets(cfg, xy)
+    free = np.empty(len(s_t), np.uint8)
+    n_free = F._set_classify(g, s_ix, s_t, free, row_ptr, r, floor, keep, cfg.keep_out, xy, rad,
+                             head, nxt, cell, nx, cfg.min_gap)  # fmt: skip
+    ix, iy = _fallback_brute(r, keep, cfg, xy, rad)
+    kept = row_ptr[-1]
+    listed_iy = np.repeat(np.arange(len(g)), np.diff(row_ptr))
+    on = free[:kept].astype(bool)
+    assert n_free == len(ix)
+    assert np.array_equal(s_ix[:kept][on], ix) and np.array_equal(listed_iy[on], iy)
+    for pick in {0, len(ix) // 2, len(ix) - 1} if len(ix) else ():
+        k, row = F._set_pick(free, row_ptr, pick)
+        assert (s_ix[k], row) == (ix[pick], iy[pick])
+    assert (
+        not F._set_build(
+            g, keep, cfg.keep_out, xy, rad, first, floor, r, cfg.min_gap, max(len(s_t) - 1, 0)
+        )[0]
+        or len(s_t) == 0
+    )  # over its limit: refused
 
 
 @settings(max_examples=200, deadline=None)
@@ -87,7 +134,7 @@ def test_fallback_counts_and_picks_the_brute_forces_free_nodes(seed, n, on_nodes
 def test_nodes_below_is_numpys_searchsorted(v, side):
     """The fallback's spans count the grid's nodes below a value by arithmetic, then check."""
     g = np.arange(0.0, side + 1e-9, W._GRID)
-    assert W._nodes_below(g, v, 1.0 / W._GRID) == np.searchsorted(g, v)
+    assert F._nodes_below(g, v, 1.0 / W._GRID) == np.searchsorted(g, v)
 
 
 # dense seeds whose sampling takes the fallback (1, 4 and 11 times), with the sha256 (first 16
@@ -105,6 +152,27 @@ def test_worlds_that_take_the_fallback_are_drawn_as_before(monkeypatch):
         flat = np.concatenate([o.centers.ravel(), o.radii, o.heights, [w.meta["attempt"]]])
         assert hashlib.sha256(flat.tobytes()).hexdigest()[:16] == digest, seed
     assert sum(fallbacks for _, fallbacks in calls) == 16  # the fallback was taken
+
+
+def test_the_list_and_the_sweep_draw_the_same_worlds(monkeypatch):
+    """Dense seeds that take the fallback, and crowded fields that take it hundreds of times and
+    find no room in some attempts (then drawn again), drawn with the list and with a sweep of
+    the whole grid at every fallback (no list allowed): the same worlds."""
+    crowded = [replace(PRESETS["dense"], n_obstacles=n, field_size=side, goal_v=(side, side))
+               for n, side in ((500, 300.0), (130, 150.0))]  # fmt: skip
+    cases = [("dense", s) for s in FALLBACK_WORLDS] + [(crowded[0], 0), (crowded[0], 1),
+                                                       (crowded[1], 1)]  # fmt: skip
+    drawn = [sample_world(p, s) for p, s in cases]
+    calls = []
+    real = W._centres
+    monkeypatch.setattr(W, "_centres", lambda *a: calls.append(real(*a)) or calls[-1])
+    monkeypatch.setattr(W, "MAX_SET_NODES", 0)
+    for (p, s), before in zip(cases, drawn):
+        w = sample_world(p, s)
+        assert np.array_equal(w.obstacles.centers, before.obstacles.centers), (p, s)
+        assert w.meta["attempt"] == before.meta["attempt"]
+    assert sum(fallbacks for _, fallbacks in calls) > 500
+    assert max(w.meta["attempt"] for w in drawn) == 2  # attempts that found no room
 
 
 @pytest.fixture(scope="module")

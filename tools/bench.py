@@ -219,7 +219,8 @@ def _scale_bench(args: argparse.Namespace) -> int:
         return 0
     print(f"world size vs cost, dense density, seed 0 ({machine()})")
     print(f"step: Controller.step median [µs] on the proposed controller's own 300-step rollout; "
-          f"local: local_range = {LOCAL_RANGE:g} m; x: over the 45-cylinder brute-force step")  # fmt: skip
+          f"local: local_range = {LOCAL_RANGE:g} m; x: over the 45-cylinder brute-force step; "
+          f"sample: sample_world, thread CPU time")  # fmt: skip
     print(f"{'N':>6} {'field m':>8} {'sample ms':>10} {'step µs':>9} {'x':>6} {'local µs':>9} "
           f"{'x':>6} {'visited':>8} {'peak MB':>8}")  # fmt: skip
     for r in rows:

@@ -30,6 +30,18 @@ import numpy as np
 
 from mjlos import checks
 from mjlos.core.canyon import CanyonConfig, sample_canyon
+from mjlos.core.free_nodes import (
+    _SET_MARGIN,
+    MAX_SET_NODES,
+    _bucket,
+    _free_node,
+    _free_rows,
+    _per_m,
+    _set_build,
+    _set_classify,
+    _set_lower,
+    _set_pick,
+)
 from mjlos.core.geometry import Cylinders, check_outside
 from mjlos.core.jit import njit
 from mjlos.errors import InputError
@@ -642,13 +654,6 @@ def _cells(cfg: WorldConfig) -> tuple[float, int]:
 
 
 @njit
-def _bucket(x: float, y: float, cell: float, nx: int) -> int:
-    ix = min(max(int(x // cell), 0), nx - 1)
-    iy = min(max(int(y // cell), 0), nx - 1)
-    return iy * nx + ix
-
-
-@njit
 def _first_free(c, r, keep, keep_need2, reach, xy, rad, head, nxt, cell, nx, side) -> int:
     """The index of the first of the candidate centres ``c (K, 2)`` for a cylinder of radius
     ``r`` that keeps ``keep_need2`` (squared) from the starts and goals ``keep`` and ``min_gap``
@@ -684,7 +689,7 @@ def _first_free(c, r, keep, keep_need2, reach, xy, rad, head, nxt, cell, nx, sid
 
 
 @njit
-def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx):
+def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx, set_limit):
     """Centres ``(n, 2)`` of the cylinders of ``radii``, placed one by one in ``order``, each
     from the seeded stream ``rng``; the number placed (< n where one found no room at the grid's
     resolution) and the number of times the grid fallback was taken.
@@ -697,6 +702,11 @@ def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx)
     (``nx`` a side), so a candidate is checked against its own and the eight neighbouring cells
     only: O(N) in all, and the same decisions as the check against every placed cylinder
     (:func:`_first_free`). ``cfg_numbers`` = (side, keep_out, min_gap, cluster, max_tries).
+
+    The first fallback lists the nodes that any radius still to be placed may find free, with
+    their clearances (at most ``set_limit`` of them; else each fallback sweeps the whole grid);
+    each cylinder placed after it lowers the clearances near it, and each fallback counts and
+    picks from the list. Both give the same free nodes (:mod:`mjlos.core.free_nodes`).
     """
     side, keep_out, min_gap, cluster, max_tries = cfg_numbers
     n = radii.shape[0]
@@ -705,6 +715,9 @@ def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx)
     head = np.full(nx * nx, -1, dtype=np.int64)
     nxt = np.full(n, -1, dtype=np.int64)
     fallbacks = 0
+    listing, cap, floor, per_m = 0, 0.0, 0.0, _per_m(grid)  # listing 0: not yet, 1: on, 2: off
+    s_ix, s_t = np.empty(0, np.int32), np.empty(0)
+    row_ptr, s_free = np.zeros(1, np.int64), np.empty(0, np.uint8)
     for count in range(n):
         i = order[count]
         r = radii[i]
@@ -729,6 +742,19 @@ def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx)
             x, y = c[k, 0], c[k, 1]
         else:
             fallbacks += 1
+            if listing == 0:  # the radii still to be placed lie in [floor, r]
+                floor, cap = radii[order[count:]].min(), r + _SET_MARGIN
+                ok, s_ix, s_t, row_ptr = _set_build(grid, keep, keep_out, xy, rad, count,
+                                                          floor, cap, min_gap, set_limit)  # fmt: skip
+                listing, s_free = 1 if ok else 2, np.empty(len(s_t), np.uint8)
+        if k < 0 and listing == 1:
+            n_free = _set_classify(grid, s_ix, s_t, s_free, row_ptr, r, floor, keep,
+                                           keep_out, xy, rad, head, nxt, cell, nx, min_gap)  # fmt: skip
+            if n_free == 0:
+                return out, count, fallbacks
+            q, iy = _set_pick(s_free, row_ptr, rng.integers(0, n_free))
+            x, y = grid[s_ix[q]], grid[iy]
+        elif k < 0:
             centre = np.concatenate((keep, xy[:count]))
             need = np.empty(centre.shape[0])
             need[: keep.shape[0]] = r + keep_out
@@ -744,6 +770,8 @@ def _place_all(rng, radii, order, keep, keep_need2, cfg_numbers, grid, cell, nx)
         xy[count, 0], xy[count, 1], rad[count] = x, y, r
         b = _bucket(x, y, cell, nx)
         nxt[count], head[b] = head[b], count
+        if listing == 1:
+            _set_lower(grid, per_m, s_ix, s_t, row_ptr, x, y, r + min_gap, cap)
     return out, n, fallbacks
 
 
@@ -757,181 +785,8 @@ def _centres(rng, radii: np.ndarray, keep: np.ndarray, cfg: WorldConfig):
                float(cfg.cluster), float(cfg.max_tries))  # fmt: skip
     grid = np.arange(0.0, cfg.field_size + 1e-9, _GRID)
     xy, placed, fallbacks = _place_all(rng, radii, order, keep, keep_need2, numbers, grid, cell,
-                                       nx)  # fmt: skip
+                                       nx, MAX_SET_NODES)  # fmt: skip
     return (xy if placed == len(radii) else None), fallbacks
-
-
-@njit(inline="always")
-def _blocks(x: float, c: float, dy2: float, need2: float) -> bool:
-    """Whether a node ``x`` on a row ``dy2`` (squared) from a disc's centre ``c`` is blocked."""
-    d = x - c
-    return dy2 + d * d < need2
-
-
-_SURE_W = 1e-3  # m: a half-width from which the roots decide the run without the test ...
-_SURE_FRAC = 1e-6  # ... where each root is this far (in nodes) from a node: 1e3x the rounding
-
-
-@njit
-def _run(g, per_m: float, lo: int, hi: int, m: int, c: float, dy2: float, need2: float
-         ) -> tuple[int, int]:  # fmt: skip
-    """The nodes ``[i0, i1)`` of ``g[lo:hi]`` a disc of centre ``c`` (in x) blocks on a row
-    ``dy2`` from its centre: those with ``dy2 + (g_i − c)² < need²`` (``g`` the nodes
-    ``i / per_m``, exact multiples of the step, as :data:`_GRID`'s are). They are one run around
-    ``m`` (the first node at or right of ``c``), between the roots ``c ± w``, ``w = √(need² −
-    dy2)``.
-
-    Where ``w`` >= :data:`_SURE_W` and each root is :data:`_SURE_FRAC` of a step or more from a
-    node, the roots decide: the test's rounding (about 1e-10 of a step there) cannot move a
-    node across. Else the run's ends start at the roots and step to the last nodes that pass the
-    test itself (it is monotone on each side of ``c``)."""
-    w = math.sqrt(max(need2 - dy2, 0.0))
-    x0, x1 = (c - w) * per_m, (c + w) * per_m  # (rounded otherwise than the test: _SURE_FRAC)
-    f0, f1 = math.floor(x0), math.floor(x1)
-    i0 = min(max(int(f0) + 1, lo), m)  # left: a suffix of [lo, m)
-    i1 = min(max(int(f1) + 1, m), hi)  # right: a prefix of [m, hi)
-    sure = w >= _SURE_W and min(x0 - f0, f0 + 1.0 - x0) >= _SURE_FRAC
-    if not (sure and min(x1 - f1, f1 + 1.0 - x1) >= _SURE_FRAC):
-        while i0 > lo and _blocks(g[i0 - 1], c, dy2, need2):
-            i0 -= 1
-        while i0 < m and not _blocks(g[i0], c, dy2, need2):
-            i0 += 1
-        while i1 < hi and _blocks(g[i1], c, dy2, need2):
-            i1 += 1
-        while i1 > m and not _blocks(g[i1 - 1], c, dy2, need2):
-            i1 -= 1
-    return (i0, i1) if i0 < i1 else (0, 0)
-
-
-@njit(inline="always")
-def _nodes_below(g, v: float, per_m: float) -> int:
-    """``np.searchsorted(g, v)`` on the grid ``g`` of nodes ``i / per_m``: the number of nodes
-    below ``v``, from its estimate ``⌈v · per_m⌉`` stepped until the comparisons agree."""
-    n = g.shape[0]
-    i = min(max(math.ceil(v * per_m), 0), n)
-    while i > 0 and g[i - 1] >= v:
-        i -= 1
-    while i < n and g[i] < v:
-        i += 1
-    return i
-
-
-@njit(inline="always")
-def _per_m(g) -> float:
-    """The grid's nodes per metre (its nodes are ``i / per_m``)."""
-    return 1.0 / g[1] if g.shape[0] > 1 else 1.0
-
-
-@njit
-def _disc_spans(g, per_m: float, centre, need):
-    """Per disc ``(centre, need)``: the rows ``[r0, r1)`` and the nodes ``[lo, hi)`` of ``g``
-    within ``need`` of its centre in y and x, and ``mid``, the first node at or right of it."""
-    nd = centre.shape[0]
-    span = np.empty((nd, 5), dtype=np.int64)
-    for d in range(nd):
-        x, y, r = centre[d, 0], centre[d, 1], need[d]
-        span[d, 0] = _nodes_below(g, y - r, per_m)
-        span[d, 1] = _nodes_below(g, y + r, per_m)
-        span[d, 2] = _nodes_below(g, x - r, per_m)
-        span[d, 3] = _nodes_below(g, x + r, per_m)
-        span[d, 4] = min(max(_nodes_below(g, x, per_m), span[d, 2]), span[d, 3])
-    return span
-
-
-@njit
-def _row_runs(g, per_m: float, iy, discs, n_discs, centre, need, span, start, stop) -> int:
-    """The blocked runs of row ``iy`` by those of the discs ``discs[:n_discs]`` that reach it, into
-    ``start``, ``stop``, sorted by start; the discs that end above the row are dropped from
-    ``discs`` on the way, keeping their order. The discs come in order of their centres' x, so
-    the runs come nearly sorted and an insertion sort orders them in about linear time (ties in
-    any order: the union is the same). Returns the number of discs kept, one run each."""
-    k = 0
-    for q in range(n_discs):
-        d = discs[q]
-        if span[d, 1] <= iy:
-            continue
-        discs[k] = d
-        dy = g[iy] - centre[d, 1]
-        a, b = _run(g, per_m, span[d, 2], span[d, 3], span[d, 4], centre[d, 0], dy * dy,
-                    need[d] * need[d])  # fmt: skip
-        j = k
-        while j > 0 and start[j - 1] > a:
-            start[j], stop[j] = start[j - 1], stop[j - 1]
-            j -= 1
-        start[j], stop[j] = a, b
-        k += 1
-    return k
-
-
-@njit
-def _free_rows(g, centre, need):
-    """The number of free nodes of each row of the grid ``g × g`` (a node is free where
-    ``(x − c_x)² + (y − c_y)² >= need²`` for every disc, each disc touching the nodes within
-    ``need`` of its centre in x and y), and the disc spans (:func:`_disc_spans`). The rows are
-    swept once, with the discs that reach the row kept in order of their centres' x."""
-    n, nd, per_m = g.shape[0], centre.shape[0], _per_m(g)
-    span = _disc_spans(g, per_m, centre, need)
-    by_row = np.argsort(span[:, 0], kind="mergesort")
-    active = np.empty(nd, dtype=np.int64)
-    start, stop = np.empty(nd, dtype=np.int64), np.empty(nd, dtype=np.int64)
-    free = np.zeros(n, dtype=np.int64)
-    n_act, nxt = 0, 0
-    for iy in range(n):
-        while nxt < nd and span[by_row[nxt], 0] <= iy:  # add the discs that begin here
-            d = by_row[nxt]
-            nxt += 1
-            if span[d, 1] <= iy:
-                continue
-            j = n_act
-            while j > 0 and centre[active[j - 1], 0] > centre[d, 0]:
-                active[j] = active[j - 1]
-                j -= 1
-            active[j] = d
-            n_act += 1
-        n_act = _row_runs(g, per_m, iy, active, n_act, centre, need, span, start, stop)
-        free[iy] = n - _union(start, stop, n_act)
-    return free, span
-
-
-@njit
-def _union(start, stop, runs: int) -> int:
-    """The number of nodes the first ``runs`` runs (sorted by start) cover together."""
-    out, reach = 0, 0
-    for k in range(runs):
-        a, b = max(start[k], reach), stop[k]
-        if b > a:
-            out += b - a
-            reach = b
-    return out
-
-
-@njit
-def _free_node(g, centre, need, free, span, pick: int) -> tuple[int, int]:
-    """``(ix, iy)`` of the free node number ``pick`` in row-major order (as ``np.nonzero`` of
-    the free grid would list it), given each row's free count ``free`` (:func:`_free_rows`)."""
-    nd = centre.shape[0]
-    iy = 0
-    while pick >= free[iy]:
-        pick -= free[iy]
-        iy += 1
-    discs = np.empty(nd, dtype=np.int64)
-    k = 0
-    for d in np.argsort(centre[:, 0]):
-        if span[d, 0] <= iy < span[d, 1]:
-            discs[k] = d
-            k += 1
-    start, stop = np.empty(nd, dtype=np.int64), np.empty(nd, dtype=np.int64)
-    runs = _row_runs(g, _per_m(g), iy, discs, k, centre, need, span, start, stop)
-    x, reach = 0, 0  # x: the next node to look at; free nodes of this row before it counted
-    for q in range(runs):
-        a, b = max(start[q], reach), stop[q]
-        if b <= a:
-            continue
-        if pick < a - x:
-            return x + pick, iy
-        pick -= a - x
-        x = reach = b
-    return x + pick, iy
 
 
 def sample_world(preset: str | WorldConfig = "dense", seed: int = 0, **overrides) -> World:

@@ -34,11 +34,13 @@ def city_world_config(n: int, side: float) -> WorldConfig:
 
 
 def _sample_ms(cfg: WorldConfig, repeat: int) -> float:
+    """``sample_world(cfg, 0)``'s fastest of ``repeat`` in thread CPU time [ms] (the compiled
+    sampler runs in this thread; other processes on a shared machine do not count)."""
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         sample_world(cfg, 0)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.thread_time() - t0)
     return best * 1e3
 
 
@@ -57,7 +59,7 @@ def _median_step_us(ctl: Controller, x_u, x_v) -> float:
 def scale_table(
     sizes=SIZES, steps: int = 300, repeat: int = 3, brute_up_to: int = 3000
 ) -> list[dict]:
-    """One row per ``(n, side)`` of ``sizes``: ``sample_ms`` (fastest of ``repeat``),
+    """One row per ``(n, side)`` of ``sizes``: ``sample_ms`` (fastest of ``repeat``, thread CPU),
     ``step_us`` (brute force; only up to ``brute_up_to`` cylinders) and ``local_step_us``
     (``local_range`` = :data:`LOCAL_RANGE`), each the best median of ``repeat`` alternating
     rounds over the states of a ``steps``-step rollout, their ratios to the first row's brute
