@@ -105,7 +105,7 @@ def test_listed_free_nodes_are_the_brute_forces(seed, n, on_nodes, later, drop):
                                           r + F._SET_MARGIN, cfg.min_gap, 1 << 20)  # fmt: skip
     assert ok
     for q in range(first, n):
-        F._set_lower(g, 4.0, s_ix, s_t, row_ptr, xy[q, 0], xy[q, 1], rad[q] + cfg.min_gap,
+        F._set_lower(g, 1.0 / W._GRID, s_ix, s_t, row_ptr, xy[q, 0], xy[q, 1], rad[q] + cfg.min_gap,
                      r + F._SET_MARGIN)  # fmt: skip
     head, nxt, cell, nx = _buckets(cfg, xy)
     free = np.empty(len(s_t), np.uint8)
@@ -120,12 +120,8 @@ def test_listed_free_nodes_are_the_brute_forces(seed, n, on_nodes, later, drop):
     for pick in {0, len(ix) // 2, len(ix) - 1} if len(ix) else ():
         k, row = F._set_pick(free, row_ptr, pick)
         assert (s_ix[k], row) == (ix[pick], iy[pick])
-    assert (
-        not F._set_build(
-            g, keep, cfg.keep_out, xy, rad, first, floor, r, cfg.min_gap, max(len(s_t) - 1, 0)
-        )[0]
-        or len(s_t) == 0
-    )  # over its limit: refused
+    over = max(len(s_t) - 1, 0)  # one node short (or a limit of 0): refused
+    assert not F._set_build(g, keep, cfg.keep_out, xy, rad, first, floor, r, cfg.min_gap, over)[0]
 
 
 @settings(max_examples=200, deadline=None)

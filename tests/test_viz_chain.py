@@ -240,6 +240,9 @@ def test_chain_flags_refused_where_they_still_do_not_work(tmp_path):
         run_tool.parse([*base, "--seeds", "0-1", "--save", str(tmp_path / "x.rrd")])
     with pytest.raises(ValueError, match="--out: not available with --relays 1"):
         run_tool.parse([*base, "--out", str(tmp_path / "run")])
+    for method in ("chain", "chain_midpoint"):  # a chain's rows are not a single link's run
+        with pytest.raises(ValueError, match=f"--method {method}: a relay chain's method"):
+            run_tool.parse(["--method", method, "--max-steps", "3"])
     args = run_tool.parse([*base, "--video", str(tmp_path / "x.mp4")])
     assert args.video_config is not None
     assert run_tool.parse([*base, "--save", str(tmp_path / "x.rrd")]).save

@@ -23,6 +23,7 @@ from mjlos.core.chain import ChainConfig
 from mjlos.core.missions import get_mission, needs
 from mjlos.core.world import PRESETS
 from mjlos.errors import InputError
+from mjlos.experiments.methods import METHODS
 from mjlos.experiments.relays import FIDELITIES, chain_table, run_chain
 from mjlos.experiments.stats import mean_ci
 from mjlos.experiments.study import parse_seeds
@@ -195,6 +196,12 @@ def check_run_args(args: argparse.Namespace) -> None:
     if not 0 <= args.relays <= 4:
         raise InputError(f"--relays: expected an integer in [0, 4], got {args.relays}")
     if not args.relays:
+        if METHODS[args.method].chain is not None:  # its rows are a chain's, not a single link's
+            raise InputError(
+                f"--method {args.method}: a relay chain's method, not a single link's; run the "
+                "chain with --relays K (the default method) or compare the chain methods with "
+                "mjlos relay --baselines (docs/relay.md)"
+            )
         return
     unsupported = {
         "--method": args.method != "proposed", "--scenario": args.scenario is not None,

@@ -10,10 +10,9 @@ first checkout's. A checkout's numba cache is warmed by a first, untimed call in
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
 from pathlib import Path
+
+from mjlos.tools.checkouts import alternate
 
 SIZES = ((2880, 800.0), (11520, 1600.0))  # two of mjlos.experiments.scale.SIZES: the bars'
 _CHILD = """
@@ -40,15 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args(argv)
     roots = [str(Path(r).resolve()) for r in a.roots]
-    best = {r: {} for r in roots}
-    for _ in range(a.rounds):
-        for r in roots:
-            code = _CHILD.format(root=r, sizes=SIZES)
-            res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-            if res.returncode:
-                sys.exit(f"{r}: {res.stderr.strip().splitlines()[-1]}")
-            for n, ms in json.loads(res.stdout).items():
-                best[r][n] = min(best[r].get(n, float("inf")), ms)
+    runs = alternate(roots, a.rounds, lambda r: _CHILD.format(root=r, sizes=SIZES))
+    best = {r: {n: min(run[n] for run in runs[r]) for n in runs[r][0]} for r in roots}
     for r in roots:
         cells = ", ".join(f"{n} cylinders {ms:.0f} ms ({ms / best[roots[0]][n]:.2f}x)"
                           for n, ms in best[r].items())  # fmt: skip

@@ -12,11 +12,10 @@ the task step, the floor and their ratio (µs), and the rounds' ratios.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
-import subprocess
-import sys
 from pathlib import Path
+
+from mjlos.tools.checkouts import alternate
 
 _HERE = Path(__file__).resolve().parents[1]
 _CHILD = """
@@ -44,14 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     roots = [str(Path(r).resolve()) for r in a.roots]
     scale = str(_HERE / "mjlos" / "experiments" / "scale.py")
-    rows = {r: [] for r in roots}
-    for _ in range(a.rounds):
-        for r in roots:
-            code = _CHILD.format(root=r, scale=scale, repeat=a.repeat, interleave=a.interleave)
-            res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-            if res.returncode:
-                sys.exit(f"{r}: {res.stderr.strip().splitlines()[-1]}")
-            rows[r].append(json.loads(res.stdout.strip().splitlines()[-1]))
+    rows = alternate(roots, a.rounds, lambda r: _CHILD.format(
+        root=r, scale=scale, repeat=a.repeat, interleave=a.interleave))  # fmt: skip
     for r in roots:
         med = {
             k: statistics.median(x[k] for x in rows[r]) for k in ("task_us", "floor_us", "ratio")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -34,7 +35,7 @@ def _cases(WorldConfig, city_world_config) -> list[tuple[str, object, int]]:
 
 
 def main(argv: list[str]) -> int:
-    root, out = argv[0], argv[1]
+    root, out = str(Path(argv[0]).resolve()), argv[1]  # "." works too
     sys.path.insert(0, root)
     import mjlos.core.world as W
     from mjlos.experiments.scale import city_world_config

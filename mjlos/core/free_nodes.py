@@ -142,6 +142,18 @@ def _free_rows(g, centre, need):
     return free, span
 
 
+@njit(inline="always")
+def _activate(active, n_act: int, d: int, centre) -> int:
+    """Insert disc ``d`` into the first ``n_act`` of ``active``, kept in order of their centres'
+    x (after those with the same x); the new count."""
+    j = n_act
+    while j > 0 and centre[active[j - 1], 0] > centre[d, 0]:
+        active[j] = active[j - 1]
+        j -= 1
+    active[j] = d
+    return n_act + 1
+
+
 @njit
 def _sweep(g, centre, need, list_ix):
     """:func:`_free_rows`, and where ``list_ix`` is not empty, the free nodes' ``ix`` listed in
@@ -160,14 +172,8 @@ def _sweep(g, centre, need, list_ix):
         while nxt < nd and span[by_row[nxt], 0] <= iy:  # add the discs that begin here
             d = by_row[nxt]
             nxt += 1
-            if span[d, 1] <= iy:
-                continue
-            j = n_act
-            while j > 0 and centre[active[j - 1], 0] > centre[d, 0]:
-                active[j] = active[j - 1]
-                j -= 1
-            active[j] = d
-            n_act += 1
+            if span[d, 1] > iy:
+                n_act = _activate(active, n_act, d, centre)
         n_act = _row_runs(g, per_m, iy, active, n_act, centre, need, span, start, stop)
         free[iy] = n - _union(start, stop, n_act)
         if listing:
@@ -336,14 +342,8 @@ def _set_clearances(g, per_m: float, s_ix, s_t, row_ptr, centre, base, cap: floa
     n_act, nxt = 0, 0
     for iy in range(n):
         while nxt < nd and first[by_row[nxt]] <= iy:
-            d = by_row[nxt]
+            n_act = _activate(active, n_act, by_row[nxt], centre)
             nxt += 1
-            j = n_act
-            while j > 0 and centre[active[j - 1], 0] > centre[d, 0]:
-                active[j] = active[j - 1]
-                j -= 1
-            active[j] = d
-            n_act += 1
         a, b = row_ptr[iy], row_ptr[iy + 1]
         kept, k = 0, a
         for q in range(n_act):

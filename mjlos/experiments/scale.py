@@ -130,7 +130,8 @@ def task_floor(world=None, steps: int = 400, repeat: int = 3, interleave: bool =
     for _ in range(repeat):
         ts, states, t_task, t_floor = env.reset(), [], [], []
         ctl.reset()
-        floor_ctl.reset()
+        if interleave:
+            floor_ctl.reset()
         while not ts.last():
             o = ts.observation
             t0 = clock()

@@ -184,19 +184,13 @@ class LOSPhysics(Physics):
         near-zero ray) and counts as clear: −1."""
         a = np.asarray(a, dtype=float)
         vec = np.asarray(b, dtype=float) - a
-        if vec @ vec < MIN_RAY * MIN_RAY:
+        return float(self._cast(a, vec, vec @ vec))
+
+    def _cast(self, a, vec, length2: float) -> float:
+        """:meth:`ray_fraction`'s ray from ``a`` along ``vec`` (of squared length ``length2``)."""
+        if length2 < MIN_RAY * MIN_RAY:
             return -1.0
-        x = mujoco.mj_ray(
-            self._m,
-            self._d,
-            a,
-            vec,
-            self._ray_groups,
-            1,
-            -1,
-            self._ray_geom,
-        )
-        return float(x)
+        return mujoco.mj_ray(self._m, self._d, a, vec, self._ray_groups, 1, -1, self._ray_geom)
 
     def ray_clear(self, a, b) -> bool:
         """Is the segment ``[a, b]`` free of obstacles, by ``mj_ray``?"""
@@ -211,11 +205,9 @@ class LOSPhysics(Physics):
         ax, ay, az = a.tolist()
         bx, by, _ = xs[self._rover_site].tolist()
         dx, dy, dz = bx - ax, by - ay, 0.0 - az  # to the rover's ground point (z = 0)
-        if dx * dx + dy * dy + dz * dz < MIN_RAY * MIN_RAY:
-            return True
         vec = self._ray_vec
         vec[:] = dx, dy, dz
-        x = mujoco.mj_ray(self._m, self._d, a, vec, self._ray_groups, 1, -1, self._ray_geom)
+        x = self._cast(a, vec, dx * dx + dy * dy + dz * dz)
         return not (0.0 <= x <= 1.0)
 
     def render(self, height: int = 240, width: int = 320, camera_id=-1, overlays=(),
