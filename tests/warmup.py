@@ -1,0 +1,105 @@
+"""numba's compile, shared between pytest-xdist's workers instead of repeated in each.
+
+With an empty numba cache every worker compiles each function its tests call: about 140 s of
+compile on a 2-core machine, the same functions in both workers at once. Here, before its
+tests, each of the first two workers runs one of :data:`SHARES` (jobs of a few steps through
+groups of entry points), which writes their machine code to numba's on-disk cache. xdist starts
+no test before every worker has collected, so by then each worker loads the other shares from
+the cache. The cached code is the same machine code the worker would have compiled: no result
+changes. With a warm cache the jobs only load it (a few seconds). ``MJLOS_TEST_WARMUP=0``
+skips them; a single process (no xdist) never runs them.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+
+def _world():
+    """Three towers between the starts and the goals: a world built without the sampler, so
+    that the jobs that do not sample compile nothing of it."""
+    from mjlos.core.geometry import Cylinders
+    from mjlos.core.world import World
+
+    centres = np.array([[20.0, 3.0, 0.0], [35.0, -4.0, 0.0], [50.0, 2.0, 0.0]])
+    towers = Cylinders(centres, np.array([3.0, 4.0, 3.5]), np.array([30.0, 40.0, 25.0]))
+    return World(towers, (5.0, 0.0, 20.0), (0.0, 0.0, 0.0), (60.0, 0.0, 20.0), (60.0, 0.0, 0.0),
+                 (-10.0, 70.0, -30.0, 30.0, 0.0, 60.0))  # fmt: skip
+
+
+def _controller() -> None:
+    from mjlos.experiments.episode import rollout
+
+    rollout(_world(), max_steps=5)
+
+
+def _tasks() -> None:
+    from mjlos.tasks import make_environment
+
+    for fidelity in ("kinematic", "dynamic"):
+        env = make_environment(_world(), fidelity, max_steps=3)
+        env.reset()
+        env.step(np.zeros(5))
+
+
+def _sampler() -> None:
+    from mjlos.core.world import sample_world
+
+    for preset in ("dense", "sparse", "clutter"):
+        sample_world(preset, 0)
+
+
+def _baselines(*names: str):
+    def job() -> None:
+        from mjlos.experiments.episode import rollout
+        from mjlos.experiments.methods import make_policy
+
+        w = _world()
+        for name in names:
+            rollout(w, policy=make_policy(name, w), max_steps=3)
+
+    return job
+
+
+def _chain() -> None:
+    from mjlos.experiments.relays import run_chain
+
+    run_chain(_world(), relays=1, fidelity="rollout", max_steps=3)
+
+
+# The two shares, each in the order its jobs build on one another (the chain on the
+# controller's functions, the second baselines on the first's LOS ones). With an empty cache
+# on the 2-core CI machine (2026-12-24) each takes 75-100 s with the other running beside it.
+SHARES = (
+    (("controller", _controller), ("chain", _chain), ("tasks", _tasks)),
+    (("apf, dwa", _baselines("apf", "dwa", "apf_nav", "dwa_nav")),
+     ("vo, cbf", _baselines("vo", "cbf", "vo_nav", "cbf_nav")), ("sampler", _sampler)),
+)  # fmt: skip
+
+
+def share(worker: int, workers: int) -> tuple:
+    """The ``(name, job)`` pairs worker ``worker`` of ``workers`` runs: share ``worker`` (none
+    beyond the second worker)."""
+    return SHARES[worker] if workers >= 2 and worker < len(SHARES) else ()
+
+
+def run_share() -> None:
+    """In an xdist worker (``PYTEST_XDIST_WORKER``: ``gw<i>``), run that worker's share."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers < 2 or not worker.startswith("gw") or os.environ.get("MJLOS_TEST_WARMUP") == "0":
+        return
+    from mjlos.core.jit import JIT_DISABLED
+
+    if JIT_DISABLED:
+        return
+    t0 = time.perf_counter()
+    jobs = share(int(worker[2:]), workers)
+    for _, job in jobs:
+        job()
+    names = ", ".join(name for name, _ in jobs)
+    print(f"[{worker}] numba warm-up ({names}): {time.perf_counter() - t0:.1f} s", file=sys.stderr)
