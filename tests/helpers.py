@@ -48,3 +48,12 @@ def project(model, data, camera: str, points, width: int, height: int):
     return np.column_stack(
         [0.5 * width + f * local[:, 0] / depth, 0.5 * height - f * local[:, 1] / depth]
     )
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` for a child the test interrupts: SIGINT back to its default. A parent
+    that ignores it (pytest started as a shell's background job, say) would pass that on, and
+    the child would never see the Ctrl-C."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

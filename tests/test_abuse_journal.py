@@ -21,7 +21,7 @@ from mjlos.core.scenarios import scenario
 from mjlos.experiments.compare import TIMING_KEYS, Sweep, run_sweep
 from mjlos.experiments.study import RunOptions, default_folder
 from mjlos.tools.cli import main
-from tests.helpers import one_line_error
+from tests.helpers import default_sigint, one_line_error
 
 fcntl = pytest.importorskip("fcntl")  # the journal's lock is POSIX's
 
@@ -80,6 +80,7 @@ def test_two_studies_at_once_never_run_a_seed_twice(tmp_path):
     first = subprocess.Popen(
         [*MJLOS, "rollout", "--seeds", "0-1000", "--max-steps", "300", "--out", "s"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path, text=True,
+        preexec_fn=default_sigint,
     )  # fmt: skip
     try:
         lines = [first.stdout.readline() for _ in range(3)]  # title, header, first row

@@ -24,7 +24,7 @@ from mjlos.core.world import MAX_SCENARIO_BYTES
 from mjlos.experiments.study import RunOptions, parse_seeds, run, save
 from mjlos.tools import cli
 from mjlos.tools.cli import main
-from tests.helpers import one_line_error
+from tests.helpers import default_sigint, one_line_error
 
 MJLOS = [sys.executable, "-m", "mjlos.tools.cli"]
 
@@ -215,6 +215,7 @@ def test_ctrl_c_during_a_study_is_one_line_and_keeps_finished_rows(tmp_path):
         stderr=subprocess.PIPE,
         cwd=tmp_path,
         text=True,
+        preexec_fn=default_sigint,
     )
     lines = [p.stdout.readline() for _ in range(3)]  # the title, the header, the first row
     assert lines[2].split()[0] == "0", lines

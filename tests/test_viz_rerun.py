@@ -20,6 +20,7 @@ from mjlos.tools import replay
 from mjlos.tools import run as run_tool
 from mjlos.viz import demo, rerun_log
 from mjlos.viz.rerun_log import RunLogger
+from tests.helpers import default_sigint
 
 ENTITIES = {
     "/world/obstacles", "/world/ground", "/world/uav", "/world/ugv", "/world/uav/hull",
@@ -181,6 +182,7 @@ def test_live_stream_to_a_headless_rerun(world, tmp_path):
     proc = subprocess.Popen(
         [str(_rerun_binary()), "--port", str(port), "--save", str(out)],
         env=env, stdout=log_file, stderr=subprocess.STDOUT, start_new_session=True,
+        preexec_fn=default_sigint,
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 30
