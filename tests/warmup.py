@@ -73,7 +73,7 @@ def _chain() -> None:
 
 # The two shares, each in the order its jobs build on one another (the chain on the
 # controller's functions, the second baselines on the first's LOS ones). With an empty cache
-# on the 2-core CI machine (2026-12-24) each takes 75-100 s with the other running beside it.
+# on the 2-core CI machine (2026-12-24) each took 85-115 s with the other running beside it.
 SHARES = (
     (("controller", _controller), ("chain", _chain), ("tasks", _tasks)),
     (("apf, dwa", _baselines("apf", "dwa", "apf_nav", "dwa_nav")),
