@@ -6,8 +6,12 @@ tests, each of the first two workers runs one of :data:`SHARES` (jobs of a few s
 groups of entry points), which writes their machine code to numba's on-disk cache. xdist starts
 no test before every worker has collected, so by then each worker loads the other shares from
 the cache. The cached code is the same machine code the worker would have compiled: no result
-changes. With a warm cache the jobs only load it (a few seconds). ``MJLOS_TEST_WARMUP=0``
-skips them; a single process (no xdist) never runs them.
+changes. With a warm cache the jobs only load it (a few seconds).
+
+Only with ``MJLOS_TEST_WARMUP=1`` (``.ci/run`` sets it for the whole suite): a few test files
+run on two workers after an edit (which empties the cache, keyed on the sources) would otherwise
+wait for every function to compile, not only the ones they call. A single process (no xdist)
+never runs the jobs.
 """
 
 from __future__ import annotations
@@ -91,7 +95,7 @@ def run_share() -> None:
     """In an xdist worker (``PYTEST_XDIST_WORKER``: ``gw<i>``), run that worker's share."""
     worker = os.environ.get("PYTEST_XDIST_WORKER", "")
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-    if workers < 2 or not worker.startswith("gw") or os.environ.get("MJLOS_TEST_WARMUP") == "0":
+    if workers < 2 or not worker.startswith("gw") or os.environ.get("MJLOS_TEST_WARMUP") != "1":
         return
     from mjlos.core.jit import JIT_DISABLED
 
