@@ -1,4 +1,4 @@
-"""Assertions the test modules share."""
+"""What the test modules share: assertions, the dm_env conformance case, a preexec_fn."""
 
 
 def one_line_error(capsys, *needles: str) -> str:
