@@ -22,17 +22,8 @@ import time
 
 import numpy as np
 
-
-def _world():
-    """Three towers between the starts and the goals: a world built without the sampler, so
-    that the jobs that do not sample compile nothing of it."""
-    from mjlos.core.geometry import Cylinders
-    from mjlos.core.world import World
-
-    centres = np.array([[20.0, 3.0, 0.0], [35.0, -4.0, 0.0], [50.0, 2.0, 0.0]])
-    towers = Cylinders(centres, np.array([3.0, 4.0, 3.5]), np.array([30.0, 40.0, 25.0]))
-    return World(towers, (5.0, 0.0, 20.0), (0.0, 0.0, 0.0), (60.0, 0.0, 20.0), (60.0, 0.0, 0.0),
-                 (-10.0, 70.0, -30.0, 30.0, 0.0, 60.0))  # fmt: skip
+# a world drawn by hand (one tower), so that the jobs that do not sample compile nothing of it
+from mjlos.viz.demo import blocking_world as _world
 
 
 def _controller() -> None:
@@ -85,10 +76,9 @@ SHARES = (
 )  # fmt: skip
 
 
-def share(worker: int, workers: int) -> tuple:
-    """The ``(name, job)`` pairs worker ``worker`` of ``workers`` runs: share ``worker`` (none
-    beyond the second worker)."""
-    return SHARES[worker] if workers >= 2 and worker < len(SHARES) else ()
+def share(worker: int) -> tuple:
+    """The ``(name, job)`` pairs worker number ``worker`` runs (none beyond the second)."""
+    return SHARES[worker] if worker < len(SHARES) else ()
 
 
 def run_share() -> None:
@@ -102,7 +92,7 @@ def run_share() -> None:
     if JIT_DISABLED:
         return
     t0 = time.perf_counter()
-    jobs = share(int(worker[2:]), workers)
+    jobs = share(int(worker[2:]))
     for _, job in jobs:
         job()
     names = ", ".join(name for name, _ in jobs)
