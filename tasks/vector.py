@@ -6,17 +6,21 @@ step costs about half a millisecond, so on two cores that overhead ate the gain 
 gave 0.27× a single environment's steps/s). :class:`WorkerVectorEnv` runs ``workers`` processes,
 each stepping its share of the environments as a :class:`BatchedSyncVectorEnv` (Gymnasium's
 ``SyncVectorEnv``, batching faster) and answering once per step for
-all of them, so the round trip is paid per worker, not per environment. With ``local=True`` (the
-default) the main process is one of the workers: it sends the step to the others, steps its own
-share meanwhile, then gathers theirs, so ``workers=2`` on two cores is one extra process, not two,
-and no core waits on a pipe. Its semantics are the ``SyncVectorEnv``'s over all the environments
+all of them, so the round trip is paid per worker, not per environment; the actions and the
+answers travel in shared memory, not through the pipe (:mod:`mjlos.tasks.worker_link`). With
+``local=True`` (the default) the main process is one of the workers: it sends the step to the
+others, steps its own share meanwhile, then gathers theirs, so ``workers=2`` on two cores is one
+extra process, not two. A worker that dies is a clear error at the next call; one whose main
+process dies exits within a second. Its semantics are the ``SyncVectorEnv``'s over all the environments
 (the same batched spaces, the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with
 ``s + i``), which a test checks step for step. ``mjlos bench --env`` measures both.
 """
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
+import os
 import traceback
 from collections.abc import Callable, Sequence
 from copy import deepcopy
@@ -27,6 +31,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
+from mjlos.tasks.worker_link import Link, WorkerGone, block_bytes, parent_alive
 
 __all__ = ["BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
 
@@ -44,6 +49,43 @@ def _batched_infos(infos: list[dict], n: int) -> dict | None:
     """``VectorEnv._add_info`` of every environment's ``infos[i]`` in turn, built key by key:
     each key's array (typed by its first value) and its ``_key`` mask, in the same order. None
     where a value is a dict or a ``final_obs`` (the caller then adds them one by one)."""
+    keys = tuple(infos[0]) if infos else ()
+    if not all(tuple(info) == keys for info in infos):
+        return _batched_infos_by_env(infos, n)
+    if "final_obs" in keys:
+        return None
+    out, full = {}, np.ones(n, dtype=np.bool_)
+    for key, column in zip(keys, zip(*(info.values() for info in infos))):
+        array = _column(column)
+        if array is None:
+            if any(isinstance(v, dict) for v in column):
+                return None
+            array = _info_array(column[0], n)
+            for i, value in enumerate(column):
+                array[i] = value
+        out[key], out[f"_{key}"] = array, full.copy()
+    return out
+
+
+def _column(values: tuple) -> np.ndarray | None:
+    """``_info_array(values[0], n)`` filled value by value, in one call where every value has
+    the first's type (and arrays its shape and dtype); else, or for dicts, None."""
+    first = values[0]
+    kind = type(first)
+    if len(set(map(type, values))) != 1 or isinstance(first, dict):
+        return None
+    if kind in (int, float, bool) or isinstance(first, np.number):
+        return np.array(values, dtype=kind)
+    if kind is np.ndarray:
+        return np.stack(values) if len({(v.shape, v.dtype) for v in values}) == 1 else None
+    array = np.empty(len(values), dtype=object)  # every other type: _info_array's object array
+    for i, value in enumerate(values):
+        array[i] = value
+    return array
+
+
+def _batched_infos_by_env(infos: list[dict], n: int) -> dict | None:
+    """:func:`_batched_infos` where the environments' keys differ: value by value."""
     columns: dict[str, list] = {}
     for i, info in enumerate(infos):
         for key, value in info.items():
@@ -111,24 +153,33 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
         return concatenate(space, obs, out)
 
 
-def _worker(conn, env_fns) -> None:
-    env = BatchedSyncVectorEnv(env_fns, copy=False)  # its batch is pickled to the main process
+def _worker(conn, env_fns, ctl, cmd, ans, spin_s: float) -> None:
+    link = Link(conn, ctl, out=(*ans, 1), into=(*cmd, 0), usual=("ok", "step"), spin_s=spin_s,
+                alive=parent_alive(os.getppid()))  # fmt: skip
+    env = BatchedSyncVectorEnv(env_fns, copy=False)  # its batch is copied into the block
     try:
         while True:
-            cmd, arg = conn.recv()
             try:
-                if cmd == "reset":
+                what, arg = link.get()
+            except WorkerGone:  # the main process died
+                return
+            try:
+                if what == "step":
+                    out = env.step(arg[0].copy())  # a view of the block: the copies may keep it
+                elif what == "reset":
                     out = env.reset(seed=arg[0], options=arg[1])
-                elif cmd == "step":
-                    out = env.step(arg)
-                elif cmd == "close":
-                    conn.send(("ok", None))
+                elif what == "close":
+                    link.put("closed", ())
                     return
                 else:
-                    raise InputError(f"vector worker: unknown command {cmd!r}")
-                conn.send(("ok", out))
+                    raise InputError(f"vector worker: unknown command {what!r}")
+                link.put("ok", out)
             except Exception as e:  # sent to the main process, raised there
-                conn.send(("error", (e, traceback.format_exc())))
+                tb = traceback.format_exc()
+                try:
+                    link.put("error", (e, tb))
+                except Exception:  # the exception itself cannot be pickled: its text can
+                    link.put("error", (RuntimeError(str(e)), tb))
     finally:
         env.close()
         conn.close()
@@ -143,30 +194,47 @@ def _concat(space: gymnasium.Space, parts: list):
 
 def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
     """The ``SyncVectorEnv`` infos of the workers as one: every key over all environments, with
-    zeros (and a False ``_key`` mask) where a worker had no value."""
-    keys = list(dict.fromkeys(k for info in infos for k in info))
+    zeros (and a False ``_key`` mask) where a worker had no value; a dict (``_add_info``'s for a
+    dict value) merged the same way."""
+    keys = infos[0].keys()
+    if all(info.keys() == keys for info in infos) and not any(
+        isinstance(v, dict) for v in infos[0].values()
+    ):  # the usual case: every share has every key
+        return {k: np.concatenate([info[k] for info in infos], axis=0) for k in keys}
     out = {}
-    for k in keys:
-        arrays = [info.get(k) for info in infos]
-        template = next(np.asarray(a) for a in arrays if a is not None)
+    for k in dict.fromkeys(k for info in infos for k in info):
+        values = [info.get(k) for info in infos]
+        if any(isinstance(v, dict) for v in values):
+            out[k] = _merge_infos([v if isinstance(v, dict) else {} for v in values], sizes)
+            continue
+        template = next(np.asarray(v) for v in values if v is not None)
         parts = [
-            np.asarray(a) if a is not None else np.zeros((n, *template.shape[1:]), template.dtype)
-            for a, n in zip(arrays, sizes)
+            np.asarray(v) if v is not None else np.zeros((n, *template.shape[1:]), template.dtype)
+            for v, n in zip(values, sizes)
         ]
         out[k] = np.concatenate(parts, axis=0)
     return out
 
 
 class WorkerVectorEnv(VectorEnv):
-    """``len(env_fns)`` environments stepped by ``workers`` processes (module doc)."""
+    """``len(env_fns)`` environments stepped by ``workers`` processes (module doc); each side of
+    a link to a worker waits by spinning up to ``spin_s`` seconds, then sleeps
+    (:mod:`mjlos.tasks.worker_link`)."""
 
     def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]], workers: int = 2,
-                 context: str | None = None, local: bool = True):  # fmt: skip
+                 context: str | None = None, local: bool = True,
+                 spin_s: float = 0.0):  # fmt: skip
         n = len(env_fns)
         if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
             raise InputError(
                 f"workers: expected an integer in [1, {n}] (the envs), got {workers!r}"
             )
+        if (
+            isinstance(spin_s, bool)
+            or not isinstance(spin_s, int | float)
+            or not (math.isfinite(spin_s) and 0 <= spin_s <= 1)
+        ):
+            raise InputError(f"spin_s: expected seconds in [0, 1], got {spin_s!r}")
         probe = env_fns[0]()
         self.single_observation_space = probe.observation_space
         self.single_action_space = probe.action_space
@@ -182,49 +250,80 @@ class WorkerVectorEnv(VectorEnv):
         bounds = np.linspace(0, n, workers + 1).round().astype(int)
         self._slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         self._sizes = [s.stop - s.start for s in self._slices]
+        self.closed = False
+        self._broken: str | None = None  # why, once a worker has died
         ctx = mp.get_context(context)
-        self._conns, self._procs = [], []
         # the first share in this process (local), the others each in a process of its own
         self._local = (
             BatchedSyncVectorEnv(list(env_fns[self._slices[0]]), copy=False) if local else None
         )
+        self._links, self._procs, self._pending = [], [], set()
         for s in self._slices[1:] if local else self._slices:
+            m = s.stop - s.start
             parent, child = ctx.Pipe()
-            p = ctx.Process(target=_worker, args=(child, list(env_fns[s])), daemon=True)
+            ctl = ctx.RawArray("i", 2)
+            cmd = (ctx.RawArray("B", block_bytes(self.single_action_space, m, 4096)),
+                   ctx.Semaphore(0))  # fmt: skip
+            ans = (ctx.RawArray("B", block_bytes(self.single_observation_space, m, 65536)),
+                   ctx.Semaphore(0))  # fmt: skip
+            p = ctx.Process(target=_worker, args=(child, list(env_fns[s]), ctl, cmd, ans, spin_s),
+                            daemon=True)  # fmt: skip
             p.start()
             child.close()
-            self._conns.append(parent)
             self._procs.append(p)
-        self.closed = False
+            link = Link(parent, ctl, out=(*cmd, 0), into=(*ans, 1), usual=("step", "ok"),
+                        spin_s=spin_s, alive=p.is_alive)  # fmt: skip
+            self._links.append(link)
 
     def _ask(self, cmd: str, args: list) -> list:
-        """Every share's answer to ``cmd`` with its argument in ``args``, in order: the workers'
-        sent first, the local share's computed while they work."""
+        """Every share's answer to ``cmd`` with its argument (a tuple) in ``args``, in order:
+        the workers' sent first, the local share's computed while they work."""
         if self.closed:
             raise InputError(f"{cmd}(): the vector environment is closed; make a new one")
+        if self._broken is not None:
+            raise RuntimeError(self._broken)
+        for w in sorted(self._pending):  # answers an interrupted call left unread
+            self._get(w)
         remote = args[1:] if self._local is not None else args
-        for conn, a in zip(self._conns, remote):
-            conn.send((cmd, a))
-        out = []
+        for w, (link, a) in enumerate(zip(self._links, remote)):
+            link.put(cmd, a)
+            self._pending.add(w)
+        out, failed = [], None
         if self._local is not None:
             try:
                 if cmd == "reset":
                     out.append(self._local.reset(seed=args[0][0], options=args[0][1]))
                 else:
-                    out.append(self._local.step(args[0]))
-            except Exception:
-                for conn in self._conns:  # their answers would be read as the next call's
-                    conn.recv()
-                raise
-        for conn in self._conns:
-            status, value = conn.recv()
-            if status == "error":
-                exc, tb = value
-                if isinstance(exc, InputError):  # bad input: the same one-line error here
-                    raise InputError(str(exc))
-                raise RuntimeError(f"a vector worker failed:\n{tb}")
-            out.append(value)
+                    out.append(self._local.step(args[0][0]))
+            except Exception as e:
+                failed = e
+        errors = []
+        for w in range(len(self._links)):  # every answer read, even after a failure: else
+            status, value = self._get(w)  # it would be read as the next call's
+            (errors if status == "error" else out).append(value)
+        if failed is not None:
+            raise failed
+        if errors:
+            exc, tb = errors[0]
+            if isinstance(exc, InputError):  # bad input: the same one-line error here
+                raise InputError(str(exc))
+            raise RuntimeError(f"a vector worker failed:\n{tb}")
         return out
+
+    def _get(self, w: int) -> tuple[str, tuple]:
+        """Worker ``w``'s answer; a RuntimeError, for this and every later call, if it died."""
+        try:
+            answer = self._links[w].get()
+        except WorkerGone:
+            p = self._procs[w]
+            p.join(timeout=1.0)
+            self._broken = (
+                f"vector worker {w} (process {p.pid}) died (exit code {p.exitcode}); "
+                "its environments are lost: close this vector environment and make a new one"
+            )
+            raise RuntimeError(self._broken) from None
+        self._pending.discard(w)
+        return answer
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         """Every environment's reset; ``seed=s`` seeds environment ``i`` with ``s + i``."""
@@ -242,7 +341,7 @@ class WorkerVectorEnv(VectorEnv):
 
     def step(self, actions):
         actions = np.asarray(actions)
-        parts = self._ask("step", [actions[s] for s in self._slices])
+        parts = self._ask("step", [(actions[s],) for s in self._slices])
         obs = _concat(self.single_observation_space, [p[0] for p in parts])
         rew, term, trunc = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3))
         return obs, rew, term, trunc, _merge_infos([p[4] for p in parts], self._sizes)
@@ -250,19 +349,21 @@ class WorkerVectorEnv(VectorEnv):
     def close_extras(self, **kwargs) -> None:
         if self.closed:
             return
+        self.closed = True
         if self._local is not None:
             self._local.close()
-        for conn in self._conns:
-            try:
-                conn.send(("close", None))
-                conn.recv()
-            except (BrokenPipeError, EOFError, OSError):
-                pass
-        for p in self._procs:
+        for w, (link, p) in enumerate(zip(self._links, self._procs)):
+            if self._broken is None and p.is_alive():
+                try:
+                    if w in self._pending:
+                        self._get(w)
+                    link.put("close", ())
+                    self._get(w)
+                except (RuntimeError, BrokenPipeError, OSError):
+                    pass
             p.join(timeout=10)
             if p.is_alive():
                 p.terminate()
-        self.closed = True
 
 
 def make_vector(name: str, num_envs: int, workers: int = 1, seed: int | None = None,

@@ -1,5 +1,6 @@
 """WorkerVectorEnv (issue 20): the SyncVectorEnv's semantics over worker processes."""
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -101,3 +102,238 @@ def test_batched_infos_are_gymnasiums_add_info():
             else list(got[k]) == list(want[k])
         )
     assert _batched_infos([{"nested": {"x": 1}}], 1) is None
+
+
+def test_the_one_call_merge_is_add_info_too():
+    """Every environment with every key (the merge's one-call path): scalars of one type, a
+    column whose types differ (a float then an int and None: filled value by value), arrays,
+    numpy scalars and objects, against ``VectorEnv._add_info``; a dict or a ``final_obs`` is
+    left to ``_add_info``."""
+    from types import SimpleNamespace
+
+    from gymnasium.vector import VectorEnv
+
+    from mjlos.tasks.vector import _batched_infos
+
+    infos = [
+        {"f": 0.5, "mixed": 1.5, "i": 2, "b": True, "arr": np.arange(3.0), "f32": np.float32(1),
+         "nb": np.bool_(True), "obj": "x", "none": None},
+        {"f": 1.5, "mixed": 2, "i": 3, "b": False, "arr": np.ones(3), "f32": np.float32(2),
+         "nb": np.bool_(False), "obj": "y", "none": None},
+        {"f": 2.5, "mixed": None, "i": -1, "b": True, "arr": np.zeros(3), "f32": np.float32(3),
+         "nb": np.bool_(True), "obj": 7, "none": None},
+    ]  # fmt: skip
+    want, env = {}, SimpleNamespace(num_envs=len(infos))
+    for i, info in enumerate(infos):
+        want = VectorEnv._add_info(env, want, info, i)
+    got = _batched_infos(infos, len(infos))
+    assert list(got) == list(want)
+    for k in want:
+        assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
+        if got[k].dtype == object:
+            assert list(got[k]) == list(want[k]), k
+        else:
+            assert np.array_equal(got[k], want[k], equal_nan=got[k].dtype.kind == "f"), k
+    assert np.isnan(got["mixed"][2])  # None in a float column, as _add_info's assignment
+    assert _batched_infos([{"d": {"x": 1}}, {"d": {"x": 2}}], 2) is None
+    assert _batched_infos([{"final_obs": 1}, {"final_obs": 2}], 2) is None
+
+
+def test_the_shared_block_carries_every_array_and_the_rest():
+    """A value through a shared block, as one process writes it and the other reads it: equal
+    arrays (dtype, shape, key order), enums as enums, other objects pickled beside them; the
+    layout sent only when it changes; a value the block cannot hold sent whole."""
+    import multiprocessing as mp
+
+    from dm_env import StepType
+
+    from mjlos.tasks.worker_link import SharedBlock
+
+    raw = mp.get_context().RawArray("B", 4096)
+    writer, reader = SharedBlock(raw), SharedBlock(raw)
+
+    def through(value):
+        msg = writer.message(value)
+        return msg, (reader.read(*msg[1:]) if msg[0] == "block" else msg[1])
+
+    def same(a, b):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            if isinstance(x, dict):
+                assert list(x) == list(y)
+                same(list(x.values()), list(y.values()))
+            elif isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and x.shape == y.shape
+                assert np.array_equal(x, y) if x.dtype != object else list(x) == list(y)
+                if x.dtype == object:
+                    assert all(type(u) is type(v) for u, v in zip(x, y))
+            else:
+                assert x == y
+
+    obs = {"pos": np.arange(6.0).reshape(2, 3), "img": np.arange(8, dtype=np.uint8)}
+    kinds = np.array([StepType.FIRST, StepType.MID], dtype=object)
+    names = np.array(["first", None], dtype=object)
+    step = (obs, np.array([1.0, -2.0]), np.array([True, False]),
+            {"k": kinds, "n": names, "c": np.ones(2)})  # fmt: skip
+    msg, got = through(step)
+    assert msg[1] is not None and len(msg[2]) == 1  # a new layout; only the strings pickled
+    same(got, step)
+    assert got[3]["k"][0] is StepType.FIRST
+    step2 = ({k: v + 1 for k, v in obs.items()}, *step[1:3], {**step[3], "k": kinds[::-1]})
+    msg, got = through(step2)
+    assert msg[1] is None  # the same layout: only the strings go through the pipe
+    same(got, step2)
+    big = (np.zeros(1000), {})  # 8 000 bytes: more than the block
+    msg, got = through(big)
+    assert msg[0] == "whole"
+    same(got, big)
+    msg, got = through(step2)  # back in the block, its layout sent again
+    assert msg[0] == "block" and msg[1] is not None
+    same(got, step2)
+
+
+def test_a_failed_local_step_still_reads_the_workers_answer():
+    """The main process's own share fails (a NaN action) while the worker's succeeds: its
+    answer, whose layout is new (a step's infos after the reset's), is still read, so the next
+    step's answer is the worker's and typed as a step's."""
+    env = make_vector("level0_kinematic", 2, workers=2, normalize_actions=True)
+    ref = make_vector("level0_kinematic", 2, workers=1, normalize_actions=True)
+    try:
+        env.reset(seed=4)
+        ref.reset(seed=4)
+        bad = np.zeros((2, 5))
+        bad[0, 1] = np.nan
+        with pytest.raises(InputError, match=r"action\[1\]"):
+            env.step(bad)
+        got = env.step(np.zeros((2, 5)))[4]
+        want = ref.step(np.zeros((2, 5)))[4]
+        assert list(got) == list(want)
+        assert {k: v.dtype for k, v in got.items()} == {k: v.dtype for k, v in want.items()}
+        assert list(got["world_seed"]) == [4, 5]
+    finally:
+        env.close()
+        ref.close()
+
+
+def test_a_dead_worker_is_a_clear_error_and_an_orphan_exits():
+    """A worker killed mid-run: the next step names it (process, exit code) within a second,
+    as does every later call, and close() returns. A main process that dies leaves no worker
+    behind: each notices within a second that its parent is gone."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = make_vector("level0_kinematic", 2, workers=2, normalize_actions=True)
+    try:
+        env.reset(seed=0)
+        pid = env._procs[0].pid
+        os.kill(pid, signal.SIGKILL)
+        t0 = time.perf_counter()
+        with pytest.raises(RuntimeError, match=rf"process {pid}\) died \(exit code -9\)"):
+            env.step(np.zeros((2, 5)))
+        assert time.perf_counter() - t0 < 3.0
+        with pytest.raises(RuntimeError, match="died"):
+            env.step(np.zeros((2, 5)))
+    finally:
+        env.close()
+    script = (
+        "import os, sys\n"
+        "from mjlos.tasks.vector import make_vector\n"
+        "env = make_vector('level0_kinematic', 2, workers=2, normalize_actions=True)\n"
+        "env.reset(seed=0)\n"
+        "print(env._procs[0].pid, flush=True)\n"
+        "os._exit(0)\n"  # no clean-up: the daemon worker is not terminated
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120, check=True)  # fmt: skip
+    orphan = int(out.stdout.split()[-1])
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(orphan, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(orphan, signal.SIGKILL)
+        pytest.fail(f"the orphaned worker {orphan} was still running after 10 s")
+
+
+def test_an_interrupted_step_leaves_no_answer_behind():
+    """A KeyboardInterrupt in the main process's own share leaves the worker's answer unread;
+    the next step reads it first, so its answer is the worker's copies after both actions."""
+    kw = dict(normalize_actions=True, flatten=True)
+    env = make_vector("level0_kinematic", 4, workers=2, **kw)
+    ref = make_vector("level0_kinematic", 2, workers=1, seed=2, **kw)
+    try:
+        env.reset(seed=0)
+        ref.reset(seed=2)  # the worker's share: environments 2 and 3
+        rng = np.random.default_rng(1)
+        first, second = rng.uniform(-1, 1, (2, 4, 5))
+        real = env._local.step
+
+        def interrupted(actions):
+            raise KeyboardInterrupt
+
+        env._local.step = interrupted
+        with pytest.raises(KeyboardInterrupt):
+            env.step(first)
+        env._local.step = real
+        got = env.step(second)
+        ref.step(first[2:])
+        want = ref.step(second[2:])
+        assert np.array_equal(got[0][2:], want[0]) and np.array_equal(got[1][2:], want[1])
+        assert list(got[4]["world_seed"]) == [0, 1, 2, 3]
+    finally:
+        env.close()
+        ref.close()
+
+
+def test_spin_s_is_checked():
+    from functools import partial
+
+    from mjlos.tasks.gym import make
+
+    for bad in (-1e-3, 2.0, float("nan"), "1ms", True):
+        with pytest.raises(InputError, match="spin_s"):
+            WorkerVectorEnv([partial(make, "level0_kinematic")] * 2, spin_s=bad)
+
+
+class _ExtraInfo(gymnasium.Wrapper):
+    """An info key from the second step on: a function (it cannot be pickled), then text."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self._steps = 0
+
+    def step(self, action):
+        obs, reward, term, trunc, info = self.env.step(action)
+        self._steps += 1
+        if self._steps >= 2:
+            info = {**info, "extra": (lambda: None) if self._steps == 2 else "text"}
+        return obs, reward, term, trunc, info
+
+
+def _extra_info_env(seed: int):
+    from mjlos.tasks.gym import make
+
+    return _ExtraInfo(make("level0_kinematic", seed=seed, normalize_actions=True, flatten=True))
+
+
+def test_an_answer_that_cannot_be_pickled_is_an_error_and_the_next_one_arrives():
+    """A worker's info value that cannot be pickled is a clear error naming it; the next answer,
+    with the same keys but a value that can, arrives whole (its layout was never seen)."""
+    from functools import partial
+
+    env = WorkerVectorEnv([partial(_extra_info_env, i) for i in range(2)], workers=2)
+    try:
+        env.reset(seed=0)
+        env.step(np.zeros((2, 5)))
+        with pytest.raises(RuntimeError, match=r"(?s)a vector worker failed:.*pickle"):
+            env.step(np.zeros((2, 5)))
+        info = env.step(np.zeros((2, 5)))[4]
+        assert list(info["extra"]) == ["text", "text"] and list(info["world_seed"]) == [0, 1]
+    finally:
+        env.close()

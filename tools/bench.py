@@ -59,8 +59,9 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--steps", type=ascii_int, default=2000, help="states replayed (default 2000)")
     p.add_argument(
-        "--repeat", type=ascii_int, default=3, help="repetitions, fastest kept (default 3)"
-    )
+        "--repeat", type=ascii_int, default=None,
+        help="repetitions, fastest kept (default 3); with --env, rounds, the median kept (default 5)",
+    )  # fmt: skip
     p.add_argument("--interpreted", type=ascii_int, default=20, metavar="STATES",
                    help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
     p.add_argument("--no-scaling", action="store_true", help="skip the N / S / anchor sweeps")
@@ -86,7 +87,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    help="instead: environment steps/s, both fidelities: bare MuJoCo, the dm_env task, "
                    "Gymnasium single, two singles at once (the machine's ceiling), BatchedSyncVectorEnv "
                    "(make_vector, workers=1), AsyncVectorEnv and WorkerVectorEnv (2 processes) of 32 "
-                   "kinematic and 8 dynamic copies; about 1.5 minutes per --repeat (docs/learning.md)")  # fmt: skip
+                   "kinematic and 8 dynamic copies, the median of --repeat rounds; about 2 minutes "
+                   "(docs/learning.md)")  # fmt: skip
     p.add_argument("--check", action="store_true",
                    help="instead: the step-time ratios the README states (thread CPU time, "
                    "mjlos.experiments.bench.STATED_CPU_RATIOS) measured again; exit 1 when one "
@@ -96,6 +98,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    help="instead: what the viz costs (video frames/s, mjlos run --save, live "
                    "logging, replay; python -m mjlos.viz.bench)")  # fmt: skip
     args = p.parse_args(argv)
+    if args.repeat is None:
+        args.repeat = 5 if args.env else 3
     if args.sweep:
         return args  # mjlos bench --sweep: checked by _sweep_bench
     if not (
@@ -251,11 +255,14 @@ def _env_bench(args: argparse.Namespace) -> int:
               "ceiling": f"ceiling: {res[0]['workers']} singles at once", "sync": "BatchedSyncVectorEnv",
               "async": "AsyncVectorEnv", "workers": "WorkerVectorEnv"}  # fmt: skip
     for r in res:
-        print(f"env steps/s, {r['task']} (fastest of {args.repeat}; vector envs: {r['envs']} copies, "
+        print(f"env steps/s, {r['task']} (the median of {r['rounds']} rounds; x single: the median "
+              f"of each round's ratio, least-greatest; vector envs: {r['envs']} copies, "
               f"WorkerVectorEnv in {r['workers']} processes; {r['machine']})")  # fmt: skip
         for k, label in labels.items():
-            print(f"  {label:<26} {r['steps_per_s'][k]:>8.0f}  ({r['over_single'][k]:.2f}x single)")
-        w = r["steps_per_s"]
+            lo, hi = r["spread"][k]
+            print(f"  {label:<26} {r['steps_per_s'][k]:>8.0f}  ({r['over_single'][k]:.2f}x single, "
+                  f"{lo:.2f}-{hi:.2f})")  # fmt: skip
+        w = r["over_single"]
         print(f"  WorkerVectorEnv reaches {w['workers'] / w['ceiling']:.0%} of the ceiling")
     return 0
 

@@ -325,31 +325,73 @@ def sweep_throughput(seeds: int, fidelity: str = "rollout", repeat: int = 1) -> 
         return throughput(sweep, settings, tmp, repeat)
 
 
-def _gym_steps_per_s(name: str, steps: int, kw: dict, seed: int = 0) -> float:
-    """Steps/s of one Gymnasium environment of task ``name`` under random actions."""
-    from mjlos.tasks import gym as mjlos_gym
+class _GymRunner:
+    """One Gymnasium environment of task ``name`` under random actions, stepped in blocks."""
 
-    rng = np.random.default_rng(seed)
-    env = mjlos_gym.make(name, seed=seed, **kw)
-    a = rng.uniform(-1, 1, (steps, 5))
-    env.reset(seed=seed)
-    t0 = time.perf_counter()
-    for i in range(steps):
-        _, _, term, trunc, _ = env.step(a[i])
-        if term or trunc:
-            env.reset()
-    return steps / (time.perf_counter() - t0)
+    def __init__(self, name: str, kw: dict, seed: int = 0) -> None:
+        from mjlos.tasks import gym as mjlos_gym
+
+        self._rng = np.random.default_rng(seed)
+        self._env = mjlos_gym.make(name, seed=seed, **kw)
+        self._env.reset(seed=seed)
+
+    def __call__(self, steps: int) -> float:
+        """Steps/s over ``steps`` steps, episodes reset as they end."""
+        env, a = self._env, self._rng.uniform(-1, 1, (steps, 5))
+        t0 = time.perf_counter()
+        for i in range(steps):
+            _, _, term, trunc, _ = env.step(a[i])
+            if term or trunc:
+                env.reset()
+        return steps / (time.perf_counter() - t0)
+
+    def close(self) -> None:
+        self._env.close()
 
 
-def _ceiling_job(args) -> float:
-    return _gym_steps_per_s(*args)
+def _ceiling_process(conn, name: str, kw: dict, seed: int) -> None:
+    runner = _GymRunner(name, kw, seed)
+    try:
+        while (steps := conn.recv()) is not None:
+            t0 = time.perf_counter()  # CLOCK_MONOTONIC: one clock for every process
+            runner(steps)
+            conn.send((t0, time.perf_counter()))
+    finally:
+        runner.close()
 
 
-def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int = 3,
+class _Ceiling:
+    """``n`` single environments, each in a process of its own, stepped at once: their steps
+    over the wall time from the first start to the last end."""
+
+    def __init__(self, n: int, name: str, kw: dict) -> None:
+        import multiprocessing as mp
+
+        self._conns, self._procs = [], []
+        for i in range(n):
+            parent, child = mp.Pipe()
+            p = mp.Process(target=_ceiling_process, args=(child, name, kw, i), daemon=True)
+            p.start()
+            self._conns.append(parent)
+            self._procs.append(p)
+        self(50)  # each builds its environment and takes its first steps
+
+    def __call__(self, steps: int) -> float:
+        for c in self._conns:
+            c.send(steps)
+        spans = [c.recv() for c in self._conns]
+        return len(spans) * steps / (max(e for _, e in spans) - min(s for s, _ in spans))
+
+    def close(self) -> None:
+        for c, p in zip(self._conns, self._procs):
+            c.send(None)
+            p.join(timeout=10)
+
+
+def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int = 5,
                    workers: int = 2, envs_per_worker: int = 16,
                    task: str = "recon_dense_{fidelity}") -> dict:  # fmt: skip
-    """Environment steps per second on one task, side by side (the fastest of ``repeat``
-    rounds, the configurations alternating within each round): the bare MuJoCo scene (commands
+    """Environment steps per second on one task, side by side: the bare MuJoCo scene (commands
     held for Δt, one ``mj_ray``: the floor), the dm_env task, the Gymnasium environment, and
     vector environments of ``workers × envs_per_worker`` copies:
     :class:`~mjlos.tasks.vector.BatchedSyncVectorEnv` (``make_vector(..., workers=1)``: Gymnasium's
@@ -357,7 +399,11 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
     :class:`~mjlos.tasks.vector.WorkerVectorEnv` (``workers`` processes); and the machine's
     ceiling for them, ``workers`` single environments in as many processes at once, with no
     communication (their summed steps/s). Random normalised actions, episodes reset as they
-    end; about ``steps`` steps per configuration."""
+    end; each configuration is built once, then timed for about ``steps`` steps in each of
+    ``repeat`` rounds, the order reversed every other round. ``steps_per_s`` is each
+    configuration's median over the rounds, ``over_single`` the median of its ratios to the
+    single environment's steps/s in the same round (a ratio of neighbours in time: this
+    machine's speed drifts by up to 2x over a minute), ``spread`` their least and greatest."""
     import gymnasium
 
     from mjlos import tasks
@@ -368,45 +414,52 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
     kw = dict(normalize_actions=True, flatten=True)
     rng = np.random.default_rng(0)
     n_vec = workers * envs_per_worker
+    opened: list = []
 
-    def raw() -> float:
+    def raw():
         env = tasks.load(name, seed=0)
-        ph, n_sub = (
-            env.physics,
-            max(1, round(env.control_timestep() / env.physics.model.opt.timestep)),
-        )
-        a = rng.uniform(-1, 1, (steps, 5)) * 2.0
+        ph = env.physics
+        n_sub = max(1, round(env.control_timestep() / ph.model.opt.timestep))
         ph.reset_to_start()
-        t0 = time.perf_counter()
-        for i in range(steps):
-            if i % 400 == 0:
-                ph.reset_to_start()
-            ph.set_command(a[i, :3], a[i, 3:])
-            ph.step(n_sub)
-            ph.los_ray()
-        return steps / (time.perf_counter() - t0)
 
-    def dm() -> float:
+        def run(k: int) -> float:
+            a = rng.uniform(-1, 1, (k, 5)) * 2.0
+            t0 = time.perf_counter()
+            for i in range(k):
+                if i % 400 == 0:
+                    ph.reset_to_start()
+                ph.set_command(a[i, :3], a[i, 3:])
+                ph.step(n_sub)
+                ph.los_ray()
+            return k / (time.perf_counter() - t0)
+
+        return run
+
+    def dm():
         env = tasks.load(name, seed=0, normalize_actions=True)
-        a = rng.uniform(-1, 1, (steps, 5))
         env.reset()
-        t0 = time.perf_counter()
-        for i in range(steps):
-            env.step(a[i])  # a step after the last one is the next episode's reset
-        return steps / (time.perf_counter() - t0)
 
-    def gym() -> float:
-        return _gym_steps_per_s(name, steps, kw)
+        def run(k: int) -> float:
+            a = rng.uniform(-1, 1, (k, 5))
+            t0 = time.perf_counter()
+            for i in range(k):
+                env.step(a[i])  # a step after the last one is the next episode's reset
+            return k / (time.perf_counter() - t0)
 
-    def ceiling() -> float:
-        import concurrent.futures
+        return run
 
-        with concurrent.futures.ProcessPoolExecutor(workers) as pool:
-            list(pool.map(_ceiling_job, [(name, 50, kw, i) for i in range(workers)]))  # warm
-            return sum(pool.map(_ceiling_job, [(name, steps, kw, i) for i in range(workers)]))
+    def gym():
+        runner = _GymRunner(name, kw)
+        opened.append(runner)
+        return runner
+
+    def ceiling():
+        runner = _Ceiling(workers, name, kw)
+        opened.append(runner)
+        return runner
 
     def vector(kind: str):
-        def run() -> float:
+        def build():
             if kind == "async":
                 from functools import partial
 
@@ -414,34 +467,44 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
                 env = gymnasium.vector.AsyncVectorEnv(fns)
             else:
                 env = make_vector(name, n_vec, workers if kind == "workers" else 1, seed=0, **kw)
-            try:
-                env.reset(seed=0)
-                for _ in range(20):  # the workers' first steps (page faults, caches)
-                    env.step(rng.uniform(-1, 1, (n_vec, 5)))
-                k = max(1, steps // n_vec)
-                a = rng.uniform(-1, 1, (k, n_vec, 5))
+            opened.append(env)
+            env.reset(seed=0)
+            for _ in range(20):  # the workers' first steps (page faults, caches)
+                env.step(rng.uniform(-1, 1, (n_vec, 5)))
+
+            def run(k: int) -> float:
+                rounds = max(1, k // n_vec)
+                a = rng.uniform(-1, 1, (rounds, n_vec, 5))
                 t0 = time.perf_counter()
-                for i in range(k):
+                for i in range(rounds):
                     env.step(a[i])
-                return k * n_vec / (time.perf_counter() - t0)
-            finally:
-                env.close()
+                return rounds * n_vec / (time.perf_counter() - t0)
 
-        return run
+            return run
 
-    configs = {"mujoco": raw, "dm_env": dm, "gymnasium": gym, "ceiling": ceiling,
-               "sync": vector("sync"), "async": vector("async"), "workers": vector("workers")}  # fmt: skip
-    best = {k: 0.0 for k in configs}
-    for _ in range(repeat):
-        for k, fn in configs.items():
-            best[k] = max(best[k], fn())
-    single = best["gymnasium"]
+        return build
+
+    builders = {"mujoco": raw, "dm_env": dm, "gymnasium": gym, "ceiling": ceiling,
+                "sync": vector("sync"), "async": vector("async"),
+                "workers": vector("workers")}  # fmt: skip
+    rates: dict[str, list[float]] = {k: [] for k in builders}
+    try:
+        runners = {k: build() for k, build in builders.items()}
+        for r in range(repeat):
+            for k in list(runners)[:: 1 if r % 2 == 0 else -1]:
+                rates[k].append(runners[k](steps))
+    finally:
+        for thing in opened:
+            thing.close()
+    ratios = {k: np.array(v) / np.array(rates["gymnasium"]) for k, v in rates.items()}
     return {
         "task": name,
         "fidelity": fidelity,
         "machine": machine(),
         "envs": n_vec,
         "workers": workers,
-        "steps_per_s": best,
-        "over_single": {k: v / single for k, v in best.items()},
+        "rounds": repeat,
+        "steps_per_s": {k: float(np.median(v)) for k, v in rates.items()},
+        "over_single": {k: float(np.median(v)) for k, v in ratios.items()},
+        "spread": {k: (float(v.min()), float(v.max())) for k, v in ratios.items()},
     }

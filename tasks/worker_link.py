@@ -1,0 +1,221 @@
+"""The link between :class:`~mjlos.tasks.vector.WorkerVectorEnv` and one of its worker processes.
+
+A step's command and answer each travel as arrays in a block of shared memory that both processes
+map, announced by a semaphore. Only what a block cannot hold goes through the pipe, pickled: a
+layout that changed, object arrays other than enums, any other value, and more bytes than the
+block has. Measured on 2 shared cores (AMD EPYC, a Linux VM): a pipe's ``send`` of a small
+message cost the sender 22–31 µs and its ``recv`` 8–12 µs; pickling the answer of 16 kinematic
+copies cost the worker 73 µs and unpickling it the main process 51 µs. A semaphore's release
+cost 4 µs where it wakes a sleeping process, 0.1–0.3 µs where the other side spins.
+
+Each side waits by spinning up to ``spin_s``, then sleeps on the semaphore (checking every half
+second that the other side lives). The default is not to spin: measured in interleaved blocks
+on that machine, spinning 0.2 ms changed steps/s by −2 to +3 % and 1 ms lost 5–20 %.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import time
+from enum import IntEnum
+
+import gymnasium
+import numpy as np
+
+IN_BLOCK, IN_PIPE = 0, 1  # where a message's payload is: the value of its slot in ``ctl``
+ALIGN = 64  # bytes: each array of a block starts on a cache line
+
+
+class WorkerGone(Exception):
+    """The other side of a link has died."""
+
+
+class SharedBlock:
+    """A tuple of values in a block of shared memory: each array (and each array in a dict, one
+    level down) at a place of its own, laid out anew only when the keys, dtypes or shapes change;
+    an object array of one ``IntEnum`` type is stored as its integer values."""
+
+    def __init__(self, raw) -> None:
+        self._bytes = np.frombuffer(raw, dtype=np.uint8)
+        self._layout = None
+        self._views: list[np.ndarray] = []
+
+    def message(self, value: tuple) -> tuple:
+        """Write ``value``'s arrays into the block: ``("block", layout or None if unchanged, the
+        values it does not hold)``, or ``("whole", value)`` where they do not fit."""
+        layout, leaves = _layout(value)
+        new = None
+        if layout != self._layout:
+            views = self._place(layout)
+            if views is None:
+                self._layout = None
+                return "whole", value
+            self._layout, self._views, new = layout, views, layout
+        rest = []
+        views = iter(self._views)
+        for leaf, spec in zip(leaves, _specs(layout)):
+            if spec is None:
+                rest.append(leaf)
+            else:
+                next(views)[...] = leaf
+        return "block", new, rest
+
+    def forget(self) -> None:
+        """Send the next message's layout whatever it is (the reader missed the last one)."""
+        self._layout = None
+
+    def read(self, layout, rest: list) -> tuple:
+        """The value of a ``("block", layout, rest)`` message, its arrays views of the block
+        (valid until the other side writes again)."""
+        if layout is not None:
+            self._layout, self._views = layout, self._place(layout)
+        views, rest = iter(self._views), iter(rest)
+        leaves = []
+        for spec in _specs(self._layout):
+            if spec is None:
+                leaves.append(next(rest))
+            elif isinstance(spec[0], type):  # an IntEnum's values
+                leaves.append(_enums(spec[0], next(views)))
+            else:
+                leaves.append(next(views))
+        return _unflatten(self._layout, leaves)
+
+    def _place(self, layout) -> list[np.ndarray] | None:
+        """Views of the block for ``layout``'s arrays, one after another; None if too big."""
+        views, at = [], 0
+        for spec in _specs(layout):
+            if spec is None:
+                continue
+            dtype = np.dtype(np.int64) if isinstance(spec[0], type) else np.dtype(spec[0])
+            size = dtype.itemsize * int(np.prod(spec[1], dtype=np.int64))
+            if at + size > self._bytes.size:
+                return None
+            views.append(self._bytes[at : at + size].view(dtype).reshape(spec[1]))
+            at += -(-size // ALIGN) * ALIGN
+        return views
+
+
+def _spec(value) -> tuple | None:
+    """A value's place in a block, ``(dtype or IntEnum type, shape)``, or None: pickled."""
+    if type(value) is not np.ndarray:
+        return None
+    if not value.dtype.hasobject:
+        return value.dtype.str, value.shape
+    kinds = set(map(type, value.flat))
+    if len(kinds) == 1:
+        kind = kinds.pop()
+        if issubclass(kind, IntEnum):
+            return kind, value.shape
+    return None
+
+
+def _enums(kind: type, codes: np.ndarray) -> np.ndarray:
+    """The object array of ``kind``'s members with values ``codes``."""
+    members = kind._value2member_map_
+    out = np.empty(codes.shape, dtype=object)
+    out.reshape(-1)[:] = [members[c] for c in codes.reshape(-1).tolist()]
+    return out
+
+
+def _layout(value: tuple) -> tuple[tuple, list]:
+    """``value``'s structure (per part: a dict's keys and specs, else ``("array", spec)``) and
+    its leaves in order."""
+    layout, leaves = [], []
+    for part in value:
+        if isinstance(part, dict):
+            layout.append(("dict", tuple((k, _spec(v)) for k, v in part.items())))
+            leaves.extend(part.values())
+        else:
+            layout.append(("array", _spec(part)))
+            leaves.append(part)
+    return tuple(layout), leaves
+
+
+def _specs(layout: tuple):
+    for kind, part in layout:
+        if kind == "array":
+            yield part
+        else:
+            yield from (spec for _, spec in part)
+
+
+def _unflatten(layout: tuple, leaves: list) -> tuple:
+    out, it = [], iter(leaves)
+    for kind, part in layout:
+        out.append(next(it) if kind == "array" else {k: next(it) for k, _ in part})
+    return tuple(out)
+
+
+def block_bytes(space: gymnasium.Space, n: int, extra: int) -> int:
+    """A block for ``n`` values of ``space`` (twice their Box arrays' bytes), 1 KiB more per
+    value and ``extra`` bytes."""
+
+    def size(s) -> int:
+        if isinstance(s, gymnasium.spaces.Dict):
+            return sum(size(v) for v in s.values())
+        if isinstance(s, gymnasium.spaces.Box):
+            return int(np.prod(s.shape)) * s.dtype.itemsize + ALIGN
+        return 0
+
+    return int(n * (2 * size(space) + 1024) + extra)
+
+
+class Link:
+    """One side of a link: it puts messages into ``out`` (a block, a semaphore, a slot of
+    ``ctl``) and gets them from ``into``; the pipe ``conn`` carries what a block cannot hold. A
+    message is a header (a short string) and a tuple; one with the usual header (``usual``: this
+    side's, the other's) whose arrays the block holds, in the layout it already has, is only the
+    semaphore."""
+
+    def __init__(self, conn, ctl, out: tuple, into: tuple, usual: tuple[str, str],
+                 spin_s: float, alive) -> None:  # fmt: skip
+        self._conn, self._ctl, self._usual, self._spin_s, self._alive = (
+            conn, ctl, usual, spin_s, alive
+        )  # fmt: skip
+        (raw_out, self._sem_out, self._slot_out), (raw_in, self._sem_in, self._slot_in) = out, into
+        self._out, self._in = SharedBlock(raw_out), SharedBlock(raw_in)
+
+    def put(self, header: str, value: tuple) -> None:
+        msg = self._out.message(value) if header == self._usual[0] else ("whole", value)
+        if msg[0] == "block" and msg[1] is None and not msg[2]:
+            self._ctl[self._slot_out] = IN_BLOCK
+            self._sem_out.release()
+            return
+        try:  # before anything is announced: a value that cannot be pickled raises here
+            payload = pickle.dumps((header, msg), protocol=pickle.HIGHEST_PROTOCOL)
+        except BaseException:
+            self._out.forget()  # the other side never saw this layout
+            raise
+        self._ctl[self._slot_out] = IN_PIPE
+        self._sem_out.release()  # before the send: a message over the pipe's buffer is read
+        self._conn.send_bytes(payload)  # while it is written
+
+    def get(self) -> tuple[str, tuple]:
+        """The next message's header and value (its arrays views of the block, until the next
+        ``put``); :class:`WorkerGone` if the other side died first."""
+        self._take()
+        if self._ctl[self._slot_in] == IN_BLOCK:
+            return self._usual[1], self._in.read(None, [])
+        try:
+            header, msg = pickle.loads(self._conn.recv_bytes())
+        except (EOFError, OSError) as e:
+            raise WorkerGone from e
+        return header, self._in.read(*msg[1:]) if msg[0] == "block" else msg[1]
+
+    def _take(self) -> None:
+        sem = self._sem_in
+        if sem.acquire(False):
+            return
+        end = time.perf_counter() + self._spin_s
+        while time.perf_counter() < end:
+            if sem.acquire(False):
+                return
+        while not sem.acquire(timeout=0.5):
+            if not self._alive():
+                raise WorkerGone
+
+
+def parent_alive(parent: int):
+    """A worker's ``alive``: its parent is still the process that started it."""
+    return lambda: os.getppid() == parent
