@@ -60,7 +60,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--steps", type=ascii_int, default=2000, help="states replayed (default 2000)")
     p.add_argument(
         "--repeat", type=ascii_int, default=None,
-        help="repetitions, fastest kept (default 3); with --env, rounds, the median kept (default 5)",
+        help="repetitions, fastest kept (default 3); with --env, rounds, the median kept (default 9)",
     )  # fmt: skip
     p.add_argument("--interpreted", type=ascii_int, default=20, metavar="STATES",
                    help="states run with NUMBA_DISABLE_JIT=1 (default 20; 0: skip)")  # fmt: skip
@@ -99,7 +99,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    "logging, replay; python -m mjlos.viz.bench)")  # fmt: skip
     args = p.parse_args(argv)
     if args.repeat is None:
-        args.repeat = 5 if args.env else 3
+        args.repeat = 9 if args.env else 3
     if args.sweep:
         return args  # mjlos bench --sweep: checked by _sweep_bench
     if not (

@@ -388,7 +388,7 @@ class _Ceiling:
             p.join(timeout=10)
 
 
-def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int = 5,
+def env_throughput(fidelity: str = "kinematic", steps: int = 2000, repeat: int = 9,
                    workers: int = 2, envs_per_worker: int = 16,
                    task: str = "recon_dense_{fidelity}") -> dict:  # fmt: skip
     """Environment steps per second on one task, side by side: the bare MuJoCo scene (commands
@@ -398,12 +398,13 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
     ``SyncVectorEnv``, batching faster), Gymnasium's ``AsyncVectorEnv`` (one process per copy) and
     :class:`~mjlos.tasks.vector.WorkerVectorEnv` (``workers`` processes); and the machine's
     ceiling for them, ``workers`` single environments in as many processes at once, with no
-    communication (their summed steps/s). Random normalised actions, episodes reset as they
-    end; each configuration is built once, then timed for about ``steps`` steps in each of
-    ``repeat`` rounds, the order reversed every other round. ``steps_per_s`` is each
-    configuration's median over the rounds, ``over_single`` the median of its ratios to the
+    communication (their steps over the wall time from the first start to the last end).
+    Random normalised actions, episodes reset as they end; each configuration is built once,
+    then timed for about ``steps`` steps in each of ``repeat`` rounds, the order reversed every
+    other round, the single environment always next to ``WorkerVectorEnv``. ``steps_per_s`` is
+    each configuration's median over the rounds, ``over_single`` the median of its ratios to the
     single environment's steps/s in the same round (a ratio of neighbours in time: this
-    machine's speed drifts by up to 2x over a minute), ``spread`` their least and greatest."""
+    machine's speed drifts by up to 2x within a minute), ``spread`` their least and greatest."""
     import gymnasium
 
     from mjlos import tasks
@@ -484,9 +485,9 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 4000, repeat: int =
 
         return build
 
-    builders = {"mujoco": raw, "dm_env": dm, "gymnasium": gym, "ceiling": ceiling,
-                "sync": vector("sync"), "async": vector("async"),
-                "workers": vector("workers")}  # fmt: skip
+    # the single environment beside WorkerVectorEnv: every round times them one after the other
+    builders = {"mujoco": raw, "dm_env": dm, "ceiling": ceiling, "sync": vector("sync"),
+                "async": vector("async"), "gymnasium": gym, "workers": vector("workers")}  # fmt: skip
     rates: dict[str, list[float]] = {k: [] for k in builders}
     try:
         runners = {k: build() for k, build in builders.items()}
