@@ -5,15 +5,15 @@ pipe, and the main process's stacking of every ``info`` key, per environment per
 step costs about half a millisecond, so on two cores that overhead ate the gain (measured: ×2 async
 gave 0.27× a single environment's steps/s). :class:`WorkerVectorEnv` runs ``workers`` processes,
 each stepping its share of the environments as a :class:`BatchedSyncVectorEnv` (Gymnasium's
-``SyncVectorEnv``, batching faster) and answering once per step for
-all of them, so the round trip is paid per worker, not per environment; the actions and the
-answers travel in shared memory, not through the pipe (:mod:`mjlos.tasks.worker_link`). With
-``local=True`` (the default) the main process is one of the workers: it sends the step to the
-others, steps its own share meanwhile, then gathers theirs, so ``workers=2`` on two cores is one
-extra process, not two. A worker that dies is a clear error at the next call; one whose main
-process dies exits within a second. Its semantics are the ``SyncVectorEnv``'s over all the environments
-(the same batched spaces, the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with
-``s + i``), which a test checks step for step. ``mjlos bench --env`` measures both.
+``SyncVectorEnv``, batching faster) and answering once per step for all of them, so the round
+trip is paid per worker, not per environment; the actions and the answers travel in shared
+memory, not through the pipe (:mod:`mjlos.tasks.worker_link`). With ``local=True`` (the default)
+the main process is one of the workers: it sends the step to the others, steps its own share
+meanwhile, then gathers theirs, so ``workers=2`` on two cores is one extra process, not two. A
+worker that dies is a clear error at the next call; one whose main process dies exits within a
+second. Its semantics are the ``SyncVectorEnv``'s over all the environments (the same batched
+spaces, the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with ``s + i``),
+which a test checks step for step. ``mjlos bench --env`` measures both.
 """
 
 from __future__ import annotations

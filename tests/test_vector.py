@@ -337,3 +337,49 @@ def test_an_answer_that_cannot_be_pickled_is_an_error_and_the_next_one_arrives()
         assert list(info["extra"]) == ["text", "text"] and list(info["world_seed"]) == [0, 1]
     finally:
         env.close()
+
+
+class _DictInfo(gymnasium.Wrapper):
+    """A dict-valued info key (``_add_info`` nests it), in every other step only."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self._steps = 0
+
+    def step(self, action):
+        obs, reward, term, trunc, info = self.env.step(action)
+        self._steps += 1
+        if self._steps % 2 == 0:
+            info = {**info, "nested": {"steps": self._steps, "even": True}}
+        return obs, reward, term, trunc, info
+
+
+def _dict_info_env(seed: int, every: int):
+    from mjlos.tasks.gym import make
+
+    env = make("level0_kinematic", seed=seed, normalize_actions=True, flatten=True)
+    wrapped = _DictInfo(env)
+    wrapped._steps = seed % every  # the copies out of step: some have the key, some not
+    return wrapped
+
+
+def test_dict_infos_merge_like_the_sync_one():
+    """A dict info value, present in some copies and not others: nested arrays and masks over
+    all the copies, as Gymnasium's ``SyncVectorEnv`` makes them."""
+    from functools import partial
+
+    from gymnasium.vector import SyncVectorEnv
+
+    fns = [partial(_dict_info_env, i, 2) for i in range(3)]
+    a, b = SyncVectorEnv(fns), WorkerVectorEnv(fns, workers=2)
+    try:
+        a.reset(seed=0)
+        b.reset(seed=0)
+        for _ in range(3):
+            act = np.zeros((3, 5))
+            ia, ib = a.step(act)[4], b.step(act)[4]
+            assert "nested" in ia and _same(ia, ib)
+            assert list(ia["nested"]) == list(ib["nested"])
+    finally:
+        a.close()
+        b.close()
