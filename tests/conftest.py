@@ -14,12 +14,12 @@ LONG_FILES = (
     "test_chain.py",  # 39
     "test_baselines.py",  # 38
     "test_episode.py",  # 28
+    "test_vector.py",  # 25 (2026-12-24: the shared-memory link's tests)
     "test_scenarios.py",  # 25
     "test_tasks.py",  # 20
     "test_city.py",  # 19
     "test_viewer.py",  # 14
     "test_hardening.py",  # 14
-    "test_vector.py",  # 13
     "test_viz_video.py",  # 11
 )
 

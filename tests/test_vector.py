@@ -14,11 +14,15 @@ def _same(a, b) -> bool:
     return np.array_equal(a, b)
 
 
-@pytest.mark.parametrize(("flatten", "local"), [(True, True), (False, True), (True, False)])
-def test_worker_vector_env_steps_like_the_sync_one(flatten, local):
+@pytest.mark.parametrize(
+    ("flatten", "local", "context"),
+    [(True, True, None), (False, True, None), (True, False, None), (True, True, "forkserver")],
+)
+def test_worker_vector_env_steps_like_the_sync_one(flatten, local, context):
     """Five copies in two shares (3 + 2: this process and a worker, or two workers) against
     SyncVectorEnv, through two episode ends: observations, rewards, ends and every info key,
-    step for step."""
+    step for step; with workers forked (Linux's default before Python 3.14) or started by a
+    fork server (its default since), whose shared memory and semaphores are passed to them."""
     from functools import partial
 
     from gymnasium.vector import SyncVectorEnv
@@ -28,7 +32,7 @@ def test_worker_vector_env_steps_like_the_sync_one(flatten, local):
     kw = dict(normalize_actions=True, flatten=flatten, max_steps=40)
     fns = [partial(make, "level0_kinematic", seed=i, **kw) for i in range(5)]
     a = SyncVectorEnv(fns)  # Gymnasium's own, the reference
-    b = WorkerVectorEnv(fns, workers=2, local=local)
+    b = WorkerVectorEnv(fns, workers=2, local=local, context=context)
     c = make_vector("level0_kinematic", 5, workers=1, seed=0, **kw)  # BatchedSyncVectorEnv
     assert isinstance(b, WorkerVectorEnv) and sorted(b._sizes) == [2, 3]
     assert isinstance(c, BatchedSyncVectorEnv)
