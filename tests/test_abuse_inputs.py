@@ -156,7 +156,8 @@ for path in sys.argv[2:]:
     r = plan_route(w.obstacles.table(), w.start_v, w.goal_v, 1.0, 0.85, c.route_resolution,
                    c.route_margin, c.route_weight, c.route_shade)  # the rover's route
     out[path] = [len(r), bool(abs(r[-1, 0] - w.goal_v[0]) < 1e-9)]
-out["peak_kib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+# this program's own peak (VmHWM): ru_maxrss also keeps the peak of the process that forked it
+out["peak_kib"] = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM"))
 print(json.dumps(out))
 """
 

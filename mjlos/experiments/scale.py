@@ -5,13 +5,14 @@ to corner) from 100 m to 1 600 m: per size, the time :func:`~mjlos.core.world.sa
 and ``Controller.step``'s median on the states of the proposed controller's own rollout, through
 every cylinder (the brute force) and through the footprint grid (``local_range``, spec §7.11),
 the two alternating. Every ratio is to the 45-cylinder world's step of the same kind, in the
-same run. Peak memory is the process's (``ru_maxrss``).
+same run. Peak memory is the process's own (:func:`peak_rss_mb`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import resource
+import sys
 import time
 
 import numpy as np
@@ -56,6 +57,17 @@ def _median_step_us(ctl: Controller, x_u, x_v) -> float:
     return float(np.median(t)) * 1e-3
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory [MB]: Linux's ``VmHWM``, its own; ``ru_maxrss``
+    (elsewhere) also keeps the peak of the process that forked it, and is in bytes on macOS."""
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024.0
+    except (OSError, StopIteration):
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return peak / 2**20 if sys.platform == "darwin" else peak / 1024.0
+
+
 def scale_table(
     sizes=SIZES, steps: int = 300, repeat: int = 3, brute_up_to: int = 3000
 ) -> list[dict]:
@@ -82,7 +94,7 @@ def scale_table(
         rows.append({
             "n": n, "side_m": side, "sample_ms": _sample_ms(cfg, repeat), **best,
             "cylinders_visited": int(policies["local_step_us"]._local.shape[1]),
-            "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "peak_mb": peak_rss_mb(),
         })  # fmt: skip
     base = rows[0].get("step_us")  # the 45-cylinder world's brute-force step: today's default
     for r in rows:
