@@ -77,56 +77,15 @@ def test_bad_arguments_and_worker_errors_are_clear():
         env.close()
 
 
-def test_batched_infos_are_gymnasiums_add_info():
-    """The key-by-key merge equals ``VectorEnv._add_info`` applied environment by environment:
-    values of every type (the array typed by the first value), keys some environments lack, the
-    masks and the key order; a dict value is left to ``_add_info`` (None)."""
+def _add_info_and_ours(infos: list[dict]) -> dict:
+    """``_batched_infos(infos)``, asserted equal to ``VectorEnv._add_info`` applied environment
+    by environment: the keys and their order, each array's dtype, shape and values."""
     from types import SimpleNamespace
 
     from gymnasium.vector import VectorEnv
 
     from mjlos.tasks.vector import _batched_infos
 
-    infos = [
-        {"a": 1.5, "b": 3, "c": True, "arr": np.arange(3.0), "obj": "x"},
-        {"b": 4, "d": np.float32(2.0), "a": 2.5},
-        {},
-        {"c": False, "arr": np.ones(3), "obj": None, "d": 7},
-    ]
-    want, env = {}, SimpleNamespace(num_envs=len(infos))
-    for i, info in enumerate(infos):
-        want = VectorEnv._add_info(env, want, info, i)
-    got = _batched_infos(infos, len(infos))
-    assert list(got) == list(want)
-    for k in want:
-        assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, k
-        assert (
-            np.array_equal(got[k], want[k])
-            if got[k].dtype != object
-            else list(got[k]) == list(want[k])
-        )
-    assert _batched_infos([{"nested": {"x": 1}}], 1) is None
-
-
-def test_the_one_call_merge_is_add_info_too():
-    """Every environment with every key (the merge's one-call path): scalars of one type, a
-    column whose types differ (a float then an int and None: filled value by value), arrays,
-    numpy scalars and objects, against ``VectorEnv._add_info``; a dict or a ``final_obs`` is
-    left to ``_add_info``."""
-    from types import SimpleNamespace
-
-    from gymnasium.vector import VectorEnv
-
-    from mjlos.tasks.vector import _batched_infos
-
-    infos = [
-        {"f": 0.5, "mixed": 1.5, "i": 2, "b": True, "arr": np.arange(3.0), "f32": np.float32(1),
-         "nb": np.bool_(True), "obj": "x", "none": None},
-        {"f": 1.5, "mixed": 2, "i": 3, "b": False, "arr": np.ones(3), "f32": np.float32(2),
-         "nb": np.bool_(False), "obj": "y", "none": None},
-        {"f": 2.5, "mixed": None, "i": -1, "b": True, "arr": np.zeros(3), "f32": np.float32(3),
-         "nb": np.bool_(True), "obj": 7, "none": None},
-    ]  # fmt: skip
     want, env = {}, SimpleNamespace(num_envs=len(infos))
     for i, info in enumerate(infos):
         want = VectorEnv._add_info(env, want, info, i)
@@ -138,6 +97,37 @@ def test_the_one_call_merge_is_add_info_too():
             assert list(got[k]) == list(want[k]), k
         else:
             assert np.array_equal(got[k], want[k], equal_nan=got[k].dtype.kind == "f"), k
+    return got
+
+
+def test_batched_infos_are_gymnasiums_add_info():
+    """Values of every type (the array typed by the first value), keys some environments lack,
+    the masks and the key order; a dict value is left to ``_add_info`` (None)."""
+    from mjlos.tasks.vector import _batched_infos
+
+    _add_info_and_ours([
+        {"a": 1.5, "b": 3, "c": True, "arr": np.arange(3.0), "obj": "x"},
+        {"b": 4, "d": np.float32(2.0), "a": 2.5},
+        {},
+        {"c": False, "arr": np.ones(3), "obj": None, "d": 7},
+    ])  # fmt: skip
+    assert _batched_infos([{"nested": {"x": 1}}], 1) is None
+
+
+def test_the_one_call_merge_is_add_info_too():
+    """Every environment with every key (the merge's one-call path): scalars of one type, a
+    column whose types differ (a float then an int and None: filled value by value), arrays,
+    numpy scalars and objects; a dict or a ``final_obs`` is left to ``_add_info``."""
+    from mjlos.tasks.vector import _batched_infos
+
+    got = _add_info_and_ours([
+        {"f": 0.5, "mixed": 1.5, "i": 2, "b": True, "arr": np.arange(3.0), "f32": np.float32(1),
+         "nb": np.bool_(True), "obj": "x", "none": None},
+        {"f": 1.5, "mixed": 2, "i": 3, "b": False, "arr": np.ones(3), "f32": np.float32(2),
+         "nb": np.bool_(False), "obj": "y", "none": None},
+        {"f": 2.5, "mixed": None, "i": -1, "b": True, "arr": np.zeros(3), "f32": np.float32(3),
+         "nb": np.bool_(True), "obj": 7, "none": None},
+    ])  # fmt: skip
     assert np.isnan(got["mixed"][2])  # None in a float column, as _add_info's assignment
     assert _batched_infos([{"d": {"x": 1}}, {"d": {"x": 2}}], 2) is None
     assert _batched_infos([{"final_obs": 1}, {"final_obs": 2}], 2) is None
@@ -305,25 +295,34 @@ def test_spin_s_is_checked():
             WorkerVectorEnv([partial(make, "level0_kinematic")] * 2, spin_s=bad)
 
 
-class _ExtraInfo(gymnasium.Wrapper):
-    """An info key from the second step on: a function (it cannot be pickled), then text."""
+class _AddedInfo(gymnasium.Wrapper):
+    """Adds ``extra(steps)`` (a dict; ``steps`` counted from ``start``) to every step's info."""
 
-    def __init__(self, env):
+    def __init__(self, env, extra, start: int = 0):
         super().__init__(env)
-        self._steps = 0
+        self._extra, self._steps = extra, start
 
     def step(self, action):
         obs, reward, term, trunc, info = self.env.step(action)
         self._steps += 1
-        if self._steps >= 2:
-            info = {**info, "extra": (lambda: None) if self._steps == 2 else "text"}
-        return obs, reward, term, trunc, info
+        return obs, reward, term, trunc, {**info, **self._extra(self._steps)}
 
 
-def _extra_info_env(seed: int):
+def _added_info_env(seed: int, extra, start: int = 0):
     from mjlos.tasks.gym import make
 
-    return _ExtraInfo(make("level0_kinematic", seed=seed, normalize_actions=True, flatten=True))
+    env = make("level0_kinematic", seed=seed, normalize_actions=True, flatten=True)
+    return _AddedInfo(env, extra, start)
+
+
+def _unpicklable_then_text(steps: int) -> dict:
+    """From the second step on: a function (it cannot be pickled), then text."""
+    return {} if steps < 2 else {"extra": (lambda: None) if steps == 2 else "text"}
+
+
+def _nested_every_other(steps: int) -> dict:
+    """A dict value (``_add_info`` nests it), in every other step only."""
+    return {"nested": {"steps": steps, "even": True}} if steps % 2 == 0 else {}
 
 
 def test_an_answer_that_cannot_be_pickled_is_an_error_and_the_next_one_arrives():
@@ -331,7 +330,8 @@ def test_an_answer_that_cannot_be_pickled_is_an_error_and_the_next_one_arrives()
     with the same keys but a value that can, arrives whole (its layout was never seen)."""
     from functools import partial
 
-    env = WorkerVectorEnv([partial(_extra_info_env, i) for i in range(2)], workers=2)
+    fns = [partial(_added_info_env, i, _unpicklable_then_text) for i in range(2)]
+    env = WorkerVectorEnv(fns, workers=2)
     try:
         env.reset(seed=0)
         env.step(np.zeros((2, 5)))
@@ -343,30 +343,6 @@ def test_an_answer_that_cannot_be_pickled_is_an_error_and_the_next_one_arrives()
         env.close()
 
 
-class _DictInfo(gymnasium.Wrapper):
-    """A dict-valued info key (``_add_info`` nests it), in every other step only."""
-
-    def __init__(self, env):
-        super().__init__(env)
-        self._steps = 0
-
-    def step(self, action):
-        obs, reward, term, trunc, info = self.env.step(action)
-        self._steps += 1
-        if self._steps % 2 == 0:
-            info = {**info, "nested": {"steps": self._steps, "even": True}}
-        return obs, reward, term, trunc, info
-
-
-def _dict_info_env(seed: int, every: int):
-    from mjlos.tasks.gym import make
-
-    env = make("level0_kinematic", seed=seed, normalize_actions=True, flatten=True)
-    wrapped = _DictInfo(env)
-    wrapped._steps = seed % every  # the copies out of step: some have the key, some not
-    return wrapped
-
-
 def test_dict_infos_merge_like_the_sync_one():
     """A dict info value, present in some copies and not others: nested arrays and masks over
     all the copies, as Gymnasium's ``SyncVectorEnv`` makes them."""
@@ -374,7 +350,8 @@ def test_dict_infos_merge_like_the_sync_one():
 
     from gymnasium.vector import SyncVectorEnv
 
-    fns = [partial(_dict_info_env, i, 2) for i in range(3)]
+    # the copies out of step: in each step some have the key and some not
+    fns = [partial(_added_info_env, i, _nested_every_other, i % 2) for i in range(3)]
     a, b = SyncVectorEnv(fns), WorkerVectorEnv(fns, workers=2)
     try:
         a.reset(seed=0)
