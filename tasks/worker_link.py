@@ -10,7 +10,7 @@ cost 4 µs where it wakes a sleeping process, 0.1–0.3 µs where the other side
 
 Each side waits by spinning up to ``spin_s``, then sleeps on the semaphore (checking every half
 second that the other side lives). The default is not to spin: measured in interleaved blocks
-on that machine, spinning 0.2 ms changed steps/s by −2 to +3 % and 1 ms lost 5–20 %.
+on that machine, spinning 0.2 ms changed steps/s by −2 to +3 % and 1 ms lost 1–21 %.
 """
 
 from __future__ import annotations
