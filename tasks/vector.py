@@ -286,7 +286,10 @@ class WorkerVectorEnv(VectorEnv):
             self._get(w)
         remote = args[1:] if self._local is not None else args
         for w, (link, a) in enumerate(zip(self._links, remote)):
-            link.put(cmd, a)
+            try:
+                link.put(cmd, a)
+            except WorkerGone:
+                self._died(w)
             self._pending.add(w)
         out, failed = [], None
         if self._local is not None:
@@ -315,15 +318,19 @@ class WorkerVectorEnv(VectorEnv):
         try:
             answer = self._links[w].get()
         except WorkerGone:
-            p = self._procs[w]
-            p.join(timeout=1.0)
-            self._broken = (
-                f"vector worker {w} (process {p.pid}) died (exit code {p.exitcode}); "
-                "its environments are lost: close this vector environment and make a new one"
-            )
-            raise RuntimeError(self._broken) from None
+            self._died(w)
         self._pending.discard(w)
         return answer
+
+    def _died(self, w: int):
+        """Worker ``w`` has died: this and every later call a RuntimeError naming it."""
+        p = self._procs[w]
+        p.join(timeout=1.0)
+        self._broken = (
+            f"vector worker {w} (process {p.pid}) died (exit code {p.exitcode}); "
+            "its environments are lost: close this vector environment and make a new one"
+        )
+        raise RuntimeError(self._broken) from None
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         """Every environment's reset; ``seed=s`` seeds environment ``i`` with ``s + i``."""

@@ -177,6 +177,7 @@ class Link:
         self._out, self._in = SharedBlock(raw_out), SharedBlock(raw_in)
 
     def put(self, header: str, value: tuple) -> None:
+        """Send a message; :class:`WorkerGone` if the other side has died."""
         msg = self._out.message(value) if header == self._usual[0] else ("whole", value)
         if msg[0] == "block" and msg[1] is None and not msg[2]:
             self._ctl[self._slot_out] = IN_BLOCK
@@ -189,7 +190,10 @@ class Link:
             raise
         self._ctl[self._slot_out] = IN_PIPE
         self._sem_out.release()  # before the send: a message over the pipe's buffer is read
-        self._conn.send_bytes(payload)  # while it is written
+        try:  # while it is written
+            self._conn.send_bytes(payload)
+        except OSError as e:  # BrokenPipeError: the other side has died
+            raise WorkerGone from e
 
     def get(self) -> tuple[str, tuple]:
         """The next message's header and value (its arrays views of the block, until the next

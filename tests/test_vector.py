@@ -219,19 +219,23 @@ def test_a_dead_worker_is_a_clear_error_and_an_orphan_exits():
     import sys
     import time
 
-    env = make_vector("level0_kinematic", 2, workers=2, normalize_actions=True)
-    try:
-        env.reset(seed=0)
-        pid = env._procs[0].pid
-        os.kill(pid, signal.SIGKILL)
-        t0 = time.perf_counter()
-        with pytest.raises(RuntimeError, match=rf"process {pid}\) died \(exit code -9\)"):
-            env.step(np.zeros((2, 5)))
-        assert time.perf_counter() - t0 < 10.0  # not a hang: the check runs every 0.5 s
-        with pytest.raises(RuntimeError, match="died"):
-            env.step(np.zeros((2, 5)))
-    finally:
-        env.close()
+    for steps_before in (0, 1):  # the next step's actions through the pipe (a new layout), or
+        env = make_vector("level0_kinematic", 2, workers=2, normalize_actions=True)
+        try:  # in the block, only the semaphore: the worker is found dead waiting for it
+            env.reset(seed=0)
+            for _ in range(steps_before):
+                env.step(np.zeros((2, 5)))
+            p = env._procs[0]
+            os.kill(p.pid, signal.SIGKILL)
+            p.join(timeout=10)  # dead and reaped before the step
+            t0 = time.perf_counter()
+            with pytest.raises(RuntimeError, match=rf"process {p.pid}\) died \(exit code -9\)"):
+                env.step(np.zeros((2, 5)))
+            assert time.perf_counter() - t0 < 10.0  # not a hang: the check runs every 0.5 s
+            with pytest.raises(RuntimeError, match="died"):
+                env.step(np.zeros((2, 5)))
+        finally:
+            env.close()
     script = (
         "import os, sys\n"
         "from mjlos.tasks.vector import make_vector\n"
