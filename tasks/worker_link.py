@@ -39,7 +39,7 @@ class SharedBlock:
     def __init__(self, raw) -> None:
         self._bytes = np.frombuffer(raw, dtype=np.uint8)
         self._layout = None
-        self._views: list[np.ndarray] = []
+        self._slots: list[tuple] = []  # per leaf of the layout: (spec, its view or None)
 
     def message(self, value: tuple) -> tuple:
         """Write ``value``'s arrays into the block: ``("block", layout or None if unchanged, the
@@ -47,18 +47,17 @@ class SharedBlock:
         layout, leaves = _layout(value)
         new = None
         if layout != self._layout:
-            views = self._place(layout)
-            if views is None:
+            slots = self._place(layout)
+            if slots is None:
                 self._layout = None
                 return "whole", value
-            self._layout, self._views, new = layout, views, layout
+            self._layout, self._slots, new = layout, slots, layout
         rest = []
-        views = iter(self._views)
-        for leaf, spec in zip(leaves, _specs(layout)):
-            if spec is None:
+        for leaf, (_, view) in zip(leaves, self._slots):
+            if view is None:
                 rest.append(leaf)
             else:
-                next(views)[...] = leaf
+                view[...] = leaf
         return "block", new, rest
 
     def forget(self) -> None:
@@ -69,31 +68,33 @@ class SharedBlock:
         """The value of a ``("block", layout, rest)`` message, its arrays views of the block
         (valid until the other side writes again)."""
         if layout is not None:
-            self._layout, self._views = layout, self._place(layout)
-        views, rest = iter(self._views), iter(rest)
+            self._layout, self._slots = layout, self._place(layout)
+        rest = iter(rest)
         leaves = []
-        for spec in _specs(self._layout):
-            if spec is None:
+        for spec, view in self._slots:
+            if view is None:
                 leaves.append(next(rest))
             elif isinstance(spec[0], type):  # an IntEnum's values
-                leaves.append(_enums(spec[0], next(views)))
+                leaves.append(_enums(spec[0], view))
             else:
-                leaves.append(next(views))
+                leaves.append(view)
         return _unflatten(self._layout, leaves)
 
-    def _place(self, layout) -> list[np.ndarray] | None:
-        """Views of the block for ``layout``'s arrays, one after another; None if too big."""
-        views, at = [], 0
+    def _place(self, layout) -> list[tuple] | None:
+        """``layout``'s leaves with their views of the block, one after another (None for a
+        leaf that is pickled); None if they do not fit."""
+        slots, at = [], 0
         for spec in _specs(layout):
             if spec is None:
+                slots.append((None, None))
                 continue
             dtype = np.dtype(np.int64) if isinstance(spec[0], type) else np.dtype(spec[0])
             size = dtype.itemsize * int(np.prod(spec[1], dtype=np.int64))
             if at + size > self._bytes.size:
                 return None
-            views.append(self._bytes[at : at + size].view(dtype).reshape(spec[1]))
+            slots.append((spec, self._bytes[at : at + size].view(dtype).reshape(spec[1])))
             at += -(-size // ALIGN) * ALIGN
-        return views
+        return slots
 
 
 def _spec(value) -> tuple | None:
