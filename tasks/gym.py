@@ -45,7 +45,8 @@ from mjlos.sim import gl
 from mjlos.tasks import ALL_TASKS, load
 from mjlos.tasks.registry import REGISTRY
 
-__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment", "make"]
+__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment", "flatten_batch",
+           "make"]  # fmt: skip
 
 HUMAN_CAMERA = "chase"  # the camera the human window starts in (render_kwargs camera_id: another)
 WINDOW_HEIGHT_PX = 720  # the height the human window's markers and LOS line are sized for
@@ -95,6 +96,12 @@ class GymEnvironment(DmControlCompatibilityV0):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; with a ``world_fn`` (the default of :func:`make`) ``seed=k``
         plays its world ``k`` (recompiled when it changes, ≈ 50 ms)."""
+        obs, info = self.reset_dict(seed=seed, options=options)
+        return self._obs(obs), info
+
+    def reset_dict(self, *, seed: int | None = None, options: dict | None = None):
+        """:meth:`reset` with the observation as the Dict, even with ``flatten=True`` (the
+        vector environments flatten many at once: :func:`flatten_batch`)."""
         self._check_open("reset")
         seed = None if seed is None else checks.task_seed(seed)
         task = self._env.task
@@ -108,9 +115,14 @@ class GymEnvironment(DmControlCompatibilityV0):
         self._running = True
         if self.render_mode == "human":
             self.render()
-        return self._obs(obs), self._info(info)
+        return obs, self._info(info)
 
     def step(self, action):
+        obs, reward, terminated, truncated, info = self.step_dict(action)
+        return self._obs(obs), reward, terminated, truncated, info
+
+    def step_dict(self, action):
+        """:meth:`step` with the observation as the Dict, as :meth:`reset_dict`."""
         self._check_open("step")
         if not self._running:
             raise ResetNeeded(
@@ -121,7 +133,7 @@ class GymEnvironment(DmControlCompatibilityV0):
         self._running = not (terminated or truncated)
         if self.render_mode == "human":
             self.render()
-        return self._obs(obs), reward, terminated, truncated, self._info(info)
+        return obs, reward, terminated, truncated, self._info(info)
 
     def render(self):
         """``rgb_array``: the frame (``render_kwargs``: height, width, camera_id), the task
@@ -187,6 +199,22 @@ class GymEnvironment(DmControlCompatibilityV0):
     def _check_open(self, what: str) -> None:
         if self._closed:
             raise InputError(f"{what}(): the environment is closed; make a new one")
+
+
+def flatten_batch(envs: list[GymEnvironment], obs: list[dict],
+                  out: np.ndarray | None = None) -> np.ndarray | None:  # fmt: skip
+    """Environment ``i``'s Dict observation ``obs[i]`` flattened as :meth:`GymEnvironment.step`
+    does (``gymnasium.spaces.flatten``), into row ``i`` of ``out``: one concatenation per key
+    over the environments, not one per environment (half the time for 16). None where the
+    environments keep the Dict."""
+    first = envs[0]
+    if not first._flatten:
+        return None
+    n = len(obs)
+    return np.concatenate(
+        [np.concatenate([o[k] for o in obs]).reshape(n, -1) for k in first._dict_space.keys()],
+        axis=1, out=out,
+    )  # fmt: skip
 
 
 def display_available() -> bool:

@@ -24,6 +24,7 @@ import os
 import traceback
 from collections.abc import Callable, Sequence
 from copy import deepcopy
+from functools import partial
 
 import gymnasium
 import numpy as np
@@ -31,6 +32,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
+from mjlos.tasks.gym import GymEnvironment, flatten_batch, make
 from mjlos.tasks.worker_link import Link, WorkerGone, block_bytes, parent_alive
 
 __all__ = ["BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
@@ -115,23 +117,28 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
             return super().step(actions)
         if len(actions) != self.num_envs:
             raise InputError(f"actions: expected {self.num_envs} rows, got {len(actions)}")
-        infos = []
+        if self._mjlos is None:
+            self._mjlos = all(type(env) is GymEnvironment for env in self.envs)
+        # the mjlos environments' observations are flattened for all of them at once
+        reset, step = ("reset_dict", "step_dict") if self._mjlos else ("reset", "step")
+        obs, infos = self._env_obs, []
         for i, env in enumerate(self.envs):
             if self._autoreset_envs[i]:
-                self._env_obs[i], info = env.reset()
+                obs[i], info = getattr(env, reset)()
                 self._rewards[i] = 0.0
                 self._terminations[i] = False
                 self._truncations[i] = False
             else:
-                (self._env_obs[i], self._rewards[i], self._terminations[i],
-                 self._truncations[i], info) = env.step(actions[i])  # fmt: skip
+                (obs[i], self._rewards[i], self._terminations[i],
+                 self._truncations[i], info) = getattr(env, step)(actions[i])  # fmt: skip
             infos.append(info)
         merged = _batched_infos(infos, self.num_envs)
         if merged is None:
             merged = {}
             for i, info in enumerate(infos):
                 merged = self._add_info(merged, info, i)
-        self._observations = self._stack(self._env_obs)
+        flat = flatten_batch(self.envs, obs, self._observations) if self._mjlos else None
+        self._observations = self._stack(obs) if flat is None else flat
         self._autoreset_envs = np.logical_or(self._terminations, self._truncations)
         return (
             deepcopy(self._observations) if self.copy else self._observations,
@@ -140,6 +147,8 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
             np.copy(self._truncations),
             merged,
         )
+
+    _mjlos: bool | None = None  # whether every environment is an mjlos GymEnvironment
 
     def _stack(self, obs: list):
         """``concatenate(single_observation_space, obs, into the batch)``: ``np.stack`` per Box."""
@@ -379,10 +388,6 @@ def make_vector(name: str, num_envs: int, workers: int = 1, seed: int | None = N
     environment ``i`` built with ``seed + i``): a :class:`BatchedSyncVectorEnv` (Gymnasium's
     ``SyncVectorEnv``, batching faster) for ``workers=1``, else a :class:`WorkerVectorEnv` over
     ``workers`` processes."""
-    from functools import partial
-
-    from mjlos.tasks.gym import make
-
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= 1024:
         raise InputError(f"num_envs: expected an integer in [1, 1024], got {num_envs!r}")
     base = 0 if seed is None else seed

@@ -9,9 +9,11 @@ from mjlos.tasks.vector import BatchedSyncVectorEnv, WorkerVectorEnv, make_vecto
 
 
 def _same(a, b) -> bool:
+    """The same keys in the same order, values and dtypes."""
     if isinstance(a, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    return np.array_equal(a, b)
+        return list(a) == list(b) and all(_same(a[k], b[k]) for k in a)
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and np.array_equal(a, b)
 
 
 @pytest.mark.parametrize(
@@ -50,9 +52,9 @@ def test_worker_vector_env_steps_like_the_sync_one(flatten, local, context):
             ra, rb, rc = a.step(act), b.step(act), c.step(act)
             for x, y, z in zip(ra, rb, rc):
                 assert _same(x, y) and _same(x, z)
-            assert list(ra[4]) == list(rb[4]) == list(rc[4])  # the info keys, in order
             ended += int(ra[3].sum())
         assert ended >= 5  # every copy reached its step limit at least once
+        assert c._mjlos  # the batched finish of the mjlos environments (batch_results) ran
     finally:
         a.close()
         b.close()
@@ -368,3 +370,31 @@ def test_dict_infos_merge_like_the_sync_one():
     finally:
         a.close()
         b.close()
+
+
+def test_the_batched_finish_stacks_a_camera_image_as_the_sync_one():
+    """``batch_results`` with a uint8 camera image among the observations (flattened: upcast
+    into the float batch, as ``gymnasium.spaces.flatten``) and as the Dict: the same batches
+    as Gymnasium's ``SyncVectorEnv`` of the same environments, through an episode end."""
+    from functools import partial
+
+    from gymnasium.vector import SyncVectorEnv
+
+    from mjlos.tasks.gym import make
+
+    for flatten in (True, False):
+        kw = dict(flatten=flatten, max_steps=3, camera="uav_view", camera_size=16)
+        fns = [partial(make, "level0_kinematic", seed=i, **kw) for i in range(2)]
+        a, c = SyncVectorEnv(fns), BatchedSyncVectorEnv(fns)
+        try:
+            assert all(_same(x, z) for x, z in zip(a.reset(seed=1), c.reset(seed=1)))
+            for _ in range(5):
+                act = np.full((2, 5), 0.5)
+                ra, rc = a.step(act), c.step(act)
+                assert all(_same(x, z) for x, z in zip(ra, rc))
+            assert c._mjlos
+            pixels = rc[0] if flatten else rc[0]["pixels"]
+            assert pixels.dtype == (np.float64 if flatten else np.uint8) and pixels.max() > 0
+        finally:
+            a.close()
+            c.close()
