@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import signal
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from copy import deepcopy
@@ -33,9 +35,11 @@ from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
 from mjlos.tasks.gym import GymEnvironment, flatten_batch, make
-from mjlos.tasks.worker_link import Link, WorkerGone, block_bytes, parent_alive
+from mjlos.tasks.worker_link import SIGINT_HOLD, Link, WorkerGone, block_bytes, parent_alive
 
 __all__ = ["BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
+
+CLOSE_TIMEOUT_S = 10.0  # s: how long close() waits for a worker to end before terminating it
 
 
 def _info_array(value, n: int) -> np.ndarray:
@@ -163,6 +167,7 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
 
 
 def _worker(conn, env_fns, ctl, cmd, ans, spin_s: float) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the main process's to handle
     link = Link(conn, ctl, out=(*ans, 1), into=(*cmd, 0), usual=("ok", "step"), spin_s=spin_s,
                 alive=parent_alive(os.getppid()))  # fmt: skip
     env = BatchedSyncVectorEnv(env_fns, copy=False)  # its batch is copied into the block
@@ -266,7 +271,8 @@ class WorkerVectorEnv(VectorEnv):
         self._local = (
             BatchedSyncVectorEnv(list(env_fns[self._slices[0]]), copy=False) if local else None
         )
-        self._links, self._procs, self._pending = [], [], set()
+        self._links, self._procs = [], []
+        self._holds_sigint = SIGINT_HOLD.install()  # a Ctrl-C never splits a message
         for s in self._slices[1:] if local else self._slices:
             m = s.stop - s.start
             parent, child = ctx.Pipe()
@@ -281,7 +287,7 @@ class WorkerVectorEnv(VectorEnv):
             child.close()
             self._procs.append(p)
             link = Link(parent, ctl, out=(*cmd, 0), into=(*ans, 1), usual=("step", "ok"),
-                        spin_s=spin_s, alive=p.is_alive)  # fmt: skip
+                        spin_s=spin_s, alive=p.is_alive, hold_sigint=True)  # fmt: skip
             self._links.append(link)
 
     def _ask(self, cmd: str, args: list) -> list:
@@ -291,15 +297,15 @@ class WorkerVectorEnv(VectorEnv):
             raise InputError(f"{cmd}(): the vector environment is closed; make a new one")
         if self._broken is not None:
             raise RuntimeError(self._broken)
-        for w in sorted(self._pending):  # answers an interrupted call left unread
-            self._get(w)
+        for w, link in enumerate(self._links):  # answers an interrupted call left unread
+            while link.unanswered > 0:
+                self._get(w)
         remote = args[1:] if self._local is not None else args
         for w, (link, a) in enumerate(zip(self._links, remote)):
             try:
                 link.put(cmd, a)
             except WorkerGone:
                 self._died(w)
-            self._pending.add(w)
         out, failed = [], None
         if self._local is not None:
             try:
@@ -325,11 +331,9 @@ class WorkerVectorEnv(VectorEnv):
     def _get(self, w: int) -> tuple[str, tuple]:
         """Worker ``w``'s answer; a RuntimeError, for this and every later call, if it died."""
         try:
-            answer = self._links[w].get()
+            return self._links[w].get()
         except WorkerGone:
             self._died(w)
-        self._pending.discard(w)
-        return answer
 
     def _died(self, w: int):
         """Worker ``w`` has died: this and every later call a RuntimeError naming it."""
@@ -366,20 +370,24 @@ class WorkerVectorEnv(VectorEnv):
         if self.closed:
             return
         self.closed = True
+        if self._holds_sigint:
+            SIGINT_HOLD.uninstall()
         if self._local is not None:
             self._local.close()
-        for w, (link, p) in enumerate(zip(self._links, self._procs)):
+        for link, p in zip(self._links, self._procs):
+            end = time.perf_counter() + CLOSE_TIMEOUT_S
             if self._broken is None and p.is_alive():
-                try:
-                    if w in self._pending:
-                        self._get(w)
+                try:  # the answers owed, then the worker's own close
+                    while link.unanswered > 0:
+                        link.get(timeout=end - time.perf_counter())
                     link.put("close", ())
-                    self._get(w)
-                except (RuntimeError, BrokenPipeError, OSError):
+                    link.get(timeout=end - time.perf_counter())
+                except (WorkerGone, TimeoutError, OSError):
                     pass
-            p.join(timeout=10)
-            if p.is_alive():
+            p.join(timeout=max(0.0, end - time.perf_counter()))
+            if p.is_alive():  # stuck (in an environment's step, say): stopped
                 p.terminate()
+                p.join(timeout=1.0)
 
 
 def make_vector(name: str, num_envs: int, workers: int = 1, seed: int | None = None,

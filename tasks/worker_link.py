@@ -8,15 +8,23 @@ message cost the sender 22–31 µs and its ``recv`` 8–12 µs; pickling the an
 copies cost the worker 73 µs and unpickling it the main process 51 µs. A semaphore's release
 cost 4 µs where it wakes a sleeping process, 0.1–0.3 µs where the other side spins.
 
-Each side waits by spinning up to ``spin_s``, then sleeps on the semaphore (checking every half
-second that the other side lives). The default is not to spin: measured in interleaved blocks
-on that machine, spinning 0.2 ms changed steps/s by −2 to +3 % and 1 ms lost 1–21 %.
+Each side waits by spinning up to ``spin_s``, then sleeps on the semaphore (checking every tenth
+of a second that the other side lives). The default is not to spin: measured in interleaved
+blocks on that machine, spinning 0.2 ms changed steps/s by −2 to +3 % and 1 ms lost 1–21 %.
+
+On the main process's side (``hold_sigint=True``, with :data:`SIGINT_HOLD` installed) a Ctrl-C
+in the main thread is held back while a message is announced and sent, and from the moment one
+is taken until it is read, then raised: so :attr:`Link.unanswered` always counts the messages
+announced and not answered, and an interrupted call leaves no message half sent or half read.
+A Ctrl-C during a wait is raised within a tenth of a second, with nothing taken.
 """
 
 from __future__ import annotations
 
 import os
 import pickle
+import signal
+import threading
 import time
 from enum import IntEnum
 
@@ -25,10 +33,78 @@ import numpy as np
 
 IN_BLOCK, IN_PIPE = 0, 1  # where a message's payload is: the value of its slot in ``ctl``
 ALIGN = 64  # bytes: each array of a block starts on a cache line
+POLL_S = 0.1  # s: how often a sleeping side checks the other's life (and a held Ctrl-C)
 
 
 class WorkerGone(Exception):
     """The other side of a link has died."""
+
+
+class SigintHold:
+    """A SIGINT handler in front of the one installed before it, which holds a Ctrl-C back while
+    the main thread is inside a link's critical part (:meth:`enter` to :meth:`leave`) and passes
+    it on at the end; elsewhere it passes it on at once. A signal mask would not do: Python runs
+    its handlers in the main thread whichever thread the signal reached. Installed by the first
+    :meth:`install` (from the main thread, over a Python handler: Python's own raises
+    KeyboardInterrupt), taken out by the last :meth:`uninstall` if still in place."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.held: tuple | None = None  # (signum, frame) of a Ctrl-C held back
+        self._before = None
+        self._users = 0
+
+    def install(self) -> bool:
+        """Put this handler in place (or count one more user); whether it is."""
+        if threading.current_thread() is not threading.main_thread():
+            return False
+        current = signal.getsignal(signal.SIGINT)
+        if current != self._handle:
+            if not callable(current):  # ignored, the default action, or set from C: left alone
+                return False
+            self._before, self._users = current, 0
+            signal.signal(signal.SIGINT, self._handle)
+        self._users += 1
+        return True
+
+    def uninstall(self) -> None:
+        """One user fewer; the handler before put back after the last, if this one is still in
+        place."""
+        self._users -= 1
+        if (
+            self._users == 0
+            and threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) == self._handle
+        ):
+            signal.signal(signal.SIGINT, self._before)
+
+    def enter(self) -> bool:
+        """Begin a critical part (only the main thread's count): whether it was entered."""
+        if threading.get_ident() != _MAIN:
+            return False
+        self.depth += 1
+        return True
+
+    def leave(self) -> None:
+        self.depth -= 1
+        if self.depth == 0 and self.held is not None:
+            self.let()
+
+    def let(self) -> None:
+        """Pass a held Ctrl-C on now (Python's handler raises KeyboardInterrupt here)."""
+        held, self.held = self.held, None
+        if held is not None:
+            self._before(*held)
+
+    def _handle(self, signum, frame) -> None:
+        if self.depth:
+            self.held = (signum, frame)
+        else:
+            self._before(signum, frame)
+
+
+_MAIN = threading.main_thread().ident
+SIGINT_HOLD = SigintHold()
 
 
 class SharedBlock:
@@ -170,45 +246,63 @@ class Link:
     semaphore."""
 
     def __init__(self, conn, ctl, out: tuple, into: tuple, usual: tuple[str, str],
-                 spin_s: float, alive) -> None:  # fmt: skip
+                 spin_s: float, alive, hold_sigint: bool = False) -> None:  # fmt: skip
         self._conn, self._ctl, self._usual, self._spin_s, self._alive = (
             conn, ctl, usual, spin_s, alive
         )  # fmt: skip
         (raw_out, self._sem_out, self._slot_out), (raw_in, self._sem_in, self._slot_in) = out, into
         self._out, self._in = SharedBlock(raw_out), SharedBlock(raw_in)
+        self._hold = hold_sigint
+        self.unanswered = 0  # messages put less messages got: on the main side, answers owed
 
     def put(self, header: str, value: tuple) -> None:
         """Send a message; :class:`WorkerGone` if the other side has died."""
-        msg = self._out.message(value) if header == self._usual[0] else ("whole", value)
-        if msg[0] == "block" and msg[1] is None and not msg[2]:
-            self._ctl[self._slot_out] = IN_BLOCK
-            self._sem_out.release()
-            return
-        try:  # before anything is announced: a value that cannot be pickled raises here
-            payload = pickle.dumps((header, msg), protocol=pickle.HIGHEST_PROTOCOL)
-        except BaseException:
-            self._out.forget()  # the other side never saw this layout
-            raise
-        self._ctl[self._slot_out] = IN_PIPE
-        self._sem_out.release()  # before the send: a message over the pipe's buffer is read
-        try:  # while it is written
-            self._conn.send_bytes(payload)
-        except OSError as e:  # BrokenPipeError: the other side has died
-            raise WorkerGone from e
-
-    def get(self) -> tuple[str, tuple]:
-        """The next message's header and value (its arrays views of the block, until the next
-        ``put``); :class:`WorkerGone` if the other side died first."""
-        self._take()
-        if self._ctl[self._slot_in] == IN_BLOCK:
-            return self._usual[1], self._in.read(None, [])
+        announced = False
         try:
-            header, msg = pickle.loads(self._conn.recv_bytes())
-        except (EOFError, OSError) as e:
-            raise WorkerGone from e
-        return header, self._in.read(*msg[1:]) if msg[0] == "block" else msg[1]
+            msg = self._out.message(value) if header == self._usual[0] else ("whole", value)
+            payload = None  # only the semaphore, unless the pipe must carry something
+            if not (msg[0] == "block" and msg[1] is None and not msg[2]):
+                # pickled before anything is announced: a value that cannot be pickled raises
+                payload = pickle.dumps((header, msg), protocol=pickle.HIGHEST_PROTOCOL)
+            held = self._hold_sigint()
+            try:
+                self._ctl[self._slot_out] = IN_BLOCK if payload is None else IN_PIPE
+                # announced before the send: a message over the pipe's buffer is read while
+                # it is written
+                self._sem_out.release()
+                announced = True
+                self.unanswered += 1
+                if payload is not None:
+                    try:
+                        self._conn.send_bytes(payload)
+                    except OSError as e:  # BrokenPipeError: the other side has died
+                        raise WorkerGone from e
+            finally:
+                self._let_sigint(held)
+        except BaseException:
+            if not announced:
+                self._out.forget()  # the other side never saw this layout
+            raise
 
-    def _take(self) -> None:
+    def get(self, timeout: float | None = None) -> tuple[str, tuple]:
+        """The next message's header and value (its arrays views of the block, until the next
+        ``put``); :class:`WorkerGone` if the other side died first, ``TimeoutError`` if none
+        came within ``timeout`` seconds (None: no limit)."""
+        held = self._hold_sigint()
+        try:
+            self._take(None if timeout is None else time.perf_counter() + timeout)
+            self.unanswered -= 1
+            if self._ctl[self._slot_in] == IN_BLOCK:
+                return self._usual[1], self._in.read(None, [])
+            try:
+                header, msg = pickle.loads(self._conn.recv_bytes())
+            except (EOFError, OSError) as e:
+                raise WorkerGone from e
+            return header, self._in.read(*msg[1:]) if msg[0] == "block" else msg[1]
+        finally:
+            self._let_sigint(held)
+
+    def _take(self, deadline: float | None) -> None:
         sem = self._sem_in
         if sem.acquire(False):
             return
@@ -216,9 +310,22 @@ class Link:
         while time.perf_counter() < end:
             if sem.acquire(False):
                 return
-        while not sem.acquire(timeout=0.5):
+        while not sem.acquire(timeout=POLL_S):
             if not self._alive():
                 raise WorkerGone
+            if deadline is not None and time.perf_counter() > deadline:
+                raise TimeoutError("no message from the other side of the link in time")
+            if self._hold:  # a Ctrl-C held back: passed on now, with nothing taken
+                SIGINT_HOLD.let()
+
+    def _hold_sigint(self) -> bool:
+        """Hold a Ctrl-C back (whether it is, to give :meth:`_let_sigint`)."""
+        return self._hold and SIGINT_HOLD.enter()
+
+    def _let_sigint(self, held: bool) -> None:
+        """Pass on a Ctrl-C held back since :meth:`_hold_sigint`."""
+        if held:
+            SIGINT_HOLD.leave()
 
 
 def parent_alive(parent: int):

@@ -1,5 +1,10 @@
 """WorkerVectorEnv (issue 20): the SyncVectorEnv's semantics over worker processes."""
 
+import os
+import signal
+import threading
+import time
+
 import gymnasium
 import numpy as np
 import pytest
@@ -215,11 +220,8 @@ def test_a_dead_worker_is_a_clear_error_and_an_orphan_exits():
     """A worker killed mid-run: the next step names it (process, exit code) within seconds,
     as does every later call, and close() returns. A main process that dies leaves no worker
     behind: each notices within a second that its parent is gone."""
-    import os
-    import signal
     import subprocess
     import sys
-    import time
 
     for steps_before in (0, 1):  # the next step's actions through the pipe (a new layout), or
         env = make_vector("level0_kinematic", 2, workers=2, normalize_actions=True)
@@ -261,25 +263,82 @@ def test_a_dead_worker_is_a_clear_error_and_an_orphan_exits():
         pytest.fail(f"the orphaned worker {orphan} was still running after 10 s")
 
 
-def test_an_interrupted_step_leaves_no_answer_behind():
-    """A KeyboardInterrupt in the main process's own share leaves the worker's answer unread;
-    the next step reads it first, so its answer is the worker's copies after both actions."""
+class _SlowOnCue(gymnasium.Wrapper):
+    """A step whose action starts with ``CUE`` sleeps ``SLEEP_S`` first (a worker that is
+    busy)."""
+
+    CUE, SLEEP_S = 0.123, 2.0
+
+    def step(self, action):
+        if action[0] == self.CUE:
+            time.sleep(self.SLEEP_S)
+        return self.env.step(action)
+
+
+class _StuckOnCue(_SlowOnCue):
+    SLEEP_S = 600.0
+
+
+class _Then:
+    """A semaphore that calls ``after()`` once, after its first release or successful acquire."""
+
+    def __init__(self, sem, after) -> None:
+        self._sem, self._after = sem, after
+
+    def _once(self) -> None:
+        after, self._after = self._after, None
+        if after is not None:
+            after()
+
+    def release(self) -> None:
+        self._sem.release()
+        self._once()
+
+    def acquire(self, *args, **kwargs) -> bool:
+        ok = self._sem.acquire(*args, **kwargs)
+        if ok:
+            self._once()
+        return ok
+
+
+@pytest.mark.parametrize("where", ["local share", "announced", "taken", "waiting"])
+def test_an_interrupted_step_leaves_no_answer_behind(where):
+    """A Ctrl-C (a KeyboardInterrupt; a real SIGINT but for the first case) anywhere in a step:
+    while the main process steps its own share, just after the worker's command is announced,
+    just after its answer is taken, or while waiting for a worker still busy (raised then, not
+    once it answers). The next step's answer is the worker's copies after both actions, checked
+    against those copies stepped alone: no answer is left unread, or read twice."""
+    from functools import partial
+
+    from mjlos.tasks.gym import make
+
     kw = dict(normalize_actions=True, flatten=True)
-    env = make_vector("level0_kinematic", 4, workers=2, **kw)
-    ref = make_vector("level0_kinematic", 2, workers=1, seed=2, **kw)
+    fns = [lambda i=i: _SlowOnCue(make("level0_kinematic", seed=i, **kw)) for i in range(4)]
+    sigint = lambda: os.kill(os.getpid(), signal.SIGINT)  # noqa: E731
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own, first
+    env = WorkerVectorEnv(fns, workers=2)
+    ref = BatchedSyncVectorEnv([partial(make, "level0_kinematic", seed=i, **kw) for i in (2, 3)])
     try:
         env.reset(seed=0)
         ref.reset(seed=2)  # the worker's share: environments 2 and 3
         rng = np.random.default_rng(1)
         first, second = rng.uniform(-1, 1, (2, 4, 5))
-        real = env._local.step
-
-        def interrupted(actions):
-            raise KeyboardInterrupt
-
-        env._local.step = interrupted
+        link, real = env._links[0], env._local.step
+        if where == "local share":
+            env._local.step = lambda actions: (_ for _ in ()).throw(KeyboardInterrupt)
+        elif where == "announced":
+            link._sem_out = _Then(link._sem_out, sigint)
+        elif where == "taken":
+            link._sem_in = _Then(link._sem_in, sigint)
+        else:
+            first[2, 0] = _SlowOnCue.CUE  # the worker's first copy sleeps 2 s
+            threading.Timer(0.3, sigint).start()
+        t0 = time.monotonic()
         with pytest.raises(KeyboardInterrupt):
             env.step(first)
+        if where == "waiting":
+            assert time.monotonic() - t0 < 1.5  # not held until the worker answered
+        assert link.unanswered == (where != "taken")  # (else the next step would hang)
         env._local.step = real
         got = env.step(second)
         ref.step(first[2:])
@@ -289,6 +348,8 @@ def test_an_interrupted_step_leaves_no_answer_behind():
     finally:
         env.close()
         ref.close()
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+        signal.signal(signal.SIGINT, before)
 
 
 def test_spin_s_is_checked():
@@ -398,3 +459,30 @@ def test_the_batched_finish_stacks_a_camera_image_as_the_sync_one():
         finally:
             a.close()
             c.close()
+
+
+def test_close_stops_a_worker_stuck_in_its_step(monkeypatch):
+    """A worker that does not answer (an environment's step that never returns, the call
+    interrupted by a Ctrl-C): ``close()`` waits ``CLOSE_TIMEOUT_S`` for it, then terminates it,
+    instead of waiting forever."""
+    from mjlos.tasks import vector
+    from mjlos.tasks.gym import make
+
+    monkeypatch.setattr(vector, "CLOSE_TIMEOUT_S", 0.5)
+    fns = [lambda i=i: _StuckOnCue(make("level0_kinematic", seed=i)) for i in range(2)]
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    env = WorkerVectorEnv(fns, workers=2)
+    try:
+        env.reset(seed=0)
+        stuck = np.zeros((2, 5))
+        stuck[1, 0] = _StuckOnCue.CUE
+        threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        with pytest.raises(KeyboardInterrupt):
+            env.step(stuck)
+        t0 = time.monotonic()
+        env.close()
+        assert time.monotonic() - t0 < 5.0  # 0.5 s, then terminated (not 600 s)
+        assert not env._procs[0].is_alive() and env._procs[0].exitcode == -signal.SIGTERM
+    finally:
+        env.close()
+        signal.signal(signal.SIGINT, before)
