@@ -11,9 +11,12 @@ memory, not through the pipe (:mod:`mjlos.tasks.worker_link`). With ``local=True
 the main process is one of the workers: it sends the step to the others, steps its own share
 meanwhile, then gathers theirs, so ``workers=2`` on two cores is one extra process, not two. A
 worker that dies is a clear error at the next call; one whose main process dies exits within a
-second. Its semantics are the ``SyncVectorEnv``'s over all the environments (the same batched
-spaces, the next-step autoreset, ``reset(seed=s)`` seeding environment ``i`` with ``s + i``),
-which a test checks step for step. ``mjlos bench --env`` measures both.
+second. A Ctrl-C is the main process's alone (the workers ignore SIGINT): the call it
+interrupts leaves no answer behind, half read or unread, and ``close()`` stops a worker that
+does not answer within :data:`CLOSE_TIMEOUT_S`. Its semantics are the ``SyncVectorEnv``'s over
+all the environments (the same batched spaces, the next-step autoreset, ``reset(seed=s)``
+seeding environment ``i`` with ``s + i``), which a test checks step for step. ``mjlos bench
+--env`` measures both.
 """
 
 from __future__ import annotations
