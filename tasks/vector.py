@@ -276,6 +276,14 @@ class WorkerVectorEnv(VectorEnv):
         )
         self._links, self._procs = [], []
         self._holds_sigint = SIGINT_HOLD.install()  # a Ctrl-C never splits a message
+        try:
+            with SIGINT_HOLD.held_back():  # nor kills a worker before it ignores SIGINT
+                self._start_workers(env_fns, ctx, local, spin_s)
+        except BaseException:
+            self.close_extras()
+            raise
+
+    def _start_workers(self, env_fns, ctx, local: bool, spin_s: float) -> None:
         for s in self._slices[1:] if local else self._slices:
             m = s.stop - s.start
             parent, child = ctx.Pipe()

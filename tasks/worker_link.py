@@ -21,6 +21,7 @@ A Ctrl-C during a wait is raised within a tenth of a second, with nothing taken.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import signal
@@ -95,6 +96,24 @@ class SigintHold:
         held, self.held = self.held, None
         if held is not None:
             self._before(*held)
+
+    @contextlib.contextmanager
+    def held_back(self):
+        """A block in which a Ctrl-C (in the main thread) is held back, then raised at its end.
+        Processes forked inside inherit the handler with the Ctrl-C held, so one sent to the
+        whole process group never raises in them before they set their own (nor inside the
+        parent's at-fork hooks, where CPython would swallow the KeyboardInterrupt)."""
+        installed = self.install()
+        entered = installed and self.enter()
+        try:
+            yield
+        finally:
+            if entered:
+                self.depth -= 1
+            if installed:
+                self.uninstall()
+            if entered and self.depth == 0:
+                self.let()
 
     def _handle(self, signum, frame) -> None:
         if self.depth:

@@ -486,3 +486,48 @@ def test_close_stops_a_worker_stuck_in_its_step(monkeypatch):
     finally:
         env.close()
         signal.signal(signal.SIGINT, before)
+
+
+def test_the_bench_helpers_leave_a_ctrl_c_to_the_main_process():
+    """``mjlos bench --env``'s ceiling process ignores SIGINT (a terminal sends it to the whole
+    process group; the main process prints its one line and exits 130) and still steps after
+    one; ``close()`` copes with one that has died."""
+    from mjlos.experiments.bench import _Ceiling
+
+    ceiling = _Ceiling(1, "level0_kinematic", {})
+    try:
+        p = ceiling._procs[0]
+        os.kill(p.pid, signal.SIGINT)
+        assert ceiling(20) > 0 and p.is_alive()
+        p.kill()
+        p.join(timeout=10)
+    finally:
+        ceiling.close()
+    assert p.exitcode == -signal.SIGKILL
+
+
+def test_a_ctrl_c_held_back_is_raised_at_the_end_and_spares_a_forked_child():
+    """``SIGINT_HOLD.held_back()``: a SIGINT inside the block is raised at its end, not where it
+    came; a process forked inside inherits the hold, so a SIGINT sent to it there (a terminal's
+    Ctrl-C reaches the whole process group) does not kill it; Python's handler is back after."""
+    import multiprocessing as mp
+
+    from mjlos.tasks.worker_link import SIGINT_HOLD
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    reached = False
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with SIGINT_HOLD.held_back():
+                child = mp.get_context("fork").Process(target=time.sleep, args=(1.0,))
+                child.start()
+                os.kill(child.pid, signal.SIGINT)
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.2)  # delivered meanwhile, and held
+                reached = True
+        assert reached
+        child.join(timeout=10)
+        assert child.exitcode == 0  # its SIGINT was held, never raised
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -349,13 +350,36 @@ class _GymRunner:
         self._env.close()
 
 
+def _leave_sigint_to_the_main_process() -> None:
+    """In a helper process: ignore SIGINT, which a terminal's Ctrl-C sends to the whole process
+    group; the main process handles it (the command's one line and exit 130) and ends this
+    process, whose tracebacks would only bury that line."""
+    import multiprocessing as mp
+    import signal
+
+    if mp.parent_process() is not None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _make_in_worker(name: str, seed: int, kw: dict):
+    """An ``AsyncVectorEnv`` worker's environment (Gymnasium builds the first one in the main
+    process too, which keeps its Ctrl-C)."""
+    from mjlos.tasks import gym as mjlos_gym
+
+    _leave_sigint_to_the_main_process()
+    return mjlos_gym.make(name, seed=seed, **kw)
+
+
 def _ceiling_process(conn, name: str, kw: dict, seed: int) -> None:
+    _leave_sigint_to_the_main_process()
     runner = _GymRunner(name, kw, seed)
     try:
         while (steps := conn.recv()) is not None:
             t0 = time.perf_counter()  # CLOCK_MONOTONIC: one clock for every process
             runner(steps)
             conn.send((t0, time.perf_counter()))
+    except (EOFError, BrokenPipeError):  # the main process has gone: so does this one
+        pass
     finally:
         runner.close()
 
@@ -384,8 +408,13 @@ class _Ceiling:
 
     def close(self) -> None:
         for c, p in zip(self._conns, self._procs):
-            c.send(None)
+            try:
+                c.send(None)
+            except OSError:  # it has died already
+                pass
             p.join(timeout=10)
+            if p.is_alive():
+                p.terminate()
 
 
 def env_throughput(fidelity: str = "kinematic", steps: int = 2000, repeat: int = 9,
@@ -408,7 +437,6 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 2000, repeat: int =
     import gymnasium
 
     from mjlos import tasks
-    from mjlos.tasks import gym as mjlos_gym
     from mjlos.tasks.vector import make_vector
 
     name = task.format(fidelity=fidelity)
@@ -464,11 +492,15 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 2000, repeat: int =
             if kind == "async":
                 from functools import partial
 
-                fns = [partial(mjlos_gym.make, name, seed=i, **kw) for i in range(n_vec)]
-                env = gymnasium.vector.AsyncVectorEnv(fns)
+                from mjlos.tasks.worker_link import SIGINT_HOLD
+
+                fns = [partial(_make_in_worker, name, i, kw) for i in range(n_vec)]
+                with SIGINT_HOLD.held_back():  # no Ctrl-C lost in a fork, or killing a worker
+                    env = gymnasium.vector.AsyncVectorEnv(fns)  # before it ignores SIGINT
+                    opened.append(env)
             else:
                 env = make_vector(name, n_vec, workers if kind == "workers" else 1, seed=0, **kw)
-            opened.append(env)
+                opened.append(env)
             env.reset(seed=0)
             for _ in range(20):  # the workers' first steps (page faults, caches)
                 env.step(rng.uniform(-1, 1, (n_vec, 5)))
@@ -489,14 +521,25 @@ def env_throughput(fidelity: str = "kinematic", steps: int = 2000, repeat: int =
     builders = {"mujoco": raw, "dm_env": dm, "ceiling": ceiling, "sync": vector("sync"),
                 "async": vector("async"), "gymnasium": gym, "workers": vector("workers")}  # fmt: skip
     rates: dict[str, list[float]] = {k: [] for k in builders}
+    interrupted = False
     try:
         runners = {k: build() for k, build in builders.items()}
         for r in range(repeat):
             for k in list(runners)[:: 1 if r % 2 == 0 else -1]:
                 rates[k].append(runners[k](steps))
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
-        for thing in opened:
-            thing.close()
+        with warnings.catch_warnings():
+            if interrupted:  # AsyncVectorEnv warns of the step it was waiting for
+                warnings.simplefilter("ignore")
+            for thing in opened:
+                if interrupted and isinstance(thing, gymnasium.vector.AsyncVectorEnv):
+                    # its close would wait for the answers the interrupted step already read
+                    thing.close(terminate=True)
+                else:
+                    thing.close()
     ratios = {k: np.array(v) / np.array(rates["gymnasium"]) for k, v in rates.items()}
     return {
         "task": name,
