@@ -269,12 +269,11 @@ class WorkerVectorEnv(VectorEnv):
         self._sizes = [s.stop - s.start for s in self._slices]
         self.closed = False
         self._broken: str | None = None  # why, once a worker has died
+        self._local, self._links, self._procs, self._holds_sigint = None, [], [], False
         ctx = mp.get_context(context)
         # the first share in this process (local), the others each in a process of its own
-        self._local = (
-            BatchedSyncVectorEnv(list(env_fns[self._slices[0]]), copy=False) if local else None
-        )
-        self._links, self._procs = [], []
+        if local:
+            self._local = BatchedSyncVectorEnv(list(env_fns[self._slices[0]]), copy=False)
         self._holds_sigint = SIGINT_HOLD.install()  # a Ctrl-C never splits a message
         try:
             with SIGINT_HOLD.held_back():  # nor kills a worker before it ignores SIGINT
@@ -385,9 +384,10 @@ class WorkerVectorEnv(VectorEnv):
             SIGINT_HOLD.uninstall()
         if self._local is not None:
             self._local.close()
-        for link, p in zip(self._links, self._procs):
-            end = time.perf_counter() + CLOSE_TIMEOUT_S
-            if self._broken is None and p.is_alive():
+        for w, p in enumerate(self._procs):
+            link = self._links[w] if w < len(self._links) else None  # None: its start failed
+            end = time.perf_counter() + (CLOSE_TIMEOUT_S if link is not None else 0.0)
+            if link is not None and self._broken is None and p.is_alive():
                 try:  # the answers owed, then the worker's own close
                     while link.unanswered > 0:
                         link.get(timeout=end - time.perf_counter())

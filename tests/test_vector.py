@@ -531,3 +531,24 @@ def test_a_ctrl_c_held_back_is_raised_at_the_end_and_spares_a_forked_child():
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_a_failed_start_leaves_no_worker_and_the_handler_as_it_was():
+    """The second of two workers cannot start (a lambda cannot be pickled for a spawned
+    process): the error is raised from the constructor, the first worker (started) is closed,
+    no process is left and the SIGINT handler is Python's again."""
+    import multiprocessing as mp
+    from functools import partial
+
+    from mjlos.tasks.gym import make
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        fns = [partial(make, "level0_kinematic", seed=i) for i in range(2)]
+        fns.append(lambda: make("level0_kinematic", seed=2))  # the second worker's share
+        with pytest.raises(Exception, match="pickle"):
+            WorkerVectorEnv(fns, workers=3, context="spawn")
+        assert mp.active_children() == []
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
