@@ -12,6 +12,8 @@ from __future__ import annotations
 import functools
 import json
 import os
+import resource
+import sys
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -218,3 +220,14 @@ def to_json(obj, indent: int | None = 1) -> str:
 
 def atomic_write_json(path: str | os.PathLike, obj) -> Path:
     return atomic_write_text(path, to_json(obj) + "\n")
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory [MB]: Linux's ``VmHWM``, its own; ``ru_maxrss``
+    (elsewhere) also keeps the peak of the process that forked it, and is in bytes on macOS."""
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024.0
+    except (OSError, StopIteration):
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return peak / 2**20 if sys.platform == "darwin" else peak / 1024.0

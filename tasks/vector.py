@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
-import signal
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -37,6 +36,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
+from mjlos.tasks import worker_link
 from mjlos.tasks.gym import GymEnvironment, flatten_batch, make
 from mjlos.tasks.worker_link import SIGINT_HOLD, Link, WorkerGone, block_bytes, parent_alive
 
@@ -170,7 +170,7 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
 
 
 def _worker(conn, env_fns, ctl, cmd, ans, spin_s: float) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the main process's to handle
+    worker_link.ignore_sigint()  # a Ctrl-C is the main process's to handle
     link = Link(conn, ctl, out=(*ans, 1), into=(*cmd, 0), usual=("ok", "step"), spin_s=spin_s,
                 alive=parent_alive(os.getppid()))  # fmt: skip
     env = BatchedSyncVectorEnv(env_fns, copy=False)  # its batch is copied into the block

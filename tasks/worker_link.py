@@ -108,12 +108,10 @@ class SigintHold:
         try:
             yield
         finally:
-            if entered:
-                self.depth -= 1
             if installed:
-                self.uninstall()
-            if entered and self.depth == 0:
-                self.let()
+                self.uninstall()  # the handler before is kept: leave() passes a held one on
+            if entered:
+                self.leave()
 
     def _handle(self, signum, frame) -> None:
         if self.depth:
@@ -124,6 +122,15 @@ class SigintHold:
 
 _MAIN = threading.main_thread().ident
 SIGINT_HOLD = SigintHold()
+
+
+def ignore_sigint() -> None:
+    """In a helper process: ignore SIGINT, which a terminal's Ctrl-C sends to the whole process
+    group; the main process handles it and ends its helpers (a no-op in the main process)."""
+    import multiprocessing as mp
+
+    if mp.parent_process() is not None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class SharedBlock:

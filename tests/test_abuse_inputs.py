@@ -156,8 +156,8 @@ for path in sys.argv[2:]:
     r = plan_route(w.obstacles.table(), w.start_v, w.goal_v, 1.0, 0.85, c.route_resolution,
                    c.route_margin, c.route_weight, c.route_shade)  # the rover's route
     out[path] = [len(r), bool(abs(r[-1, 0] - w.goal_v[0]) < 1e-9)]
-# this program's own peak (VmHWM): ru_maxrss also keeps the peak of the process that forked it
-out["peak_kib"] = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM"))
+from mjlos.io import peak_rss_mb  # this program's own peak, not its forking parent's
+out["peak_mb"] = peak_rss_mb()
 print(json.dumps(out))
 """
 
@@ -175,7 +175,7 @@ def test_the_planner_finishes_under_a_2_gib_address_space_limit(tmp_path):
     for p in paths:
         k, at_goal = out[p]
         assert k >= 2 and at_goal
-    assert out["peak_kib"] < 1.5 * GiB / 1024
+    assert out["peak_mb"] < 1.5 * GiB / 2**20
 
 
 def test_a_huge_workspace_runs_from_the_command_line(tmp_path, capsys):

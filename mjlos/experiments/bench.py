@@ -350,28 +350,21 @@ class _GymRunner:
         self._env.close()
 
 
-def _leave_sigint_to_the_main_process() -> None:
-    """In a helper process: ignore SIGINT, which a terminal's Ctrl-C sends to the whole process
-    group; the main process handles it (the command's one line and exit 130) and ends this
-    process, whose tracebacks would only bury that line."""
-    import multiprocessing as mp
-    import signal
-
-    if mp.parent_process() is not None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _make_in_worker(name: str, seed: int, kw: dict):
-    """An ``AsyncVectorEnv`` worker's environment (Gymnasium builds the first one in the main
-    process too, which keeps its Ctrl-C)."""
+    """An ``AsyncVectorEnv`` worker's environment, SIGINT ignored in the worker (forked ones
+    also start inside ``SIGINT_HOLD.held_back``; spawned ones need this). Gymnasium builds the
+    first one in the main process too, which keeps its Ctrl-C."""
     from mjlos.tasks import gym as mjlos_gym
+    from mjlos.tasks.worker_link import ignore_sigint
 
-    _leave_sigint_to_the_main_process()
+    ignore_sigint()
     return mjlos_gym.make(name, seed=seed, **kw)
 
 
 def _ceiling_process(conn, name: str, kw: dict, seed: int) -> None:
-    _leave_sigint_to_the_main_process()
+    from mjlos.tasks.worker_link import ignore_sigint
+
+    ignore_sigint()  # a Ctrl-C is the main process's: its one line, exit 130
     runner = _GymRunner(name, kw, seed)
     try:
         while (steps := conn.recv()) is not None:
@@ -391,13 +384,16 @@ class _Ceiling:
     def __init__(self, n: int, name: str, kw: dict) -> None:
         import multiprocessing as mp
 
+        from mjlos.tasks.worker_link import SIGINT_HOLD
+
         self._conns, self._procs = [], []
-        for i in range(n):
-            parent, child = mp.Pipe()
-            p = mp.Process(target=_ceiling_process, args=(child, name, kw, i), daemon=True)
-            p.start()
-            self._conns.append(parent)
-            self._procs.append(p)
+        with SIGINT_HOLD.held_back():  # as the vector envs' workers: no Ctrl-C lost in a fork
+            for i in range(n):
+                parent, child = mp.Pipe()
+                p = mp.Process(target=_ceiling_process, args=(child, name, kw, i), daemon=True)
+                p.start()
+                self._conns.append(parent)
+                self._procs.append(p)
         self(50)  # each builds its environment and takes its first steps
 
     def __call__(self, steps: int) -> float:

@@ -5,14 +5,12 @@ to corner) from 100 m to 1 600 m: per size, the time :func:`~mjlos.core.world.sa
 and ``Controller.step``'s median on the states of the proposed controller's own rollout, through
 every cylinder (the brute force) and through the footprint grid (``local_range``, spec §7.11),
 the two alternating. Every ratio is to the 45-cylinder world's step of the same kind, in the
-same run. Peak memory is the process's own (:func:`peak_rss_mb`).
+same run. Peak memory is the process's own (:func:`mjlos.io.peak_rss_mb`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import resource
-import sys
 import time
 
 import numpy as np
@@ -21,6 +19,7 @@ from mjlos.core.config import ControllerConfig
 from mjlos.core.controller import Controller
 from mjlos.core.world import WorldConfig, sample_world
 from mjlos.experiments.episode import rollout
+from mjlos.io import peak_rss_mb
 
 __all__ = ["SIZES", "city_world_config", "scale_table", "task_floor"]
 
@@ -55,17 +54,6 @@ def _median_step_us(ctl: Controller, x_u, x_v) -> float:
         ctl.step(x_u[k], x_v[k])
         t[k - 1] = clock() - t0
     return float(np.median(t)) * 1e-3
-
-
-def peak_rss_mb() -> float:
-    """This process's peak resident memory [MB]: Linux's ``VmHWM``, its own; ``ru_maxrss``
-    (elsewhere) also keeps the peak of the process that forked it, and is in bytes on macOS."""
-    try:
-        with open("/proc/self/status") as f:
-            return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024.0
-    except (OSError, StopIteration):
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        return peak / 2**20 if sys.platform == "darwin" else peak / 1024.0
 
 
 def scale_table(
