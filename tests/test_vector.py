@@ -59,7 +59,7 @@ def test_worker_vector_env_steps_like_the_sync_one(flatten, local, context):
                 assert _same(x, y) and _same(x, z)
             ended += int(ra[3].sum())
         assert ended >= 5  # every copy reached its step limit at least once
-        assert c._mjlos  # the batched finish of the mjlos environments (batch_results) ran
+        assert c._mjlos  # the mjlos environments' batched flattening (flatten_batch) ran
     finally:
         a.close()
         b.close()
@@ -434,7 +434,7 @@ def test_dict_infos_merge_like_the_sync_one():
 
 
 def test_the_batched_finish_stacks_a_camera_image_as_the_sync_one():
-    """``batch_results`` with a uint8 camera image among the observations (flattened: upcast
+    """``flatten_batch`` with a uint8 camera image among the observations (flattened: upcast
     into the float batch, as ``gymnasium.spaces.flatten``) and as the Dict: the same batches
     as Gymnasium's ``SyncVectorEnv`` of the same environments, through an episode end."""
     from functools import partial
@@ -503,7 +503,7 @@ def test_the_bench_helpers_leave_a_ctrl_c_to_the_main_process():
         p.join(timeout=10)
     finally:
         ceiling.close()
-    assert p.exitcode == -signal.SIGKILL
+    assert not any(q.is_alive() for q in ceiling._procs)
 
 
 def test_a_ctrl_c_held_back_is_raised_at_the_end_and_spares_a_forked_child():
