@@ -29,6 +29,7 @@ scene in MuJoCo's passive viewer (a display is needed), the LOS segment drawn in
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from collections.abc import Callable
@@ -45,8 +46,7 @@ from mjlos.sim import gl
 from mjlos.tasks import ALL_TASKS, load
 from mjlos.tasks.registry import REGISTRY
 
-__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment", "flatten_batch",
-           "make"]  # fmt: skip
+__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment", "make"]
 
 HUMAN_CAMERA = "chase"  # the camera the human window starts in (render_kwargs camera_id: another)
 WINDOW_HEIGHT_PX = 720  # the height the human window's markers and LOS line are sized for
@@ -96,12 +96,16 @@ class GymEnvironment(DmControlCompatibilityV0):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; with a ``world_fn`` (the default of :func:`make`) ``seed=k``
         plays its world ``k`` (recompiled when it changes, ≈ 50 ms)."""
-        obs, info = self.reset_dict(seed=seed, options=options)
+        obs, info = self._reset(seed, options, None)
         return self._obs(obs), info
 
-    def reset_dict(self, *, seed: int | None = None, options: dict | None = None):
-        """:meth:`reset` with the observation as the Dict, even with ``flatten=True`` (the
-        vector environments flatten many at once: :func:`flatten_batch`)."""
+    def reset_packed(self, out: np.ndarray, *, seed: int | None = None,
+                     options: dict | None = None):  # fmt: skip
+        """:meth:`reset` with the observation packed into ``out`` (:attr:`packed`): ``out``
+        and the info."""
+        return self._reset(seed, options, out)
+
+    def _reset(self, seed, options, out):
         self._check_open("reset")
         seed = None if seed is None else checks.task_seed(seed)
         task = self._env.task
@@ -111,29 +115,52 @@ class GymEnvironment(DmControlCompatibilityV0):
         gymnasium.Env.reset(self, seed=seed)  # shimmy's reset, without its "human" window
         if seed is not None:
             self.np_random = np.random.RandomState(seed=seed)
-        obs, _, _, _, info = _gym_step(self._env.reset())
+        ts = self._env.reset() if out is None else self._env.reset_into(out)
+        obs, _, _, _, info = _gym_step(ts)
         self._running = True
         if self.render_mode == "human":
             self.render()
         return obs, self._info(info)
 
     def step(self, action):
-        obs, reward, terminated, truncated, info = self.step_dict(action)
+        obs, reward, terminated, truncated, info = self._step(action, None)
         return self._obs(obs), reward, terminated, truncated, info
 
-    def step_dict(self, action):
-        """:meth:`step` with the observation as the Dict, as :meth:`reset_dict`."""
+    def step_packed(self, action, out: np.ndarray):
+        """:meth:`step` with the observation packed into ``out`` (:attr:`packed`): ``out``,
+        the reward, ``terminated``, ``truncated`` and the info."""
+        return self._step(action, out)
+
+    def _step(self, action, out):
         self._check_open("step")
         if not self._running:
             raise ResetNeeded(
                 "step(): the episode has ended (terminated or truncated) or never began; "
                 "call reset() first"
             )
-        obs, reward, terminated, truncated, info = _gym_step(self._env.step(action))
+        env = self._env
+        ts = env.step(action) if out is None else env.step_into(action, out)
+        obs, reward, terminated, truncated, info = _gym_step(ts)
         self._running = not (terminated or truncated)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, self._info(info)
+
+    @property
+    def packed(self) -> tuple[int, np.ndarray | dict[str, tuple[int, tuple]]] | None:
+        """How :meth:`step_packed` and :meth:`reset_packed` pack the observation: the packed
+        vector's length, and where the observation lies in it (with ``flatten``, the packed
+        index of each entry of the flat ``Box``; else ``{name: (offset, shape)}`` of the
+        Dict's keys); None where the observation has an image (``camera``), which is not
+        packed."""
+        task = self._env.task
+        if task.camera is not None:
+            return None
+        layout = {name: task.packed_layout[name] for name in self._dict_space.keys()}
+        if not self._flatten:
+            return task.packed_size, layout
+        index = [np.arange(a, a + math.prod(shape)) for a, shape in layout.values()]
+        return task.packed_size, np.concatenate(index)
 
     def render(self):
         """``rgb_array``: the frame (``render_kwargs``: height, width, camera_id), the task
@@ -201,22 +228,6 @@ class GymEnvironment(DmControlCompatibilityV0):
             raise InputError(f"{what}(): the environment is closed; make a new one")
 
 
-def flatten_batch(envs: list[GymEnvironment], obs: list[dict],
-                  out: np.ndarray | None = None) -> np.ndarray | None:  # fmt: skip
-    """Environment ``i``'s Dict observation ``obs[i]`` flattened as :meth:`GymEnvironment.step`
-    does (``gymnasium.spaces.flatten``), into row ``i`` of ``out``: one concatenation per key
-    over the environments, not one per environment (half the time for 16). None where the
-    environments keep the Dict."""
-    first = envs[0]
-    if not first._flatten:
-        return None
-    n = len(obs)
-    return np.concatenate(
-        [np.concatenate([o[k] for o in obs]).reshape(n, -1) for k in first._dict_space.keys()],
-        axis=1, out=out,
-    )  # fmt: skip
-
-
 def display_available() -> bool:
     """Whether a window can open: a display is named (X11's ``DISPLAY``, Wayland's)."""
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
@@ -225,13 +236,15 @@ def display_available() -> bool:
 def _gym_step(ts) -> tuple:
     """shimmy's ``dm_env_step2gym_step`` for the mjlos tasks, whose observations are already
     new float64 arrays and whose reward is a float: the same five values, without its per-key
-    conversions (a quarter of a step's cost)."""
+    conversions (a quarter of a step's cost); a packed observation (an array) as it is."""
     terminated = truncated = False
     if ts.last():
         truncated = ts.discount > 0
         terminated = not truncated
     info = {"timestep.discount": ts.discount, "timestep.step_type": ts.step_type}
-    return dict(ts.observation), 0 if ts.reward is None else ts.reward, terminated, truncated, info
+    obs = ts.observation
+    obs = obs if type(obs) is np.ndarray else dict(obs)
+    return obs, 0 if ts.reward is None else ts.reward, terminated, truncated, info
 
 
 class SafetyGymEnvironment(gymnasium.Wrapper):

@@ -29,7 +29,7 @@ from mjlos.sim.physics import LOSPhysics
 
 __all__ = ["CAMERAS", "COST_CAUSES", "MIN_SEPARATION", "OBS_BOUNDS", "REWARDS",
            "SPEED_TOLERANCE", "Reconnaissance", "action_array", "bounded_spec",
-           "limit_speed"]  # fmt: skip
+           "limit_speed", "packed_layout"]  # fmt: skip
 
 # Relative excess over v_max let through untouched: the controllers saturate at v_max, and their
 # rounding (measured: 2e-14 at most, every method) must not change a bit of what they command.
@@ -84,6 +84,9 @@ def limit_speed(v: np.ndarray, v_max: float) -> tuple[np.ndarray, bool]:
 
 # The scalars of one step's observation vector, then the nearest-obstacle rows of both vehicles.
 _PHI_BAR, _DELTA_MIN, _DIST_U, _DIST_V, _YAW, _RAY, _CONTACT, _COST, _N_SCALARS = range(9)
+# After them in the packed observation (Reconnaissance.observe_into): the vectors, 3 numbers each.
+_VECTORS = ("uav_position", "uav_velocity", "rover_position", "rover_velocity", "goal_uav",
+            "goal_ugv")  # fmt: skip
 
 
 @njit
@@ -130,6 +133,24 @@ OBS_BOUNDS = {
     "clear": (0.0, 1.0), "contact": (0.0, 1.0), "cost": (0.0, 1.0), "obstacles": (-_POSITION, _POSITION),
     "separation": (0.0, 1e3),
 }  # fmt: skip
+
+
+def packed_layout(k_nearest: int) -> tuple[dict[str, tuple[int, tuple]], int]:
+    """Where each observation lies in the packed vector of :meth:`Reconnaissance.observe_into`:
+    ``{name: (offset, shape)}`` in the observation's order (``pixels`` aside), and the vector's
+    length."""
+    k, n_vals = k_nearest, _N_SCALARS + 10 * k_nearest
+    at = {name: (n_vals + 3 * i, (3,)) for i, name in enumerate(_VECTORS)}
+    at.update(rover_heading=(_YAW, (1,)), los_phi_bar=(_PHI_BAR, (1,)),
+              los_delta_min=(_DELTA_MIN, (1,)), los_ray_clear=(_RAY, (1,)),
+              contact=(_CONTACT, (1,)), cost=(_COST, (1,)))  # fmt: skip
+    if k:
+        at.update(obstacles_near_uav=(_N_SCALARS, (k, 5)),
+                  obstacles_near_rover=(_N_SCALARS + 5 * k, (k, 5)))  # fmt: skip
+    names = [name for name, _ in _OBS_SHAPES] + (
+        ["obstacles_near_uav", "obstacles_near_rover"] if k else []
+    )
+    return {name: at[name] for name in names}, n_vals + 3 * len(_VECTORS)
 
 
 def bounded_spec(name: str, shape: tuple) -> specs.BoundedArray:
@@ -216,6 +237,9 @@ class Reconnaissance(base.Task):
         self.goal_tol = float(goal_tol)
         self.stop_on_collision = bool(stop_on_collision)
         self.k_nearest = k_nearest
+        self.packed_layout, self.packed_size = packed_layout(k_nearest)
+        self._views = [(name, slice(a, a + math.prod(shape)), shape if len(shape) > 1 else None)
+                       for name, (a, shape) in self.packed_layout.items()]  # fmt: skip
         self.world_sampler = world_sampler
         self.normalize_actions = normalize_actions
         self.drive_scene = drive_scene
@@ -230,6 +254,7 @@ class Reconnaissance(base.Task):
         self._set_world(world)
         self.contact_steps = 0  # control steps with a vehicle-obstacle contact since the reset
         self.contact = False  # a contact during the last control step
+        self._vals = np.empty(_N_SCALARS + 10 * k_nearest)  # the step's numbers (_observe)
 
     def _set_world(self, world: World) -> None:
         """Everything the task derives from its world."""
@@ -360,44 +385,44 @@ class Reconnaissance(base.Task):
         ``mj_ray``."""
         x_u, x_v = physics.uav_position(), physics.rover_position()
         self._x = (x_u, x_v)
-        vals = np.empty(_N_SCALARS + 2 * 5 * self.k_nearest)
+        vals = self._vals
         a = self._assessor
         if _observe(x_u, x_v, *a.compiled_args, self._table, self._goals, vals):
             a.update(x_u, x_v)  # raises the InputError naming the non-finite position
-        self._vals = vals
         self._ray_clear = physics.los_ray()
         self._too_close = math.dist(x_u.tolist(), x_v.tolist()) < self.min_separation
         # the costs' causes this step, in COST_CAUSES' order (the contact is the step's own)
         self._causes = (self.contact, not self._ray_clear, self._too_close)
 
-    def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
+    def observe_into(self, physics: LOSPhysics, out: np.ndarray) -> None:
+        """The observation's numbers (``pixels`` aside) into the float64 vector ``out`` of
+        length :attr:`packed_size`, each where :attr:`packed_layout` says: what
+        :meth:`get_observation` returns, without the dict (the vector environments' step)."""
         x_u, x_v = self._x
-        v = self._vals  # a new array each step: the views below share memory with nothing else
+        v = self._vals
         v[_YAW] = physics.rover_yaw()
         v[_RAY] = float(self._ray_clear)
         v[_CONTACT] = float(self.contact)
         v[_COST] = self.cost
-        obs = collections.OrderedDict()
-        x_v = x_v.copy()
+        n = len(v)
+        out[:n] = v
         if self.position_noise:  # what a noisy localisation reports (the rover's z stays 0)
             e = self.random.normal(0.0, self.position_noise, size=(2, 3))
             x_u, x_v = x_u + e[0], x_v + e[1] * (1.0, 1.0, 0.0)
-        obs["uav_position"] = x_u
-        obs["uav_velocity"] = physics.uav_velocity()
-        obs["rover_position"] = x_v
-        obs["rover_velocity"] = physics.rover_velocity()
-        obs["rover_heading"] = v[_YAW : _YAW + 1]
-        obs["goal_uav"] = self.world.goal_u.copy()
-        obs["goal_ugv"] = self.world.goal_v.copy()
-        obs["los_phi_bar"] = v[_PHI_BAR : _PHI_BAR + 1]
-        obs["los_delta_min"] = v[_DELTA_MIN : _DELTA_MIN + 1]
-        obs["los_ray_clear"] = v[_RAY : _RAY + 1]
-        obs["contact"] = v[_CONTACT : _CONTACT + 1]
-        obs["cost"] = v[_COST : _COST + 1]
-        if self.k_nearest:
-            k = self.k_nearest
-            obs["obstacles_near_uav"] = v[_N_SCALARS : _N_SCALARS + 5 * k].reshape(k, 5)
-            obs["obstacles_near_rover"] = v[_N_SCALARS + 5 * k :].reshape(k, 5)
+        out[n : n + 3] = x_u
+        out[n + 3 : n + 6] = physics.uav_velocity()
+        out[n + 6 : n + 9] = x_v
+        out[n + 9 : n + 12] = physics.rover_velocity()
+        out[n + 12 : n + 18] = self._goals
+
+    def get_observation(self, physics: LOSPhysics) -> collections.OrderedDict:
+        """The observation: views of a new packed vector (:meth:`observe_into`), which they
+        share with nothing else, and with ``camera`` the image ``pixels``."""
+        packed = np.empty(self.packed_size)
+        self.observe_into(physics, packed)
+        obs = collections.OrderedDict()
+        for name, part, shape in self._views:
+            obs[name] = packed[part] if shape is None else packed[part].reshape(shape)
         if self.camera is not None:  # what the camera sees: the bare scene, no task drawn in
             n = self.camera_size
             obs["pixels"] = physics.render(n, n, camera_id=self.camera, draw_task=False)

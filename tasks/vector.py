@@ -37,7 +37,7 @@ from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
 from mjlos.tasks import worker_link
-from mjlos.tasks.gym import GymEnvironment, flatten_batch, make
+from mjlos.tasks.gym import GymEnvironment, make
 from mjlos.tasks.worker_link import SIGINT_HOLD, Link, WorkerGone, block_bytes, parent_alive
 
 __all__ = ["BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
@@ -124,28 +124,31 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
             return super().step(actions)
         if len(actions) != self.num_envs:
             raise InputError(f"actions: expected {self.num_envs} rows, got {len(actions)}")
-        if self._mjlos is None:
-            self._mjlos = all(type(env) is GymEnvironment for env in self.envs)
-        # the mjlos environments' observations are flattened for all of them at once
-        reset, step = ("reset_dict", "step_dict") if self._mjlos else ("reset", "step")
+        if self._packing is None:
+            self._packing = _packing(self.envs)
+        # the mjlos environments pack their observations into rows of one array
+        reset, step = ("reset", "step") if not self._packing else ("reset_packed", "step_packed")
+        rows = self._packing[0] if self._packing else [()] * self.num_envs
         obs, infos = self._env_obs, []
         for i, env in enumerate(self.envs):
             if self._autoreset_envs[i]:
-                obs[i], info = getattr(env, reset)()
+                obs[i], info = getattr(env, reset)(*rows[i])
                 self._rewards[i] = 0.0
                 self._terminations[i] = False
                 self._truncations[i] = False
             else:
                 (obs[i], self._rewards[i], self._terminations[i],
-                 self._truncations[i], info) = getattr(env, step)(actions[i])  # fmt: skip
+                 self._truncations[i], info) = getattr(env, step)(actions[i], *rows[i])  # fmt: skip
             infos.append(info)
         merged = _batched_infos(infos, self.num_envs)
         if merged is None:
             merged = {}
             for i, info in enumerate(infos):
                 merged = self._add_info(merged, info, i)
-        flat = flatten_batch(self.envs, obs, self._observations) if self._mjlos else None
-        self._observations = self._stack(obs) if flat is None else flat
+        if self._packing:
+            self._unpack()
+        else:
+            self._observations = self._stack(obs)
         self._autoreset_envs = np.logical_or(self._terminations, self._truncations)
         return (
             deepcopy(self._observations) if self.copy else self._observations,
@@ -155,7 +158,20 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
             merged,
         )
 
-    _mjlos: bool | None = None  # whether every environment is an mjlos GymEnvironment
+    # (one (1,)-tuple per environment: a row of the packed batch, the batch, where the batch
+    # observation lies in it), False where the environments do not all pack (not yet known: None)
+    _packing: tuple | bool | None = None
+
+    def _unpack(self) -> None:
+        """The batch observation from the packed rows: one ``take`` for a flat ``Box``, one
+        copy per key for a Dict."""
+        _, packed, where = self._packing
+        if isinstance(where, np.ndarray):
+            np.take(packed, where, axis=1, out=self._observations)
+            return
+        n = self.num_envs
+        for name, (a, shape) in where.items():
+            self._observations[name][...] = packed[:, a : a + math.prod(shape)].reshape(n, *shape)
 
     def _stack(self, obs: list):
         """``concatenate(single_observation_space, obs, into the batch)``: ``np.stack`` per Box."""
@@ -167,6 +183,25 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
         ):
             return {k: np.stack([o[k] for o in obs], axis=0, out=out[k]) for k in space.keys()}
         return concatenate(space, obs, out)
+
+
+def _packing(envs: list) -> tuple | bool:
+    """:attr:`BatchedSyncVectorEnv._packing` for ``envs``: whether they are all mjlos
+    environments whose observations pack the same way (:attr:`GymEnvironment.packed`)."""
+    if not all(type(env) is GymEnvironment for env in envs):
+        return False
+    first, *others = (env.packed for env in envs)
+    if first is None or not all(p is not None and _same_packing(p, first) for p in others):
+        return False
+    size, where = first
+    packed = np.zeros((len(envs), size))
+    return [(row,) for row in packed], packed, where
+
+
+def _same_packing(p: tuple, q: tuple) -> bool:
+    if isinstance(q[1], np.ndarray):
+        return p[0] == q[0] and np.array_equal(p[1], q[1])
+    return p == q
 
 
 def _worker(conn, env_fns, ctl, cmd, ans, spin_s: float) -> None:

@@ -59,7 +59,7 @@ def test_worker_vector_env_steps_like_the_sync_one(flatten, local, context):
                 assert _same(x, y) and _same(x, z)
             ended += int(ra[3].sum())
         assert ended >= 5  # every copy reached its step limit at least once
-        assert c._mjlos  # the mjlos environments' batched flattening (flatten_batch) ran
+        assert c._packing  # the mjlos environments' packed steps ran
     finally:
         a.close()
         b.close()
@@ -434,7 +434,7 @@ def test_dict_infos_merge_like_the_sync_one():
 
 
 def test_the_batched_finish_stacks_a_camera_image_as_the_sync_one():
-    """``flatten_batch`` with a uint8 camera image among the observations (flattened: upcast
+    """A uint8 camera image among the observations, which is not packed (flattened: upcast
     into the float batch, as ``gymnasium.spaces.flatten``) and as the Dict: the same batches
     as Gymnasium's ``SyncVectorEnv`` of the same environments, through an episode end."""
     from functools import partial
@@ -453,9 +453,43 @@ def test_the_batched_finish_stacks_a_camera_image_as_the_sync_one():
                 act = np.full((2, 5), 0.5)
                 ra, rc = a.step(act), c.step(act)
                 assert all(_same(x, z) for x, z in zip(ra, rc))
-            assert c._mjlos
+            assert c._packing is False  # stacked per environment
             pixels = rc[0] if flatten else rc[0]["pixels"]
             assert pixels.dtype == (np.float64 if flatten else np.uint8) and pixels.max() > 0
+        finally:
+            a.close()
+            c.close()
+
+
+@pytest.mark.parametrize("flatten", [True, False])
+def test_packed_steps_are_the_sync_ones_with_noise_and_an_appearing_tower(flatten):
+    """The packed steps (:meth:`GymEnvironment.step_packed`) on ``level2_kinematic``, whose
+    positions are observed with noise drawn from each task's random state and whose tower
+    appears at 20 s: the same batches as Gymnasium's ``SyncVectorEnv``, bit for bit, through
+    episode ends (100 steps of 40: the tower, at step 200 of an episode, is reached through
+    ``max_steps=220`` on a second pair)."""
+    from functools import partial
+
+    from gymnasium.vector import SyncVectorEnv
+
+    from mjlos.tasks.gym import make
+
+    for max_steps, steps in ((40, 100), (220, 230)):
+        kw = dict(normalize_actions=True, flatten=flatten, max_steps=max_steps)
+        fns = [partial(make, "level2_kinematic", seed=i, **kw) for i in range(3)]
+        a, c = SyncVectorEnv(fns), BatchedSyncVectorEnv(fns)
+        try:
+            assert all(_same(x, z) for x, z in zip(a.reset(seed=4), c.reset(seed=4)))
+            rng = np.random.default_rng(1)
+            appeared = False
+            for _ in range(steps):
+                act = rng.uniform(-0.3, 0.3, (3, 5))
+                ra, rc = a.step(act), c.step(act)
+                assert all(_same(x, z) for x, z in zip(ra, rc))
+                appeared |= any(env.unwrapped._env.task.scene.present.all() for env in c.envs)
+            assert c._packing
+            if max_steps > 200:
+                assert appeared
         finally:
             a.close()
             c.close()
