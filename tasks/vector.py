@@ -40,9 +40,10 @@ from mjlos.tasks import worker_link
 from mjlos.tasks.gym import GymEnvironment, make
 from mjlos.tasks.worker_link import SIGINT_HOLD, Link, WorkerGone, block_bytes, parent_alive
 
-__all__ = ["BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
+__all__ = ["SPIN_S", "BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
 
 CLOSE_TIMEOUT_S = 10.0  # s: how long close() waits for a worker to end before terminating it
+SPIN_S = 5e-4  # s: how long each side of a link spins before it sleeps (worker_link)
 
 
 def _info_array(value, n: int) -> np.ndarray:
@@ -275,7 +276,7 @@ class WorkerVectorEnv(VectorEnv):
 
     def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]], workers: int = 2,
                  context: str | None = None, local: bool = True,
-                 spin_s: float = 0.0):  # fmt: skip
+                 spin_s: float = SPIN_S):  # fmt: skip
         n = len(env_fns)
         if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= n:
             raise InputError(

@@ -243,11 +243,11 @@ def _scale_bench(args: argparse.Namespace) -> int:
 def _env_bench(args: argparse.Namespace) -> int:
     from mjlos.experiments.bench import env_throughput
 
-    # copies per worker: a kinematic step is cheap, so many amortise the round trip; a dynamic
-    # step is dear, and fewer keep each process's MuJoCo data in cache (measured: 16 dynamic
-    # copies per process ran 1.13x a single env, 4 ran 1.5x)
+    # copies per worker, the best measured with the packed steps (docs/learning.md, Throughput):
+    # 16 kinematic (8 ran 1.59x a single env, 16 1.73x, 32 1.63x) and 8 dynamic (4 ran 1.55x,
+    # 8 1.74x)
     res = [env_throughput(f, repeat=args.repeat, envs_per_worker=n)
-           for f, n in (("kinematic", 16), ("dynamic", 4))]  # fmt: skip
+           for f, n in (("kinematic", 16), ("dynamic", 8))]  # fmt: skip
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
