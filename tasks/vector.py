@@ -118,7 +118,11 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
     are merged key by key once all the environments have stepped, not environment by
     environment, and a Box or a Dict of Boxes is stacked straight into the batch (with the tasks'
     ten info keys, batching took 12 % of a kinematic vector step with flat observations and 19 %
-    with the Dict in Gymnasium's; 6 % and 13 % here). Other autoreset modes are Gymnasium's own."""
+    with the Dict in Gymnasium's; 6 % and 13 % here). The mjlos environments
+    (:class:`~mjlos.tasks.gym.GymEnvironment`, without a camera) step packed: each writes its
+    observation's numbers into a row of one array (:meth:`~mjlos.tasks.gym.GymEnvironment.step_packed`),
+    no dict per step, and the batch is taken from it at once. Other autoreset modes are
+    Gymnasium's own."""
 
     def step(self, actions):
         if self.autoreset_mode != AutoresetMode.NEXT_STEP:

@@ -9,8 +9,10 @@ copies cost the worker 73 µs and unpickling it the main process 51 µs. A semap
 cost 4 µs where it wakes a sleeping process, 0.1–0.3 µs where the other side spins.
 
 Each side waits by spinning up to ``spin_s``, then sleeps on the semaphore (checking every tenth
-of a second that the other side lives). The default is not to spin: measured in interleaved
-blocks on that machine, spinning 0.2 ms changed steps/s by −2 to +3 % and 1 ms lost 1–21 %.
+of a second that the other side lives). :class:`~mjlos.tasks.vector.WorkerVectorEnv` spins
+``vector.SPIN_S`` (0.5 ms) by default: with the packed steps, whose shares take about 1 ms
+kinematic, it gained 5–7 % over not spinning, in rotated blocks (an earlier measurement, with
+shares twice as long, found 0.2 ms −2 to +3 % and 1 ms −1 to −21 %).
 
 On the main process's side (``hold_sigint=True``, with :data:`SIGINT_HOLD` installed) a Ctrl-C
 in the main thread is held back while a message is announced and sent, and from the moment one
