@@ -171,7 +171,8 @@ class Reconnaissance(base.Task):
     reach the physics bit for bit. ``action_limited`` says whether the last action was limited.
     An action that is not 5 finite numbers raises :class:`~mjlos.errors.InputError`.
 
-    Observations (an ``OrderedDict`` of new float64 arrays): both vehicles' positions and
+    Observations (an ``OrderedDict`` of float64 arrays, views of one new vector each step, which
+    :meth:`observe_into` fills): both vehicles' positions and
     velocities, the rover's heading, both goals, the LOS assessment (Φ̄, Δ_LOS^min, with the LOS
     parameters of ``config``, whatever policy runs), the ray's verdict, the contact flag (a
     vehicle touched an obstacle during the step), the safety ``cost`` (1 when any of
