@@ -92,10 +92,15 @@ class GymEnvironment(DmControlCompatibilityV0):
         if flatten:  # one Box: the Dict space's keys (alphabetical), as FlattenObservation
             self.observation_space = gymnasium.spaces.flatten_space(self._dict_space)
         self._flatten = flatten
+        self._flat = self.packed if flatten else None  # (size, index) where it packs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode; with a ``world_fn`` (the default of :func:`make`) ``seed=k``
         plays its world ``k`` (recompiled when it changes, ≈ 50 ms)."""
+        if self._flat is not None:  # the flat Box taken from the packed vector
+            size, index = self._flat
+            packed, info = self._reset(seed, options, np.empty(size))
+            return packed[index], info
         obs, info = self._reset(seed, options, None)
         return self._obs(obs), info
 
@@ -123,6 +128,10 @@ class GymEnvironment(DmControlCompatibilityV0):
         return obs, self._info(info)
 
     def step(self, action):
+        if self._flat is not None:
+            size, index = self._flat
+            packed, reward, terminated, truncated, info = self._step(action, np.empty(size))
+            return packed[index], reward, terminated, truncated, info
         obs, reward, terminated, truncated, info = self._step(action, None)
         return self._obs(obs), reward, terminated, truncated, info
 

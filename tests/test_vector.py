@@ -495,6 +495,54 @@ def test_packed_steps_are_the_sync_ones_with_noise_and_an_appearing_tower(flatte
             c.close()
 
 
+def test_the_flat_observation_is_gymnasiums_flattening_of_the_dict_one():
+    """``flatten=True`` takes the flat ``Box`` from the packed vector, by index: against
+    ``gymnasium.spaces.flatten`` of the Dict observation of the same task, seed and actions
+    (``level2``, noise and tower included), single and batched, through episode ends."""
+    from functools import partial
+
+    import gymnasium
+
+    from mjlos.tasks.gym import make
+
+    kw = dict(normalize_actions=True, max_steps=30)
+    flat, plain = (
+        make("level2_kinematic", seed=1, flatten=True, **kw),
+        make("level2_kinematic", seed=1, **kw),
+    )
+    space = plain.observation_space
+    vf, vd = (
+        BatchedSyncVectorEnv(
+            [partial(make, "level2_kinematic", seed=i, flatten=f, **kw) for i in (0, 1)]
+        )
+        for f in (True, False)
+    )
+    try:
+        (a, _), (b, _) = flat.reset(seed=2), plain.reset(seed=2)
+        assert np.array_equal(a, gymnasium.spaces.flatten(space, b))
+        batches = [(vf.reset(seed=0)[0], vd.reset(seed=0)[0])]
+        rng = np.random.default_rng(3)
+        ends = 0
+        for _ in range(70):
+            act = rng.uniform(-1, 1, (2, 5))
+            a, _, terminated, truncated, _ = flat.step(act[0])
+            b = plain.step(act[0])[0]
+            assert a.dtype == np.float64 and np.array_equal(a, gymnasium.spaces.flatten(space, b))
+            if terminated or truncated:
+                ends += 1
+                (a, _), (b, _) = flat.reset(), plain.reset()
+                assert np.array_equal(a, gymnasium.spaces.flatten(space, b))
+            batches.append((vf.step(act)[0], vd.step(act)[0]))
+        assert ends == 2
+        for fa, da in batches:
+            for i in range(2):
+                row = gymnasium.spaces.flatten(space, {k: v[i] for k, v in da.items()})
+                assert np.array_equal(fa[i], row)
+    finally:
+        for env in (flat, plain, vf, vd):
+            env.close()
+
+
 def test_close_stops_a_worker_stuck_in_its_step(monkeypatch):
     """A worker that does not answer (an environment's step that never returns, the call
     interrupted by a Ctrl-C): ``close()`` waits ``CLOSE_TIMEOUT_S`` for it, then terminates it,
