@@ -44,12 +44,18 @@ from mjlos.core.world import World
 from mjlos.errors import InputError
 from mjlos.sim import gl
 from mjlos.tasks import ALL_TASKS, load
+from mjlos.tasks.reconnaissance import COST_CAUSES
 from mjlos.tasks.registry import REGISTRY
 
-__all__ = ["GYM_IDS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment", "make"]
+__all__ = ["GYM_IDS", "INFO_KEYS", "GymEnvironment", "ResetNeeded", "SafetyGymEnvironment",
+           "make"]  # fmt: skip
 
 HUMAN_CAMERA = "chase"  # the camera the human window starts in (render_kwargs camera_id: another)
 WINDOW_HEIGHT_PX = 720  # the height the human window's markers and LOS line are sized for
+# the keys of every step's and reset's info, in order (GymEnvironment.step_packed: their values)
+INFO_KEYS = ("timestep.discount", "timestep.step_type", "cost",
+             *(f"cost_{cause}" for cause in COST_CAUSES), "los_ray_clear", "contact",
+             "world_seed", "action_limited")  # fmt: skip
 
 
 class ResetNeeded(gymnasium.error.ResetNeeded, InputError):
@@ -99,16 +105,16 @@ class GymEnvironment(DmControlCompatibilityV0):
         plays its world ``k`` (recompiled when it changes, ≈ 50 ms)."""
         if self._flat is not None:  # the flat Box taken from the packed vector
             size, index = self._flat
-            packed, info = self._reset(seed, options, np.empty(size))
-            return packed[index], info
-        obs, info = self._reset(seed, options, None)
-        return self._obs(obs), info
+            ts = self._reset(seed, options, np.empty(size))
+            return ts.observation[index], self._info(ts)
+        ts = self._reset(seed, options, None)
+        return self._obs(dict(ts.observation)), self._info(ts)
 
     def reset_packed(self, out: np.ndarray, *, seed: int | None = None,
-                     options: dict | None = None):  # fmt: skip
-        """:meth:`reset` with the observation packed into ``out`` (:attr:`packed`): ``out``
-        and the info."""
-        return self._reset(seed, options, out)
+                     options: dict | None = None) -> tuple:  # fmt: skip
+        """:meth:`reset` with the observation packed into ``out`` (:attr:`packed`); the info's
+        values, in :data:`INFO_KEYS`' order (the vector environments batch them)."""
+        return self._info_values(self._reset(seed, options, out))
 
     def _reset(self, seed, options, out):
         self._check_open("reset")
@@ -121,26 +127,32 @@ class GymEnvironment(DmControlCompatibilityV0):
         if seed is not None:
             self.np_random = np.random.RandomState(seed=seed)
         ts = self._env.reset() if out is None else self._env.reset_into(out)
-        obs, _, _, _, info = _gym_step(ts)
         self._running = True
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(info)
+        return ts
 
     def step(self, action):
         if self._flat is not None:
             size, index = self._flat
-            packed, reward, terminated, truncated, info = self._step(action, np.empty(size))
-            return packed[index], reward, terminated, truncated, info
-        obs, reward, terminated, truncated, info = self._step(action, None)
-        return self._obs(obs), reward, terminated, truncated, info
+            ts, terminated, truncated = self._step(action, np.empty(size))
+            obs = ts.observation[index]
+        else:
+            ts, terminated, truncated = self._step(action, None)
+            obs = self._obs(dict(ts.observation))
+        return obs, _reward(ts), terminated, truncated, self._info(ts)
 
-    def step_packed(self, action, out: np.ndarray):
-        """:meth:`step` with the observation packed into ``out`` (:attr:`packed`): ``out``,
-        the reward, ``terminated``, ``truncated`` and the info."""
-        return self._step(action, out)
+    def step_packed(self, action, out: np.ndarray) -> tuple:
+        """:meth:`step` with the observation packed into ``out`` (:attr:`packed`): the reward,
+        ``terminated``, ``truncated`` and the info's values, in :data:`INFO_KEYS`' order."""
+        ts, terminated, truncated = self._step(action, out)
+        return _reward(ts), terminated, truncated, self._info_values(ts)
 
     def _step(self, action, out):
+        """The step's time step, ``terminated`` and ``truncated``: shimmy's
+        ``dm_env_step2gym_step`` (truncated where a ``LAST`` step's discount is above 0)
+        without its per-key conversions of the observation (a quarter of a step's cost), which
+        the mjlos tasks make new float64 arrays already."""
         self._check_open("step")
         if not self._running:
             raise ResetNeeded(
@@ -149,11 +161,14 @@ class GymEnvironment(DmControlCompatibilityV0):
             )
         env = self._env
         ts = env.step(action) if out is None else env.step_into(action, out)
-        obs, reward, terminated, truncated, info = _gym_step(ts)
+        terminated = truncated = False
+        if ts.last():
+            truncated = ts.discount > 0
+            terminated = not truncated
         self._running = not (terminated or truncated)
         if self.render_mode == "human":
             self.render()
-        return obs, reward, terminated, truncated, self._info(info)
+        return ts, terminated, truncated
 
     @property
     def packed(self) -> tuple[int, np.ndarray | dict[str, tuple[int, tuple]]] | None:
@@ -220,17 +235,14 @@ class GymEnvironment(DmControlCompatibilityV0):
         # gymnasium.spaces.flatten of the Dict space (a uint8 image is upcast, as flatten_space)
         return np.concatenate([obs[k].ravel() for k in self._dict_space.keys()])
 
-    def _info(self, info: dict) -> dict:
+    def _info(self, ts) -> dict:
+        return dict(zip(INFO_KEYS, self._info_values(ts)))
+
+    def _info_values(self, ts) -> tuple:
+        """The info of time step ``ts``, its values in :data:`INFO_KEYS`' order."""
         task = self._env.task
-        return {
-            **info,
-            "cost": task.cost,
-            **{f"cost_{k}": v for k, v in task.costs.items()},
-            "los_ray_clear": bool(task.ray_clear),
-            "contact": bool(task.contact),
-            "world_seed": task.world_seed,
-            "action_limited": bool(task.action_limited),
-        }
+        return (ts.discount, ts.step_type, task.cost, *task.cost_values, bool(task.ray_clear),
+                bool(task.contact), task.world_seed, bool(task.action_limited))  # fmt: skip
 
     def _check_open(self, what: str) -> None:
         if self._closed:
@@ -242,18 +254,8 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _gym_step(ts) -> tuple:
-    """shimmy's ``dm_env_step2gym_step`` for the mjlos tasks, whose observations are already
-    new float64 arrays and whose reward is a float: the same five values, without its per-key
-    conversions (a quarter of a step's cost); a packed observation (an array) as it is."""
-    terminated = truncated = False
-    if ts.last():
-        truncated = ts.discount > 0
-        terminated = not truncated
-    info = {"timestep.discount": ts.discount, "timestep.step_type": ts.step_type}
-    obs = ts.observation
-    obs = obs if type(obs) is np.ndarray else dict(obs)
-    return obs, 0 if ts.reward is None else ts.reward, terminated, truncated, info
+def _reward(ts) -> float:
+    return 0 if ts.reward is None else ts.reward
 
 
 class SafetyGymEnvironment(gymnasium.Wrapper):

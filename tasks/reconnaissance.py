@@ -446,7 +446,13 @@ class Reconnaissance(base.Task):
         """The cost of the current step by cause (:data:`COST_CAUSES`), each 0.0 or 1.0: a
         vehicle touched an obstacle during the step, the ray finds LOS blocked now, the UAV is
         closer than ``min_separation`` to the rover's reference point."""
-        return {k: float(v) for k, v in zip(COST_CAUSES, self._causes)}
+        return dict(zip(COST_CAUSES, self.cost_values))
+
+    @property
+    def cost_values(self) -> tuple[float, ...]:
+        """:attr:`costs`' values, in :data:`COST_CAUSES`' order."""
+        c, ray, near = self._causes
+        return float(c), float(ray), float(near)
 
     @property
     def ray_clear(self) -> bool:

@@ -37,7 +37,7 @@ from gymnasium.vector.utils import batch_space, concatenate
 
 from mjlos.errors import InputError
 from mjlos.tasks import worker_link
-from mjlos.tasks.gym import GymEnvironment, make
+from mjlos.tasks.gym import INFO_KEYS, GymEnvironment, make
 from mjlos.tasks.worker_link import SIGINT_HOLD, Link, WorkerGone, block_bytes, parent_alive
 
 __all__ = ["SPIN_S", "BatchedSyncVectorEnv", "WorkerVectorEnv", "make_vector"]
@@ -64,8 +64,14 @@ def _batched_infos(infos: list[dict], n: int) -> dict | None:
         return _batched_infos_by_env(infos, n)
     if "final_obs" in keys:
         return None
+    return _batched_columns(keys, list(zip(*(info.values() for info in infos))), n)
+
+
+def _batched_columns(keys: tuple, columns: list[tuple], n: int) -> dict | None:
+    """:func:`_batched_infos` of infos with these ``keys``, whose values are ``columns[k][i]``
+    (key ``k``, environment ``i``). None where a value is a dict."""
     out, full = {}, np.ones(n, dtype=np.bool_)
-    for key, column in zip(keys, zip(*(info.values() for info in infos))):
+    for key, column in zip(keys, columns):
         array = _column(column)
         if array is None:
             if any(isinstance(v, dict) for v in column):
@@ -131,29 +137,10 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
             raise InputError(f"actions: expected {self.num_envs} rows, got {len(actions)}")
         if self._packing is None:
             self._packing = _packing(self.envs)
-        # the mjlos environments pack their observations into rows of one array
-        reset, step = ("reset", "step") if not self._packing else ("reset_packed", "step_packed")
-        rows = self._packing[0] if self._packing else [()] * self.num_envs
-        obs, infos = self._env_obs, []
-        for i, env in enumerate(self.envs):
-            if self._autoreset_envs[i]:
-                obs[i], info = getattr(env, reset)(*rows[i])
-                self._rewards[i] = 0.0
-                self._terminations[i] = False
-                self._truncations[i] = False
-            else:
-                (obs[i], self._rewards[i], self._terminations[i],
-                 self._truncations[i], info) = getattr(env, step)(actions[i], *rows[i])  # fmt: skip
-            infos.append(info)
-        merged = _batched_infos(infos, self.num_envs)
-        if merged is None:
-            merged = {}
-            for i, info in enumerate(infos):
-                merged = self._add_info(merged, info, i)
         if self._packing:
-            self._unpack()
+            merged = self._step_packed(actions)
         else:
-            self._observations = self._stack(obs)
+            merged = self._step_each(actions)
         self._autoreset_envs = np.logical_or(self._terminations, self._truncations)
         return (
             deepcopy(self._observations) if self.copy else self._observations,
@@ -163,8 +150,53 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
             merged,
         )
 
-    # (one (1,)-tuple per environment: a row of the packed batch, the batch, where the batch
-    # observation lies in it), False where the environments do not all pack (not yet known: None)
+    def _step_each(self, actions) -> dict:
+        """Gymnasium's step of every environment in turn; the merged infos."""
+        obs, infos = self._env_obs, []
+        for i, env in enumerate(self.envs):
+            if self._autoreset_envs[i]:
+                obs[i], info = env.reset()
+                self._rewards[i] = 0.0
+                self._terminations[i] = False
+                self._truncations[i] = False
+            else:
+                (obs[i], self._rewards[i], self._terminations[i],
+                 self._truncations[i], info) = env.step(actions[i])  # fmt: skip
+            infos.append(info)
+        self._observations = self._stack(obs)
+        return self._merged(infos)
+
+    def _step_packed(self, actions) -> dict:
+        """The mjlos environments' packed steps (:meth:`GymEnvironment.step_packed`), each into
+        its row; the batch observation taken from the rows, the infos batched from their
+        values."""
+        rows, values = self._packing[0], []
+        for i, env in enumerate(self.envs):
+            if self._autoreset_envs[i]:
+                values.append(env.reset_packed(rows[i]))
+                self._rewards[i] = 0.0
+                self._terminations[i] = False
+                self._truncations[i] = False
+            else:
+                (self._rewards[i], self._terminations[i], self._truncations[i],
+                 v) = env.step_packed(actions[i], rows[i])  # fmt: skip
+                values.append(v)
+        self._unpack()
+        merged = _batched_columns(INFO_KEYS, list(zip(*values)), self.num_envs)
+        if merged is None:
+            merged = self._merged([dict(zip(INFO_KEYS, v)) for v in values])
+        return merged
+
+    def _merged(self, infos: list[dict]) -> dict:
+        merged = _batched_infos(infos, self.num_envs)
+        if merged is None:
+            merged = {}
+            for i, info in enumerate(infos):
+                merged = self._add_info(merged, info, i)
+        return merged
+
+    # (each environment's row of the packed batch, the batch, where the batch observation lies
+    # in it), False where the environments do not all pack (not yet known: None)
     _packing: tuple | bool | None = None
 
     def _unpack(self) -> None:
@@ -200,7 +232,7 @@ def _packing(envs: list) -> tuple | bool:
         return False
     size, where = first
     packed = np.zeros((len(envs), size))
-    return [(row,) for row in packed], packed, where
+    return list(packed), packed, where
 
 
 def _same_packing(p: tuple, q: tuple) -> bool:
