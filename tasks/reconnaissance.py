@@ -410,6 +410,7 @@ class Reconnaissance(base.Task):
         if self.position_noise:  # what a noisy localisation reports (the rover's z stays 0)
             e = self.random.normal(0.0, self.position_noise, size=(2, 3))
             x_u, x_v = x_u + e[0], x_v + e[1] * (1.0, 1.0, 0.0)
+        # the vectors in _VECTORS' order, as packed_layout places them
         out[n : n + 3] = x_u
         out[n + 3 : n + 6] = physics.uav_velocity()
         out[n + 6 : n + 9] = x_v

@@ -164,7 +164,12 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
                  self._truncations[i], info) = env.step(actions[i])  # fmt: skip
             infos.append(info)
         self._observations = self._stack(obs)
-        return self._merged(infos)
+        merged = _batched_infos(infos, self.num_envs)
+        if merged is None:
+            merged = {}
+            for i, info in enumerate(infos):
+                merged = self._add_info(merged, info, i)
+        return merged
 
     def _step_packed(self, actions) -> dict:
         """The mjlos environments' packed steps (:meth:`GymEnvironment.step_packed`), each into
@@ -182,18 +187,8 @@ class BatchedSyncVectorEnv(SyncVectorEnv):
                  v) = env.step_packed(actions[i], rows[i])  # fmt: skip
                 values.append(v)
         self._unpack()
-        merged = _batched_columns(INFO_KEYS, list(zip(*values)), self.num_envs)
-        if merged is None:
-            merged = self._merged([dict(zip(INFO_KEYS, v)) for v in values])
-        return merged
-
-    def _merged(self, infos: list[dict]) -> dict:
-        merged = _batched_infos(infos, self.num_envs)
-        if merged is None:
-            merged = {}
-            for i, info in enumerate(infos):
-                merged = self._add_info(merged, info, i)
-        return merged
+        # never None: no info value of an mjlos environment is a dict
+        return _batched_columns(INFO_KEYS, list(zip(*values)), self.num_envs)
 
     # (each environment's row of the packed batch, the batch, where the batch observation lies
     # in it), False where the environments do not all pack (not yet known: None)
@@ -307,8 +302,8 @@ def _merge_infos(infos: list[dict], sizes: list[int]) -> dict:
 
 class WorkerVectorEnv(VectorEnv):
     """``len(env_fns)`` environments stepped by ``workers`` processes (module doc); each side of
-    a link to a worker waits by spinning up to ``spin_s`` seconds, then sleeps
-    (:mod:`mjlos.tasks.worker_link`)."""
+    a link to a worker waits by spinning up to ``spin_s`` seconds (:data:`SPIN_S` by default;
+    0: sleep at once), then sleeps (:mod:`mjlos.tasks.worker_link`)."""
 
     def __init__(self, env_fns: Sequence[Callable[[], gymnasium.Env]], workers: int = 2,
                  context: str | None = None, local: bool = True,
